@@ -1,0 +1,392 @@
+//! Ray queries over triangles: an obvhs compressed wide BVH (CWBVH) per object, and a
+//! top-level CWBVH over instances when the scene has any.
+//!
+//! Triangles are stored in BVH leaf order as `(v0, e1, e2)` so that the leaf test touches
+//! one contiguous 48-byte record (measured ~15% faster than looking through
+//! `primitive_indices` on the Cornell box and the bunny).
+
+use crate::math::{Bounds3, Transform};
+use glam::{UVec2, Vec2, Vec3, Vec3A};
+use obvhs::{
+    aabb::Aabb,
+    cwbvh::{node::CwBvhNode, CwBvh},
+    ray::Ray as BvhRay,
+    triangle::Triangle,
+    BvhBuildParams,
+};
+use std::time::Duration;
+
+/// A ray with origin, unit direction and maximum distance.
+#[derive(Clone, Copy, Debug)]
+pub struct Ray {
+    pub o: Vec3,
+    pub d: Vec3,
+    pub tmax: f32,
+}
+
+impl Ray {
+    pub fn new(o: Vec3, d: Vec3, tmax: f32) -> Ray {
+        Ray { o, d, tmax }
+    }
+    #[inline]
+    pub fn at(&self, t: f32) -> Vec3 {
+        self.o + self.d * t
+    }
+}
+
+/// Where a ray hit: which instance, mesh (index into the object's mesh list) and triangle,
+/// with the barycentrics of vertices 1 and 2.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    pub t: f32,
+    pub instance: u32,
+    /// Global mesh index ([`super::Geometry::meshes`]).
+    pub mesh: u32,
+    pub tri: u32,
+    pub b: Vec2,
+}
+
+/// Precomputed triangle for intersection, in BVH order.
+#[derive(Clone, Copy, Debug)]
+#[repr(C)]
+struct TriRecord {
+    v0: Vec3A,
+    e1: Vec3A,
+    e2: Vec3A,
+}
+const _: () = assert!(std::mem::size_of::<TriRecord>() == 48);
+
+/// Möller–Trumbore in the form Embree uses. Returns (t, b1, b2) when `0 < t < tmax`.
+#[inline(always)]
+fn intersect_tri(tri: &TriRecord, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32, f32, f32)> {
+    let ng = tri.e1.cross(tri.e2);
+    let c = tri.v0 - o;
+    let r = c.cross(d);
+    let det = -ng.dot(d);
+    if det == 0.0 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let u = -r.dot(tri.e2) * inv;
+    let v = r.dot(tri.e1) * inv;
+    if u < 0.0 || v < 0.0 || u + v > 1.0 {
+        return None;
+    }
+    let t = -ng.dot(c) * inv;
+    if t > 0.0 && t < tmax {
+        Some((t, u, v))
+    } else {
+        None
+    }
+}
+
+/// Child hit mask of a CWBVH node for a ray, in obvhs' traversal encoding.
+///
+/// obvhs' own node test clamps the entry distance to 1e-4 world units, which drops boxes a
+/// ray leaves within 0.1 mm of its origin — light leaks at the corners where walls meet.
+/// This test starts at t = 0 (ray origins are already pushed off their surfaces).
+#[inline(always)]
+fn intersect_node(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4: u32) -> u32 {
+    let adj_inv = node.compute_extent() * inv_d;
+    let adj_o = (Vec3A::from(node.p) - o) * inv_d;
+    let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+    let pick = |neg: bool, lo: &[u8; 8], hi: &[u8; 8]| if neg { (*hi, *lo) } else { (*lo, *hi) };
+    let (x0, x1) = pick(inv_d.x < 0.0, &node.child_min_x, &node.child_max_x);
+    let (y0, y1) = pick(inv_d.y < 0.0, &node.child_min_y, &node.child_max_y);
+    let (z0, z1) = pick(inv_d.z < 0.0, &node.child_min_z, &node.child_max_z);
+    let mut mask = 0u32;
+    for c in 0..8 {
+        let tn = (x0[c] as f32 * adj_inv.x + adj_o.x)
+            .max(y0[c] as f32 * adj_inv.y + adj_o.y)
+            .max(z0[c] as f32 * adj_inv.z + adj_o.z)
+            .max(0.0);
+        let tf = (x1[c] as f32 * adj_inv.x + adj_o.x)
+            .min(y1[c] as f32 * adj_inv.y + adj_o.y)
+            .min(z1[c] as f32 * adj_inv.z + adj_o.z)
+            .min(tmax);
+        if tn <= tf {
+            let bits = ((child_bits8 >> (c * 8)) & 0xff) as u32;
+            let shift = ((bit_index8 >> (c * 8)) & 0xff) as u32;
+            mask |= bits << shift;
+        }
+    }
+    mask
+}
+
+/// Bottom-level acceleration structure over the triangles of some meshes.
+#[derive(Clone, Debug, Default)]
+pub struct Blas {
+    bvh: CwBvh,
+    tris: Vec<TriRecord>,
+    /// (global mesh index, triangle index) per BVH-ordered triangle
+    prims: Vec<UVec2>,
+    pub bounds: Bounds3,
+}
+
+impl Blas {
+    /// Builds over `meshes`, whose global indices are `mesh_ids`.
+    pub fn build(meshes: &[(&super::Mesh, u32)]) -> Blas {
+        let mut tris = Vec::new();
+        let mut prims = Vec::new();
+        let mut bounds = Bounds3::EMPTY;
+        for (m, id) in meshes {
+            for (t, idx) in m.indices.iter().enumerate() {
+                let [a, b, c] = idx.map(|i| m.positions[i as usize]);
+                bounds.extend(a);
+                bounds.extend(b);
+                bounds.extend(c);
+                tris.push(Triangle {
+                    v0: a.into(),
+                    v1: b.into(),
+                    v2: c.into(),
+                });
+                prims.push(UVec2::new(*id, t as u32));
+            }
+        }
+        if tris.is_empty() {
+            return Blas::default();
+        }
+        let bvh = obvhs::cwbvh::builder::build_cwbvh_from_tris(
+            &tris,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
+        let records = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| {
+                let t = &tris[i as usize];
+                TriRecord {
+                    v0: t.v0,
+                    e1: t.v1 - t.v0,
+                    e2: t.v2 - t.v0,
+                }
+            })
+            .collect();
+        let prims = bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect();
+        Blas {
+            bvh,
+            tris: records,
+            prims,
+            bounds,
+        }
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.tris.len()
+    }
+
+    pub fn memory_bytes(&self) -> usize {
+        self.bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
+            + self.bvh.primitive_indices.len() * 4
+            + self.tris.len() * std::mem::size_of::<TriRecord>()
+            + self.prims.len() * 8
+    }
+
+    pub fn node_count(&self) -> usize {
+        self.bvh.nodes.len()
+    }
+
+    /// Closest hit along `ray` closer than `hit.t`; updates `hit` and returns whether it did.
+    #[inline]
+    pub fn intersect(&self, o: Vec3A, d: Vec3A, hit: &mut Hit, instance: u32) -> bool {
+        if self.tris.is_empty() {
+            return false;
+        }
+        let ray = BvhRay::new(o, d, 0.0, hit.t);
+        let mut tray = ray;
+        let mut state = self.bvh.new_traversal(d);
+        let mut node;
+        let mut found = false;
+        obvhs::traverse!(
+            self.bvh,
+            node,
+            state,
+            intersect_node(node, o, ray.inv_direction, tray.tmax, state.oct_inv4),
+            {
+                let i = state.primitive_id as usize;
+                if let Some((t, u, v)) = intersect_tri(&self.tris[i], o, d, tray.tmax) {
+                    tray.tmax = t;
+                    let p = self.prims[i];
+                    *hit = Hit {
+                        t,
+                        instance,
+                        mesh: p.x,
+                        tri: p.y,
+                        b: Vec2::new(u, v),
+                    };
+                    found = true;
+                }
+            }
+        );
+        found
+    }
+
+    /// Whether anything lies along `ray` before `tmax`.
+    #[inline]
+    pub fn occluded(&self, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
+        if self.tris.is_empty() {
+            return false;
+        }
+        let ray = BvhRay::new(o, d, 0.0, tmax);
+        let mut state = self.bvh.new_traversal(d);
+        let mut node;
+        let mut hit = false;
+        'outer: {
+            obvhs::traverse!(
+                self.bvh,
+                node,
+                state,
+                intersect_node(node, o, ray.inv_direction, tmax, state.oct_inv4),
+                {
+                    if intersect_tri(&self.tris[state.primitive_id as usize], o, d, tmax).is_some() {
+                        hit = true;
+                        break 'outer;
+                    }
+                }
+            );
+        }
+        hit
+    }
+}
+
+/// One placed copy of an object's BLAS.
+#[derive(Clone, Debug)]
+pub struct InstanceRecord {
+    pub blas: u32,
+    pub to_world: Transform,
+    pub identity: bool,
+}
+
+/// The scene's acceleration structure: objects (BLAS) and their instances.
+#[derive(Clone, Debug, Default)]
+pub struct Accel {
+    pub blas: Vec<Blas>,
+    pub instances: Vec<InstanceRecord>,
+    tlas: Option<CwBvh>,
+}
+
+struct InstanceBox(Aabb);
+impl obvhs::Boundable for InstanceBox {
+    fn aabb(&self) -> Aabb {
+        self.0
+    }
+}
+
+impl Accel {
+    pub fn new(blas: Vec<Blas>, instances: Vec<InstanceRecord>) -> Accel {
+        let tlas = if instances.len() > 1 {
+            let boxes: Vec<InstanceBox> = instances
+                .iter()
+                .map(|i| {
+                    let b = blas[i.blas as usize].bounds.transformed(&i.to_world);
+                    InstanceBox(Aabb::new(b.min.into(), b.max.into()))
+                })
+                .collect();
+            Some(obvhs::cwbvh::builder::build_cwbvh(
+                &boxes,
+                BvhBuildParams::medium_build(),
+                &mut Duration::default(),
+            ))
+        } else {
+            None
+        };
+        Accel {
+            blas,
+            instances,
+            tlas,
+        }
+    }
+
+    #[inline]
+    fn instance_ray(inst: &InstanceRecord, o: Vec3, d: Vec3) -> (Vec3A, Vec3A) {
+        if inst.identity {
+            (o.into(), d.into())
+        } else {
+            // Directions are transformed without normalising so that t stays in world units.
+            (
+                inst.to_world.inv.transform_point3(o).into(),
+                inst.to_world.inv.transform_vector3(d).into(),
+            )
+        }
+    }
+
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let mut hit = Hit {
+            t: ray.tmax,
+            instance: u32::MAX,
+            mesh: 0,
+            tri: 0,
+            b: Vec2::ZERO,
+        };
+        match &self.tlas {
+            None => {
+                let inst = self.instances.first()?;
+                let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
+                self.blas[inst.blas as usize].intersect(o, d, &mut hit, 0);
+            }
+            Some(tlas) => {
+                let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
+                let mut state = tlas.new_traversal(r.direction);
+                let mut node;
+                obvhs::traverse!(
+                    tlas,
+                    node,
+                    state,
+                    intersect_node(node, r.origin, r.inv_direction, hit.t, state.oct_inv4),
+                    {
+                        let idx = tlas.primitive_indices[state.primitive_id as usize];
+                        let inst = &self.instances[idx as usize];
+                        let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
+                        self.blas[inst.blas as usize].intersect(o, d, &mut hit, idx);
+                    }
+                );
+            }
+        }
+        (hit.instance != u32::MAX).then_some(hit)
+    }
+
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        match &self.tlas {
+            None => match self.instances.first() {
+                None => false,
+                Some(inst) => {
+                    let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
+                    self.blas[inst.blas as usize].occluded(o, d, ray.tmax)
+                }
+            },
+            Some(tlas) => {
+                let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
+                let mut state = tlas.new_traversal(r.direction);
+                let mut node;
+                let mut blocked = false;
+                'outer: {
+                    obvhs::traverse!(
+                        tlas,
+                        node,
+                        state,
+                        intersect_node(node, r.origin, r.inv_direction, ray.tmax, state.oct_inv4),
+                        {
+                            let idx = tlas.primitive_indices[state.primitive_id as usize];
+                            let inst = &self.instances[idx as usize];
+                            let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
+                            if self.blas[inst.blas as usize].occluded(o, d, ray.tmax) {
+                                blocked = true;
+                                break 'outer;
+                            }
+                        }
+                    );
+                }
+                blocked
+            }
+        }
+    }
+
+    pub fn memory_bytes(&self) -> usize {
+        self.blas.iter().map(|b| b.memory_bytes()).sum::<usize>()
+            + self.tlas.as_ref().map_or(0, |t| t.nodes.len() * 80 + t.primitive_indices.len() * 4)
+    }
+}
+
+// UVec2 is used only as a compact pair here.
+const _: () = assert!(std::mem::size_of::<UVec2>() == 8);

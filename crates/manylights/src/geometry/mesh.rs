@@ -1,0 +1,189 @@
+//! Triangle meshes: the one kind of geometry the ray tracer intersects. Analytic shapes
+//! (rectangles, cubes, spheres, disks) are tessellated into meshes by [`super::shapes`].
+
+use crate::math::{Bounds3, Transform};
+use glam::{Vec2, Vec3};
+
+/// Index of a mesh in [`super::Geometry::meshes`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct MeshId(pub u32);
+
+/// Index of a material in the scene's material list.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+pub struct MaterialId(pub u32);
+
+/// A triangle mesh in its own object space.
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    pub name: String,
+    pub positions: Vec<Vec3>,
+    /// Per-vertex shading normals; empty for flat shading.
+    pub normals: Vec<Vec3>,
+    /// Per-vertex texture coordinates; empty when the mesh has none.
+    pub uvs: Vec<Vec2>,
+    pub indices: Vec<[u32; 3]>,
+    pub material: MaterialId,
+}
+
+/// What [`Mesh::sanitize`] had to remove or repair.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SanitizeReport {
+    pub non_finite_vertices: usize,
+    pub degenerate_triangles: usize,
+    pub out_of_range_triangles: usize,
+    pub bad_normals: usize,
+}
+
+impl SanitizeReport {
+    pub fn is_clean(&self) -> bool {
+        *self == SanitizeReport::default()
+    }
+}
+
+impl Mesh {
+    pub fn triangle_count(&self) -> usize {
+        self.indices.len()
+    }
+
+    pub fn bounds(&self) -> Bounds3 {
+        let mut b = Bounds3::EMPTY;
+        for p in &self.positions {
+            b.extend(*p);
+        }
+        b
+    }
+
+    #[inline]
+    pub fn vertices(&self, tri: usize) -> [Vec3; 3] {
+        let [a, b, c] = self.indices[tri];
+        [
+            self.positions[a as usize],
+            self.positions[b as usize],
+            self.positions[c as usize],
+        ]
+    }
+
+    pub fn area(&self, tri: usize) -> f32 {
+        let [a, b, c] = self.vertices(tri);
+        0.5 * (b - a).cross(c - a).length()
+    }
+
+    /// Applies `t` to positions and normals in place.
+    pub fn transform(&mut self, t: &Transform) {
+        for p in &mut self.positions {
+            *p = t.point(*p);
+        }
+        for n in &mut self.normals {
+            *n = t.normal(*n).normalize_or_zero();
+        }
+    }
+
+    /// Reverses the winding of every triangle (flips geometric normals) and negates shading normals.
+    pub fn flip(&mut self) {
+        for t in &mut self.indices {
+            t.swap(1, 2);
+        }
+        for n in &mut self.normals {
+            *n = -*n;
+        }
+    }
+
+    /// Drops triangles that cannot be rendered (indices out of range, a non-finite vertex,
+    /// zero area) and repairs attribute arrays of the wrong length, so that nothing downstream
+    /// sees a NaN. Returns what was changed, for the loader's warning list.
+    pub fn sanitize(&mut self) -> SanitizeReport {
+        let mut rep = SanitizeReport::default();
+        let n = self.positions.len();
+        let bad_vertex: Vec<bool> = self.positions.iter().map(|p| !p.is_finite()).collect();
+        rep.non_finite_vertices = bad_vertex.iter().filter(|&&b| b).count();
+        if !self.normals.is_empty() && self.normals.len() != n {
+            rep.bad_normals += self.normals.len().abs_diff(n);
+            self.normals.clear();
+        }
+        if !self.uvs.is_empty() && self.uvs.len() != n {
+            self.uvs.clear();
+        }
+        for nn in &mut self.normals {
+            if !nn.is_finite() || nn.length_squared() < 1e-20 {
+                rep.bad_normals += 1;
+                *nn = Vec3::ZERO; // zero normal: the hit falls back to the face normal
+            } else {
+                *nn = nn.normalize();
+            }
+        }
+        for uv in &mut self.uvs {
+            if !uv.is_finite() {
+                *uv = Vec2::ZERO;
+            }
+        }
+        let positions = &self.positions;
+        self.indices.retain(|t| {
+            if t.iter().any(|&i| i as usize >= n) {
+                rep.out_of_range_triangles += 1;
+                return false;
+            }
+            if t.iter().any(|&i| bad_vertex[i as usize]) {
+                return false;
+            }
+            let [a, b, c] = [positions[t[0] as usize], positions[t[1] as usize], positions[t[2] as usize]];
+            let cr = (b - a).cross(c - a);
+            if !(cr.length_squared() > 0.0) || !cr.is_finite() {
+                rep.degenerate_triangles += 1;
+                return false;
+            }
+            true
+        });
+        rep
+    }
+
+    /// Computes smooth area-weighted vertex normals (used when a format asks for smoothing
+    /// but supplies none).
+    pub fn compute_smooth_normals(&mut self) {
+        let mut normals = vec![Vec3::ZERO; self.positions.len()];
+        for t in &self.indices {
+            let [a, b, c] = [
+                self.positions[t[0] as usize],
+                self.positions[t[1] as usize],
+                self.positions[t[2] as usize],
+            ];
+            let n = (b - a).cross(c - a);
+            for &i in t {
+                normals[i as usize] += n;
+            }
+        }
+        for n in &mut normals {
+            *n = n.normalize_or_zero();
+        }
+        self.normals = normals;
+    }
+
+    /// Approximate heap memory in bytes.
+    pub fn memory_bytes(&self) -> usize {
+        self.positions.len() * 12 + self.normals.len() * 12 + self.uvs.len() * 8 + self.indices.len() * 12
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sanitize_drops_bad_triangles() {
+        let mut m = Mesh {
+            positions: vec![
+                Vec3::ZERO,
+                Vec3::X,
+                Vec3::Y,
+                Vec3::new(f32::NAN, 0.0, 0.0),
+                Vec3::X * 2.0,
+            ],
+            indices: vec![[0, 1, 2], [0, 1, 3], [0, 1, 4], [0, 1, 9]],
+            ..Default::default()
+        };
+        let r = m.sanitize();
+        assert_eq!(m.indices, vec![[0, 1, 2]]);
+        assert_eq!(r.non_finite_vertices, 1);
+        assert_eq!(r.degenerate_triangles, 1);
+        assert_eq!(r.out_of_range_triangles, 1);
+    }
+}

@@ -1,0 +1,449 @@
+//! Geometry: meshes, objects and instances, ray queries, and surface interactions.
+//!
+//! Shapes that appear once are baked into world space and share one object (one BVH);
+//! shapes that a scene instances (Mitsuba `shapegroup`/`instance`, pbrt `ObjectInstance`,
+//! glTF meshes used by several nodes) keep their own object, placed by a top-level BVH.
+
+pub mod bvh;
+pub mod mesh;
+pub mod shapes;
+
+pub use bvh::{Hit, Ray};
+pub use mesh::{MaterialId, Mesh, MeshId, SanitizeReport};
+
+use crate::math::{Bounds3, Frame, Transform};
+use glam::{Vec2, Vec3};
+
+/// Index of a light in the scene's light list.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct LightId(pub u32);
+
+/// A set of meshes with one BVH, placed by instances.
+#[derive(Clone, Debug, Default)]
+pub struct Object {
+    pub name: String,
+    /// Global indices of its meshes.
+    pub meshes: Vec<u32>,
+}
+
+/// A placed object.
+#[derive(Clone, Debug)]
+pub struct Instance {
+    pub object: u32,
+    pub to_world: Transform,
+    /// First light id of this instance's emissive triangles (see [`Geometry::light_at`]).
+    pub light_base: u32,
+}
+
+/// Per-mesh emission bookkeeping: the offset of the mesh's triangles within its object's
+/// emissive triangles, if the mesh emits.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct MeshEmission {
+    pub offset: Option<u32>,
+}
+
+/// Everything ray tracing needs.
+#[derive(Clone, Debug, Default)]
+pub struct Geometry {
+    pub meshes: Vec<Mesh>,
+    pub mesh_emission: Vec<MeshEmission>,
+    pub objects: Vec<Object>,
+    pub instances: Vec<Instance>,
+    pub accel: bvh::Accel,
+    pub bounds: Bounds3,
+}
+
+/// Relative rounding error bound γ(n) = nε/(1−nε) with ε = 2⁻²⁴ (pbrt's error analysis).
+#[inline]
+pub const fn gamma(n: i32) -> f32 {
+    let e = f32::EPSILON * 0.5;
+    (n as f32 * e) / (1.0 - n as f32 * e)
+}
+
+/// A point on a surface where a ray hit, with everything shading needs.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfaceInteraction {
+    pub p: Vec3,
+    /// Distance along the ray that found it.
+    pub t: f32,
+    /// Unit geometric normal, from the triangle's winding (the side an area light emits to).
+    pub ng: Vec3,
+    /// Shading frame (interpolated normal when the mesh has normals).
+    pub sh: Frame,
+    pub uv: Vec2,
+    /// Unit direction back along the ray (towards the camera or the previous vertex).
+    pub wo: Vec3,
+    /// Distance to push a spawned ray's origin along `ng` to escape the surface.
+    pub offset: f32,
+    pub instance: u32,
+    pub mesh: u32,
+    pub tri: u32,
+    pub material: MaterialId,
+    pub light: Option<LightId>,
+}
+
+impl SurfaceInteraction {
+    /// Origin for a ray leaving in direction `d` that cannot re-hit this surface.
+    #[inline]
+    pub fn spawn_origin(&self, d: Vec3) -> Vec3 {
+        let off = self.ng * self.offset;
+        if d.dot(self.ng) >= 0.0 {
+            self.p + off
+        } else {
+            self.p - off
+        }
+    }
+
+    #[inline]
+    pub fn spawn_ray(&self, d: Vec3) -> Ray {
+        Ray::new(self.spawn_origin(d), d, f32::INFINITY)
+    }
+
+    /// Shadow ray towards point `target` (itself already offset off its surface); stops
+    /// just short of it.
+    #[inline]
+    pub fn spawn_ray_to(&self, target: Vec3) -> Ray {
+        let o = self.spawn_origin(target - self.p);
+        let v = target - o;
+        let dist = v.length();
+        Ray::new(o, v / dist, dist * (1.0 - 1e-4))
+    }
+}
+
+/// Offset of a sampled surface point (on a light) towards the side of `ng` facing `towards`.
+#[inline]
+pub fn offset_point(p: Vec3, ng: Vec3, offset: f32, towards: Vec3) -> Vec3 {
+    if (towards - p).dot(ng) >= 0.0 {
+        p + ng * offset
+    } else {
+        p - ng * offset
+    }
+}
+
+/// Error bound of a point interpolated from three vertices by barycentrics.
+#[inline]
+pub fn interpolation_offset(ng: Vec3, b: [f32; 3], v: [Vec3; 3]) -> f32 {
+    let err = (b[0] * v[0]).abs() + (b[1] * v[1]).abs() + (b[2] * v[2]).abs();
+    // 4× the first-order bound: cheap insurance against the intersector's own error
+    (4.0 * gamma(7) * ng.abs().dot(err)).max(1e-9)
+}
+
+impl Geometry {
+    pub fn triangle_count(&self) -> usize {
+        self.meshes.iter().map(|m| m.triangle_count()).sum()
+    }
+
+    /// Triangles after instancing (what the image contains).
+    pub fn instanced_triangle_count(&self) -> usize {
+        self.instances
+            .iter()
+            .map(|i| {
+                self.objects[i.object as usize]
+                    .meshes
+                    .iter()
+                    .map(|&m| self.meshes[m as usize].triangle_count())
+                    .sum::<usize>()
+            })
+            .sum()
+    }
+
+    #[inline]
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.accel.intersect(ray)
+    }
+
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        self.accel.occluded(ray)
+    }
+
+    /// The area light of triangle `tri` of mesh `mesh` in `instance`, if it emits.
+    #[inline]
+    pub fn light_at(&self, instance: u32, mesh: u32, tri: u32) -> Option<LightId> {
+        let off = self.mesh_emission.get(mesh as usize)?.offset?;
+        Some(LightId(self.instances[instance as usize].light_base + off + tri))
+    }
+
+    /// World-space vertices of a triangle of a placed mesh.
+    #[inline]
+    pub fn world_vertices(&self, instance: u32, mesh: u32, tri: u32) -> [Vec3; 3] {
+        let m = &self.meshes[mesh as usize];
+        let v = m.vertices(tri as usize);
+        let inst = &self.instances[instance as usize];
+        if inst.to_world == Transform::IDENTITY {
+            v
+        } else {
+            v.map(|p| inst.to_world.point(p))
+        }
+    }
+
+    /// Builds the full surface interaction for a hit of `ray`.
+    pub fn interaction(&self, ray: &Ray, hit: &Hit) -> SurfaceInteraction {
+        let m = &self.meshes[hit.mesh as usize];
+        let inst = &self.instances[hit.instance as usize];
+        let xf = &inst.to_world;
+        let identity = *xf == Transform::IDENTITY;
+        let idx = m.indices[hit.tri as usize];
+        let v = self.world_vertices(hit.instance, hit.mesh, hit.tri);
+        let b = [1.0 - hit.b.x - hit.b.y, hit.b.x, hit.b.y];
+        let p = v[0] * b[0] + v[1] * b[1] + v[2] * b[2];
+        let e1 = v[1] - v[0];
+        let e2 = v[2] - v[0];
+        let ng = e1.cross(e2).normalize_or_zero();
+        let ng = if ng == Vec3::ZERO { -ray.d } else { ng };
+        let offset = interpolation_offset(ng, b, v);
+
+        let (uv, dpdu) = if m.uvs.is_empty() {
+            (hit.b, e1)
+        } else {
+            let t = idx.map(|i| m.uvs[i as usize]);
+            let uv = t[0] * b[0] + t[1] * b[1] + t[2] * b[2];
+            let (du1, du2) = (t[1] - t[0], t[2] - t[0]);
+            let det = du1.x * du2.y - du1.y * du2.x;
+            let dpdu = if det.abs() > 1e-12 {
+                (e1 * du2.y - e2 * du1.y) / det
+            } else {
+                e1
+            };
+            (uv, dpdu)
+        };
+
+        let mut n = ng;
+        if !m.normals.is_empty() {
+            let ns = idx.map(|i| m.normals[i as usize]);
+            let mut s = ns[0] * b[0] + ns[1] * b[1] + ns[2] * b[2];
+            if !identity {
+                s = xf.normal(s);
+            }
+            let s = s.normalize_or_zero();
+            if s != Vec3::ZERO && s.is_finite() {
+                n = s;
+            }
+        }
+        SurfaceInteraction {
+            p,
+            t: hit.t,
+            ng,
+            sh: Frame::from_normal_tangent(n, dpdu),
+            uv,
+            wo: -ray.d,
+            offset,
+            instance: hit.instance,
+            mesh: hit.mesh,
+            tri: hit.tri,
+            material: m.material,
+            light: self.light_at(hit.instance, hit.mesh, hit.tri),
+        }
+    }
+
+    pub fn memory_bytes(&self) -> usize {
+        self.meshes.iter().map(|m| m.memory_bytes()).sum::<usize>() + self.accel.memory_bytes()
+    }
+}
+
+/// Builds [`Geometry`] from meshes and a list of (object meshes, instance transforms).
+///
+/// `world` lists meshes already in world space (one shared object, one identity instance);
+/// `groups` lists instanced objects with their transforms. `emissive[m]` says whether mesh m
+/// emits; emissive triangles get consecutive light ids in instance order starting at 0.
+pub fn build_geometry(
+    meshes: Vec<Mesh>,
+    emissive: &[bool],
+    world: Vec<u32>,
+    groups: Vec<(Object, Vec<Transform>)>,
+) -> Geometry {
+    let mut objects = vec![Object {
+        name: "world".into(),
+        meshes: world,
+    }];
+    let mut placements: Vec<(u32, Transform)> = vec![(0, Transform::IDENTITY)];
+    for (obj, xfs) in groups {
+        let id = objects.len() as u32;
+        objects.push(obj);
+        placements.extend(xfs.into_iter().map(|x| (id, x)));
+    }
+    // emissive offsets within each object
+    let mut mesh_emission = vec![MeshEmission::default(); meshes.len()];
+    let mut object_emissive = vec![0u32; objects.len()];
+    for (oi, o) in objects.iter().enumerate() {
+        let mut off = 0u32;
+        for &m in &o.meshes {
+            if emissive.get(m as usize).copied().unwrap_or(false) {
+                mesh_emission[m as usize].offset = Some(off);
+                off += meshes[m as usize].triangle_count() as u32;
+            }
+        }
+        object_emissive[oi] = off;
+    }
+    let mut light_base = 0u32;
+    let mut instances = Vec::new();
+    for (obj, xf) in placements {
+        instances.push(Instance {
+            object: obj,
+            to_world: xf,
+            light_base,
+        });
+        light_base += object_emissive[obj as usize];
+    }
+    let blas: Vec<bvh::Blas> = {
+        use rayon::prelude::*;
+        objects
+            .par_iter()
+            .map(|o| {
+                let ms: Vec<(&Mesh, u32)> = o.meshes.iter().map(|&i| (&meshes[i as usize], i)).collect();
+                bvh::Blas::build(&ms)
+            })
+            .collect()
+    };
+    let mut bounds = Bounds3::EMPTY;
+    let records: Vec<bvh::InstanceRecord> = instances
+        .iter()
+        .map(|i| {
+            bounds = bounds.union(&blas[i.object as usize].bounds.transformed(&i.to_world));
+            bvh::InstanceRecord {
+                blas: i.object,
+                to_world: i.to_world,
+                identity: i.to_world == Transform::IDENTITY,
+            }
+        })
+        .collect();
+    let accel = bvh::Accel::new(blas, records);
+    Geometry {
+        meshes,
+        mesh_emission,
+        objects,
+        instances,
+        accel,
+        bounds,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::{warp, Pcg32};
+
+    fn plane(size: f32) -> Mesh {
+        let mut m = shapes::rectangle();
+        m.transform(&Transform::scale(Vec3::splat(size)));
+        m
+    }
+
+    #[test]
+    fn hits_and_misses() {
+        let g = build_geometry(vec![shapes::cube()], &[false], vec![0], vec![]);
+        let r = Ray::new(Vec3::new(0.2, 0.3, 5.0), Vec3::NEG_Z, f32::INFINITY);
+        let h = g.intersect(&r).expect("hit");
+        assert!((h.t - 4.0).abs() < 1e-5);
+        let si = g.interaction(&r, &h);
+        assert!((si.ng - Vec3::Z).length() < 1e-5);
+        assert!((si.p - Vec3::new(0.2, 0.3, 1.0)).length() < 1e-5);
+        assert!(!g.occluded(&Ray::new(Vec3::new(0.0, 3.0, 5.0), Vec3::NEG_Z, 10.0)));
+        assert!(g.occluded(&Ray::new(Vec3::new(0.0, 0.0, 5.0), Vec3::NEG_Z, 10.0)));
+        assert!(!g.occluded(&Ray::new(Vec3::new(0.0, 0.0, 5.0), Vec3::NEG_Z, 3.9)));
+    }
+
+    #[test]
+    fn empty_scene_misses() {
+        let g = build_geometry(vec![], &[], vec![], vec![]);
+        let r = Ray::new(Vec3::ZERO, Vec3::Z, f32::INFINITY);
+        assert!(g.intersect(&r).is_none());
+        assert!(!g.occluded(&r));
+    }
+
+    #[test]
+    fn instances_place_copies() {
+        let obj = Object {
+            name: "c".into(),
+            meshes: vec![0],
+        };
+        let xfs = vec![
+            Transform::translate(Vec3::new(-3.0, 0.0, 0.0)),
+            Transform::translate(Vec3::new(3.0, 0.0, 0.0)).then(&Transform::IDENTITY),
+            Transform::scale(Vec3::splat(0.5)).then(&Transform::translate(Vec3::new(0.0, 4.0, 0.0))),
+        ];
+        let g = build_geometry(vec![shapes::cube()], &[true], vec![], vec![(obj, xfs)]);
+        assert_eq!(g.instanced_triangle_count(), 36);
+        for (x, y, expect_t) in [(-3.0, 0.0, 9.0), (3.0, 0.0, 9.0), (0.0, 4.0, 9.5)] {
+            let r = Ray::new(Vec3::new(x, y, 10.0), Vec3::NEG_Z, f32::INFINITY);
+            let h = g.intersect(&r).expect("hit");
+            assert!((h.t - expect_t).abs() < 1e-4, "{x} {y}: {}", h.t);
+            let si = g.interaction(&r, &h);
+            assert!((si.ng - Vec3::Z).length() < 1e-4);
+            assert!(si.light.is_some());
+        }
+        // distinct light ids per instance
+        let l: Vec<_> = [-3.0f32, 3.0]
+            .iter()
+            .map(|&x| {
+                let r = Ray::new(Vec3::new(x, 0.0, 10.0), Vec3::NEG_Z, f32::INFINITY);
+                let h = g.intersect(&r).unwrap();
+                g.interaction(&r, &h).light.unwrap()
+            })
+            .collect();
+        assert_ne!(l[0], l[1]);
+        assert!(g.intersect(&Ray::new(Vec3::new(0.0, 0.0, 10.0), Vec3::NEG_Z, f32::INFINITY)).is_none());
+    }
+
+    /// Shadow acne: rays leaving a large plane at grazing angles, from points far from the
+    /// origin, must never hit the plane they start on.
+    #[test]
+    fn no_self_intersection_at_grazing_angles() {
+        for scale in [1.0f32, 100.0, 10_000.0] {
+            let mut m = plane(scale);
+            m.transform(&Transform::rotate(Vec3::new(1.0, 2.0, 0.5), 37.0));
+            m.transform(&Transform::translate(Vec3::new(0.3, -0.2, 0.7) * scale));
+            let g = build_geometry(vec![m], &[false], vec![0], vec![]);
+            let mut rng = Pcg32::new(9, scale as u64);
+            let mut self_hits = 0;
+            for _ in 0..20_000 {
+                // camera ray from above towards a random point on the plane
+                let c = g.bounds.center();
+                let n = g.meshes[0].vertices(0);
+                let ng = (n[1] - n[0]).cross(n[2] - n[0]).normalize();
+                let target = c
+                    + (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * scale * 1.5;
+                let target = target - ng * ng.dot(target - c);
+                let o = target + ng * scale * 0.5 + Vec3::new(0.1, 0.2, 0.0) * scale;
+                let r = Ray::new(o, (target - o).normalize(), f32::INFINITY);
+                let Some(h) = g.intersect(&r) else { continue };
+                let si = g.interaction(&r, &h);
+                // a grazing direction on the side the ray came from
+                let f = Frame::from_normal(if si.ng.dot(si.wo) > 0.0 { si.ng } else { -si.ng });
+                let mut d = warp::square_to_uniform_hemisphere(glam::Vec2::new(rng.next_f32() * 0.01, rng.next_f32()));
+                d.z = d.z.max(1e-4);
+                let d = f.to_world(d.normalize());
+                if g.occluded(&si.spawn_ray(d)) {
+                    self_hits += 1;
+                }
+            }
+            assert_eq!(self_hits, 0, "scale {scale}");
+        }
+    }
+
+    /// Light leaks: at the inside corner where two perpendicular walls meet, rays leaving one
+    /// wall towards the other side of the other wall must be blocked.
+    #[test]
+    fn no_leaks_at_corners() {
+        let mut floor = plane(1.0);
+        floor.transform(&Transform::rotate(Vec3::X, -90.0)); // faces +y
+        let mut wall = plane(1.0);
+        wall.transform(&Transform::rotate(Vec3::Y, 90.0));
+        wall.transform(&Transform::translate(Vec3::new(-1.0, 1.0, 0.0))); // x = -1, faces +x
+        let g = build_geometry(vec![floor, wall], &[false, false], vec![0, 1], vec![]);
+        let mut leaks = 0;
+        for i in 0..1000 {
+            let eps = 1e-6 * (1 + i) as f32;
+            let r = Ray::new(Vec3::new(-1.0 + eps, 2.0, 0.1), Vec3::new(0.0, -1.0, 0.0), f32::INFINITY);
+            let Some(h) = g.intersect(&r) else { continue };
+            let si = g.interaction(&r, &h);
+            // towards a point behind the wall, below the floor level? no: beyond the wall
+            let target = Vec3::new(-3.0, 0.5, 0.1);
+            let sr = si.spawn_ray_to(target);
+            if !g.occluded(&sr) {
+                leaks += 1;
+            }
+        }
+        assert_eq!(leaks, 0);
+    }
+}

@@ -1,0 +1,11 @@
+//! manylights: a physically based renderer built on many-light methods.
+//!
+//! Data flows one way (see ARCHITECTURE.md):
+//! `scene → (virtual lights, gather points) → solver → + compensation → film`,
+//! with [`reference`] (a unidirectional path tracer) as the ground truth.
+
+pub mod math;
+pub mod sampling;
+pub mod geometry;
+pub mod image;
+pub mod material;

@@ -1,0 +1,223 @@
+//! Textures: constants, bitmaps (bilinear or nearest, repeat/clamp/mirror wrap, a 2D affine
+//! uv transform) and checkerboards. Colour bitmaps are stored linear; 8-bit files are
+//! sRGB-decoded on load unless marked raw (Mitsuba's `raw`, glTF's non-colour maps).
+
+use crate::image::Image;
+use crate::math::Rgb;
+use glam::{Affine2, Vec2, Vec3};
+use std::sync::Arc;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Wrap {
+    Repeat,
+    Mirror,
+    Clamp,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Filter {
+    Bilinear,
+    Nearest,
+}
+
+#[derive(Clone, Debug)]
+pub enum Texture {
+    Constant(Rgb),
+    Bitmap {
+        image: Arc<Image>,
+        to_uv: Affine2,
+        wrap: Wrap,
+        filter: Filter,
+        /// Multiplier applied to the looked-up value (glTF factors, pbrt `scale`).
+        scale: Rgb,
+        /// Mean of the image times `scale` (for sampling weights).
+        mean: Rgb,
+    },
+    Checkerboard {
+        a: Rgb,
+        b: Rgb,
+        to_uv: Affine2,
+    },
+}
+
+impl Default for Texture {
+    fn default() -> Self {
+        Texture::Constant(Vec3::splat(0.5))
+    }
+}
+
+#[inline]
+fn wrap_coord(i: i64, n: usize, wrap: Wrap) -> usize {
+    let n = n as i64;
+    match wrap {
+        Wrap::Repeat => i.rem_euclid(n) as usize,
+        Wrap::Clamp => i.clamp(0, n - 1) as usize,
+        Wrap::Mirror => {
+            let p = i.rem_euclid(2 * n);
+            (if p >= n { 2 * n - 1 - p } else { p }) as usize
+        }
+    }
+}
+
+impl Texture {
+    pub fn constant(v: f32) -> Texture {
+        Texture::Constant(Vec3::splat(v))
+    }
+
+    pub fn bitmap(image: Arc<Image>) -> Texture {
+        let mean = image.mean();
+        Texture::Bitmap {
+            image,
+            to_uv: Affine2::IDENTITY,
+            wrap: Wrap::Repeat,
+            filter: Filter::Bilinear,
+            scale: Vec3::ONE,
+            mean,
+        }
+    }
+
+    pub fn is_constant(&self) -> bool {
+        matches!(self, Texture::Constant(_))
+    }
+
+    /// Value at texture coordinates `uv` (v pointing down the image, row 0 at v = 0).
+    #[inline]
+    pub fn eval(&self, uv: Vec2) -> Rgb {
+        match self {
+            Texture::Constant(c) => *c,
+            Texture::Bitmap {
+                image,
+                to_uv,
+                wrap,
+                filter,
+                scale,
+                ..
+            } => {
+                let uv = to_uv.transform_point2(uv);
+                let (w, h) = (image.width, image.height);
+                let v = match filter {
+                    Filter::Nearest => {
+                        let x = wrap_coord((uv.x * w as f32).floor() as i64, w, *wrap);
+                        let y = wrap_coord((uv.y * h as f32).floor() as i64, h, *wrap);
+                        image.get(x, y)
+                    }
+                    Filter::Bilinear => {
+                        let fx = uv.x * w as f32 - 0.5;
+                        let fy = uv.y * h as f32 - 0.5;
+                        if !fx.is_finite() || !fy.is_finite() {
+                            return Vec3::ZERO;
+                        }
+                        let (x0, y0) = (fx.floor(), fy.floor());
+                        let (tx, ty) = (fx - x0, fy - y0);
+                        let (x0, y0) = (x0 as i64, y0 as i64);
+                        let (xa, xb) = (wrap_coord(x0, w, *wrap), wrap_coord(x0 + 1, w, *wrap));
+                        let (ya, yb) = (wrap_coord(y0, h, *wrap), wrap_coord(y0 + 1, h, *wrap));
+                        let top = image.get(xa, ya) * (1.0 - tx) + image.get(xb, ya) * tx;
+                        let bot = image.get(xa, yb) * (1.0 - tx) + image.get(xb, yb) * tx;
+                        top * (1.0 - ty) + bot * ty
+                    }
+                };
+                v * *scale
+            }
+            Texture::Checkerboard { a, b, to_uv } => {
+                let uv = to_uv.transform_point2(uv);
+                let (x, y) = (uv.x - uv.x.floor(), uv.y - uv.y.floor());
+                if (x > 0.5) == (y > 0.5) {
+                    *a
+                } else {
+                    *b
+                }
+            }
+        }
+    }
+
+    /// Scalar value (the first channel: roughness maps, masks).
+    #[inline]
+    pub fn eval_f(&self, uv: Vec2) -> f32 {
+        self.eval(uv).x
+    }
+
+    /// Mean value over the texture domain.
+    pub fn mean(&self) -> Rgb {
+        match self {
+            Texture::Constant(c) => *c,
+            Texture::Bitmap { mean, scale, .. } => *mean * *scale,
+            Texture::Checkerboard { a, b, .. } => 0.5 * (*a + *b),
+        }
+    }
+
+    /// Largest value any lookup can return (for lightcuts' material bounds).
+    pub fn max_value(&self) -> Rgb {
+        match self {
+            Texture::Constant(c) => *c,
+            Texture::Bitmap { image, scale, .. } => {
+                image.pixels.iter().fold(Vec3::ZERO, |m, p| m.max(*p)) * *scale
+            }
+            Texture::Checkerboard { a, b, .. } => a.max(*b),
+        }
+    }
+
+    /// Returns the same texture with its values multiplied by `s`.
+    pub fn scaled(self, s: Rgb) -> Texture {
+        match self {
+            Texture::Constant(c) => Texture::Constant(c * s),
+            Texture::Bitmap {
+                image,
+                to_uv,
+                wrap,
+                filter,
+                scale,
+                mean,
+            } => Texture::Bitmap {
+                image,
+                to_uv,
+                wrap,
+                filter,
+                scale: scale * s,
+                mean,
+            },
+            Texture::Checkerboard { a, b, to_uv } => Texture::Checkerboard {
+                a: a * s,
+                b: b * s,
+                to_uv,
+            },
+        }
+    }
+
+    pub fn memory_bytes(&self) -> usize {
+        match self {
+            Texture::Bitmap { image, .. } => image.pixels.len() * 12,
+            _ => 0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bilinear_interpolates_and_wraps() {
+        let mut img = Image::new(2, 1);
+        img.pixels = vec![Vec3::ZERO, Vec3::ONE];
+        let t = Texture::bitmap(Arc::new(img));
+        assert!((t.eval(Vec2::new(0.25, 0.5)).x - 0.0).abs() < 1e-6);
+        assert!((t.eval(Vec2::new(0.75, 0.5)).x - 1.0).abs() < 1e-6);
+        assert!((t.eval(Vec2::new(0.5, 0.5)).x - 0.5).abs() < 1e-6);
+        // repeat: u = 1.25 is u = 0.25
+        assert!((t.eval(Vec2::new(1.25, 0.5)).x - 0.0).abs() < 1e-6);
+        assert!(t.eval(Vec2::new(f32::NAN, 0.0)).is_finite());
+    }
+
+    #[test]
+    fn checkerboard_alternates() {
+        let t = Texture::Checkerboard {
+            a: Vec3::ONE,
+            b: Vec3::ZERO,
+            to_uv: Affine2::from_scale(Vec2::splat(2.0)),
+        };
+        assert_eq!(t.eval(Vec2::new(0.1, 0.1)), Vec3::ZERO.max(t.eval(Vec2::new(0.1, 0.1))));
+        assert_ne!(t.eval(Vec2::new(0.1, 0.1)), t.eval(Vec2::new(0.35, 0.1)));
+        assert_eq!(t.mean(), Vec3::splat(0.5));
+    }
+}

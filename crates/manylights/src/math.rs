@@ -1,0 +1,367 @@
+//! Small geometric helpers shared by every stage: orthonormal frames, transforms,
+//! spherical coordinates and robust float tricks.
+
+use glam::{Mat3, Mat4, Vec2, Vec3};
+
+pub use std::f32::consts::{FRAC_1_PI, PI};
+pub const INV_2PI: f32 = 0.5 * FRAC_1_PI;
+pub const INV_4PI: f32 = 0.25 * FRAC_1_PI;
+
+/// Linear RGB radiometric quantity (radiance, reflectance, power, …).
+pub type Rgb = Vec3;
+
+/// Mean of the three channels (the "luminance" Mitsuba uses for sampling weights).
+#[inline]
+pub fn mean(c: Rgb) -> f32 {
+    (c.x + c.y + c.z) * (1.0 / 3.0)
+}
+
+/// Rec. 709 luminance.
+#[inline]
+pub fn luminance(c: Rgb) -> f32 {
+    0.212671 * c.x + 0.715160 * c.y + 0.072169 * c.z
+}
+
+#[inline]
+pub fn sqr(x: f32) -> f32 {
+    x * x
+}
+
+#[inline]
+pub fn safe_sqrt(x: f32) -> f32 {
+    x.max(0.0).sqrt()
+}
+
+#[inline]
+pub fn safe_acos(x: f32) -> f32 {
+    x.clamp(-1.0, 1.0).acos()
+}
+
+/// Orthonormal frame with `n` as its z axis. Local coordinates are what BSDFs work in.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Frame {
+    pub s: Vec3,
+    pub t: Vec3,
+    pub n: Vec3,
+}
+
+impl Frame {
+    /// A frame around a unit normal (Duff et al. 2017, "Building an orthonormal basis, revisited").
+    #[inline]
+    pub fn from_normal(n: Vec3) -> Frame {
+        let sign = 1.0f32.copysign(n.z);
+        let a = -1.0 / (sign + n.z);
+        let b = n.x * n.y * a;
+        let s = Vec3::new(1.0 + sign * n.x * n.x * a, sign * b, -sign * n.x);
+        let t = Vec3::new(b, sign + n.y * n.y * a, -n.y);
+        Frame { s, t, n }
+    }
+
+    /// A frame with `n` as z and `s` projected orthogonal to it as x (for anisotropic BSDFs).
+    #[inline]
+    pub fn from_normal_tangent(n: Vec3, s: Vec3) -> Frame {
+        let s = (s - n * n.dot(s)).normalize_or_zero();
+        if s.length_squared() < 0.5 {
+            return Frame::from_normal(n);
+        }
+        Frame {
+            s,
+            t: n.cross(s),
+            n,
+        }
+    }
+
+    #[inline]
+    pub fn to_local(&self, v: Vec3) -> Vec3 {
+        Vec3::new(v.dot(self.s), v.dot(self.t), v.dot(self.n))
+    }
+
+    #[inline]
+    pub fn to_world(&self, v: Vec3) -> Vec3 {
+        self.s * v.x + self.t * v.y + self.n * v.z
+    }
+}
+
+/// Local-frame trigonometry (z is the normal).
+#[inline]
+pub fn cos_theta(w: Vec3) -> f32 {
+    w.z
+}
+#[inline]
+pub fn cos2_theta(w: Vec3) -> f32 {
+    w.z * w.z
+}
+#[inline]
+pub fn sin2_theta(w: Vec3) -> f32 {
+    (1.0 - w.z * w.z).max(0.0)
+}
+#[inline]
+pub fn tan2_theta(w: Vec3) -> f32 {
+    sin2_theta(w) / cos2_theta(w)
+}
+
+/// Reflect `w` about the local normal (0,0,1).
+#[inline]
+pub fn reflect_local(w: Vec3) -> Vec3 {
+    Vec3::new(-w.x, -w.y, w.z)
+}
+
+/// Reflect `w` about the unit vector `m` (both pointing away from the surface).
+#[inline]
+pub fn reflect(w: Vec3, m: Vec3) -> Vec3 {
+    2.0 * w.dot(m) * m - w
+}
+
+/// Unit direction from spherical angles (theta from +z).
+#[inline]
+pub fn spherical_direction(sin_theta: f32, cos_theta: f32, phi: f32) -> Vec3 {
+    let (sp, cp) = phi.sin_cos();
+    Vec3::new(sin_theta * cp, sin_theta * sp, cos_theta)
+}
+
+/// An affine transform with its inverse and the normal matrix kept beside it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transform {
+    pub m: Mat4,
+    pub inv: Mat4,
+}
+
+impl Default for Transform {
+    fn default() -> Self {
+        Transform::IDENTITY
+    }
+}
+
+impl Transform {
+    pub const IDENTITY: Transform = Transform {
+        m: Mat4::IDENTITY,
+        inv: Mat4::IDENTITY,
+    };
+
+    pub fn new(m: Mat4) -> Transform {
+        Transform {
+            m,
+            inv: m.inverse(),
+        }
+    }
+
+    /// Whether the matrix is finite and invertible (singular transforms are rejected at load).
+    pub fn is_valid(&self) -> bool {
+        self.m.is_finite() && self.inv.is_finite() && self.m.determinant().abs() > 1e-30
+    }
+
+    pub fn then(&self, outer: &Transform) -> Transform {
+        Transform {
+            m: outer.m * self.m,
+            inv: self.inv * outer.inv,
+        }
+    }
+
+    #[inline]
+    pub fn point(&self, p: Vec3) -> Vec3 {
+        self.m.transform_point3(p)
+    }
+
+    #[inline]
+    pub fn vector(&self, v: Vec3) -> Vec3 {
+        self.m.transform_vector3(v)
+    }
+
+    /// Transforms a normal (by the inverse transpose); not normalised.
+    #[inline]
+    pub fn normal(&self, n: Vec3) -> Vec3 {
+        Mat3::from_mat4(self.inv).transpose() * n
+    }
+
+    /// Whether the transform flips orientation (negative determinant).
+    pub fn swaps_handedness(&self) -> bool {
+        Mat3::from_mat4(self.m).determinant() < 0.0
+    }
+
+    pub fn translate(v: Vec3) -> Transform {
+        Transform::new(Mat4::from_translation(v))
+    }
+
+    pub fn scale(v: Vec3) -> Transform {
+        Transform::new(Mat4::from_scale(v))
+    }
+
+    /// Rotation by `angle_deg` degrees about `axis` (right-handed, as Mitsuba and pbrt).
+    pub fn rotate(axis: Vec3, angle_deg: f32) -> Transform {
+        let axis = axis.normalize_or_zero();
+        if axis == Vec3::ZERO {
+            return Transform::IDENTITY;
+        }
+        Transform::new(Mat4::from_axis_angle(axis, angle_deg.to_radians()))
+    }
+
+    /// Mitsuba's `lookat`: camera space has +z forward, +y up and +x to the left.
+    pub fn look_at(origin: Vec3, target: Vec3, up: Vec3) -> Option<Transform> {
+        let dir = (target - origin).normalize_or_zero();
+        if dir == Vec3::ZERO {
+            return None;
+        }
+        let left = up.normalize_or_zero().cross(dir).normalize_or_zero();
+        if left == Vec3::ZERO {
+            return None;
+        }
+        let new_up = dir.cross(left);
+        let m = Mat4::from_cols(
+            left.extend(0.0),
+            new_up.extend(0.0),
+            dir.extend(0.0),
+            origin.extend(1.0),
+        );
+        Some(Transform::new(m))
+    }
+}
+
+/// Axis-aligned box.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bounds3 {
+    pub min: Vec3,
+    pub max: Vec3,
+}
+
+impl Default for Bounds3 {
+    fn default() -> Self {
+        Bounds3::EMPTY
+    }
+}
+
+impl Bounds3 {
+    pub const EMPTY: Bounds3 = Bounds3 {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
+
+    pub fn from_point(p: Vec3) -> Bounds3 {
+        Bounds3 { min: p, max: p }
+    }
+
+    #[inline]
+    pub fn extend(&mut self, p: Vec3) {
+        self.min = self.min.min(p);
+        self.max = self.max.max(p);
+    }
+
+    #[inline]
+    pub fn union(&self, o: &Bounds3) -> Bounds3 {
+        Bounds3 {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.min.x > self.max.x || self.min.y > self.max.y || self.min.z > self.max.z
+    }
+
+    pub fn center(&self) -> Vec3 {
+        0.5 * (self.min + self.max)
+    }
+
+    pub fn diagonal(&self) -> Vec3 {
+        if self.is_empty() {
+            Vec3::ZERO
+        } else {
+            self.max - self.min
+        }
+    }
+
+    /// Centre and radius of a sphere enclosing the box.
+    pub fn bounding_sphere(&self) -> (Vec3, f32) {
+        if self.is_empty() {
+            return (Vec3::ZERO, 0.0);
+        }
+        let c = self.center();
+        (c, (self.max - c).length())
+    }
+
+    pub fn surface_area(&self) -> f32 {
+        let d = self.diagonal();
+        2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
+    }
+
+    /// Squared distance from `p` to the nearest point of the box (0 inside).
+    #[inline]
+    pub fn distance_squared(&self, p: Vec3) -> f32 {
+        let d = (self.min - p).max(p - self.max).max(Vec3::ZERO);
+        d.length_squared()
+    }
+
+    pub fn transformed(&self, t: &Transform) -> Bounds3 {
+        let mut b = Bounds3::EMPTY;
+        if self.is_empty() {
+            return b;
+        }
+        for i in 0..8 {
+            let c = Vec3::new(
+                if i & 1 == 0 { self.min.x } else { self.max.x },
+                if i & 2 == 0 { self.min.y } else { self.max.y },
+                if i & 4 == 0 { self.min.z } else { self.max.z },
+            );
+            b.extend(t.point(c));
+        }
+        b
+    }
+}
+
+/// Direction to (u, v) in [0,1]² on a Mitsuba-style lat-long map (+y up).
+#[inline]
+pub fn latlong_to_dir(uv: Vec2) -> Vec3 {
+    let phi = uv.x * 2.0 * PI;
+    let theta = uv.y * PI;
+    let (st, ct) = theta.sin_cos();
+    let (sp, cp) = phi.sin_cos();
+    Vec3::new(sp * st, ct, -cp * st)
+}
+
+/// Inverse of [`latlong_to_dir`].
+#[inline]
+pub fn dir_to_latlong(d: Vec3) -> Vec2 {
+    let phi = d.x.atan2(-d.z);
+    let phi = if phi < 0.0 { phi + 2.0 * PI } else { phi };
+    let theta = safe_acos(d.y);
+    Vec2::new(phi * INV_2PI, theta * FRAC_1_PI)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_is_orthonormal() {
+        for n in [
+            Vec3::Z,
+            -Vec3::Z,
+            Vec3::X,
+            Vec3::new(0.3, -0.4, 0.866).normalize(),
+            Vec3::new(0.0, 0.0, -0.99999).normalize(),
+        ] {
+            let f = Frame::from_normal(n);
+            assert!((f.s.length() - 1.0).abs() < 1e-5);
+            assert!((f.t.length() - 1.0).abs() < 1e-5);
+            assert!(f.s.dot(f.t).abs() < 1e-5 && f.s.dot(n).abs() < 1e-5);
+            let v = Vec3::new(0.2, 0.5, -0.7);
+            assert!((f.to_world(f.to_local(v)) - v).length() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn latlong_round_trip() {
+        for &(u, v) in &[(0.1f32, 0.2f32), (0.7, 0.9), (0.5, 0.5), (0.99, 0.01)] {
+            let d = latlong_to_dir(Vec2::new(u, v));
+            let uv = dir_to_latlong(d);
+            assert!((uv - Vec2::new(u, v)).length() < 1e-4, "{uv:?} vs {u} {v}");
+        }
+    }
+
+    #[test]
+    fn look_at_is_mitsuba_convention() {
+        let t = Transform::look_at(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y).unwrap();
+        // forward maps to -z, left maps to -x (camera looks down -z with +y up).
+        assert!((t.vector(Vec3::Z) - Vec3::NEG_Z).length() < 1e-6);
+        assert!((t.vector(Vec3::X) - Vec3::NEG_X).length() < 1e-6);
+    }
+}

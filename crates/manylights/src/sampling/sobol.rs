@@ -1,0 +1,244 @@
+//! Owen-scrambled Sobol points, padded by shuffling (Burley 2020, "Practical Hash-based Owen
+//! Scrambling", JCGT 9(4)).
+//!
+//! Each sample draws dimensions four at a time from the first four Sobol dimensions. Every
+//! group of four gets its own seed, which both Owen-scrambles the values and shuffles the
+//! sample index, so that groups are decorrelated from one another while each group keeps
+//! Sobol's (0,2)-sequence stratification in its first two dimensions.
+
+/// Direction numbers for the first four Sobol dimensions (Joe & Kuo), generated at compile time.
+const DIRECTIONS: [[u32; 32]; 4] = directions();
+
+const fn directions() -> [[u32; 32]; 4] {
+    let mut v = [[0u32; 32]; 4];
+    // dimension 0: van der Corput
+    let mut i = 0;
+    while i < 32 {
+        v[0][i] = 1u32 << (31 - i);
+        i += 1;
+    }
+    // (degree s, coefficients a, initial m) of the primitive polynomials for dimensions 1..3
+    let params: [(usize, u32, [u32; 3]); 3] = [(1, 0, [1, 0, 0]), (2, 1, [1, 3, 0]), (3, 1, [1, 3, 1])];
+    let mut d = 0;
+    while d < 3 {
+        let (s, a, m) = params[d];
+        let mut k = 0;
+        while k < 32 {
+            if k < s {
+                v[d + 1][k] = m[k] << (31 - k);
+            } else {
+                let mut x = v[d + 1][k - s] ^ (v[d + 1][k - s] >> s);
+                let mut j = 1;
+                while j < s {
+                    if (a >> (s - 1 - j)) & 1 == 1 {
+                        x ^= v[d + 1][k - j];
+                    }
+                    j += 1;
+                }
+                v[d + 1][k] = x;
+            }
+            k += 1;
+        }
+        d += 1;
+    }
+    v
+}
+
+/// Unscrambled Sobol value of `index` in dimension `dim` (< 4), as 32 fixed-point bits.
+#[inline]
+pub fn sobol_u32(mut index: u32, dim: usize) -> u32 {
+    let dirs = &DIRECTIONS[dim];
+    let mut x = 0u32;
+    let mut bit = 0;
+    while index != 0 {
+        if index & 1 != 0 {
+            x ^= dirs[bit];
+        }
+        index >>= 1;
+        bit += 1;
+    }
+    x
+}
+
+#[inline]
+fn laine_karras_permutation(mut x: u32, seed: u32) -> u32 {
+    x = x.wrapping_add(seed);
+    x ^= x.wrapping_mul(0x6c50_b47c);
+    x ^= x.wrapping_mul(0xb82f_1e52);
+    x ^= x.wrapping_mul(0xc7af_e638);
+    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x
+}
+
+/// Nested uniform (Owen) scramble of 32 fixed-point bits.
+#[inline]
+pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
+    laine_karras_permutation(x.reverse_bits(), seed).reverse_bits()
+}
+
+#[inline]
+fn hash_combine(seed: u32, v: u32) -> u32 {
+    seed ^ (v
+        .wrapping_add(seed << 6)
+        .wrapping_add(seed >> 2)
+        .wrapping_add(0x9e37_79b9))
+}
+
+#[inline]
+fn hash_u32(mut x: u32) -> u32 {
+    // lowbias32 (Wellons)
+    x ^= x >> 16;
+    x = x.wrapping_mul(0x7feb_352d);
+    x ^= x >> 15;
+    x = x.wrapping_mul(0x846c_a68b);
+    x ^ (x >> 16)
+}
+
+/// Four shuffled, Owen-scrambled Sobol dimensions of sample `index` for a given `seed`.
+#[inline]
+pub fn sobol4(index: u32, seed: u32) -> [f32; 4] {
+    let shuffled = nested_uniform_scramble(index, seed);
+    let mut out = [0.0f32; 4];
+    for (d, o) in out.iter_mut().enumerate() {
+        let x = nested_uniform_scramble(sobol_u32(shuffled, d), hash_combine(seed, d as u32));
+        *o = crate::sampling::rng::u32_to_unit(x);
+    }
+    out
+}
+
+/// Per-sample source of well-distributed numbers.
+///
+/// The integrator positions the stream with [`Sampler::set_dimension`] at fixed offsets (the
+/// camera uses dimensions 0–3, bounce `k` a fixed block after it), so that the same dimension
+/// is used for the same decision in every sample of a pixel.
+#[derive(Clone, Debug)]
+pub struct Sampler {
+    kind: SamplerKind,
+    pixel_seed: u32,
+    index: u32,
+    dim: u32,
+    cache: [f32; 4],
+    cache_set: u32,
+    rng: crate::sampling::rng::Pcg32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SamplerKind {
+    /// Owen-scrambled Sobol (default).
+    Sobol,
+    /// Independent uniform random numbers (PCG32), for comparisons.
+    Independent,
+}
+
+impl Sampler {
+    pub fn new(kind: SamplerKind) -> Sampler {
+        Sampler {
+            kind,
+            pixel_seed: 0,
+            index: 0,
+            dim: 0,
+            cache: [0.0; 4],
+            cache_set: u32::MAX,
+            rng: crate::sampling::rng::Pcg32::new(0, 0),
+        }
+    }
+
+    /// Starts sample `index` of the pixel (or other stream) identified by `stream` under `seed`.
+    pub fn start(&mut self, seed: u64, stream: u64, index: u32) {
+        let h = crate::sampling::rng::hash3(seed, stream, 0x5eed);
+        self.pixel_seed = h as u32;
+        self.index = index;
+        self.dim = 0;
+        self.cache_set = u32::MAX;
+        if self.kind == SamplerKind::Independent {
+            self.rng = crate::sampling::rng::Pcg32::new(h, index as u64);
+        }
+    }
+
+    /// Jumps to dimension `d` of the current sample.
+    #[inline]
+    pub fn set_dimension(&mut self, d: u32) {
+        self.dim = d;
+    }
+
+    #[inline]
+    pub fn next_1d(&mut self) -> f32 {
+        match self.kind {
+            SamplerKind::Independent => self.rng.next_f32(),
+            SamplerKind::Sobol => {
+                let set = self.dim >> 2;
+                if set != self.cache_set {
+                    self.cache = sobol4(self.index, hash_u32(self.pixel_seed ^ hash_u32(set)));
+                    self.cache_set = set;
+                }
+                let v = self.cache[(self.dim & 3) as usize];
+                self.dim += 1;
+                v
+            }
+        }
+    }
+
+    #[inline]
+    pub fn next_2d(&mut self) -> glam::Vec2 {
+        // keep pairs inside one group of four so both come from the stratified dimensions
+        if self.kind == SamplerKind::Sobol && self.dim & 1 == 1 {
+            self.dim += 1;
+        }
+        let x = self.next_1d();
+        let y = self.next_1d();
+        glam::Vec2::new(x, y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_dimensions_match_sobol() {
+        let d1: Vec<f32> = (0..8).map(|i| sobol_u32(i, 1) as f32 / 4294967296.0).collect();
+        assert_eq!(d1, vec![0.0, 0.5, 0.75, 0.25, 0.625, 0.125, 0.375, 0.875]);
+        let d2: Vec<f32> = (0..5).map(|i| sobol_u32(i, 2) as f32 / 4294967296.0).collect();
+        assert_eq!(d2, vec![0.0, 0.5, 0.75, 0.25, 0.375]);
+    }
+
+    /// Every dyadic elementary interval of area 1/N holds exactly one point (the (0,2) property
+    /// of dimensions 0 and 1) — and scrambling must keep it.
+    #[test]
+    fn scrambled_pairs_are_0_2_nets() {
+        for seed in [1u32, 77, 123456] {
+            for log_n in [4u32, 6] {
+                let n = 1u32 << log_n;
+                let pts: Vec<[f32; 4]> = (0..n).map(|i| sobol4(i, seed)).collect();
+                for log_x in 0..=log_n {
+                    let (nx, ny) = (1u32 << log_x, 1u32 << (log_n - log_x));
+                    let mut count = vec![0u32; (nx * ny) as usize];
+                    for p in &pts {
+                        let cx = (p[0] * nx as f32) as u32;
+                        let cy = (p[1] * ny as f32) as u32;
+                        count[(cy * nx + cx) as usize] += 1;
+                    }
+                    assert!(count.iter().all(|&c| c == 1), "seed {seed} n {n} nx {nx}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn values_are_in_unit_interval_and_uniform() {
+        let mut s = Sampler::new(SamplerKind::Sobol);
+        let mut sum = 0.0f64;
+        let n = 4096;
+        for i in 0..n {
+            s.start(7, 3, i);
+            for d in 0..20 {
+                s.set_dimension(d);
+                let v = s.next_1d();
+                assert!((0.0..1.0).contains(&v));
+                sum += v as f64;
+            }
+        }
+        let m = sum / (n as f64 * 20.0);
+        assert!((m - 0.5).abs() < 0.01, "{m}");
+    }
+}
