@@ -9,3 +9,4 @@ pub mod sampling;
 pub mod geometry;
 pub mod image;
 pub mod material;
+pub mod light;

@@ -1,0 +1,529 @@
+//! Emitters. Every light can be sampled from a reference point (`sample_li` with `pdf_li`
+//! beside it), evaluated when a ray finds it (`le`), sampled as a source of light particles
+//! (`sample_le`, for virtual light generation), and summarised for light selection (`power`,
+//! `bounds`).
+//!
+//! | light | Mitsuba plugin | parameters (units) |
+//! |---|---|---|
+//! | `Triangle` | `area` on any shape | radiance (W m⁻² sr⁻¹, texture); one triangle per light |
+//! | `Point` | `point` | intensity (W sr⁻¹), position |
+//! | `Spot` | `spot` | intensity, cutoff_angle, beam_width (degrees), to_world |
+//! | `Directional` | `directional` | irradiance (W m⁻²), direction |
+//! | `Envmap` | `envmap` | filename (lat-long EXR/HDR), scale, to_world |
+//! | `Constant` | `constant` | radiance |
+
+pub mod envmap;
+pub mod sampler;
+
+pub use envmap::Envmap;
+pub use sampler::{LightBounds, LightSampler};
+
+use crate::geometry::{offset_point, LightId};
+use crate::material::Texture;
+use crate::math::{Bounds3, Frame, Rgb, PI};
+use crate::sampling::warp;
+use glam::{Vec2, Vec3};
+
+/// Emission of a diffuse area light, shared by the triangles of one emitting shape.
+#[derive(Clone, Debug)]
+pub struct AreaEmission {
+    pub radiance: Texture,
+    /// Emits from both faces (pbrt `twosided`; glTF double-sided emissive meshes).
+    pub two_sided: bool,
+}
+
+/// Where light arrives: the shading point and its normal (zero in media / for no normal).
+#[derive(Clone, Copy, Debug)]
+pub struct LightCtx {
+    pub p: Vec3,
+    pub n: Vec3,
+}
+
+/// A sampled connection from a reference point to a light.
+#[derive(Clone, Copy, Debug)]
+pub struct LightSample {
+    /// Unit direction from the reference point towards the light.
+    pub wi: Vec3,
+    /// Point on the light (pushed off its surface), or far away for infinite lights.
+    pub p: Vec3,
+    pub dist: f32,
+    /// Radiance (or intensity / d², irradiance) arriving along `wi`.
+    pub li: Rgb,
+    /// Solid-angle density (1 for delta lights).
+    pub pdf: f32,
+    pub delta: bool,
+}
+
+/// A sampled light particle leaving an emitter.
+#[derive(Clone, Copy, Debug)]
+pub struct EmissionSample {
+    pub p: Vec3,
+    pub dir: Vec3,
+    /// Surface normal at `p` (zero for points and infinite lights).
+    pub n: Vec3,
+    /// Flux weight: Le·cos / (pdf_pos·pdf_dir) (W).
+    pub weight: Rgb,
+    /// Offset of `p` along `n` for spawning rays.
+    pub offset: f32,
+}
+
+#[derive(Clone, Debug)]
+pub enum Light {
+    Triangle {
+        v: [Vec3; 3],
+        uv: [Vec2; 3],
+        /// Unit geometric normal (the emitting side unless two-sided).
+        n: Vec3,
+        area: f32,
+        emission: u32,
+    },
+    Point {
+        p: Vec3,
+        intensity: Rgb,
+    },
+    Spot {
+        p: Vec3,
+        frame: Frame,
+        intensity: Rgb,
+        cos_cutoff: f32,
+        cutoff: f32,
+        beam_width: f32,
+    },
+    Directional {
+        /// Direction light travels in.
+        dir: Vec3,
+        irradiance: Rgb,
+    },
+    Envmap(Box<Envmap>),
+    Constant {
+        radiance: Rgb,
+    },
+}
+
+/// Everything the integrators need to know about emitters.
+#[derive(Clone, Debug, Default)]
+pub struct Lights {
+    pub lights: Vec<Light>,
+    pub emissions: Vec<AreaEmission>,
+    /// Lights at infinity (environment, sky, sun), which rays that escape see.
+    pub infinite: Vec<LightId>,
+    pub sampler: LightSampler,
+    /// Scene bounding sphere, for directional emission and infinite-light powers.
+    pub scene_center: Vec3,
+    pub scene_radius: f32,
+}
+
+impl Light {
+    pub fn is_infinite(&self) -> bool {
+        matches!(self, Light::Directional { .. } | Light::Envmap(_) | Light::Constant { .. })
+    }
+
+    pub fn is_delta(&self) -> bool {
+        matches!(self, Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. })
+    }
+
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Light::Triangle { .. } => "area",
+            Light::Point { .. } => "point",
+            Light::Spot { .. } => "spot",
+            Light::Directional { .. } => "directional",
+            Light::Envmap(_) => "envmap",
+            Light::Constant { .. } => "constant",
+        }
+    }
+}
+
+#[inline]
+fn spot_falloff(cos_t: f32, cos_cutoff: f32, cutoff: f32, beam_width: f32) -> f32 {
+    // Mitsuba's linear-in-angle transition between beam_width and cutoff_angle
+    if cos_t <= cos_cutoff {
+        return 0.0;
+    }
+    let angle = cos_t.clamp(-1.0, 1.0).acos();
+    if angle <= beam_width || cutoff <= beam_width {
+        1.0
+    } else {
+        (cutoff - angle) / (cutoff - beam_width)
+    }
+}
+
+impl Lights {
+    pub fn len(&self) -> usize {
+        self.lights.len()
+    }
+
+    /// (Re)builds the light-selection structure for the current lights.
+    pub fn rebuild_sampler(&mut self, kind: sampler::LightSamplerKind) {
+        let n = self.lights.len();
+        let ids = (0..n).map(|i| LightId(i as u32));
+        let bounds: Vec<Option<LightBounds>> = ids.clone().map(|id| self.bounds(id)).collect();
+        let powers: Vec<f32> = ids.map(|id| crate::math::luminance(self.power(id)).max(0.0)).collect();
+        self.infinite = (0..n)
+            .filter(|&i| self.lights[i].is_infinite())
+            .map(|i| LightId(i as u32))
+            .collect();
+        self.sampler = LightSampler::new(kind, &bounds, &powers);
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.lights.is_empty()
+    }
+
+    #[inline]
+    pub fn get(&self, id: LightId) -> &Light {
+        &self.lights[id.0 as usize]
+    }
+
+    #[inline]
+    fn triangle_le(&self, emission: u32, uv: [Vec2; 3], b: Vec2, n: Vec3, w: Vec3) -> Rgb {
+        let e = &self.emissions[emission as usize];
+        if !e.two_sided && n.dot(w) <= 0.0 {
+            return Vec3::ZERO;
+        }
+        let uvp = uv[0] * (1.0 - b.x - b.y) + uv[1] * b.x + uv[2] * b.y;
+        e.radiance.eval(uvp)
+    }
+
+    /// Radiance emitted by area light `id` at barycentrics `b` towards `w`.
+    #[inline]
+    pub fn le_area(&self, id: LightId, b: Vec2, w: Vec3) -> Rgb {
+        match self.get(id) {
+            Light::Triangle {
+                uv, n, emission, ..
+            } => self.triangle_le(*emission, *uv, b, *n, w),
+            _ => Vec3::ZERO,
+        }
+    }
+
+    /// Radiance arriving along a ray that escaped the scene in direction `d`, from all
+    /// infinite lights.
+    pub fn le_escaped(&self, d: Vec3) -> Rgb {
+        let mut l = Vec3::ZERO;
+        for id in &self.infinite {
+            l += match self.get(*id) {
+                Light::Envmap(e) => e.eval(d),
+                Light::Constant { radiance } => *radiance,
+                _ => Vec3::ZERO,
+            };
+        }
+        l
+    }
+
+    /// Samples a point/direction on light `id` as seen from `ctx`.
+    pub fn sample_li(&self, id: LightId, ctx: &LightCtx, u: Vec2) -> Option<LightSample> {
+        match self.get(id) {
+            Light::Triangle {
+                v,
+                uv,
+                n,
+                area,
+                emission,
+            } => {
+                let b = warp::square_to_triangle(u);
+                let p = v[0] * (1.0 - b.x - b.y) + v[1] * b.x + v[2] * b.y;
+                let to = p - ctx.p;
+                let d2 = to.length_squared();
+                if d2 <= 0.0 {
+                    return None;
+                }
+                let dist = d2.sqrt();
+                let wi = to / dist;
+                let cos_l = n.dot(-wi);
+                let le = self.triangle_le(*emission, *uv, b, *n, -wi);
+                if le == Vec3::ZERO || cos_l == 0.0 {
+                    return None;
+                }
+                let pdf = d2 / (cos_l.abs() * area);
+                let offset = crate::geometry::interpolation_offset(*n, [1.0 - b.x - b.y, b.x, b.y], *v);
+                Some(LightSample {
+                    wi,
+                    p: offset_point(p, *n, offset, ctx.p),
+                    dist,
+                    li: le,
+                    pdf,
+                    delta: false,
+                })
+            }
+            Light::Point { p, intensity } => {
+                let to = *p - ctx.p;
+                let d2 = to.length_squared();
+                if d2 <= 0.0 {
+                    return None;
+                }
+                let dist = d2.sqrt();
+                Some(LightSample {
+                    wi: to / dist,
+                    p: *p,
+                    dist,
+                    li: *intensity / d2,
+                    pdf: 1.0,
+                    delta: true,
+                })
+            }
+            Light::Spot {
+                p,
+                frame,
+                intensity,
+                cos_cutoff,
+                cutoff,
+                beam_width,
+            } => {
+                let to = *p - ctx.p;
+                let d2 = to.length_squared();
+                if d2 <= 0.0 {
+                    return None;
+                }
+                let dist = d2.sqrt();
+                let wi = to / dist;
+                let f = spot_falloff(frame.n.dot(-wi), *cos_cutoff, *cutoff, *beam_width);
+                if f == 0.0 {
+                    return None;
+                }
+                Some(LightSample {
+                    wi,
+                    p: *p,
+                    dist,
+                    li: *intensity * (f / d2),
+                    pdf: 1.0,
+                    delta: true,
+                })
+            }
+            Light::Directional { dir, irradiance } => {
+                let dist = 2.0 * self.scene_radius.max(1e-3) + (ctx.p - self.scene_center).length();
+                Some(LightSample {
+                    wi: -*dir,
+                    p: ctx.p - *dir * dist,
+                    dist,
+                    li: *irradiance,
+                    pdf: 1.0,
+                    delta: true,
+                })
+            }
+            Light::Envmap(e) => {
+                let (wi, pdf, li) = e.sample(u)?;
+                let dist = 2.0 * self.scene_radius.max(1e-3) + (ctx.p - self.scene_center).length();
+                Some(LightSample {
+                    wi,
+                    p: ctx.p + wi * dist,
+                    dist,
+                    li,
+                    pdf,
+                    delta: false,
+                })
+            }
+            Light::Constant { radiance } => {
+                let wi = warp::square_to_uniform_sphere(u);
+                let dist = 2.0 * self.scene_radius.max(1e-3) + (ctx.p - self.scene_center).length();
+                Some(LightSample {
+                    wi,
+                    p: ctx.p + wi * dist,
+                    dist,
+                    li: *radiance,
+                    pdf: warp::uniform_sphere_pdf(),
+                    delta: false,
+                })
+            }
+        }
+    }
+
+    /// Solid-angle density of `sample_li` for light `id` producing direction `wi` from
+    /// `ctx`, hitting the light at point `p_light` (area lights) — for MIS.
+    pub fn pdf_li(&self, id: LightId, ctx: &LightCtx, wi: Vec3, p_light: Vec3) -> f32 {
+        match self.get(id) {
+            Light::Triangle { n, area, .. } => {
+                let d2 = (p_light - ctx.p).length_squared();
+                let cos_l = n.dot(wi).abs();
+                if cos_l == 0.0 {
+                    0.0
+                } else {
+                    d2 / (cos_l * area)
+                }
+            }
+            Light::Envmap(e) => e.pdf(wi),
+            Light::Constant { .. } => warp::uniform_sphere_pdf(),
+            _ => 0.0,
+        }
+    }
+
+    /// Emitted power (W per channel).
+    pub fn power(&self, id: LightId) -> Rgb {
+        let r = self.scene_radius.max(1e-3);
+        match self.get(id) {
+            Light::Triangle { area, emission, .. } => {
+                let e = &self.emissions[*emission as usize];
+                e.radiance.mean() * (*area * PI * if e.two_sided { 2.0 } else { 1.0 })
+            }
+            Light::Point { intensity, .. } => *intensity * (4.0 * PI),
+            Light::Spot {
+                intensity,
+                cos_cutoff,
+                beam_width,
+                ..
+            } => {
+                let cos_beam = beam_width.cos();
+                *intensity * (2.0 * PI * ((1.0 - cos_beam) + 0.5 * (cos_beam - cos_cutoff)))
+            }
+            Light::Directional { irradiance, .. } => *irradiance * (PI * r * r),
+            Light::Envmap(e) => e.mean_radiance() * (4.0 * PI * PI * r * r),
+            Light::Constant { radiance } => *radiance * (4.0 * PI * PI * r * r),
+        }
+    }
+
+    /// Bounds for light-BVH selection (None for infinite lights).
+    pub fn bounds(&self, id: LightId) -> Option<LightBounds> {
+        let phi = crate::math::luminance(self.power(id)).max(0.0);
+        match self.get(id) {
+            Light::Triangle { v, n, emission, .. } => {
+                let mut b = Bounds3::from_point(v[0]);
+                b.extend(v[1]);
+                b.extend(v[2]);
+                Some(LightBounds {
+                    bounds: b,
+                    w: *n,
+                    phi,
+                    cos_theta_o: 1.0,
+                    cos_theta_e: 0.0,
+                    two_sided: self.emissions[*emission as usize].two_sided,
+                })
+            }
+            Light::Point { p, .. } => Some(LightBounds {
+                bounds: Bounds3::from_point(*p),
+                w: Vec3::Z,
+                phi,
+                cos_theta_o: -1.0,
+                cos_theta_e: 0.0,
+                two_sided: false,
+            }),
+            Light::Spot {
+                p,
+                frame,
+                cos_cutoff,
+                beam_width,
+                ..
+            } => {
+                let cos_beam = beam_width.cos();
+                let theta_e = cos_cutoff.acos() - *beam_width;
+                Some(LightBounds {
+                    bounds: Bounds3::from_point(*p),
+                    w: frame.n,
+                    phi,
+                    cos_theta_o: cos_beam,
+                    cos_theta_e: theta_e.max(0.0).cos(),
+                    two_sided: false,
+                })
+            }
+            _ => None,
+        }
+    }
+
+    /// Samples a light particle leaving light `id` (position from `u_pos`, direction from
+    /// `u_dir`), for virtual light generation.
+    pub fn sample_le(&self, id: LightId, u_pos: Vec2, u_dir: Vec2) -> Option<EmissionSample> {
+        match self.get(id) {
+            Light::Triangle {
+                v,
+                uv,
+                n,
+                area,
+                emission,
+            } => {
+                let b = warp::square_to_triangle(u_pos);
+                let p = v[0] * (1.0 - b.x - b.y) + v[1] * b.x + v[2] * b.y;
+                let e = &self.emissions[*emission as usize];
+                let mut u = u_dir;
+                let mut side = 1.0;
+                let mut dir_pdf_scale = 1.0;
+                if e.two_sided {
+                    // pick a face with the first coordinate, then reuse it
+                    if u.x < 0.5 {
+                        u.x *= 2.0;
+                    } else {
+                        u.x = (u.x - 0.5) * 2.0;
+                        side = -1.0;
+                    }
+                    dir_pdf_scale = 0.5;
+                }
+                let ns = *n * side;
+                let local = warp::square_to_cosine_hemisphere(u);
+                let dir = Frame::from_normal(ns).to_world(local);
+                let le = self.triangle_le(*emission, *uv, b, ns, dir);
+                // weight = Le cos / (pdf_A · pdf_ω) = Le · area · π (/ 0.5 for two faces)
+                let weight = le * (*area * PI / dir_pdf_scale);
+                let offset = crate::geometry::interpolation_offset(ns, [1.0 - b.x - b.y, b.x, b.y], *v);
+                Some(EmissionSample {
+                    p,
+                    dir,
+                    n: ns,
+                    weight,
+                    offset,
+                })
+            }
+            Light::Point { p, intensity } => Some(EmissionSample {
+                p: *p,
+                dir: warp::square_to_uniform_sphere(u_dir),
+                n: Vec3::ZERO,
+                weight: *intensity * (4.0 * PI),
+                offset: 0.0,
+            }),
+            Light::Spot {
+                p,
+                frame,
+                intensity,
+                cos_cutoff,
+                cutoff,
+                beam_width,
+            } => {
+                let local = warp::square_to_uniform_cone(u_dir, *cos_cutoff);
+                let f = spot_falloff(local.z, *cos_cutoff, *cutoff, *beam_width);
+                Some(EmissionSample {
+                    p: *p,
+                    dir: frame.to_world(local),
+                    n: Vec3::ZERO,
+                    weight: *intensity * (f / warp::uniform_cone_pdf(*cos_cutoff)),
+                    offset: 0.0,
+                })
+            }
+            Light::Directional { dir, irradiance } => {
+                let r = self.scene_radius.max(1e-3);
+                let f = Frame::from_normal(*dir);
+                let d = warp::square_to_disk_concentric(u_pos) * r;
+                let p = self.scene_center + f.to_world(Vec3::new(d.x, d.y, 0.0)) - *dir * r;
+                Some(EmissionSample {
+                    p,
+                    dir: *dir,
+                    n: Vec3::ZERO,
+                    weight: *irradiance * (PI * r * r),
+                    offset: 0.0,
+                })
+            }
+            Light::Envmap(_) | Light::Constant { .. } => {
+                let r = self.scene_radius.max(1e-3);
+                let (wi, pdf_dir, li) = match self.get(id) {
+                    Light::Envmap(e) => e.sample(u_dir)?,
+                    Light::Constant { radiance } => (
+                        warp::square_to_uniform_sphere(u_dir),
+                        warp::uniform_sphere_pdf(),
+                        *radiance,
+                    ),
+                    _ => unreachable!(),
+                };
+                // particles travel along -wi, from a disk tangent to the bounding sphere
+                let dir = -wi;
+                let f = Frame::from_normal(dir);
+                let d = warp::square_to_disk_concentric(u_pos) * r;
+                let p = self.scene_center + f.to_world(Vec3::new(d.x, d.y, 0.0)) - dir * r;
+                Some(EmissionSample {
+                    p,
+                    dir,
+                    n: Vec3::ZERO,
+                    weight: li * (PI * r * r / pdf_dir),
+                    offset: 0.0,
+                })
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,219 @@
+//! Chi-square tests of every light's `sample_li` against `pdf_li`, of the light samplers'
+//! choices against their pmfs, and flux conservation of `sample_le`.
+
+use super::*;
+use crate::math::Transform;
+use crate::sampling::chi2::{chi2_discrete, chi2_sphere};
+use crate::sampling::Pcg32;
+use sampler::LightSamplerKind;
+use std::sync::Arc;
+
+fn test_lights() -> Lights {
+    let mut env = crate::image::Image::new(32, 16);
+    for y in 0..16 {
+        for x in 0..32 {
+            let v = if (4..7).contains(&x) && (3..6).contains(&y) { 50.0 } else { 0.2 + 0.05 * x as f32 };
+            env.set(x, y, Vec3::new(v, v * 0.5, v * 0.25));
+        }
+    }
+    let lights = vec![
+        Light::Triangle {
+            v: [Vec3::new(-1.0, 2.0, -1.0), Vec3::new(1.0, 2.0, -1.0), Vec3::new(0.0, 2.0, 1.0)],
+            uv: [Vec2::ZERO, Vec2::X, Vec2::Y],
+            n: Vec3::NEG_Y,
+            area: 2.0,
+            emission: 0,
+        },
+        Light::Triangle {
+            v: [Vec3::new(2.0, 0.0, 0.0), Vec3::new(2.0, 1.0, 0.0), Vec3::new(2.0, 0.0, 1.0)],
+            uv: [Vec2::ZERO, Vec2::X, Vec2::Y],
+            n: Vec3::X,
+            area: 0.5,
+            emission: 1,
+        },
+        Light::Point {
+            p: Vec3::new(0.0, 1.0, 0.0),
+            intensity: Vec3::splat(3.0),
+        },
+        Light::Spot {
+            p: Vec3::new(0.0, 3.0, 0.0),
+            frame: crate::math::Frame::from_normal(Vec3::NEG_Y),
+            intensity: Vec3::splat(10.0),
+            cos_cutoff: 30f32.to_radians().cos(),
+            cutoff: 30f32.to_radians(),
+            beam_width: 20f32.to_radians(),
+        },
+        Light::Directional {
+            dir: Vec3::new(0.3, -1.0, 0.2).normalize(),
+            irradiance: Vec3::splat(2.0),
+        },
+        Light::Envmap(Box::new(Envmap::new(
+            Arc::new(env),
+            Transform::rotate(Vec3::Y, 30.0),
+            1.0,
+        ))),
+        Light::Constant {
+            radiance: Vec3::splat(0.5),
+        },
+    ];
+    let mut l = Lights {
+        lights,
+        emissions: vec![
+            AreaEmission {
+                radiance: Texture::Constant(Vec3::new(5.0, 4.0, 3.0)),
+                two_sided: false,
+            },
+            AreaEmission {
+                radiance: Texture::Constant(Vec3::new(1.0, 1.0, 1.0)),
+                two_sided: true,
+            },
+        ],
+        infinite: vec![LightId(4), LightId(5), LightId(6)],
+        sampler: LightSampler::default(),
+        scene_center: Vec3::ZERO,
+        scene_radius: 3.0,
+    };
+    l.rebuild_sampler(LightSamplerKind::Bvh);
+    l
+}
+
+#[test]
+fn sample_li_matches_pdf_li() {
+    let lights = test_lights();
+    let ctx = LightCtx {
+        p: Vec3::new(0.1, 0.2, 0.3),
+        n: Vec3::ZERO,
+    };
+    for (i, l) in lights.lights.iter().enumerate() {
+        if l.is_delta() {
+            continue;
+        }
+        let id = LightId(i as u32);
+        let mut rng = Pcg32::new(3, i as u64);
+        // pdf_li needs the point on the light: trace the direction to the triangle's plane
+        let hit_point = |wi: Vec3| -> Option<Vec3> {
+            match l {
+                Light::Triangle { v, n, .. } => {
+                    let denom = n.dot(wi);
+                    if denom == 0.0 {
+                        return None;
+                    }
+                    let t = n.dot(v[0] - ctx.p) / denom;
+                    if t <= 0.0 {
+                        return None;
+                    }
+                    let p = ctx.p + wi * t;
+                    // inside the triangle?
+                    let (e0, e1, e2) = (v[1] - v[0], v[2] - v[1], v[0] - v[2]);
+                    let inside = [(e0, v[0]), (e1, v[1]), (e2, v[2])]
+                        .iter()
+                        .all(|(e, a)| e.cross(p - *a).dot(*n) >= 0.0);
+                    inside.then_some(p)
+                }
+                _ => Some(ctx.p + wi * 100.0),
+            }
+        };
+        let r = chi2_sphere(
+            16,
+            300_000,
+            |_| lights.sample_li(id, &ctx, Vec2::new(rng.next_f32(), rng.next_f32())).map(|s| s.wi),
+            |wi| match hit_point(wi) {
+                Some(p) => lights.pdf_li(id, &ctx, wi, p) as f64,
+                None => 0.0,
+            },
+        );
+        assert!(r.p_value > 1e-4, "light {i} ({}): {r:?}", l.type_name());
+    }
+}
+
+#[test]
+fn light_samplers_match_their_pmfs() {
+    for kind in [LightSamplerKind::Bvh, LightSamplerKind::Power, LightSamplerKind::Uniform] {
+        let mut lights = test_lights();
+        // add many small emitters so the BVH has depth
+        for k in 0..200 {
+            let x = (k % 20) as f32 * 0.2 - 2.0;
+            let z = (k / 20) as f32 * 0.2 - 1.0;
+            lights.lights.push(Light::Triangle {
+                v: [Vec3::new(x, 2.5, z), Vec3::new(x + 0.1, 2.5, z), Vec3::new(x, 2.5, z + 0.1)],
+                uv: [Vec2::ZERO; 3],
+                n: if k % 3 == 0 { Vec3::Y } else { Vec3::NEG_Y },
+                area: 0.005,
+                emission: (k % 2) as u32,
+            });
+        }
+        lights.rebuild_sampler(kind);
+        let n = lights.len();
+        for (p, nrm) in [
+            (Vec3::new(0.1, 0.2, 0.3), Vec3::Y),
+            (Vec3::new(-1.5, 2.4, 0.0), Vec3::ZERO),
+            (Vec3::new(1.9, 0.5, 0.5), Vec3::NEG_X),
+        ] {
+            let ctx = LightCtx { p, n: nrm };
+            let total: f64 = (0..n).map(|i| lights.sampler.pmf(&ctx, LightId(i as u32)) as f64).sum();
+            assert!((total - 1.0).abs() < 1e-3, "{kind:?}: pmfs sum to {total}");
+            let mut rng = Pcg32::new(8, 1);
+            let pv = chi2_discrete(
+                n,
+                400_000,
+                |_| lights.sampler.sample(&ctx, rng.next_f32()).map_or(0, |(id, pmf)| {
+                    let expect = lights.sampler.pmf(&ctx, id);
+                    assert!((pmf - expect).abs() <= 1e-4 * expect.max(1e-3), "{pmf} vs {expect}");
+                    id.0 as usize
+                }),
+                |i| lights.sampler.pmf(&ctx, LightId(i as u32)) as f64,
+            );
+            assert!(pv > 1e-4, "{kind:?} at {p:?}: p = {pv}");
+        }
+    }
+}
+
+/// A light BVH must never give zero probability to a light that illuminates the point.
+#[test]
+fn bvh_importance_is_conservative() {
+    let lights = test_lights();
+    let mut rng = Pcg32::new(4, 4);
+    for _ in 0..2000 {
+        let p = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * 6.0;
+        let ctx = LightCtx { p, n: Vec3::ZERO };
+        for (i, l) in lights.lights.iter().enumerate() {
+            let id = LightId(i as u32);
+            if l.is_infinite() {
+                continue;
+            }
+            let s = lights.sample_li(id, &ctx, Vec2::new(rng.next_f32(), rng.next_f32()));
+            if let Some(s) = s {
+                if s.li.max_element() > 0.0 {
+                    assert!(lights.sampler.pmf(&ctx, id) > 0.0, "light {i} unreachable from {p:?}");
+                }
+            }
+        }
+    }
+}
+
+/// E[sample_le weight] equals the light's power: the particles carry all emitted flux.
+#[test]
+fn emission_sampling_conserves_flux() {
+    let lights = test_lights();
+    for (i, l) in lights.lights.iter().enumerate() {
+        let id = LightId(i as u32);
+        let mut rng = Pcg32::new(6, i as u64);
+        let n = 200_000;
+        let mut acc = glam::DVec3::ZERO;
+        for _ in 0..n {
+            if let Some(e) = lights.sample_le(
+                id,
+                Vec2::new(rng.next_f32(), rng.next_f32()),
+                Vec2::new(rng.next_f32(), rng.next_f32()),
+            ) {
+                acc += e.weight.as_dvec3();
+            }
+        }
+        let est = acc / n as f64;
+        let power = lights.power(id).as_dvec3();
+        let rel = ((est - power) / power).abs().max_element();
+        // the spot's power formula is approximate (pbrt's smoothstep form): 5%
+        let tol = if matches!(l, Light::Spot { .. }) { 0.05 } else { 0.01 };
+        assert!(rel < tol, "light {i} ({}): flux {est:?} vs power {power:?}", l.type_name());
+    }
+}
