@@ -1,1 +1,331 @@
-fn main(){}
+//! `manylights`: render scenes, compare images, inspect scenes, run benchmarks.
+
+mod bench;
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use manylights::image::{self, Image};
+use manylights::render::{self, Integrator, RenderSettings};
+use manylights::scene::{self, LoadOptions, SceneDesc};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+#[derive(Parser)]
+#[command(
+    name = "manylights",
+    version,
+    about = "A physically based renderer built on many-light methods",
+    long_about = "A physically based renderer built on many-light methods.\n\n\
+        Scenes: Mitsuba 0.6/3 XML (.xml), Wavefront OBJ/MTL (.obj), PLY (.ply).\n\
+        Images: OpenEXR (float32, with metadata) and PNG (sRGB), written atomically."
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Render a scene to EXR and PNG.
+    Render(RenderArgs),
+    /// Compare an image with a reference: relMSE, RMSE, mean absolute error.
+    Compare {
+        /// Image to judge (EXR, HDR, PNG…).
+        image: PathBuf,
+        /// Reference image.
+        reference: PathBuf,
+        /// Write a false-colour map of the per-pixel relative squared error (PNG).
+        #[arg(long, value_name = "PNG")]
+        error_map: Option<PathBuf>,
+    },
+    /// Show what a scene holds: counts, bounds, memory, warnings.
+    Info {
+        scene: PathBuf,
+        /// Set a scene parameter ($name in Mitsuba files), e.g. -D spp=64.
+        #[arg(short = 'D', value_name = "NAME=VALUE")]
+        define: Vec<String>,
+    },
+    /// Run the benchmarks the issues ask for and print their figures.
+    Bench(bench::BenchArgs),
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// Scene file (.xml, .obj, .ply).
+    scene: PathBuf,
+    /// Output image; both NAME.exr and NAME.png are written [default: SCENE-NAME.exr here].
+    #[arg(short, long, value_name = "FILE")]
+    output: Option<PathBuf>,
+    /// Samples per pixel [default: the scene's].
+    #[arg(long)]
+    spp: Option<u32>,
+    /// Image size WIDTHxHEIGHT [default: the scene's].
+    #[arg(long, value_name = "WxH")]
+    res: Option<String>,
+    /// Integrator: path (reference path tracer) or direct [default: the scene's].
+    #[arg(long)]
+    integrator: Option<String>,
+    /// Longest path in segments (-1: unlimited) [default: the scene's].
+    #[arg(long, allow_hyphen_values = true)]
+    max_depth: Option<i32>,
+    /// Worker threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    threads: usize,
+    /// Seed of the sample sequences; equal seeds give equal images.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Exposure of the PNG in stops.
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    exposure: f32,
+    /// Random numbers: sobol (Owen-scrambled, default) or independent.
+    #[arg(long, default_value = "sobol")]
+    sampler: String,
+    /// Set a scene parameter ($name in Mitsuba files), e.g. -D spp=64.
+    #[arg(short = 'D', value_name = "NAME=VALUE")]
+    define: Vec<String>,
+    /// No progress bar or summary.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+fn parse_defines(d: &[String]) -> Result<Vec<(String, String)>> {
+    d.iter()
+        .map(|s| match s.split_once('=') {
+            Some((k, v)) if !k.is_empty() => Ok((k.to_string(), v.to_string())),
+            _ => bail!("-D expects NAME=VALUE, got '{s}'"),
+        })
+        .collect()
+}
+
+fn parse_res(s: &str) -> Result<(usize, usize)> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .with_context(|| format!("--res expects WIDTHxHEIGHT, got '{s}'"))?;
+    let w: usize = w.trim().parse().with_context(|| format!("bad width in --res '{s}'"))?;
+    let h: usize = h.trim().parse().with_context(|| format!("bad height in --res '{s}'"))?;
+    if w == 0 || h == 0 {
+        bail!("--res {s}: the image must have at least one pixel");
+    }
+    if w > 1 << 16 || h > 1 << 16 || w * h > 1 << 28 {
+        bail!("--res {s} is too large (at most 65536 on a side and 2^28 pixels)");
+    }
+    Ok((w, h))
+}
+
+/// Makes the integrator a render asks for.
+pub fn make_integrator(name: &str, scene: &scene::Scene) -> Result<Box<dyn Integrator>> {
+    let mut pt = manylights::reference::PathTracer::from_scene(scene);
+    match name {
+        "path" => Ok(Box::new(pt)),
+        "direct" => {
+            pt.max_depth = 2;
+            Ok(Box::new(pt))
+        }
+        other => bail!("unknown integrator '{other}' (available: path, direct)"),
+    }
+}
+
+fn print_warnings(w: &[scene::Warning], quiet: bool) {
+    if quiet {
+        return;
+    }
+    const MAX: usize = 20;
+    for x in w.iter().take(MAX) {
+        eprintln!("warning: {x}");
+    }
+    if w.len() > MAX {
+        eprintln!("warning: … and {} more (see `manylights info`)", w.len() - MAX);
+    }
+}
+
+/// Output paths (EXR, PNG) for a render.
+fn outputs(args: &RenderArgs) -> Result<(PathBuf, PathBuf)> {
+    let base = match &args.output {
+        Some(o) => o.clone(),
+        None => {
+            let stem = args.scene.file_stem().and_then(|s| s.to_str()).unwrap_or("render");
+            PathBuf::from(format!("{stem}.exr"))
+        }
+    };
+    let ext = base.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    if !matches!(ext.as_str(), "exr" | "png" | "") {
+        bail!("output {} must end in .exr or .png", base.display());
+    }
+    let exr = base.with_extension("exr");
+    let png = base.with_extension("png");
+    let dir = exr.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        bail!("output directory {} does not exist", dir.display());
+    }
+    let probe = dir.join(format!(".manylights-write-test-{}", std::process::id()));
+    std::fs::write(&probe, b"").with_context(|| format!("output directory {} is not writable", dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
+    Ok((exr, png))
+}
+
+fn cmd_render(args: RenderArgs) -> Result<()> {
+    let (exr_path, png_path) = outputs(&args)?;
+    let opts = LoadOptions {
+        params: parse_defines(&args.define)?,
+    };
+    let t0 = std::time::Instant::now();
+    let mut desc: SceneDesc = scene::load_desc(&args.scene, &opts)?;
+    if let Some(r) = &args.res {
+        let (w, h) = parse_res(r)?;
+        desc.film.width = w;
+        desc.film.height = h;
+    }
+    if let Some(s) = args.spp {
+        if s == 0 {
+            bail!("--spp must be at least 1");
+        }
+        desc.spp = s;
+    }
+    if let Some(d) = args.max_depth {
+        desc.integrator.max_depth = d;
+    }
+    let scene = scene::build::build(desc)?;
+    let load_s = t0.elapsed().as_secs_f64();
+    print_warnings(&scene.warnings, args.quiet);
+    let integrator_name = args.integrator.clone().unwrap_or(scene.integrator.name.clone());
+    let integrator = make_integrator(&integrator_name, &scene)?;
+    let settings = RenderSettings {
+        spp: scene.spp,
+        seed: args.seed,
+        threads: args.threads,
+        sampler: match args.sampler.as_str() {
+            "sobol" => manylights::sampling::SamplerKind::Sobol,
+            "independent" => manylights::sampling::SamplerKind::Independent,
+            s => bail!("unknown sampler '{s}' (sobol, independent)"),
+        },
+        ..Default::default()
+    };
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(1);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} rendering [{bar:40}] {percent}% {elapsed} (eta {eta})")
+                .unwrap_or(indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        b
+    };
+    let cancel = AtomicBool::new(false);
+    let progress = |done: u64, total: u64| {
+        bar.set_length(total);
+        bar.set_position(done);
+    };
+    let res = render::render(&scene, integrator.as_ref(), &settings, &progress, &cancel)?;
+    bar.finish_and_clear();
+    let meta = vec![
+        ("scene".to_string(), scene.source.display().to_string()),
+        ("integrator".to_string(), integrator.name()),
+        ("spp".to_string(), res.spp.to_string()),
+        ("seconds".to_string(), format!("{:.3}", res.seconds)),
+        ("seed".to_string(), args.seed.to_string()),
+        ("renderer".to_string(), format!("manylights {}", env!("CARGO_PKG_VERSION"))),
+    ];
+    res.image.write_exr(&exr_path, &meta, &res.aovs)?;
+    res.image.write_png(&png_path, args.exposure)?;
+    if !args.quiet {
+        let (w, h) = (res.image.width, res.image.height);
+        let samples = (w * h) as f64 * res.spp as f64;
+        eprintln!(
+            "{}x{} at {} spp with '{}' in {:.2} s (load {:.2} s): {:.2} M samples/s, {:.1} M rays/s",
+            w,
+            h,
+            res.spp,
+            integrator.name(),
+            res.seconds,
+            load_s,
+            samples / res.seconds / 1e6,
+            res.stats.total_rays() as f64 / res.seconds / 1e6
+        );
+        if res.stats.bad_samples > 0 {
+            eprintln!("warning: {} samples had non-finite radiance and were dropped", res.stats.bad_samples);
+        }
+        eprintln!("wrote {} and {}", exr_path.display(), png_path.display());
+    }
+    Ok(())
+}
+
+fn cmd_compare(a: &Path, b: &Path, map: Option<&Path>) -> Result<()> {
+    let img = Image::read(a, false)?;
+    let reference = Image::read(b, false)?;
+    let s = image::compare(&img, &reference)?;
+    println!("relMSE {:.4e}", s.rel_mse);
+    println!("RMSE   {:.4e}", s.rmse);
+    println!("MAE    {:.4e}", s.mae);
+    println!(
+        "mean ratio (image/reference) R {:.5} G {:.5} B {:.5}",
+        s.mean_ratio[0], s.mean_ratio[1], s.mean_ratio[2]
+    );
+    if let Some(m) = map {
+        let e = image::rel_error_map(&img, &reference);
+        let fc = image::false_colour(&e, img.width, img.height, 1e-4, 1.0);
+        fc.write_png(m, 0.0)?;
+        println!("error map (relative squared error, log scale 1e-4 … 1) written to {}", m.display());
+    }
+    Ok(())
+}
+
+fn human_bytes(b: usize) -> String {
+    if b >= 1 << 30 {
+        format!("{:.2} GiB", b as f64 / (1u64 << 30) as f64)
+    } else if b >= 1 << 20 {
+        format!("{:.1} MiB", b as f64 / (1u64 << 20) as f64)
+    } else {
+        format!("{:.1} KiB", b as f64 / 1024.0)
+    }
+}
+
+fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
+    let opts = LoadOptions {
+        params: parse_defines(define)?,
+    };
+    let s = scene::load(path, &opts)?;
+    let st = &s.stats;
+    println!("scene       {}", s.source.display());
+    println!("loaded in   {:.3} s, built in {:.3} s", st.load_seconds, st.build_seconds);
+    println!("film        {}x{}, {} spp", s.camera.width, s.camera.height, s.spp);
+    println!(
+        "integrator  {} (max_depth {}, rr_depth {})",
+        s.integrator.name, s.integrator.max_depth, s.integrator.rr_depth
+    );
+    println!("triangles   {} ({} after instancing)", st.triangles, st.instanced_triangles);
+    println!("meshes      {}, instances {}", st.meshes, st.instances);
+    let b = s.geometry.bounds;
+    println!("bounds      [{:.3}, {:.3}, {:.3}] – [{:.3}, {:.3}, {:.3}]", b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z);
+    let mats: Vec<String> = st.materials_by_type.iter().map(|(k, n)| format!("{n} {k}")).collect();
+    println!("materials   {}", if mats.is_empty() { "none".into() } else { mats.join(", ") });
+    let lights: Vec<String> = st.lights_by_type.iter().map(|(k, n)| format!("{n} {k}")).collect();
+    println!("emitters    {}", if lights.is_empty() { "none".into() } else { lights.join(", ") });
+    println!("light tree  {} nodes", s.lights.sampler.node_count());
+    println!("memory      geometry + BVH {}, textures {}", human_bytes(st.geometry_bytes), human_bytes(st.texture_bytes));
+    println!("warnings    {}", s.warnings.len());
+    for w in &s.warnings {
+        println!("  {w}");
+    }
+    Ok(())
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let r = match cli.cmd {
+        Cmd::Render(a) => cmd_render(a),
+        Cmd::Compare {
+            image,
+            reference,
+            error_map,
+        } => cmd_compare(&image, &reference, error_map.as_deref()),
+        Cmd::Info { scene, define } => cmd_info(&scene, &define),
+        Cmd::Bench(a) => bench::run(a),
+    };
+    if let Err(e) = r {
+        // one line: the chain of causes joined
+        let msg: Vec<String> = e.chain().map(|c| c.to_string()).collect();
+        eprintln!("error: {}", msg.join(": "));
+        std::process::exit(1);
+    }
+}

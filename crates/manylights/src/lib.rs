@@ -10,3 +10,7 @@ pub mod geometry;
 pub mod image;
 pub mod material;
 pub mod light;
+pub mod camera;
+pub mod scene;
+pub mod reference;
+pub mod render;

@@ -87,14 +87,44 @@ fn intersect_tri(tri: &TriRecord, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32,
 /// This test starts at t = 0 (ray origins are already pushed off their surfaces).
 #[inline(always)]
 fn intersect_node(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4: u32) -> u32 {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+    {
+        // SAFETY: the target features this block needs are enabled at compile time.
+        unsafe { intersect_node_avx2(node, o, inv_d, tmax, oct_inv4) }
+    }
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
+    {
+        intersect_node_scalar(node, o, inv_d, tmax, oct_inv4)
+    }
+}
+
+/// Turns the 8-bit mask of children hit into obvhs' traversal hit mask.
+#[inline(always)]
+fn child_mask(node: &CwBvhNode, hits: u32, oct_inv4: u32) -> u32 {
+    let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+    let mut mask = 0u32;
+    let mut h = hits;
+    while h != 0 {
+        let c = h.trailing_zeros() as u64;
+        h &= h - 1;
+        let bits = ((child_bits8 >> (c * 8)) & 0xff) as u32;
+        let shift = ((bit_index8 >> (c * 8)) & 0xff) as u32;
+        mask |= bits << shift;
+    }
+    mask
+}
+
+/// Plain version of the node test (the reference the SIMD one is tested against).
+#[inline(always)]
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"), allow(dead_code))]
+fn intersect_node_scalar(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4: u32) -> u32 {
     let adj_inv = node.compute_extent() * inv_d;
     let adj_o = (Vec3A::from(node.p) - o) * inv_d;
-    let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
     let pick = |neg: bool, lo: &[u8; 8], hi: &[u8; 8]| if neg { (*hi, *lo) } else { (*lo, *hi) };
     let (x0, x1) = pick(inv_d.x < 0.0, &node.child_min_x, &node.child_max_x);
     let (y0, y1) = pick(inv_d.y < 0.0, &node.child_min_y, &node.child_max_y);
     let (z0, z1) = pick(inv_d.z < 0.0, &node.child_min_z, &node.child_max_z);
-    let mut mask = 0u32;
+    let mut hits = 0u32;
     for c in 0..8 {
         let tn = (x0[c] as f32 * adj_inv.x + adj_o.x)
             .max(y0[c] as f32 * adj_inv.y + adj_o.y)
@@ -105,12 +135,36 @@ fn intersect_node(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4:
             .min(z1[c] as f32 * adj_inv.z + adj_o.z)
             .min(tmax);
         if tn <= tf {
-            let bits = ((child_bits8 >> (c * 8)) & 0xff) as u32;
-            let shift = ((bit_index8 >> (c * 8)) & 0xff) as u32;
-            mask |= bits << shift;
+            hits |= 1 << c;
         }
     }
-    mask
+    child_mask(node, hits, oct_inv4)
+}
+
+/// The node test on all eight children at once (AVX2 + FMA).
+#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+#[inline(always)]
+unsafe fn intersect_node_avx2(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4: u32) -> u32 {
+    use std::arch::x86_64::*;
+    let adj_inv = node.compute_extent() * inv_d;
+    let adj_o = (Vec3A::from(node.p) - o) * inv_d;
+    #[inline(always)]
+    unsafe fn planes(b: &[u8; 8]) -> __m256 {
+        _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(b.as_ptr() as *const __m128i)))
+    }
+    #[inline(always)]
+    unsafe fn axis(lo: &[u8; 8], hi: &[u8; 8], neg: bool, inv: f32, org: f32) -> (__m256, __m256) {
+        let (a, b) = if neg { (hi, lo) } else { (lo, hi) };
+        let (vi, vo) = (_mm256_set1_ps(inv), _mm256_set1_ps(org));
+        (_mm256_fmadd_ps(planes(a), vi, vo), _mm256_fmadd_ps(planes(b), vi, vo))
+    }
+    let (tx0, tx1) = axis(&node.child_min_x, &node.child_max_x, inv_d.x < 0.0, adj_inv.x, adj_o.x);
+    let (ty0, ty1) = axis(&node.child_min_y, &node.child_max_y, inv_d.y < 0.0, adj_inv.y, adj_o.y);
+    let (tz0, tz1) = axis(&node.child_min_z, &node.child_max_z, inv_d.z < 0.0, adj_inv.z, adj_o.z);
+    let tn = _mm256_max_ps(_mm256_max_ps(tx0, ty0), _mm256_max_ps(tz0, _mm256_setzero_ps()));
+    let tf = _mm256_min_ps(_mm256_min_ps(tx1, ty1), _mm256_min_ps(tz1, _mm256_set1_ps(tmax)));
+    let hits = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32;
+    child_mask(node, hits, oct_inv4)
 }
 
 /// Bottom-level acceleration structure over the triangles of some meshes.
@@ -390,3 +444,32 @@ impl Accel {
 
 // UVec2 is used only as a compact pair here.
 const _: () = assert!(std::mem::size_of::<UVec2>() == 8);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::Pcg32;
+
+    /// The SIMD node test agrees with the scalar one on random rays through a real BVH.
+    #[test]
+    fn simd_node_test_matches_scalar() {
+        let m = crate::geometry::shapes::sphere(Vec3::ZERO, 1.0, 24);
+        let b = Blas::build(&[(&m, 0)]);
+        let mut rng = Pcg32::new(7, 7);
+        let mut checked = 0;
+        for _ in 0..20_000 {
+            let o = Vec3A::new(rng.next_f32() * 4.0 - 2.0, rng.next_f32() * 4.0 - 2.0, rng.next_f32() * 4.0 - 2.0);
+            let d = Vec3A::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() - 0.5).normalize();
+            let r = BvhRay::new(o, d, 0.0, rng.next_f32() * 5.0);
+            let oct = r.direction;
+            let state = b.bvh.new_traversal(oct);
+            for node in &b.bvh.nodes {
+                let a = intersect_node_scalar(node, o, r.inv_direction, r.tmax, state.oct_inv4);
+                let c = intersect_node(node, o, r.inv_direction, r.tmax, state.oct_inv4);
+                assert_eq!(a, c);
+                checked += 1;
+            }
+        }
+        assert!(checked > 20_000);
+    }
+}

@@ -71,6 +71,8 @@ pub struct SurfaceInteraction {
     /// Shading frame (interpolated normal when the mesh has normals).
     pub sh: Frame,
     pub uv: Vec2,
+    /// Barycentrics of vertices 1 and 2 of the hit triangle.
+    pub b: Vec2,
     /// Unit direction back along the ray (towards the camera or the previous vertex).
     pub wo: Vec3,
     /// Distance to push a spawned ray's origin along `ng` to escape the surface.
@@ -226,6 +228,7 @@ impl Geometry {
             ng,
             sh: Frame::from_normal_tangent(n, dpdu),
             uv,
+            b: hit.b,
             wo: -ray.d,
             offset,
             instance: hit.instance,

@@ -49,6 +49,7 @@ fn sin_sub_clamped(sin_a: f32, cos_a: f32, sin_b: f32, cos_b: f32) -> f32 {
 impl LightBounds {
     /// Conservative importance of these lights at `p` with normal `n` (zero `n`: none).
     pub fn importance(&self, p: Vec3, n: Vec3) -> f32 {
+        // (pbrt-v4 clamps the squared distance by half the diagonal's length, not its square)
         let pc = self.bounds.center();
         let d2 = (p - pc).length_squared().max(self.bounds.diagonal().length() * 0.5);
         let wi = (p - pc).normalize_or_zero();
@@ -60,8 +61,11 @@ impl LightBounds {
         // cone of directions the box subtends from p
         let (c, r) = self.bounds.bounding_sphere();
         let dc2 = (p - c).length_squared();
-        let cos_b = if dc2 < r * r { -1.0 } else { safe_sqrt(1.0 - r * r / dc2) };
-        let sin_b = safe_sqrt(1.0 - cos_b * cos_b);
+        let (cos_b, sin_b) = if dc2 < r * r {
+            (-1.0, 0.0)
+        } else {
+            (safe_sqrt(1.0 - r * r / dc2), (r * r / dc2).sqrt())
+        };
         let sin_o = safe_sqrt(1.0 - sqr(self.cos_theta_o));
         let cos_x = cos_sub_clamped(sin_w, cos_w, sin_o, self.cos_theta_o);
         let sin_x = sin_sub_clamped(sin_w, cos_w, sin_o, self.cos_theta_o);
@@ -121,50 +125,79 @@ fn cone_union(wa: Vec3, cos_a: f32, wb: Vec3, cos_b: f32) -> (Vec3, f32) {
     (w.normalize(), theta_o.cos())
 }
 
-/// Light-BVH node: bounds, cone and power of a subtree. 64 bytes.
+/// Light-BVH node: what [`LightBounds::importance`] needs, precomputed. 64 bytes.
 #[derive(Clone, Copy, Debug)]
 #[repr(C)]
 struct LightNode {
-    bounds_min: [f32; 3],
-    bounds_max: [f32; 3],
+    /// Centre of the bounding box.
+    center: [f32; 3],
+    /// Half the box diagonal's length (the distance clamp of the importance).
+    half_diag: f32,
+    /// Principal emission direction.
     w: [f32; 3],
+    /// Squared radius of the box's bounding sphere.
+    radius2: f32,
     phi: f32,
     cos_theta_o: f32,
+    sin_theta_o: f32,
     cos_theta_e: f32,
     /// Leaf: the light index; interior: index of the second child (the first follows).
     child_or_light: u32,
     /// bit 0: leaf; bit 1: two-sided
     flags: u32,
+    _pad: [u32; 2],
 }
-const _: () = assert!(std::mem::size_of::<LightNode>() == 56);
+const _: () = assert!(std::mem::size_of::<LightNode>() == 64);
 
 impl LightNode {
     fn new(lb: &LightBounds, child_or_light: u32, leaf: bool) -> LightNode {
+        let (c, r) = lb.bounds.bounding_sphere();
         LightNode {
-            bounds_min: lb.bounds.min.to_array(),
-            bounds_max: lb.bounds.max.to_array(),
+            center: c.to_array(),
+            half_diag: lb.bounds.diagonal().length() * 0.5,
             w: lb.w.to_array(),
+            radius2: r * r,
             phi: lb.phi,
             cos_theta_o: lb.cos_theta_o,
+            sin_theta_o: safe_sqrt(1.0 - sqr(lb.cos_theta_o)),
             cos_theta_e: lb.cos_theta_e,
             child_or_light,
             flags: leaf as u32 | ((lb.two_sided as u32) << 1),
+            _pad: [0; 2],
         }
     }
 
+    /// Same value as [`LightBounds::importance`] of the node's bounds (tested).
     #[inline]
-    fn bounds(&self) -> LightBounds {
-        LightBounds {
-            bounds: Bounds3 {
-                min: Vec3::from_array(self.bounds_min),
-                max: Vec3::from_array(self.bounds_max),
-            },
-            w: Vec3::from_array(self.w),
-            phi: self.phi,
-            cos_theta_o: self.cos_theta_o,
-            cos_theta_e: self.cos_theta_e,
-            two_sided: self.flags & 2 != 0,
+    fn importance(&self, p: Vec3, n: Vec3) -> f32 {
+        let d = p - Vec3::from_array(self.center);
+        let dist2 = d.length_squared();
+        let d2 = dist2.max(self.half_diag);
+        let wi = if dist2 > 0.0 { d * (1.0 / dist2.sqrt()) } else { Vec3::ZERO };
+        let mut cos_w = Vec3::from_array(self.w).dot(wi);
+        if self.flags & 2 != 0 {
+            cos_w = cos_w.abs();
         }
+        let sin_w = safe_sqrt(1.0 - cos_w * cos_w);
+        let (cos_b, sin_b) = if dist2 < self.radius2 {
+            (-1.0, 0.0)
+        } else {
+            let s2 = self.radius2 / dist2;
+            (safe_sqrt(1.0 - s2), s2.sqrt())
+        };
+        let cos_x = cos_sub_clamped(sin_w, cos_w, self.sin_theta_o, self.cos_theta_o);
+        let sin_x = sin_sub_clamped(sin_w, cos_w, self.sin_theta_o, self.cos_theta_o);
+        let cos_p = cos_sub_clamped(sin_x, cos_x, sin_b, cos_b);
+        if cos_p <= self.cos_theta_e {
+            return 0.0;
+        }
+        let mut imp = self.phi * cos_p / d2;
+        if n != Vec3::ZERO {
+            let cos_i = wi.dot(n).abs();
+            let sin_i = safe_sqrt(1.0 - cos_i * cos_i);
+            imp *= cos_sub_clamped(sin_i, cos_i, sin_b, cos_b);
+        }
+        imp.max(0.0)
     }
 
     #[inline]
@@ -296,8 +329,8 @@ impl LightSampler {
                         return Some((LightId(node.child_or_light), pmf));
                     }
                     let (a, b) = (i + 1, node.child_or_light as usize);
-                    let ia = self.nodes[a].bounds().importance(ctx.p, ctx.n);
-                    let ib = self.nodes[b].bounds().importance(ctx.p, ctx.n);
+                    let ia = self.nodes[a].importance(ctx.p, ctx.n);
+                    let ib = self.nodes[b].importance(ctx.p, ctx.n);
                     if ia == 0.0 && ib == 0.0 {
                         return None;
                     }
@@ -336,8 +369,8 @@ impl LightSampler {
                 let mut depth = 0;
                 while !self.nodes[i].is_leaf() {
                     let (a, b) = (i + 1, self.nodes[i].child_or_light as usize);
-                    let ia = self.nodes[a].bounds().importance(ctx.p, ctx.n);
-                    let ib = self.nodes[b].bounds().importance(ctx.p, ctx.n);
+                    let ia = self.nodes[a].importance(ctx.p, ctx.n);
+                    let ib = self.nodes[b].importance(ctx.p, ctx.n);
                     if ia + ib == 0.0 {
                         return 0.0;
                     }
@@ -435,5 +468,36 @@ fn best_split(items: &mut [(u32, LightBounds)]) -> usize {
         items.len() / 2
     } else {
         i
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::Pcg32;
+
+    #[test]
+    fn node_importance_equals_bounds_importance() {
+        let mut rng = Pcg32::new(1, 1);
+        let mut r = || rng.next_f32();
+        for _ in 0..2000 {
+            let lo = Vec3::new(r(), r(), r()) * 4.0 - 2.0;
+            let lb = LightBounds {
+                bounds: Bounds3 {
+                    min: lo,
+                    max: lo + Vec3::new(r(), r(), r()),
+                },
+                w: Vec3::new(r() - 0.5, r() - 0.5, r() - 0.5).normalize(),
+                phi: r() * 10.0,
+                cos_theta_o: r() * 2.0 - 1.0,
+                cos_theta_e: r() * 0.5,
+                two_sided: r() < 0.3,
+            };
+            let node = LightNode::new(&lb, 0, true);
+            let p = Vec3::new(r(), r(), r()) * 6.0 - 3.0;
+            let n = if r() < 0.5 { Vec3::ZERO } else { Vec3::new(r() - 0.5, r() - 0.5, r() - 0.5).normalize() };
+            let (a, b) = (lb.importance(p, n), node.importance(p, n));
+            assert!((a - b).abs() <= 1e-4 * a.max(b) + 1e-7, "{a} vs {b}");
+        }
     }
 }

@@ -44,20 +44,75 @@ const fn directions() -> [[u32; 32]; 4] {
     v
 }
 
+/// Per dimension and index byte, the XOR of the direction numbers that byte selects: a
+/// Sobol value is four table lookups instead of a loop over 32 bits (16 KiB, fits L1).
+static BYTE_TABLES: [[[u32; 256]; 4]; 4] = byte_tables(false);
+
+/// The same tables in the bit-reversed domain Owen scrambling works in: indexed by the
+/// bytes of the reversed index, holding reversed values. Scrambling then needs one bit
+/// reversal per value instead of three (see [`sobol4`]).
+static REVERSED_TABLES: [[[u32; 256]; 4]; 4] = byte_tables(true);
+
+const fn reverse8(v: usize) -> usize {
+    let mut r = 0;
+    let mut i = 0;
+    while i < 8 {
+        if (v >> i) & 1 == 1 {
+            r |= 1 << (7 - i);
+        }
+        i += 1;
+    }
+    r
+}
+
+const fn byte_tables(reversed: bool) -> [[[u32; 256]; 4]; 4] {
+    let mut t = [[[0u32; 256]; 4]; 4];
+    let mut d = 0;
+    while d < 4 {
+        let mut byte = 0;
+        while byte < 4 {
+            let mut v = 0;
+            while v < 256 {
+                // reversed: byte k of the reversed index is byte 3-k of the index, bit-reversed
+                let (src_byte, src_v) = if reversed { (3 - byte, reverse8(v)) } else { (byte, v) };
+                let mut x = 0u32;
+                let mut bit = 0;
+                while bit < 8 {
+                    if (src_v >> bit) & 1 == 1 {
+                        x ^= DIRECTIONS[d][src_byte * 8 + bit];
+                    }
+                    bit += 1;
+                }
+                t[d][byte][v] = if reversed { x.reverse_bits() } else { x };
+                v += 1;
+            }
+            byte += 1;
+        }
+        d += 1;
+    }
+    t
+}
+
+#[inline]
+fn lookup(t: &[[u32; 256]; 4], index: u32) -> u32 {
+    t[0][(index & 0xff) as usize]
+        ^ t[1][((index >> 8) & 0xff) as usize]
+        ^ t[2][((index >> 16) & 0xff) as usize]
+        ^ t[3][(index >> 24) as usize]
+}
+
 /// Unscrambled Sobol value of `index` in dimension `dim` (< 4), as 32 fixed-point bits.
 #[inline]
-pub fn sobol_u32(mut index: u32, dim: usize) -> u32 {
-    let dirs = &DIRECTIONS[dim];
-    let mut x = 0u32;
-    let mut bit = 0;
-    while index != 0 {
-        if index & 1 != 0 {
-            x ^= dirs[bit];
-        }
-        index >>= 1;
-        bit += 1;
-    }
-    x
+pub fn sobol_u32(index: u32, dim: usize) -> u32 {
+    lookup(&BYTE_TABLES[dim], index)
+}
+
+/// Owen-scrambled value in dimension `dim` of the sample whose *reversed* shuffled index is
+/// `rev_index`, for a dimension seed: equal to
+/// `nested_uniform_scramble(sobol_u32(reverse(rev_index), dim), seed)`.
+#[inline]
+fn scrambled_from_reversed(rev_index: u32, dim: usize, seed: u32) -> u32 {
+    laine_karras_permutation(lookup(&REVERSED_TABLES[dim], rev_index), seed).reverse_bits()
 }
 
 #[inline]
@@ -117,7 +172,8 @@ pub struct Sampler {
     pixel_seed: u32,
     index: u32,
     dim: u32,
-    cache: [f32; 4],
+    set_seed: u32,
+    shuffled: u32,
     cache_set: u32,
     rng: crate::sampling::rng::Pcg32,
 }
@@ -137,7 +193,8 @@ impl Sampler {
             pixel_seed: 0,
             index: 0,
             dim: 0,
-            cache: [0.0; 4],
+            set_seed: 0,
+            shuffled: 0,
             cache_set: u32::MAX,
             rng: crate::sampling::rng::Pcg32::new(0, 0),
         }
@@ -167,15 +224,36 @@ impl Sampler {
             SamplerKind::Independent => self.rng.next_f32(),
             SamplerKind::Sobol => {
                 let set = self.dim >> 2;
+                let d = (self.dim & 3) as usize;
+                self.dim += 1;
                 if set != self.cache_set {
-                    self.cache = sobol4(self.index, hash_u32(self.pixel_seed ^ hash_u32(set)));
+                    // per group of four: its seed and the shuffled index (kept bit-reversed)
+                    let seed = hash_u32(self.pixel_seed ^ hash_u32(set));
+                    self.set_seed = seed;
+                    self.shuffled = laine_karras_permutation(self.index.reverse_bits(), seed);
                     self.cache_set = set;
                 }
-                let v = self.cache[(self.dim & 3) as usize];
-                self.dim += 1;
-                v
+                let x = scrambled_from_reversed(self.shuffled, d, hash_combine(self.set_seed, d as u32));
+                crate::sampling::rng::u32_to_unit(x)
             }
         }
+    }
+
+    /// Dimension `d` of the current sample.
+    #[inline]
+    pub fn get_1d(&mut self, d: u32) -> f32 {
+        self.dim = d;
+        self.next_1d()
+    }
+
+    /// Dimensions `d` and `d + 1` of the current sample (`d` even keeps them in one
+    /// stratified group of four).
+    #[inline]
+    pub fn get_2d(&mut self, d: u32) -> glam::Vec2 {
+        self.dim = d;
+        let x = self.next_1d();
+        let y = self.next_1d();
+        glam::Vec2::new(x, y)
     }
 
     #[inline]
@@ -221,6 +299,30 @@ mod tests {
                     assert!(count.iter().all(|&c| c == 1), "seed {seed} n {n} nx {nx}");
                 }
             }
+        }
+    }
+
+    #[test]
+    fn reversed_tables_agree_with_plain_scrambling() {
+        let mut rng = crate::sampling::Pcg32::new(3, 3);
+        for _ in 0..10_000 {
+            let (idx, seed) = (rng.next_u32(), rng.next_u32());
+            for d in 0..4 {
+                let rev = laine_karras_permutation(idx.reverse_bits(), seed);
+                let shuffled = nested_uniform_scramble(idx, seed);
+                assert_eq!(rev.reverse_bits(), shuffled);
+                let a = scrambled_from_reversed(rev, d, seed ^ 77);
+                let b = nested_uniform_scramble(sobol_u32(shuffled, d), seed ^ 77);
+                assert_eq!(a, b);
+            }
+        }
+        // and the sampler produces exactly sobol4's values
+        let mut s = Sampler::new(SamplerKind::Sobol);
+        s.start(1, 2, 37);
+        let seed = hash_u32(s.pixel_seed ^ hash_u32(0));
+        let want = sobol4(37, seed);
+        for (d, w) in want.iter().enumerate() {
+            assert_eq!(s.get_1d(d as u32), *w);
         }
     }
 

@@ -1,0 +1,162 @@
+//! The ground truth: a unidirectional path tracer with next-event estimation and multiple
+//! importance sampling (power heuristic), Russian roulette and a maximum depth, matching
+//! Mitsuba 3's `path` integrator in what it estimates (so its references are comparable).
+//!
+//! Parameters: `max_depth` — longest path in segments, as Mitsuba counts (1 = emitters
+//! seen directly, 2 = direct lighting; -1 unlimited); `rr_depth` — depth from which
+//! Russian roulette may end paths (survival probability min(max throughput · η², 0.95)).
+
+use crate::geometry::Ray;
+use crate::light::LightCtx;
+use crate::material::TransportMode;
+use crate::math::Rgb;
+use crate::render::{Integrator, RayStats};
+use crate::sampling::{warp::mis_power, Sampler};
+use crate::scene::Scene;
+use glam::Vec3;
+
+#[derive(Clone, Debug)]
+pub struct PathTracer {
+    pub max_depth: i32,
+    pub rr_depth: i32,
+    pub hide_emitters: bool,
+}
+
+impl PathTracer {
+    pub fn from_scene(scene: &Scene) -> PathTracer {
+        PathTracer {
+            max_depth: scene.integrator.max_depth,
+            rr_depth: scene.integrator.rr_depth,
+            hide_emitters: scene.integrator.hide_emitters,
+        }
+    }
+}
+
+/// First sampler dimension used by bounce `depth` (8 per bounce after the camera's 4):
+/// +0,+1 light position, +2 light choice, +3 BSDF lobe, +4,+5 BSDF direction, +6 roulette.
+#[inline]
+pub fn bounce_dim(depth: u32) -> u32 {
+    4 + 8 * depth
+}
+
+/// Light-sampling context at a surface: the shading normal, unless the BSDF transmits
+/// (then light from both sides matters and the normal gives no bound).
+#[inline]
+pub fn light_ctx(p: Vec3, n: Vec3, transmits: bool) -> LightCtx {
+    LightCtx {
+        p,
+        n: if transmits { Vec3::ZERO } else { n },
+    }
+}
+
+impl Integrator for PathTracer {
+    fn name(&self) -> String {
+        if self.max_depth == 2 {
+            "direct".into()
+        } else {
+            "path".into()
+        }
+    }
+
+    fn li(&self, scene: &Scene, camera_ray: &Ray, sampler: &mut Sampler, stats: &mut RayStats) -> Rgb {
+        let lights = &scene.lights;
+        let mut l = Rgb::ZERO;
+        let mut beta = Rgb::ONE;
+        let mut eta = 1.0f32;
+        let mut ray = *camera_ray;
+        // previous scattering vertex: light-sampling context, BSDF pdf, whether delta
+        let mut prev: Option<(LightCtx, f32, bool)> = None;
+        let mut depth: u32 = 0;
+        loop {
+            stats.closest_rays += 1;
+            let Some(si) = scene.intersect(&ray) else {
+                if !lights.infinite.is_empty() && !(depth == 0 && self.hide_emitters) {
+                    for &id in &lights.infinite {
+                        let le = match lights.get(id) {
+                            crate::light::Light::Envmap(e) => e.eval(ray.d),
+                            crate::light::Light::Constant { radiance } => *radiance,
+                            _ => continue,
+                        };
+                        let w = match prev {
+                            Some((ctx, pdf, false)) => {
+                                let lp = lights.sampler.pmf(&ctx, id) * lights.pdf_li(id, &ctx, ray.d, ray.o);
+                                mis_power(pdf, lp)
+                            }
+                            _ => 1.0,
+                        };
+                        l += beta * le * w;
+                    }
+                }
+                break;
+            };
+            if let Some(id) = si.light {
+                if !(depth == 0 && self.hide_emitters) {
+                    let le = lights.le_area(id, si.b, si.wo);
+                    if le != Rgb::ZERO {
+                        let w = match prev {
+                            Some((ctx, pdf, false)) => {
+                                let lp = lights.sampler.pmf(&ctx, id) * lights.pdf_li(id, &ctx, ray.d, si.p);
+                                mis_power(pdf, lp)
+                            }
+                            _ => 1.0,
+                        };
+                        l += beta * le * w;
+                    }
+                }
+            }
+            if self.max_depth >= 0 && depth as i32 + 1 >= self.max_depth {
+                break;
+            }
+            let bsdf = scene.bsdf(&si);
+            let base = bounce_dim(depth);
+            let ctx = light_ctx(si.p, si.sh.n, bsdf.bsdf.transmits());
+
+            // next-event estimation
+            if !bsdf.bsdf.is_delta() {
+                let ul = sampler.get_2d(base);
+                let usel = sampler.get_1d(base + 2);
+                if let Some((id, pmf)) = lights.sampler.sample(&ctx, usel) {
+                    if let Some(ls) = lights.sample_li(id, &ctx, ul) {
+                        let f = bsdf.eval(si.wo, ls.wi, TransportMode::Radiance);
+                        if f != Rgb::ZERO && ls.li != Rgb::ZERO {
+                            stats.shadow_rays += 1;
+                            if !scene.occluded(&si.spawn_ray_to(ls.p)) {
+                                let lp = pmf * ls.pdf;
+                                let w = if ls.delta {
+                                    1.0
+                                } else {
+                                    mis_power(lp, bsdf.pdf(si.wo, ls.wi))
+                                };
+                                l += beta * f * ls.li * (w / lp);
+                            }
+                        }
+                    }
+                }
+            }
+
+            // continue the path
+            let uc = sampler.get_1d(base + 3);
+            let ub = sampler.get_2d(base + 4);
+            let Some(bs) = bsdf.sample(si.wo, uc, ub, TransportMode::Radiance) else {
+                break;
+            };
+            beta *= bs.weight;
+            eta *= bs.eta;
+            prev = Some((ctx, bs.pdf, bs.delta));
+            ray = si.spawn_ray(bs.wi);
+            depth += 1;
+            let bmax = beta.max_element();
+            if !(bmax > 0.0) {
+                break;
+            }
+            if depth as i32 >= self.rr_depth {
+                let q = (bmax * eta * eta).min(0.95);
+                if sampler.get_1d(base + 6) >= q {
+                    break;
+                }
+                beta /= q;
+            }
+        }
+        l
+    }
+}

@@ -1,0 +1,184 @@
+//! Format-independent scene description: what a loader produces and the builder consumes.
+
+use super::{IntegratorSettings, Location, Warning};
+use crate::camera::{FovAxis, PixelFilter};
+use crate::geometry::{MaterialId, Mesh};
+use crate::image::Image;
+use crate::light::AreaEmission;
+use crate::material::Material;
+use crate::math::{Rgb, Transform};
+use glam::Vec3;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(Clone, Debug)]
+pub struct CameraDesc {
+    pub to_world: Transform,
+    pub fov_deg: f32,
+    pub fov_axis: FovAxis,
+    pub near_clip: f32,
+    pub far_clip: f32,
+    pub lens_radius: f32,
+    pub focus_distance: f32,
+}
+
+impl Default for CameraDesc {
+    fn default() -> Self {
+        CameraDesc {
+            to_world: Transform::IDENTITY,
+            fov_deg: 39.3077,
+            fov_axis: FovAxis::X,
+            near_clip: 1e-2,
+            far_clip: 1e4,
+            lens_radius: 0.0,
+            focus_distance: 1.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct FilmDesc {
+    pub width: usize,
+    pub height: usize,
+    pub filter: PixelFilter,
+    pub loc: Option<Location>,
+}
+
+impl Default for FilmDesc {
+    fn default() -> Self {
+        FilmDesc {
+            width: 768,
+            height: 576,
+            // Mitsuba 3's default reconstruction filter
+            filter: PixelFilter::Gaussian { stddev: 0.5 },
+            loc: None,
+        }
+    }
+}
+
+/// One mesh with its placement, material and emission.
+#[derive(Clone, Debug)]
+pub struct ShapeDesc {
+    pub mesh: Mesh,
+    pub to_world: Transform,
+    pub material: MaterialId,
+    pub emission: Option<AreaEmission>,
+    pub loc: Option<Location>,
+}
+
+/// A set of shapes placed several times (Mitsuba `shapegroup`, pbrt object).
+#[derive(Clone, Debug)]
+pub struct GroupDesc {
+    pub name: String,
+    pub shapes: Vec<ShapeDesc>,
+}
+
+#[derive(Clone, Debug)]
+pub struct InstanceDesc {
+    pub group: usize,
+    pub to_world: Transform,
+}
+
+#[derive(Clone, Debug)]
+pub enum LightDesc {
+    Point {
+        position: Vec3,
+        intensity: Rgb,
+    },
+    Spot {
+        to_world: Transform,
+        intensity: Rgb,
+        cutoff_deg: f32,
+        beam_width_deg: f32,
+    },
+    Directional {
+        direction: Vec3,
+        irradiance: Rgb,
+    },
+    Envmap {
+        image: Arc<Image>,
+        to_world: Transform,
+        scale: f32,
+    },
+    Constant {
+        radiance: Rgb,
+    },
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct SceneDesc {
+    pub source: PathBuf,
+    pub camera: CameraDesc,
+    pub film: FilmDesc,
+    pub integrator: IntegratorSettings,
+    pub spp: u32,
+    pub materials: Vec<Material>,
+    pub shapes: Vec<ShapeDesc>,
+    pub groups: Vec<GroupDesc>,
+    pub instances: Vec<InstanceDesc>,
+    pub lights: Vec<LightDesc>,
+    pub warnings: Vec<Warning>,
+}
+
+impl SceneDesc {
+    pub fn warn(&mut self, loc: Option<Location>, message: impl Into<String>) {
+        self.warnings.push(Warning {
+            loc,
+            message: message.into(),
+        });
+    }
+
+    /// Adds a material and returns its id.
+    pub fn add_material(&mut self, m: Material) -> MaterialId {
+        self.materials.push(m);
+        MaterialId(self.materials.len() as u32 - 1)
+    }
+}
+
+/// Gives a scene from a format without cameras or lights (OBJ, PLY, glTF without them) a
+/// camera that frames its geometry from the front (+z), slightly above, and — when nothing
+/// emits — a uniform white sky, as model viewers do, announced in a warning.
+pub fn frame_scene(desc: &mut SceneDesc) {
+    let mut b = crate::math::Bounds3::EMPTY;
+    for s in &desc.shapes {
+        for p in &s.mesh.positions {
+            let q = s.to_world.point(*p);
+            if q.is_finite() {
+                b.extend(q);
+            }
+        }
+    }
+    let (c, r) = if b.is_empty() {
+        (Vec3::ZERO, 1.0)
+    } else {
+        let (c, r) = b.bounding_sphere();
+        (c, r.max(1e-3))
+    };
+    let fov = 40.0f32;
+    let dist = r / (0.5 * fov.to_radians()).sin() * 1.02;
+    let dir = Vec3::new(0.0, 0.15, 1.0).normalize();
+    let origin = c + dir * dist;
+    if let Some(t) = Transform::look_at(origin, c, Vec3::Y) {
+        desc.camera = CameraDesc {
+            to_world: t,
+            fov_deg: fov,
+            fov_axis: FovAxis::Smaller,
+            near_clip: (dist - r).max(dist * 1e-3) * 0.1,
+            far_clip: dist + 10.0 * r,
+            ..Default::default()
+        };
+    }
+    desc.film = FilmDesc {
+        width: 640,
+        height: 480,
+        ..Default::default()
+    };
+    let emits = desc.shapes.iter().any(|s| s.emission.is_some()) || !desc.lights.is_empty();
+    if !emits {
+        desc.lights.push(LightDesc::Constant { radiance: Vec3::ONE });
+        desc.warn(
+            None,
+            "the scene has no emitters: lighting it with a uniform white sky (radiance 1)",
+        );
+    }
+}
