@@ -101,8 +101,14 @@ fn parse_res(s: &str) -> Result<(usize, usize)> {
     let (w, h) = s
         .split_once(['x', 'X'])
         .with_context(|| format!("--res expects WIDTHxHEIGHT, got '{s}'"))?;
-    let w: usize = w.trim().parse().with_context(|| format!("bad width in --res '{s}'"))?;
-    let h: usize = h.trim().parse().with_context(|| format!("bad height in --res '{s}'"))?;
+    let w: usize = w
+        .trim()
+        .parse()
+        .with_context(|| format!("bad width in --res '{s}'"))?;
+    let h: usize = h
+        .trim()
+        .parse()
+        .with_context(|| format!("bad height in --res '{s}'"))?;
     if w == 0 || h == 0 {
         bail!("--res {s}: the image must have at least one pixel");
     }
@@ -134,7 +140,10 @@ fn print_warnings(w: &[scene::Warning], quiet: bool) {
         eprintln!("warning: {x}");
     }
     if w.len() > MAX {
-        eprintln!("warning: … and {} more (see `manylights info`)", w.len() - MAX);
+        eprintln!(
+            "warning: … and {} more (see `manylights info`)",
+            w.len() - MAX
+        );
     }
 }
 
@@ -143,22 +152,34 @@ fn outputs(args: &RenderArgs) -> Result<(PathBuf, PathBuf)> {
     let base = match &args.output {
         Some(o) => o.clone(),
         None => {
-            let stem = args.scene.file_stem().and_then(|s| s.to_str()).unwrap_or("render");
+            let stem = args
+                .scene
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or("render");
             PathBuf::from(format!("{stem}.exr"))
         }
     };
-    let ext = base.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    let ext = base
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
     if !matches!(ext.as_str(), "exr" | "png" | "") {
         bail!("output {} must end in .exr or .png", base.display());
     }
     let exr = base.with_extension("exr");
     let png = base.with_extension("png");
-    let dir = exr.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let dir = exr
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     if !dir.is_dir() {
         bail!("output directory {} does not exist", dir.display());
     }
     let probe = dir.join(format!(".manylights-write-test-{}", std::process::id()));
-    std::fs::write(&probe, b"").with_context(|| format!("output directory {} is not writable", dir.display()))?;
+    std::fs::write(&probe, b"")
+        .with_context(|| format!("output directory {} is not writable", dir.display()))?;
     let _ = std::fs::remove_file(&probe);
     Ok((exr, png))
 }
@@ -187,7 +208,10 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     let scene = scene::build::build(desc)?;
     let load_s = t0.elapsed().as_secs_f64();
     print_warnings(&scene.warnings, args.quiet);
-    let integrator_name = args.integrator.clone().unwrap_or(scene.integrator.name.clone());
+    let integrator_name = args
+        .integrator
+        .clone()
+        .unwrap_or(scene.integrator.name.clone());
     let integrator = make_integrator(&integrator_name, &scene)?;
     let settings = RenderSettings {
         spp: scene.spp,
@@ -205,9 +229,11 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     } else {
         let b = indicatif::ProgressBar::new(1);
         b.set_style(
-            indicatif::ProgressStyle::with_template("{spinner} rendering [{bar:40}] {percent}% {elapsed} (eta {eta})")
-                .unwrap_or(indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
+            indicatif::ProgressStyle::with_template(
+                "{spinner} rendering [{bar:40}] {percent}% {elapsed} (eta {eta})",
+            )
+            .unwrap_or(indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
         );
         b
     };
@@ -224,7 +250,10 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         ("spp".to_string(), res.spp.to_string()),
         ("seconds".to_string(), format!("{:.3}", res.seconds)),
         ("seed".to_string(), args.seed.to_string()),
-        ("renderer".to_string(), format!("manylights {}", env!("CARGO_PKG_VERSION"))),
+        (
+            "renderer".to_string(),
+            format!("manylights {}", env!("CARGO_PKG_VERSION")),
+        ),
     ];
     res.image.write_exr(&exr_path, &meta, &res.aovs)?;
     res.image.write_png(&png_path, args.exposure)?;
@@ -243,7 +272,10 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             res.stats.total_rays() as f64 / res.seconds / 1e6
         );
         if res.stats.bad_samples > 0 {
-            eprintln!("warning: {} samples had non-finite radiance and were dropped", res.stats.bad_samples);
+            eprintln!(
+                "warning: {} samples had non-finite radiance and were dropped",
+                res.stats.bad_samples
+            );
         }
         eprintln!("wrote {} and {}", exr_path.display(), png_path.display());
     }
@@ -265,7 +297,10 @@ fn cmd_compare(a: &Path, b: &Path, map: Option<&Path>) -> Result<()> {
         let e = image::rel_error_map(&img, &reference);
         let fc = image::false_colour(&e, img.width, img.height, 1e-4, 1.0);
         fc.write_png(m, 0.0)?;
-        println!("error map (relative squared error, log scale 1e-4 … 1) written to {}", m.display());
+        println!(
+            "error map (relative squared error, log scale 1e-4 … 1) written to {}",
+            m.display()
+        );
     }
     Ok(())
 }
@@ -287,22 +322,60 @@ fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
     let s = scene::load(path, &opts)?;
     let st = &s.stats;
     println!("scene       {}", s.source.display());
-    println!("loaded in   {:.3} s, built in {:.3} s", st.load_seconds, st.build_seconds);
-    println!("film        {}x{}, {} spp", s.camera.width, s.camera.height, s.spp);
+    println!(
+        "loaded in   {:.3} s, built in {:.3} s",
+        st.load_seconds, st.build_seconds
+    );
+    println!(
+        "film        {}x{}, {} spp",
+        s.camera.width, s.camera.height, s.spp
+    );
     println!(
         "integrator  {} (max_depth {}, rr_depth {})",
         s.integrator.name, s.integrator.max_depth, s.integrator.rr_depth
     );
-    println!("triangles   {} ({} after instancing)", st.triangles, st.instanced_triangles);
+    println!(
+        "triangles   {} ({} after instancing)",
+        st.triangles, st.instanced_triangles
+    );
     println!("meshes      {}, instances {}", st.meshes, st.instances);
     let b = s.geometry.bounds;
-    println!("bounds      [{:.3}, {:.3}, {:.3}] – [{:.3}, {:.3}, {:.3}]", b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z);
-    let mats: Vec<String> = st.materials_by_type.iter().map(|(k, n)| format!("{n} {k}")).collect();
-    println!("materials   {}", if mats.is_empty() { "none".into() } else { mats.join(", ") });
-    let lights: Vec<String> = st.lights_by_type.iter().map(|(k, n)| format!("{n} {k}")).collect();
-    println!("emitters    {}", if lights.is_empty() { "none".into() } else { lights.join(", ") });
+    println!(
+        "bounds      [{:.3}, {:.3}, {:.3}] – [{:.3}, {:.3}, {:.3}]",
+        b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z
+    );
+    let mats: Vec<String> = st
+        .materials_by_type
+        .iter()
+        .map(|(k, n)| format!("{n} {k}"))
+        .collect();
+    println!(
+        "materials   {}",
+        if mats.is_empty() {
+            "none".into()
+        } else {
+            mats.join(", ")
+        }
+    );
+    let lights: Vec<String> = st
+        .lights_by_type
+        .iter()
+        .map(|(k, n)| format!("{n} {k}"))
+        .collect();
+    println!(
+        "emitters    {}",
+        if lights.is_empty() {
+            "none".into()
+        } else {
+            lights.join(", ")
+        }
+    );
     println!("light tree  {} nodes", s.lights.sampler.node_count());
-    println!("memory      geometry + BVH {}, textures {}", human_bytes(st.geometry_bytes), human_bytes(st.texture_bytes));
+    println!(
+        "memory      geometry + BVH {}, textures {}",
+        human_bytes(st.geometry_bytes),
+        human_bytes(st.texture_bytes)
+    );
     println!("warnings    {}", s.warnings.len());
     for w in &s.warnings {
         println!("  {w}");

@@ -65,7 +65,9 @@ impl FilterSampler {
     pub fn sample(&self, u: Vec2) -> Vec2 {
         match self.filter {
             PixelFilter::Box { radius } => (u * 2.0 - Vec2::ONE) * radius,
-            PixelFilter::Tent { radius } => Vec2::new(warp::sample_tent(u.x), warp::sample_tent(u.y)) * radius,
+            PixelFilter::Tent { radius } => {
+                Vec2::new(warp::sample_tent(u.x), warp::sample_tent(u.y)) * radius
+            }
             PixelFilter::Gaussian { .. } => {
                 let (d, r) = self.table.as_ref().expect("gaussian table");
                 let x = d.sample_continuous(u.x).0;
@@ -198,7 +200,18 @@ mod tests {
     #[test]
     fn centre_ray_looks_forward_and_projection_inverts() {
         let t = Transform::look_at(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y).unwrap();
-        let cam = Camera::new(t, 40.0, FovAxis::X, 320, 200, 0.0, 1e4, 0.0, 1.0, PixelFilter::default());
+        let cam = Camera::new(
+            t,
+            40.0,
+            FovAxis::X,
+            320,
+            200,
+            0.0,
+            1e4,
+            0.0,
+            1.0,
+            PixelFilter::default(),
+        );
         let r = cam.generate_ray(Vec2::new(160.0, 100.0), Vec2::ZERO);
         assert!((r.d - Vec3::NEG_Z).length() < 1e-5);
         // left of the image is -x in world for this camera (looking down -z, +y up)
@@ -217,7 +230,18 @@ mod tests {
     #[test]
     fn thin_lens_focuses() {
         let t = Transform::look_at(Vec3::new(0.0, 0.0, 5.0), Vec3::ZERO, Vec3::Y).unwrap();
-        let cam = Camera::new(t, 40.0, FovAxis::Y, 100, 100, 0.0, 1e4, 0.5, 5.0, PixelFilter::default());
+        let cam = Camera::new(
+            t,
+            40.0,
+            FovAxis::Y,
+            100,
+            100,
+            0.0,
+            1e4,
+            0.5,
+            5.0,
+            PixelFilter::default(),
+        );
         let film = Vec2::new(30.0, 60.0);
         let a = cam.generate_ray(film, Vec2::new(0.1, 0.9));
         let b = cam.generate_ray(film, Vec2::new(0.8, 0.3));

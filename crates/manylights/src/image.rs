@@ -121,7 +121,11 @@ impl Image {
         let mut out = Image::new(w, h);
         for (i, p) in rgb.pixels().enumerate() {
             let c = Vec3::new(p[0], p[1], p[2]);
-            out.pixels[i] = if raw || linear_source { c } else { srgb_to_linear(c) };
+            out.pixels[i] = if raw || linear_source {
+                c
+            } else {
+                srgb_to_linear(c)
+            };
         }
         Ok(out)
     }
@@ -158,7 +162,10 @@ impl Image {
         }
         let mut attrs = LayerAttributes::named("");
         for (k, v) in metadata {
-            attrs.other.insert(Text::from(k.as_str()), AttributeValue::Text(Text::from(v.as_str())));
+            attrs.other.insert(
+                Text::from(k.as_str()),
+                AttributeValue::Text(Text::from(v.as_str())),
+            );
         }
         attrs.software_name = Some(Text::from("manylights"));
         let layer = Layer::new(
@@ -168,8 +175,10 @@ impl Image {
             AnyChannels::sort(channels.into_iter().collect()),
         );
         let image = exr::image::Image::from_layer(layer);
-        atomic_write(path, |tmp| image.write().to_file(tmp).map_err(|e| e.to_string()))
-            .map_err(err)
+        atomic_write(path, |tmp| {
+            image.write().to_file(tmp).map_err(|e| e.to_string())
+        })
+        .map_err(err)
     }
 
     /// Writes an 8-bit sRGB PNG after scaling by 2^exposure (clamped), atomically.
@@ -263,7 +272,10 @@ pub fn atomic_write(
         .ok_or_else(|| "not a file path".to_string())?
         .to_string_lossy()
         .to_string();
-    let ext = path.extension().map(|e| e.to_string_lossy().to_string()).unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_string())
+        .unwrap_or_default();
     // keep the extension last so format detection by name still works
     let tmp = dir.join(format!(".{name}.{}.tmp.{ext}", std::process::id()));
     if let Err(e) = write(&tmp) {
@@ -371,8 +383,12 @@ mod tests {
             *p = Vec3::new(i as f32, 0.5, 1e-3 * i as f32);
         }
         let path = dir.join("a.exr");
-        img.write_exr(&path, &[("spp".into(), "4".into())], &[("cut.Y".into(), vec![1.0; 35])])
-            .unwrap();
+        img.write_exr(
+            &path,
+            &[("spp".into(), "4".into())],
+            &[("cut.Y".into(), vec![1.0; 35])],
+        )
+        .unwrap();
         let back = Image::read(&path, false).unwrap();
         assert_eq!(back, img);
         // no temporary files left behind
@@ -385,7 +401,9 @@ mod tests {
         img.write_png(&dir.join("a.png"), 0.0).unwrap();
         let png = Image::read(&dir.join("a.png"), false).unwrap();
         assert_eq!(png.width, 7);
-        let err = img.write_exr(Path::new("/nonexistent-dir/x.exr"), &[], &[]).unwrap_err();
+        let err = img
+            .write_exr(Path::new("/nonexistent-dir/x.exr"), &[], &[])
+            .unwrap_err();
         assert!(err.to_string().contains("nonexistent-dir"));
         std::fs::remove_dir_all(&dir).ok();
     }

@@ -4,13 +4,13 @@
 //! `scene → (virtual lights, gather points) → solver → + compensation → film`,
 //! with [`reference`] (a unidirectional path tracer) as the ground truth.
 
-pub mod math;
-pub mod sampling;
+pub mod camera;
 pub mod geometry;
 pub mod image;
-pub mod material;
 pub mod light;
-pub mod camera;
-pub mod scene;
+pub mod material;
+pub mod math;
 pub mod reference;
 pub mod render;
+pub mod sampling;
+pub mod scene;

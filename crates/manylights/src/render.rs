@@ -168,7 +168,10 @@ pub fn render(
             .collect()
     });
     let mut image = Image::new(w, h);
-    let mut aovs: Vec<(String, Vec<f32>)> = aov_names.into_iter().map(|n| (n, vec![0.0; w * h])).collect();
+    let mut aovs: Vec<(String, Vec<f32>)> = aov_names
+        .into_iter()
+        .map(|n| (n, vec![0.0; w * h]))
+        .collect();
     let mut stats = RayStats::default();
     let mut cancelled = false;
     for ((x0, y0), px, aov, st) in results {

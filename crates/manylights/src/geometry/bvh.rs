@@ -87,12 +87,20 @@ fn intersect_tri(tri: &TriRecord, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32,
 /// This test starts at t = 0 (ray origins are already pushed off their surfaces).
 #[inline(always)]
 fn intersect_node(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4: u32) -> u32 {
-    #[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
     {
         // SAFETY: the target features this block needs are enabled at compile time.
         unsafe { intersect_node_avx2(node, o, inv_d, tmax, oct_inv4) }
     }
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma")))]
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    )))]
     {
         intersect_node_scalar(node, o, inv_d, tmax, oct_inv4)
     }
@@ -116,8 +124,21 @@ fn child_mask(node: &CwBvhNode, hits: u32, oct_inv4: u32) -> u32 {
 
 /// Plain version of the node test (the reference the SIMD one is tested against).
 #[inline(always)]
-#[cfg_attr(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"), allow(dead_code))]
-fn intersect_node_scalar(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4: u32) -> u32 {
+#[cfg_attr(
+    all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ),
+    allow(dead_code)
+)]
+fn intersect_node_scalar(
+    node: &CwBvhNode,
+    o: Vec3A,
+    inv_d: Vec3A,
+    tmax: f32,
+    oct_inv4: u32,
+) -> u32 {
     let adj_inv = node.compute_extent() * inv_d;
     let adj_o = (Vec3A::from(node.p) - o) * inv_d;
     let pick = |neg: bool, lo: &[u8; 8], hi: &[u8; 8]| if neg { (*hi, *lo) } else { (*lo, *hi) };
@@ -142,27 +163,66 @@ fn intersect_node_scalar(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oc
 }
 
 /// The node test on all eight children at once (AVX2 + FMA).
-#[cfg(all(target_arch = "x86_64", target_feature = "avx2", target_feature = "fma"))]
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
 #[inline(always)]
-unsafe fn intersect_node_avx2(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4: u32) -> u32 {
+unsafe fn intersect_node_avx2(
+    node: &CwBvhNode,
+    o: Vec3A,
+    inv_d: Vec3A,
+    tmax: f32,
+    oct_inv4: u32,
+) -> u32 {
     use std::arch::x86_64::*;
     let adj_inv = node.compute_extent() * inv_d;
     let adj_o = (Vec3A::from(node.p) - o) * inv_d;
     #[inline(always)]
     unsafe fn planes(b: &[u8; 8]) -> __m256 {
-        _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(b.as_ptr() as *const __m128i)))
+        _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(
+            b.as_ptr() as *const __m128i
+        )))
     }
     #[inline(always)]
     unsafe fn axis(lo: &[u8; 8], hi: &[u8; 8], neg: bool, inv: f32, org: f32) -> (__m256, __m256) {
         let (a, b) = if neg { (hi, lo) } else { (lo, hi) };
         let (vi, vo) = (_mm256_set1_ps(inv), _mm256_set1_ps(org));
-        (_mm256_fmadd_ps(planes(a), vi, vo), _mm256_fmadd_ps(planes(b), vi, vo))
+        (
+            _mm256_fmadd_ps(planes(a), vi, vo),
+            _mm256_fmadd_ps(planes(b), vi, vo),
+        )
     }
-    let (tx0, tx1) = axis(&node.child_min_x, &node.child_max_x, inv_d.x < 0.0, adj_inv.x, adj_o.x);
-    let (ty0, ty1) = axis(&node.child_min_y, &node.child_max_y, inv_d.y < 0.0, adj_inv.y, adj_o.y);
-    let (tz0, tz1) = axis(&node.child_min_z, &node.child_max_z, inv_d.z < 0.0, adj_inv.z, adj_o.z);
-    let tn = _mm256_max_ps(_mm256_max_ps(tx0, ty0), _mm256_max_ps(tz0, _mm256_setzero_ps()));
-    let tf = _mm256_min_ps(_mm256_min_ps(tx1, ty1), _mm256_min_ps(tz1, _mm256_set1_ps(tmax)));
+    let (tx0, tx1) = axis(
+        &node.child_min_x,
+        &node.child_max_x,
+        inv_d.x < 0.0,
+        adj_inv.x,
+        adj_o.x,
+    );
+    let (ty0, ty1) = axis(
+        &node.child_min_y,
+        &node.child_max_y,
+        inv_d.y < 0.0,
+        adj_inv.y,
+        adj_o.y,
+    );
+    let (tz0, tz1) = axis(
+        &node.child_min_z,
+        &node.child_max_z,
+        inv_d.z < 0.0,
+        adj_inv.z,
+        adj_o.z,
+    );
+    let tn = _mm256_max_ps(
+        _mm256_max_ps(tx0, ty0),
+        _mm256_max_ps(tz0, _mm256_setzero_ps()),
+    );
+    let tf = _mm256_min_ps(
+        _mm256_min_ps(tx1, ty1),
+        _mm256_min_ps(tz1, _mm256_set1_ps(tmax)),
+    );
     let hits = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32;
     child_mask(node, hits, oct_inv4)
 }
@@ -217,7 +277,11 @@ impl Blas {
                 }
             })
             .collect();
-        let prims = bvh.primitive_indices.iter().map(|&i| prims[i as usize]).collect();
+        let prims = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| prims[i as usize])
+            .collect();
         Blas {
             bvh,
             tris: records,
@@ -293,7 +357,8 @@ impl Blas {
                 state,
                 intersect_node(node, o, ray.inv_direction, tmax, state.oct_inv4),
                 {
-                    if intersect_tri(&self.tris[state.primitive_id as usize], o, d, tmax).is_some() {
+                    if intersect_tri(&self.tris[state.primitive_id as usize], o, d, tmax).is_some()
+                    {
                         hit = true;
                         break 'outer;
                     }
@@ -438,7 +503,10 @@ impl Accel {
 
     pub fn memory_bytes(&self) -> usize {
         self.blas.iter().map(|b| b.memory_bytes()).sum::<usize>()
-            + self.tlas.as_ref().map_or(0, |t| t.nodes.len() * 80 + t.primitive_indices.len() * 4)
+            + self
+                .tlas
+                .as_ref()
+                .map_or(0, |t| t.nodes.len() * 80 + t.primitive_indices.len() * 4)
     }
 }
 
@@ -458,8 +526,17 @@ mod tests {
         let mut rng = Pcg32::new(7, 7);
         let mut checked = 0;
         for _ in 0..20_000 {
-            let o = Vec3A::new(rng.next_f32() * 4.0 - 2.0, rng.next_f32() * 4.0 - 2.0, rng.next_f32() * 4.0 - 2.0);
-            let d = Vec3A::new(rng.next_f32() - 0.5, rng.next_f32() - 0.5, rng.next_f32() - 0.5).normalize();
+            let o = Vec3A::new(
+                rng.next_f32() * 4.0 - 2.0,
+                rng.next_f32() * 4.0 - 2.0,
+                rng.next_f32() * 4.0 - 2.0,
+            );
+            let d = Vec3A::new(
+                rng.next_f32() - 0.5,
+                rng.next_f32() - 0.5,
+                rng.next_f32() - 0.5,
+            )
+            .normalize();
             let r = BvhRay::new(o, d, 0.0, rng.next_f32() * 5.0);
             let oct = r.direction;
             let state = b.bvh.new_traversal(oct);

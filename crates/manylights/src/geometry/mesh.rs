@@ -125,7 +125,11 @@ impl Mesh {
             if t.iter().any(|&i| bad_vertex[i as usize]) {
                 return false;
             }
-            let [a, b, c] = [positions[t[0] as usize], positions[t[1] as usize], positions[t[2] as usize]];
+            let [a, b, c] = [
+                positions[t[0] as usize],
+                positions[t[1] as usize],
+                positions[t[2] as usize],
+            ];
             let cr = (b - a).cross(c - a);
             if !(cr.length_squared() > 0.0) || !cr.is_finite() {
                 rep.degenerate_triangles += 1;
@@ -159,7 +163,10 @@ impl Mesh {
 
     /// Approximate heap memory in bytes.
     pub fn memory_bytes(&self) -> usize {
-        self.positions.len() * 12 + self.normals.len() * 12 + self.uvs.len() * 8 + self.indices.len() * 12
+        self.positions.len() * 12
+            + self.normals.len() * 12
+            + self.uvs.len() * 8
+            + self.indices.len() * 12
     }
 }
 

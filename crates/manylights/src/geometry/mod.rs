@@ -163,7 +163,9 @@ impl Geometry {
     #[inline]
     pub fn light_at(&self, instance: u32, mesh: u32, tri: u32) -> Option<LightId> {
         let off = self.mesh_emission.get(mesh as usize)?.offset?;
-        Some(LightId(self.instances[instance as usize].light_base + off + tri))
+        Some(LightId(
+            self.instances[instance as usize].light_base + off + tri,
+        ))
     }
 
     /// World-space vertices of a triangle of a placed mesh.
@@ -293,7 +295,8 @@ pub fn build_geometry(
         objects
             .par_iter()
             .map(|o| {
-                let ms: Vec<(&Mesh, u32)> = o.meshes.iter().map(|&i| (&meshes[i as usize], i)).collect();
+                let ms: Vec<(&Mesh, u32)> =
+                    o.meshes.iter().map(|&i| (&meshes[i as usize], i)).collect();
                 bvh::Blas::build(&ms)
             })
             .collect()
@@ -363,7 +366,8 @@ mod tests {
         let xfs = vec![
             Transform::translate(Vec3::new(-3.0, 0.0, 0.0)),
             Transform::translate(Vec3::new(3.0, 0.0, 0.0)).then(&Transform::IDENTITY),
-            Transform::scale(Vec3::splat(0.5)).then(&Transform::translate(Vec3::new(0.0, 4.0, 0.0))),
+            Transform::scale(Vec3::splat(0.5))
+                .then(&Transform::translate(Vec3::new(0.0, 4.0, 0.0))),
         ];
         let g = build_geometry(vec![shapes::cube()], &[true], vec![], vec![(obj, xfs)]);
         assert_eq!(g.instanced_triangle_count(), 36);
@@ -385,7 +389,13 @@ mod tests {
             })
             .collect();
         assert_ne!(l[0], l[1]);
-        assert!(g.intersect(&Ray::new(Vec3::new(0.0, 0.0, 10.0), Vec3::NEG_Z, f32::INFINITY)).is_none());
+        assert!(g
+            .intersect(&Ray::new(
+                Vec3::new(0.0, 0.0, 10.0),
+                Vec3::NEG_Z,
+                f32::INFINITY
+            ))
+            .is_none());
     }
 
     /// Shadow acne: rays leaving a large plane at grazing angles, from points far from the
@@ -405,15 +415,24 @@ mod tests {
                 let n = g.meshes[0].vertices(0);
                 let ng = (n[1] - n[0]).cross(n[2] - n[0]).normalize();
                 let target = c
-                    + (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * scale * 1.5;
+                    + (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5)
+                        * scale
+                        * 1.5;
                 let target = target - ng * ng.dot(target - c);
                 let o = target + ng * scale * 0.5 + Vec3::new(0.1, 0.2, 0.0) * scale;
                 let r = Ray::new(o, (target - o).normalize(), f32::INFINITY);
                 let Some(h) = g.intersect(&r) else { continue };
                 let si = g.interaction(&r, &h);
                 // a grazing direction on the side the ray came from
-                let f = Frame::from_normal(if si.ng.dot(si.wo) > 0.0 { si.ng } else { -si.ng });
-                let mut d = warp::square_to_uniform_hemisphere(glam::Vec2::new(rng.next_f32() * 0.01, rng.next_f32()));
+                let f = Frame::from_normal(if si.ng.dot(si.wo) > 0.0 {
+                    si.ng
+                } else {
+                    -si.ng
+                });
+                let mut d = warp::square_to_uniform_hemisphere(glam::Vec2::new(
+                    rng.next_f32() * 0.01,
+                    rng.next_f32(),
+                ));
                 d.z = d.z.max(1e-4);
                 let d = f.to_world(d.normalize());
                 if g.occluded(&si.spawn_ray(d)) {
@@ -437,7 +456,11 @@ mod tests {
         let mut leaks = 0;
         for i in 0..1000 {
             let eps = 1e-6 * (1 + i) as f32;
-            let r = Ray::new(Vec3::new(-1.0 + eps, 2.0, 0.1), Vec3::new(0.0, -1.0, 0.0), f32::INFINITY);
+            let r = Ray::new(
+                Vec3::new(-1.0 + eps, 2.0, 0.1),
+                Vec3::new(0.0, -1.0, 0.0),
+                f32::INFINITY,
+            );
             let Some(h) = g.intersect(&r) else { continue };
             let si = g.interaction(&r, &h);
             // towards a point behind the wall, below the floor level? no: beyond the wall

@@ -75,16 +75,26 @@ pub fn sphere(center: Vec3, radius: f32, rings: u32) -> Mesh {
         let theta = PI * i as f32 / rings as f32;
         for j in 0..=segs {
             let phi = 2.0 * PI * j as f32 / segs as f32;
-            let d = Vec3::new(theta.sin() * phi.cos(), theta.sin() * phi.sin(), theta.cos());
+            let d = Vec3::new(
+                theta.sin() * phi.cos(),
+                theta.sin() * phi.sin(),
+                theta.cos(),
+            );
             m.positions.push(center + radius * d);
             m.normals.push(d);
-            m.uvs.push(Vec2::new(j as f32 / segs as f32, i as f32 / rings as f32));
+            m.uvs
+                .push(Vec2::new(j as f32 / segs as f32, i as f32 / rings as f32));
         }
     }
     let row = segs + 1;
     for i in 0..rings {
         for j in 0..segs {
-            let (a, b, c, d) = (i * row + j, i * row + j + 1, (i + 1) * row + j + 1, (i + 1) * row + j);
+            let (a, b, c, d) = (
+                i * row + j,
+                i * row + j + 1,
+                (i + 1) * row + j + 1,
+                (i + 1) * row + j,
+            );
             // outward-facing winding
             if i != 0 {
                 m.indices.push([a, d, b]);
@@ -153,7 +163,11 @@ mod tests {
             let [a, b, c] = m.vertices(t);
             let n = (b - a).cross(c - a);
             let cen = (a + b + c) / 3.0;
-            assert!(n.dot(cen - center) > 0.0, "{} triangle {t} faces inwards", m.name);
+            assert!(
+                n.dot(cen - center) > 0.0,
+                "{} triangle {t} faces inwards",
+                m.name
+            );
         }
     }
 

@@ -26,7 +26,11 @@ impl Envmap {
             let sin_t = (PI * (y as f32 + 0.5) / h as f32).sin();
             for x in 0..w {
                 let c = image.get(x, y);
-                let c = if c.is_finite() { c.max(Vec3::ZERO) } else { Vec3::ZERO };
+                let c = if c.is_finite() {
+                    c.max(Vec3::ZERO)
+                } else {
+                    Vec3::ZERO
+                };
                 weights[y * w + x] = luminance(c).max(0.0) * sin_t;
                 mean += c.as_dvec3() * sin_t as f64;
                 wsum += sin_t as f64;

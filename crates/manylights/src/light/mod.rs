@@ -115,11 +115,17 @@ pub struct Lights {
 
 impl Light {
     pub fn is_infinite(&self) -> bool {
-        matches!(self, Light::Directional { .. } | Light::Envmap(_) | Light::Constant { .. })
+        matches!(
+            self,
+            Light::Directional { .. } | Light::Envmap(_) | Light::Constant { .. }
+        )
     }
 
     pub fn is_delta(&self) -> bool {
-        matches!(self, Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. })
+        matches!(
+            self,
+            Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. }
+        )
     }
 
     pub fn type_name(&self) -> &'static str {
@@ -158,7 +164,9 @@ impl Lights {
         let n = self.lights.len();
         let ids = (0..n).map(|i| LightId(i as u32));
         let bounds: Vec<Option<LightBounds>> = ids.clone().map(|id| self.bounds(id)).collect();
-        let powers: Vec<f32> = ids.map(|id| crate::math::luminance(self.power(id)).max(0.0)).collect();
+        let powers: Vec<f32> = ids
+            .map(|id| crate::math::luminance(self.power(id)).max(0.0))
+            .collect();
         self.infinite = (0..n)
             .filter(|&i| self.lights[i].is_infinite())
             .map(|i| LightId(i as u32))
@@ -235,7 +243,8 @@ impl Lights {
                     return None;
                 }
                 let pdf = d2 / (cos_l.abs() * area);
-                let offset = crate::geometry::interpolation_offset(*n, [1.0 - b.x - b.y, b.x, b.y], *v);
+                let offset =
+                    crate::geometry::interpolation_offset(*n, [1.0 - b.x - b.y, b.x, b.y], *v);
                 Some(LightSample {
                     wi,
                     p: offset_point(p, *n, offset, ctx.p),
@@ -450,7 +459,8 @@ impl Lights {
                 let le = self.triangle_le(*emission, *uv, b, ns, dir);
                 // weight = Le cos / (pdf_A · pdf_ω) = Le · area · π (/ 0.5 for two faces)
                 let weight = le * (*area * PI / dir_pdf_scale);
-                let offset = crate::geometry::interpolation_offset(ns, [1.0 - b.x - b.y, b.x, b.y], *v);
+                let offset =
+                    crate::geometry::interpolation_offset(ns, [1.0 - b.x - b.y, b.x, b.y], *v);
                 Some(EmissionSample {
                     p,
                     dir,

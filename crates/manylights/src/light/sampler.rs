@@ -51,7 +51,9 @@ impl LightBounds {
     pub fn importance(&self, p: Vec3, n: Vec3) -> f32 {
         // (pbrt-v4 clamps the squared distance by half the diagonal's length, not its square)
         let pc = self.bounds.center();
-        let d2 = (p - pc).length_squared().max(self.bounds.diagonal().length() * 0.5);
+        let d2 = (p - pc)
+            .length_squared()
+            .max(self.bounds.diagonal().length() * 0.5);
         let wi = (p - pc).normalize_or_zero();
         let mut cos_w = self.w.dot(wi);
         if self.two_sided {
@@ -173,7 +175,11 @@ impl LightNode {
         let d = p - Vec3::from_array(self.center);
         let dist2 = d.length_squared();
         let d2 = dist2.max(self.half_diag);
-        let wi = if dist2 > 0.0 { d * (1.0 / dist2.sqrt()) } else { Vec3::ZERO };
+        let wi = if dist2 > 0.0 {
+            d * (1.0 / dist2.sqrt())
+        } else {
+            Vec3::ZERO
+        };
         let mut cos_w = Vec3::from_array(self.w).dot(wi);
         if self.flags & 2 != 0 {
             cos_w = cos_w.abs();
@@ -228,7 +234,11 @@ pub struct LightSampler {
 
 impl LightSampler {
     /// `bounds[i]` is None for infinite lights.
-    pub fn new(kind: LightSamplerKind, bounds: &[Option<LightBounds>], powers: &[f32]) -> LightSampler {
+    pub fn new(
+        kind: LightSamplerKind,
+        bounds: &[Option<LightBounds>],
+        powers: &[f32],
+    ) -> LightSampler {
         let n = bounds.len();
         let infinite: Vec<LightId> = (0..n)
             .filter(|&i| bounds[i].is_none() && powers[i] > 0.0)
@@ -269,7 +279,11 @@ impl LightSampler {
         }
         // trails hold 64 levels: past depth 40 split at the median, which bounds the depth
         // by 40 + log2(n) whatever the cost function does with degenerate input
-        let split = if depth >= 40 { items.len() / 2 } else { best_split(items) };
+        let split = if depth >= 40 {
+            items.len() / 2
+        } else {
+            best_split(items)
+        };
         let me = self.nodes.len();
         self.nodes.push(LightNode::new(&items[0].1, 0, false)); // placeholder
         let (left, right) = items.split_at_mut(split);
@@ -397,7 +411,9 @@ fn cluster_cost(b: &LightBounds, kr: f32) -> f32 {
     let theta_w = (theta_o + theta_e).min(PI);
     let sin_o = theta_o.sin();
     let m_omega = 2.0 * PI * (1.0 - b.cos_theta_o)
-        + PI / 2.0 * (2.0 * theta_w * sin_o - (theta_o - 2.0 * theta_w).cos() - 2.0 * theta_o * sin_o + b.cos_theta_o);
+        + PI / 2.0
+            * (2.0 * theta_w * sin_o - (theta_o - 2.0 * theta_w).cos() - 2.0 * theta_o * sin_o
+                + b.cos_theta_o);
     b.phi * m_omega * kr * b.bounds.surface_area().max(1e-12)
 }
 
@@ -432,12 +448,15 @@ fn best_split(items: &mut [(u32, LightBounds)]) -> usize {
         let kr = diag.max_element() / diag[dim].max(1e-12);
         for split in 1..BUCKETS {
             let fold = |r: std::ops::Range<usize>| -> Option<LightBounds> {
-                bk[r].iter().flatten().fold(None, |acc: Option<LightBounds>, b| {
-                    Some(match acc {
-                        None => *b,
-                        Some(a) => a.union(b),
+                bk[r]
+                    .iter()
+                    .flatten()
+                    .fold(None, |acc: Option<LightBounds>, b| {
+                        Some(match acc {
+                            None => *b,
+                            Some(a) => a.union(b),
+                        })
                     })
-                })
             };
             let (Some(l), Some(r)) = (fold(0..split), fold(split..BUCKETS)) else {
                 continue;
@@ -495,7 +514,11 @@ mod tests {
             };
             let node = LightNode::new(&lb, 0, true);
             let p = Vec3::new(r(), r(), r()) * 6.0 - 3.0;
-            let n = if r() < 0.5 { Vec3::ZERO } else { Vec3::new(r() - 0.5, r() - 0.5, r() - 0.5).normalize() };
+            let n = if r() < 0.5 {
+                Vec3::ZERO
+            } else {
+                Vec3::new(r() - 0.5, r() - 0.5, r() - 0.5).normalize()
+            };
             let (a, b) = (lb.importance(p, n), node.importance(p, n));
             assert!((a - b).abs() <= 1e-4 * a.max(b) + 1e-7, "{a} vs {b}");
         }

@@ -12,20 +12,32 @@ fn test_lights() -> Lights {
     let mut env = crate::image::Image::new(32, 16);
     for y in 0..16 {
         for x in 0..32 {
-            let v = if (4..7).contains(&x) && (3..6).contains(&y) { 50.0 } else { 0.2 + 0.05 * x as f32 };
+            let v = if (4..7).contains(&x) && (3..6).contains(&y) {
+                50.0
+            } else {
+                0.2 + 0.05 * x as f32
+            };
             env.set(x, y, Vec3::new(v, v * 0.5, v * 0.25));
         }
     }
     let lights = vec![
         Light::Triangle {
-            v: [Vec3::new(-1.0, 2.0, -1.0), Vec3::new(1.0, 2.0, -1.0), Vec3::new(0.0, 2.0, 1.0)],
+            v: [
+                Vec3::new(-1.0, 2.0, -1.0),
+                Vec3::new(1.0, 2.0, -1.0),
+                Vec3::new(0.0, 2.0, 1.0),
+            ],
             uv: [Vec2::ZERO, Vec2::X, Vec2::Y],
             n: Vec3::NEG_Y,
             area: 2.0,
             emission: 0,
         },
         Light::Triangle {
-            v: [Vec3::new(2.0, 0.0, 0.0), Vec3::new(2.0, 1.0, 0.0), Vec3::new(2.0, 0.0, 1.0)],
+            v: [
+                Vec3::new(2.0, 0.0, 0.0),
+                Vec3::new(2.0, 1.0, 0.0),
+                Vec3::new(2.0, 0.0, 1.0),
+            ],
             uv: [Vec2::ZERO, Vec2::X, Vec2::Y],
             n: Vec3::X,
             area: 0.5,
@@ -116,7 +128,11 @@ fn sample_li_matches_pdf_li() {
         let r = chi2_sphere(
             16,
             300_000,
-            |_| lights.sample_li(id, &ctx, Vec2::new(rng.next_f32(), rng.next_f32())).map(|s| s.wi),
+            |_| {
+                lights
+                    .sample_li(id, &ctx, Vec2::new(rng.next_f32(), rng.next_f32()))
+                    .map(|s| s.wi)
+            },
             |wi| match hit_point(wi) {
                 Some(p) => lights.pdf_li(id, &ctx, wi, p) as f64,
                 None => 0.0,
@@ -128,14 +144,22 @@ fn sample_li_matches_pdf_li() {
 
 #[test]
 fn light_samplers_match_their_pmfs() {
-    for kind in [LightSamplerKind::Bvh, LightSamplerKind::Power, LightSamplerKind::Uniform] {
+    for kind in [
+        LightSamplerKind::Bvh,
+        LightSamplerKind::Power,
+        LightSamplerKind::Uniform,
+    ] {
         let mut lights = test_lights();
         // add many small emitters so the BVH has depth
         for k in 0..200 {
             let x = (k % 20) as f32 * 0.2 - 2.0;
             let z = (k / 20) as f32 * 0.2 - 1.0;
             lights.lights.push(Light::Triangle {
-                v: [Vec3::new(x, 2.5, z), Vec3::new(x + 0.1, 2.5, z), Vec3::new(x, 2.5, z + 0.1)],
+                v: [
+                    Vec3::new(x, 2.5, z),
+                    Vec3::new(x + 0.1, 2.5, z),
+                    Vec3::new(x, 2.5, z + 0.1),
+                ],
                 uv: [Vec2::ZERO; 3],
                 n: if k % 3 == 0 { Vec3::Y } else { Vec3::NEG_Y },
                 area: 0.005,
@@ -150,17 +174,27 @@ fn light_samplers_match_their_pmfs() {
             (Vec3::new(1.9, 0.5, 0.5), Vec3::NEG_X),
         ] {
             let ctx = LightCtx { p, n: nrm };
-            let total: f64 = (0..n).map(|i| lights.sampler.pmf(&ctx, LightId(i as u32)) as f64).sum();
+            let total: f64 = (0..n)
+                .map(|i| lights.sampler.pmf(&ctx, LightId(i as u32)) as f64)
+                .sum();
             assert!((total - 1.0).abs() < 1e-3, "{kind:?}: pmfs sum to {total}");
             let mut rng = Pcg32::new(8, 1);
             let pv = chi2_discrete(
                 n,
                 400_000,
-                |_| lights.sampler.sample(&ctx, rng.next_f32()).map_or(0, |(id, pmf)| {
-                    let expect = lights.sampler.pmf(&ctx, id);
-                    assert!((pmf - expect).abs() <= 1e-4 * expect.max(1e-3), "{pmf} vs {expect}");
-                    id.0 as usize
-                }),
+                |_| {
+                    lights
+                        .sampler
+                        .sample(&ctx, rng.next_f32())
+                        .map_or(0, |(id, pmf)| {
+                            let expect = lights.sampler.pmf(&ctx, id);
+                            assert!(
+                                (pmf - expect).abs() <= 1e-4 * expect.max(1e-3),
+                                "{pmf} vs {expect}"
+                            );
+                            id.0 as usize
+                        })
+                },
                 |i| lights.sampler.pmf(&ctx, LightId(i as u32)) as f64,
             );
             assert!(pv > 1e-4, "{kind:?} at {p:?}: p = {pv}");
@@ -184,7 +218,10 @@ fn bvh_importance_is_conservative() {
             let s = lights.sample_li(id, &ctx, Vec2::new(rng.next_f32(), rng.next_f32()));
             if let Some(s) = s {
                 if s.li.max_element() > 0.0 {
-                    assert!(lights.sampler.pmf(&ctx, id) > 0.0, "light {i} unreachable from {p:?}");
+                    assert!(
+                        lights.sampler.pmf(&ctx, id) > 0.0,
+                        "light {i} unreachable from {p:?}"
+                    );
                 }
             }
         }
@@ -213,7 +250,15 @@ fn emission_sampling_conserves_flux() {
         let power = lights.power(id).as_dvec3();
         let rel = ((est - power) / power).abs().max_element();
         // the spot's power formula is approximate (pbrt's smoothstep form): 5%
-        let tol = if matches!(l, Light::Spot { .. }) { 0.05 } else { 0.01 };
-        assert!(rel < tol, "light {i} ({}): flux {est:?} vs power {power:?}", l.type_name());
+        let tol = if matches!(l, Light::Spot { .. }) {
+            0.05
+        } else {
+            0.01
+        };
+        assert!(
+            rel < tol,
+            "light {i} ({}): flux {est:?} vs power {power:?}",
+            l.type_name()
+        );
     }
 }

@@ -62,7 +62,11 @@ impl RoughPlasticTables {
         let wi_of = |mu: f32| Vec3::new((1.0 - mu * mu).max(0.0).sqrt(), 0.0, mu);
         // Mitsuba integrates over visible normals with 32 (eta > 1) or 128 nodes; our Beckmann
         // sampler is not a visible-normal one, so it needs more nodes for the same accuracy.
-        let boost = if mf.kind == super::microfacet::MicrofacetType::Beckmann { 2 } else { 1 };
+        let boost = if mf.kind == super::microfacet::MicrofacetType::Beckmann {
+            2
+        } else {
+            1
+        };
         let ext: Vec<f32> = mus
             .iter()
             .map(|&mu| {
@@ -222,7 +226,10 @@ impl Bsdf<'_> {
     pub fn is_delta(&self) -> bool {
         matches!(
             self,
-            Bsdf::Conductor { .. } | Bsdf::Dielectric { .. } | Bsdf::ThinDielectric { .. } | Bsdf::Null
+            Bsdf::Conductor { .. }
+                | Bsdf::Dielectric { .. }
+                | Bsdf::ThinDielectric { .. }
+                | Bsdf::Null
         )
     }
 
@@ -235,7 +242,10 @@ impl Bsdf<'_> {
     pub fn transmits(&self) -> bool {
         matches!(
             self,
-            Bsdf::Dielectric { .. } | Bsdf::ThinDielectric { .. } | Bsdf::RoughDielectric { .. } | Bsdf::Null
+            Bsdf::Dielectric { .. }
+                | Bsdf::ThinDielectric { .. }
+                | Bsdf::RoughDielectric { .. }
+                | Bsdf::Null
         )
     }
 
@@ -263,7 +273,12 @@ impl Bsdf<'_> {
                     Vec3::ZERO
                 }
             }
-            Bsdf::RoughConductor { mf, eta, k, specular } => {
+            Bsdf::RoughConductor {
+                mf,
+                eta,
+                k,
+                specular,
+            } => {
                 if ci <= 0.0 || co <= 0.0 {
                     return Vec3::ZERO;
                 }
@@ -318,9 +333,10 @@ impl Bsdf<'_> {
                 reflect: kr,
                 transmit: kt,
             } => rough_dielectric_eval(&mf, eta, kr, kt, wo, wi, mode),
-            Bsdf::Conductor { .. } | Bsdf::Dielectric { .. } | Bsdf::ThinDielectric { .. } | Bsdf::Null => {
-                Vec3::ZERO
-            }
+            Bsdf::Conductor { .. }
+            | Bsdf::Dielectric { .. }
+            | Bsdf::ThinDielectric { .. }
+            | Bsdf::Null => Vec3::ZERO,
         }
     }
 
@@ -343,7 +359,9 @@ impl Bsdf<'_> {
                 mf.pdf(wo, h) / (4.0 * wi.dot(h).abs())
             }
             Bsdf::Plastic {
-                eta, specular_weight, ..
+                eta,
+                specular_weight,
+                ..
             } => {
                 if ci <= 0.0 || co <= 0.0 {
                     return 0.0;
@@ -368,7 +386,10 @@ impl Bsdf<'_> {
                 ps * spec + (1.0 - ps) * warp::cosine_hemisphere_pdf(wi)
             }
             Bsdf::RoughDielectric { mf, eta, .. } => rough_dielectric_pdf(&mf, eta, wo, wi),
-            Bsdf::Conductor { .. } | Bsdf::Dielectric { .. } | Bsdf::ThinDielectric { .. } | Bsdf::Null => 0.0,
+            Bsdf::Conductor { .. }
+            | Bsdf::Dielectric { .. }
+            | Bsdf::ThinDielectric { .. }
+            | Bsdf::Null => 0.0,
         }
     }
 
@@ -494,7 +515,11 @@ impl Bsdf<'_> {
                     })
                 } else {
                     let wi = Vec3::new(-eta_ti * wo.x, -eta_ti * wo.y, cos_t);
-                    let scale = if mode == TransportMode::Radiance { eta_ti * eta_ti } else { 1.0 };
+                    let scale = if mode == TransportMode::Radiance {
+                        eta_ti * eta_ti
+                    } else {
+                        1.0
+                    };
                     Some(BsdfSample {
                         wi,
                         weight: kt * scale,

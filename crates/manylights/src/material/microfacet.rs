@@ -99,7 +99,8 @@ impl Microfacet {
                 let _ = &mut p1;
                 p2 = (1.0 - s) * (1.0 - p1 * p1).max(0.0).sqrt() + s * p2;
                 let nh = t1 * p1 + t2 * p2 + vh * (1.0 - p1 * p1 - p2 * p2).max(0.0).sqrt();
-                let m = Vec3::new(self.alpha_u * nh.x, self.alpha_v * nh.y, nh.z.max(1e-6)).normalize();
+                let m =
+                    Vec3::new(self.alpha_u * nh.x, self.alpha_v * nh.y, nh.z.max(1e-6)).normalize();
                 (m, self.pdf(wi, m))
             }
             MicrofacetType::Beckmann => {
@@ -109,7 +110,8 @@ impl Microfacet {
                 } else {
                     let ratio = self.alpha_v / self.alpha_u;
                     let tmp = ratio * (2.0 * PI * u.y).tan();
-                    let cos_phi = (1.0 / (tmp * tmp + 1.0).sqrt()).copysign((u.y - 0.5).abs() - 0.25);
+                    let cos_phi =
+                        (1.0 / (tmp * tmp + 1.0).sqrt()).copysign((u.y - 0.5).abs() - 0.25);
                     let sin_phi = cos_phi * tmp;
                     let a2 = 1.0 / (sqr(cos_phi / self.alpha_u) + sqr(sin_phi / self.alpha_v));
                     (sin_phi, cos_phi, a2)
@@ -143,7 +145,11 @@ impl Microfacet {
 #[inline]
 pub fn fresnel_dielectric(cos_i: f32, eta: f32) -> (f32, f32, f32, f32) {
     let outside = cos_i >= 0.0;
-    let (eta_it, eta_ti) = if outside { (eta, 1.0 / eta) } else { (1.0 / eta, eta) };
+    let (eta_it, eta_ti) = if outside {
+        (eta, 1.0 / eta)
+    } else {
+        (1.0 / eta, eta)
+    };
     let cos_t_sqr = 1.0 - (1.0 - cos_i * cos_i) * eta_ti * eta_ti;
     let ci = cos_i.abs();
     let ct = cos_t_sqr.max(0.0).sqrt();
@@ -224,7 +230,10 @@ mod tests {
                     }
                 }
                 let integral = acc * 2.0 * std::f64::consts::PI / (n * n) as f64;
-                assert!((integral - 1.0).abs() < 0.01, "{kind:?} {au} {av}: {integral}");
+                assert!(
+                    (integral - 1.0).abs() < 0.01,
+                    "{kind:?} {au} {av}: {integral}"
+                );
             }
         }
     }

@@ -173,7 +173,10 @@ impl Material {
                 specular,
                 nonlinear,
             } => {
-                let (d, s) = (diffuse.eval(uv).clamp(Vec3::ZERO, Vec3::ONE), specular.eval(uv));
+                let (d, s) = (
+                    diffuse.eval(uv).clamp(Vec3::ZERO, Vec3::ONE),
+                    specular.eval(uv),
+                );
                 Bsdf::Plastic {
                     eta: *eta,
                     diffuse: d,
@@ -245,10 +248,18 @@ impl Material {
                 specular,
                 ..
             } => vec![alpha_u, alpha_v, specular],
-            MaterialKind::Plastic { diffuse, specular, .. }
-            | MaterialKind::RoughPlastic { diffuse, specular, .. } => vec![diffuse, specular],
-            MaterialKind::Dielectric { reflect, transmit, .. }
-            | MaterialKind::ThinDielectric { reflect, transmit, .. } => vec![reflect, transmit],
+            MaterialKind::Plastic {
+                diffuse, specular, ..
+            }
+            | MaterialKind::RoughPlastic {
+                diffuse, specular, ..
+            } => vec![diffuse, specular],
+            MaterialKind::Dielectric {
+                reflect, transmit, ..
+            }
+            | MaterialKind::ThinDielectric {
+                reflect, transmit, ..
+            } => vec![reflect, transmit],
             MaterialKind::RoughDielectric {
                 alpha_u,
                 alpha_v,

@@ -184,7 +184,11 @@ fn sample_weight_is_eval_over_pdf() {
                 }
                 let f = bsdf.eval(wo, s.wi, TransportMode::Radiance);
                 let p = bsdf.pdf(wo, s.wi);
-                assert!((p - s.pdf).abs() <= 1e-3 * p.max(1.0), "{name}: pdf {p} vs {}", s.pdf);
+                assert!(
+                    (p - s.pdf).abs() <= 1e-3 * p.max(1.0),
+                    "{name}: pdf {p} vs {}",
+                    s.pdf
+                );
                 let expect = f / p;
                 assert!(
                     (expect - s.weight).abs().max_element() <= 1e-3 * expect.max_element().max(1.0),
@@ -221,13 +225,24 @@ fn white_furnace_energy_conservation() {
                 }
             }
             let albedo = acc / n as f64;
-            assert!(albedo.max_element() <= 1.01, "{name} wo={wo:?}: albedo {albedo:?}");
+            assert!(
+                albedo.max_element() <= 1.01,
+                "{name} wo={wo:?}: albedo {albedo:?}"
+            );
             if name.starts_with("roughdielectric") {
                 // R + T of a rough interface: 1 minus a few % of multiple scattering
-                assert!(albedo.min_element() > 0.85, "{name} wo={wo:?}: albedo {albedo:?}");
+                assert!(
+                    albedo.min_element() > 0.85,
+                    "{name} wo={wo:?}: albedo {albedo:?}"
+                );
             }
             if name == "diffuse" {
-                assert!((albedo - Vec3::new(0.8, 0.5, 0.2).as_dvec3()).abs().max_element() < 0.01);
+                assert!(
+                    (albedo - Vec3::new(0.8, 0.5, 0.2).as_dvec3())
+                        .abs()
+                        .max_element()
+                        < 0.01
+                );
             }
         }
     }
@@ -242,14 +257,23 @@ fn reflection_is_reciprocal() {
             continue;
         }
         for _ in 0..500 {
-            let a = crate::sampling::warp::square_to_uniform_hemisphere(Vec2::new(rng.next_f32(), rng.next_f32()));
-            let b = crate::sampling::warp::square_to_uniform_hemisphere(Vec2::new(rng.next_f32(), rng.next_f32()));
+            let a = crate::sampling::warp::square_to_uniform_hemisphere(Vec2::new(
+                rng.next_f32(),
+                rng.next_f32(),
+            ));
+            let b = crate::sampling::warp::square_to_uniform_hemisphere(Vec2::new(
+                rng.next_f32(),
+                rng.next_f32(),
+            ));
             // eval includes cos(wi): f(a,b)·cos b / cos b == f(b,a)·cos a / cos a
             let fab = bsdf.eval(a, b, TransportMode::Radiance) / b.z;
             let fba = bsdf.eval(b, a, TransportMode::Radiance) / a.z;
             let tol = 1e-3 * fab.max_element().max(1e-3) + 1e-5;
             // rough plastic's table lookup is symmetric too, since t(cos) is applied to both
-            assert!((fab - fba).abs().max_element() < tol, "{name}: {fab:?} vs {fba:?}");
+            assert!(
+                (fab - fba).abs().max_element() < tol,
+                "{name}: {fab:?} vs {fba:?}"
+            );
         }
     }
 }
@@ -263,8 +287,12 @@ fn smooth_dielectric_conserves_energy() {
     };
     for wo in wos() {
         let (r, ..) = microfacet::fresnel_dielectric(wo.z, 1.5);
-        let sr = b.sample(wo, 0.0, Vec2::ZERO, TransportMode::Importance).unwrap();
-        let st = b.sample(wo, 0.999_999, Vec2::ZERO, TransportMode::Importance).unwrap();
+        let sr = b
+            .sample(wo, 0.0, Vec2::ZERO, TransportMode::Importance)
+            .unwrap();
+        let st = b
+            .sample(wo, 0.999_999, Vec2::ZERO, TransportMode::Importance)
+            .unwrap();
         assert!((sr.pdf - r).abs() < 1e-6);
         // importance transport: weight 1 for both lobes (the choice is by Fresnel)
         assert!((sr.weight - Vec3::ONE).abs().max_element() < 1e-6);
@@ -290,7 +318,11 @@ fn rough_plastic_tables_are_plausible() {
     assert!(t.lerp(0.0) < t.lerp(0.5) && t.lerp(0.5) < t.lerp(1.0));
     // internal diffuse reflectance: below the smooth interface's 0.6 (masking); its exact
     // value is pinned by `models_match_mitsuba`
-    assert!(t.internal_reflectance > 0.4 && t.internal_reflectance < 0.6, "{}", t.internal_reflectance);
+    assert!(
+        t.internal_reflectance > 0.4 && t.internal_reflectance < 0.6,
+        "{}",
+        t.internal_reflectance
+    );
 }
 
 #[test]
@@ -308,17 +340,24 @@ fn two_sided_mirrors_back_hits() {
     assert!(sb.eval(wo, wi, TransportMode::Radiance).x > 0.0);
     let one = SurfaceBsdf::new(frame, m.bsdf_at(Vec2::ZERO), false);
     assert_eq!(one.eval(wo, wi, TransportMode::Radiance), Vec3::ZERO);
-    let s = sb.sample(wo, 0.5, Vec2::new(0.3, 0.3), TransportMode::Radiance).unwrap();
+    let s = sb
+        .sample(wo, 0.5, Vec2::new(0.3, 0.3), TransportMode::Radiance)
+        .unwrap();
     assert!(s.wi.z < 0.0);
 }
-
 
 fn dir_deg(theta: f32, phi: f32) -> Vec3 {
     let (t, p) = (theta.to_radians(), phi.to_radians());
     Vec3::new(t.sin() * p.cos(), t.sin() * p.sin(), t.cos())
 }
 
-fn check_against_mitsuba(name: &str, bsdf: Bsdf, rows: &[super::mitsuba_values::Row], check_pdf: bool, rel_tol: f32) {
+fn check_against_mitsuba(
+    name: &str,
+    bsdf: Bsdf,
+    rows: &[super::mitsuba_values::Row],
+    check_pdf: bool,
+    rel_tol: f32,
+) {
     for &((to, po), (ti, pi), f, p) in rows {
         let (wo, wi) = (dir_deg(to, po), dir_deg(ti, pi));
         let ours = bsdf.eval(wo, wi, TransportMode::Radiance);
@@ -330,7 +369,10 @@ fn check_against_mitsuba(name: &str, bsdf: Bsdf, rows: &[super::mitsuba_values::
         );
         if check_pdf {
             let op = bsdf.pdf(wo, wi);
-            assert!((op - p).abs() <= 2e-3 * p + 1e-6, "{name} pdf ({to},{po})->({ti},{pi}): {op} vs {p}");
+            assert!(
+                (op - p).abs() <= 2e-3 * p + 1e-6,
+                "{name} pdf ({to},{po})->({ti},{pi}): {op} vs {p}"
+            );
         }
     }
 }
@@ -351,7 +393,13 @@ fn models_match_mitsuba() {
         ),
         two_sided: false,
     };
-    check_against_mitsuba("roughplastic", rp.bsdf_at(Vec2::ZERO), mv::ROUGHPLASTIC_GGX_015, true, 1e-3);
+    check_against_mitsuba(
+        "roughplastic",
+        rp.bsdf_at(Vec2::ZERO),
+        mv::ROUGHPLASTIC_GGX_015,
+        true,
+        1e-3,
+    );
     let rpb = Material {
         name: "rpb".into(),
         kind: Material::rough_plastic(
@@ -367,7 +415,13 @@ fn models_match_mitsuba() {
     // Beckmann: we sample D·cos rather than visible normals, so only eval is compared, and
     // Mitsuba's tables carry the error of its approximate (3 Newton steps) visible-normal
     // inversion: at 80° its value is 0.2% above the converged integral.
-    check_against_mitsuba("roughplastic-beckmann", rpb.bsdf_at(Vec2::ZERO), mv::ROUGHPLASTIC_BECKMANN_04_NL, false, 4e-3);
+    check_against_mitsuba(
+        "roughplastic-beckmann",
+        rpb.bsdf_at(Vec2::ZERO),
+        mv::ROUGHPLASTIC_BECKMANN_04_NL,
+        false,
+        4e-3,
+    );
     let rc = Bsdf::RoughConductor {
         mf: Microfacet::new(MicrofacetType::Ggx, 0.1, 0.1),
         eta: Vec3::new(1.6575, 0.880405, 0.521244),
@@ -392,5 +446,11 @@ fn models_match_mitsuba() {
         reflect: Vec3::ONE,
         transmit: Vec3::ONE,
     };
-    check_against_mitsuba("roughdielectric", rd, mv::ROUGHDIELECTRIC_GGX_03, true, 1e-3);
+    check_against_mitsuba(
+        "roughdielectric",
+        rd,
+        mv::ROUGHDIELECTRIC_GGX_03,
+        true,
+        1e-3,
+    );
 }

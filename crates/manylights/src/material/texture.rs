@@ -216,7 +216,10 @@ mod tests {
             b: Vec3::ZERO,
             to_uv: Affine2::from_scale(Vec2::splat(2.0)),
         };
-        assert_eq!(t.eval(Vec2::new(0.1, 0.1)), Vec3::ZERO.max(t.eval(Vec2::new(0.1, 0.1))));
+        assert_eq!(
+            t.eval(Vec2::new(0.1, 0.1)),
+            Vec3::ZERO.max(t.eval(Vec2::new(0.1, 0.1)))
+        );
         assert_ne!(t.eval(Vec2::new(0.1, 0.1)), t.eval(Vec2::new(0.35, 0.1)));
         assert_eq!(t.mean(), Vec3::splat(0.5));
     }

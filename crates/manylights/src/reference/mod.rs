@@ -58,7 +58,13 @@ impl Integrator for PathTracer {
         }
     }
 
-    fn li(&self, scene: &Scene, camera_ray: &Ray, sampler: &mut Sampler, stats: &mut RayStats) -> Rgb {
+    fn li(
+        &self,
+        scene: &Scene,
+        camera_ray: &Ray,
+        sampler: &mut Sampler,
+        stats: &mut RayStats,
+    ) -> Rgb {
         let lights = &scene.lights;
         let mut l = Rgb::ZERO;
         let mut beta = Rgb::ONE;
@@ -79,7 +85,8 @@ impl Integrator for PathTracer {
                         };
                         let w = match prev {
                             Some((ctx, pdf, false)) => {
-                                let lp = lights.sampler.pmf(&ctx, id) * lights.pdf_li(id, &ctx, ray.d, ray.o);
+                                let lp = lights.sampler.pmf(&ctx, id)
+                                    * lights.pdf_li(id, &ctx, ray.d, ray.o);
                                 mis_power(pdf, lp)
                             }
                             _ => 1.0,
@@ -95,7 +102,8 @@ impl Integrator for PathTracer {
                     if le != Rgb::ZERO {
                         let w = match prev {
                             Some((ctx, pdf, false)) => {
-                                let lp = lights.sampler.pmf(&ctx, id) * lights.pdf_li(id, &ctx, ray.d, si.p);
+                                let lp = lights.sampler.pmf(&ctx, id)
+                                    * lights.pdf_li(id, &ctx, ray.d, si.p);
                                 mis_power(pdf, lp)
                             }
                             _ => 1.0,

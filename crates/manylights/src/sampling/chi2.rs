@@ -241,7 +241,14 @@ fn midpoint(pdf: &impl Fn(Vec3) -> f64, z0: f64, z1: f64, p0: f64, p1: f64, n: u
 /// rule disagree (sharp lobes and edges would otherwise be under-resolved). The grids share
 /// no points, so a discontinuity cannot fool both the same way; every cell is split at
 /// least twice.
-fn integrate_cell(pdf: &impl Fn(Vec3) -> f64, z0: f64, z1: f64, p0: f64, p1: f64, depth: u32) -> f64 {
+fn integrate_cell(
+    pdf: &impl Fn(Vec3) -> f64,
+    z0: f64,
+    z1: f64,
+    p0: f64,
+    p1: f64,
+    depth: u32,
+) -> f64 {
     let coarse = midpoint(pdf, z0, z1, p0, p1, 5);
     let fine = midpoint(pdf, z0, z1, p0, p1, 11);
     if depth >= 7 || (depth >= 2 && (fine - coarse).abs() <= 1e-4 * fine.abs() + 1e-12) {
@@ -278,7 +285,12 @@ mod tests {
         let r = chi2_sphere(
             12,
             n,
-            |_| Some(warp::square_to_cosine_hemisphere(glam::Vec2::new(rng.next_f32(), rng.next_f32()))),
+            |_| {
+                Some(warp::square_to_cosine_hemisphere(glam::Vec2::new(
+                    rng.next_f32(),
+                    rng.next_f32(),
+                )))
+            },
             |d| warp::cosine_hemisphere_pdf(d) as f64,
         );
         assert!(r.p_value > 1e-3, "{r:?}");
@@ -286,23 +298,50 @@ mod tests {
         let r = chi2_sphere(
             12,
             n,
-            |_| Some(warp::square_to_uniform_sphere(glam::Vec2::new(rng.next_f32(), rng.next_f32()))),
+            |_| {
+                Some(warp::square_to_uniform_sphere(glam::Vec2::new(
+                    rng.next_f32(),
+                    rng.next_f32(),
+                )))
+            },
             |_| warp::uniform_sphere_pdf() as f64,
         );
         assert!(r.p_value > 1e-3, "{r:?}");
         let r = chi2_sphere(
             12,
             n,
-            |_| Some(warp::square_to_uniform_cone(glam::Vec2::new(rng.next_f32(), rng.next_f32()), 0.3)),
-            |d| if d.z >= 0.3 { warp::uniform_cone_pdf(0.3) as f64 } else { 0.0 },
+            |_| {
+                Some(warp::square_to_uniform_cone(
+                    glam::Vec2::new(rng.next_f32(), rng.next_f32()),
+                    0.3,
+                ))
+            },
+            |d| {
+                if d.z >= 0.3 {
+                    warp::uniform_cone_pdf(0.3) as f64
+                } else {
+                    0.0
+                }
+            },
         );
         assert!(r.p_value > 1e-3, "{r:?}");
         // cosine samples against a uniform-hemisphere pdf must be rejected
         let r = chi2_sphere(
             12,
             n,
-            |_| Some(warp::square_to_cosine_hemisphere(glam::Vec2::new(rng.next_f32(), rng.next_f32()))),
-            |d| if d.z > 0.0 { warp::uniform_hemisphere_pdf() as f64 } else { 0.0 },
+            |_| {
+                Some(warp::square_to_cosine_hemisphere(glam::Vec2::new(
+                    rng.next_f32(),
+                    rng.next_f32(),
+                )))
+            },
+            |d| {
+                if d.z > 0.0 {
+                    warp::uniform_hemisphere_pdf() as f64
+                } else {
+                    0.0
+                }
+            },
         );
         assert!(r.p_value < 1e-6, "{r:?}");
     }

@@ -96,7 +96,11 @@ impl Distribution1D {
         let i = self.find(u);
         let (c0, c1) = (self.cdf[i], self.cdf[i + 1]);
         let p = c1 - c0;
-        let ur = if p > 0.0 { ((u - c0) / p).clamp(0.0, 1.0 - f32::EPSILON * 0.5) } else { 0.0 };
+        let ur = if p > 0.0 {
+            ((u - c0) / p).clamp(0.0, 1.0 - f32::EPSILON * 0.5)
+        } else {
+            0.0
+        };
         (i, p, ur)
     }
 
@@ -116,8 +120,9 @@ pub struct Distribution2D {
 
 impl Distribution2D {
     pub fn new(values: &[f32], w: usize, h: usize) -> Distribution2D {
-        let conditional: Vec<Distribution1D> =
-            (0..h).map(|y| Distribution1D::new(&values[y * w..(y + 1) * w])).collect();
+        let conditional: Vec<Distribution1D> = (0..h)
+            .map(|y| Distribution1D::new(&values[y * w..(y + 1) * w]))
+            .collect();
         let marg: Vec<f32> = conditional.iter().map(|c| c.integral()).collect();
         Distribution2D {
             marginal: Distribution1D::new(&marg),
@@ -164,7 +169,13 @@ impl AliasTable {
         }
         let clean: Vec<f64> = weights
             .iter()
-            .map(|&w| if w.is_finite() && w > 0.0 { w as f64 } else { 0.0 })
+            .map(|&w| {
+                if w.is_finite() && w > 0.0 {
+                    w as f64
+                } else {
+                    0.0
+                }
+            })
             .collect();
         let total: f64 = clean.iter().sum();
         let pmf: Vec<f64> = if total > 0.0 {
@@ -219,7 +230,11 @@ impl AliasTable {
             (i, self.pmf[i], (up / thr).min(1.0 - f32::EPSILON * 0.5))
         } else {
             let a = alias as usize;
-            (a, self.pmf[a], ((up - thr) / (1.0 - thr)).clamp(0.0, 1.0 - f32::EPSILON * 0.5))
+            (
+                a,
+                self.pmf[a],
+                ((up - thr) / (1.0 - thr)).clamp(0.0, 1.0 - f32::EPSILON * 0.5),
+            )
         }
     }
 
@@ -242,9 +257,12 @@ mod tests {
         let total: f32 = (0..w.len()).map(|i| d.pmf(i)).sum();
         assert!((total - 1.0).abs() < 1e-6);
         let mut rng = Pcg32::new(1, 2);
-        let p = chi2_discrete(w.len(), 200_000, |_| d.sample_discrete(rng.next_f32()).0, |i| {
-            d.pmf(i) as f64
-        });
+        let p = chi2_discrete(
+            w.len(),
+            200_000,
+            |_| d.sample_discrete(rng.next_f32()).0,
+            |i| d.pmf(i) as f64,
+        );
         assert!(p > 1e-3, "p-value {p}");
     }
 
@@ -255,7 +273,12 @@ mod tests {
         let total: f32 = (0..w.len()).map(|i| t.pmf(i)).sum();
         assert!((total - 1.0).abs() < 1e-5);
         let mut rng = Pcg32::new(3, 4);
-        let p = chi2_discrete(w.len(), 300_000, |_| t.sample(rng.next_f32()).0, |i| t.pmf(i) as f64);
+        let p = chi2_discrete(
+            w.len(),
+            300_000,
+            |_| t.sample(rng.next_f32()).0,
+            |i| t.pmf(i) as f64,
+        );
         assert!(p > 1e-3, "p-value {p}");
         for (i, &wi) in w.iter().enumerate() {
             if wi == 0.0 {

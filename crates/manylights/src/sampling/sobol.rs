@@ -18,7 +18,8 @@ const fn directions() -> [[u32; 32]; 4] {
         i += 1;
     }
     // (degree s, coefficients a, initial m) of the primitive polynomials for dimensions 1..3
-    let params: [(usize, u32, [u32; 3]); 3] = [(1, 0, [1, 0, 0]), (2, 1, [1, 3, 0]), (3, 1, [1, 3, 1])];
+    let params: [(usize, u32, [u32; 3]); 3] =
+        [(1, 0, [1, 0, 0]), (2, 1, [1, 3, 0]), (3, 1, [1, 3, 1])];
     let mut d = 0;
     while d < 3 {
         let (s, a, m) = params[d];
@@ -74,7 +75,11 @@ const fn byte_tables(reversed: bool) -> [[[u32; 256]; 4]; 4] {
             let mut v = 0;
             while v < 256 {
                 // reversed: byte k of the reversed index is byte 3-k of the index, bit-reversed
-                let (src_byte, src_v) = if reversed { (3 - byte, reverse8(v)) } else { (byte, v) };
+                let (src_byte, src_v) = if reversed {
+                    (3 - byte, reverse8(v))
+                } else {
+                    (byte, v)
+                };
                 let mut x = 0u32;
                 let mut bit = 0;
                 while bit < 8 {
@@ -233,7 +238,11 @@ impl Sampler {
                     self.shuffled = laine_karras_permutation(self.index.reverse_bits(), seed);
                     self.cache_set = set;
                 }
-                let x = scrambled_from_reversed(self.shuffled, d, hash_combine(self.set_seed, d as u32));
+                let x = scrambled_from_reversed(
+                    self.shuffled,
+                    d,
+                    hash_combine(self.set_seed, d as u32),
+                );
                 crate::sampling::rng::u32_to_unit(x)
             }
         }
@@ -274,9 +283,13 @@ mod tests {
 
     #[test]
     fn first_dimensions_match_sobol() {
-        let d1: Vec<f32> = (0..8).map(|i| sobol_u32(i, 1) as f32 / 4294967296.0).collect();
+        let d1: Vec<f32> = (0..8)
+            .map(|i| sobol_u32(i, 1) as f32 / 4294967296.0)
+            .collect();
         assert_eq!(d1, vec![0.0, 0.5, 0.75, 0.25, 0.625, 0.125, 0.375, 0.875]);
-        let d2: Vec<f32> = (0..5).map(|i| sobol_u32(i, 2) as f32 / 4294967296.0).collect();
+        let d2: Vec<f32> = (0..5)
+            .map(|i| sobol_u32(i, 2) as f32 / 4294967296.0)
+            .collect();
         assert_eq!(d2, vec![0.0, 0.5, 0.75, 0.25, 0.375]);
     }
 

@@ -10,7 +10,11 @@ use crate::math::{Frame, Transform};
 use std::collections::BTreeMap;
 
 /// Mesh, emission and sanitising report for one shape.
-fn prepare(shape: ShapeDesc, world: bool, warnings: &mut Vec<Warning>) -> (Mesh, Option<AreaEmission>) {
+fn prepare(
+    shape: ShapeDesc,
+    world: bool,
+    warnings: &mut Vec<Warning>,
+) -> (Mesh, Option<AreaEmission>) {
     let ShapeDesc {
         mut mesh,
         to_world,
@@ -32,14 +36,21 @@ fn prepare(shape: ShapeDesc, world: bool, warnings: &mut Vec<Warning>) -> (Mesh,
             parts.push(format!("{} degenerate triangles", rep.degenerate_triangles));
         }
         if rep.out_of_range_triangles > 0 {
-            parts.push(format!("{} triangles with out-of-range indices", rep.out_of_range_triangles));
+            parts.push(format!(
+                "{} triangles with out-of-range indices",
+                rep.out_of_range_triangles
+            ));
         }
         if rep.bad_normals > 0 {
             parts.push(format!("{} bad normals", rep.bad_normals));
         }
         warnings.push(Warning {
             loc,
-            message: format!("shape '{}': dropped or repaired {}", mesh.name, parts.join(", ")),
+            message: format!(
+                "shape '{}': dropped or repaired {}",
+                mesh.name,
+                parts.join(", ")
+            ),
         });
     }
     (mesh, emission)
@@ -68,14 +79,23 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             format!("image size {}x{} has no pixels", film.width, film.height),
         ));
     }
-    if film.width.saturating_mul(film.height) > MAX_PIXELS || film.width > 1 << 17 || film.height > 1 << 17 {
+    if film.width.saturating_mul(film.height) > MAX_PIXELS
+        || film.width > 1 << 17
+        || film.height > 1 << 17
+    {
         return Err(SceneError::invalid(
             &film_loc,
-            format!("image size {}x{} is too large (at most 2^30 pixels)", film.width, film.height),
+            format!(
+                "image size {}x{} is too large (at most 2^30 pixels)",
+                film.width, film.height
+            ),
         ));
     }
     if spp == 0 {
-        return Err(SceneError::invalid(&film_loc, "sample count must be at least 1"));
+        return Err(SceneError::invalid(
+            &film_loc,
+            "sample count must be at least 1",
+        ));
     }
 
     // meshes: world shapes first, then each group's shapes
@@ -174,7 +194,13 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
     );
     for ld in light_descs {
         lights.push(match ld {
-            LightDesc::Point { position, intensity } => Light::Point { p: position, intensity },
+            LightDesc::Point {
+                position,
+                intensity,
+            } => Light::Point {
+                p: position,
+                intensity,
+            },
             LightDesc::Spot {
                 to_world,
                 intensity,
@@ -191,13 +217,18 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
                     beam_width: beam_width_deg.min(cutoff_deg).to_radians(),
                 }
             }
-            LightDesc::Directional { direction, irradiance } => Light::Directional {
+            LightDesc::Directional {
+                direction,
+                irradiance,
+            } => Light::Directional {
                 dir: direction.normalize_or_zero(),
                 irradiance,
             },
-            LightDesc::Envmap { image, to_world, scale } => {
-                Light::Envmap(Box::new(Envmap::new(image, to_world, scale)))
-            }
+            LightDesc::Envmap {
+                image,
+                to_world,
+                scale,
+            } => Light::Envmap(Box::new(Envmap::new(image, to_world, scale))),
             LightDesc::Constant { radiance } => Light::Constant { radiance },
         });
     }
@@ -218,7 +249,8 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             message: "the scene has no geometry".into(),
         });
     }
-    let emits = (0..light_set.len()).any(|i| light_set.power(LightId(i as u32)).max_element() > 0.0);
+    let emits =
+        (0..light_set.len()).any(|i| light_set.power(LightId(i as u32)).max_element() > 0.0);
     if !emits {
         warnings.push(Warning {
             loc: Some(super::Location::new(&source, 0)),

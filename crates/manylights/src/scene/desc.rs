@@ -175,7 +175,9 @@ pub fn frame_scene(desc: &mut SceneDesc) {
     };
     let emits = desc.shapes.iter().any(|s| s.emission.is_some()) || !desc.lights.is_empty();
     if !emits {
-        desc.lights.push(LightDesc::Constant { radiance: Vec3::ONE });
+        desc.lights.push(LightDesc::Constant {
+            radiance: Vec3::ONE,
+        });
         desc.warn(
             None,
             "the scene has no emitters: lighting it with a uniform white sky (radiance 1)",

@@ -41,16 +41,30 @@ fn parse_f(tok: Option<&str>, path: &Path, line: usize, what: &str) -> Result<f3
 }
 
 /// Resolves a 1-based (or negative, relative) OBJ index against `count` elements.
-fn resolve_index(tok: &str, count: usize, path: &Path, line: usize, what: &str) -> Result<usize, SceneError> {
-    let i: i64 = tok
-        .parse()
-        .map_err(|_| err(path, line, format!("{what} index '{tok}' is not an integer")))?;
+fn resolve_index(
+    tok: &str,
+    count: usize,
+    path: &Path,
+    line: usize,
+    what: &str,
+) -> Result<usize, SceneError> {
+    let i: i64 = tok.parse().map_err(|_| {
+        err(
+            path,
+            line,
+            format!("{what} index '{tok}' is not an integer"),
+        )
+    })?;
     let idx = if i > 0 {
         i - 1
     } else if i < 0 {
         count as i64 + i
     } else {
-        return Err(err(path, line, format!("{what} index 0 is invalid (OBJ indices start at 1)")));
+        return Err(err(
+            path,
+            line,
+            format!("{what} index 0 is invalid (OBJ indices start at 1)"),
+        ));
     };
     if idx < 0 || idx as usize >= count {
         return Err(err(
@@ -137,13 +151,18 @@ pub fn load_meshes(path: &Path, flip_v: bool) -> Result<ObjMeshes, SceneError> {
                 face.clear();
                 for vt in it {
                     let mut parts = vt.split('/');
-                    let vi = resolve_index(parts.next().unwrap_or(""), pos.len(), path, line, "vertex")?;
+                    let vi =
+                        resolve_index(parts.next().unwrap_or(""), pos.len(), path, line, "vertex")?;
                     let ti = match parts.next() {
-                        Some(s) if !s.is_empty() => Some(resolve_index(s, tex.len(), path, line, "texture")?),
+                        Some(s) if !s.is_empty() => {
+                            Some(resolve_index(s, tex.len(), path, line, "texture")?)
+                        }
                         _ => None,
                     };
                     let ni = match parts.next() {
-                        Some(s) if !s.is_empty() => Some(resolve_index(s, nrm.len(), path, line, "normal")?),
+                        Some(s) if !s.is_empty() => {
+                            Some(resolve_index(s, nrm.len(), path, line, "normal")?)
+                        }
                         _ => None,
                     };
                     let key = (
@@ -163,7 +182,11 @@ pub fn load_meshes(path: &Path, flip_v: bool) -> Result<ObjMeshes, SceneError> {
                     face.push(idx);
                 }
                 if face.len() < 3 {
-                    return Err(err(path, line, format!("face with {} vertices (need at least 3)", face.len())));
+                    return Err(err(
+                        path,
+                        line,
+                        format!("face with {} vertices (need at least 3)", face.len()),
+                    ));
                 }
                 for k in 1..face.len() - 1 {
                     cur.mesh.indices.push([face[0], face[k], face[k + 1]]);
@@ -241,7 +264,8 @@ pub fn merge(meshes: Vec<Mesh>) -> Mesh {
                 out.normals.extend(&m.normals);
             }
         }
-        out.indices.extend(m.indices.iter().map(|t| t.map(|i| i + base)));
+        out.indices
+            .extend(m.indices.iter().map(|t| t.map(|i| i + base)));
         if out.name.is_empty() {
             out.name = m.name;
         }
@@ -256,7 +280,10 @@ pub struct MtlEntry {
 }
 
 /// Parses an MTL file into materials by name.
-pub fn load_mtl(path: &Path, warnings: &mut Vec<Warning>) -> Result<HashMap<String, MtlEntry>, SceneError> {
+pub fn load_mtl(
+    path: &Path,
+    warnings: &mut Vec<Warning>,
+) -> Result<HashMap<String, MtlEntry>, SceneError> {
     let text = std::fs::read_to_string(path).map_err(|e| SceneError::io(path, e))?;
     #[derive(Default, Clone)]
     struct Raw {
@@ -278,8 +305,16 @@ pub fn load_mtl(path: &Path, warnings: &mut Vec<Warning>) -> Result<HashMap<Stri
         let Some(key) = it.next() else { continue };
         let rgb = |it: &mut std::str::SplitAsciiWhitespace| -> Result<Vec3, SceneError> {
             let r = parse_f(it.next(), path, line, key)?;
-            let g = it.next().map(|t| parse_f(Some(t), path, line, key)).transpose()?.unwrap_or(r);
-            let b = it.next().map(|t| parse_f(Some(t), path, line, key)).transpose()?.unwrap_or(r);
+            let g = it
+                .next()
+                .map(|t| parse_f(Some(t), path, line, key))
+                .transpose()?
+                .unwrap_or(r);
+            let b = it
+                .next()
+                .map(|t| parse_f(Some(t), path, line, key))
+                .transpose()?
+                .unwrap_or(r);
             Ok(Vec3::new(r, g, b))
         };
         if key == "newmtl" {
@@ -311,7 +346,9 @@ pub fn load_mtl(path: &Path, warnings: &mut Vec<Warning>) -> Result<HashMap<Stri
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut out = HashMap::new();
     for (name, r) in raws {
-        let kd = r.kd.unwrap_or(Vec3::splat(0.5)).clamp(Vec3::ZERO, Vec3::ONE);
+        let kd =
+            r.kd.unwrap_or(Vec3::splat(0.5))
+                .clamp(Vec3::ZERO, Vec3::ONE);
         let ks = r.ks.unwrap_or(Vec3::ZERO).clamp(Vec3::ZERO, Vec3::ONE);
         let ns = r.ns.unwrap_or(10.0).max(0.0);
         let alpha = (2.0 / (ns + 2.0)).sqrt();
@@ -354,9 +391,18 @@ pub fn load_mtl(path: &Path, warnings: &mut Vec<Warning>) -> Result<HashMap<Stri
                 }
             }
         } else if ks.max_element() > 0.0 {
-            Material::rough_plastic(MicrofacetType::Ggx, alpha, 1.5, diffuse, Texture::Constant(ks), false)
+            Material::rough_plastic(
+                MicrofacetType::Ggx,
+                alpha,
+                1.5,
+                diffuse,
+                Texture::Constant(ks),
+                false,
+            )
         } else {
-            MaterialKind::Diffuse { reflectance: diffuse }
+            MaterialKind::Diffuse {
+                reflectance: diffuse,
+            }
         };
         out.insert(
             name.clone(),
@@ -388,7 +434,10 @@ pub fn load_scene(path: &Path) -> Result<SceneDesc, SceneError> {
         let p = dir.join(lib);
         match load_mtl(&p, &mut desc.warnings) {
             Ok(m) => mtl.extend(m),
-            Err(e) => desc.warn(Some(Location::new(path, 0)), format!("{e}; using a grey diffuse material")),
+            Err(e) => desc.warn(
+                Some(Location::new(path, 0)),
+                format!("{e}; using a grey diffuse material"),
+            ),
         }
     }
     let mut ids: HashMap<String, (MaterialId, Option<Vec3>)> = HashMap::new();
@@ -462,7 +511,10 @@ mod tests {
         assert!(e.contains("bad.obj:3") && e.contains("zero"), "{e}");
         let p = write("bad2.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n");
         let e = load_meshes(&p, true).err().unwrap().to_string();
-        assert!(e.contains("bad2.obj:4") && e.contains("out of range"), "{e}");
+        assert!(
+            e.contains("bad2.obj:4") && e.contains("out of range"),
+            "{e}"
+        );
         let p = write("bad3.obj", "v 0 0 0\nf 1 1\n");
         assert!(load_meshes(&p, true).is_err());
     }

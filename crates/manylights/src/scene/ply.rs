@@ -80,7 +80,9 @@ struct Reader<'a> {
 impl<'a> Reader<'a> {
     fn fail(&self, msg: impl Into<String>) -> SceneError {
         let line = if self.format == Format::Ascii {
-            self.tokens.get(self.tok.min(self.tokens.len().saturating_sub(1))).map_or(0, |t| t.1)
+            self.tokens
+                .get(self.tok.min(self.tokens.len().saturating_sub(1)))
+                .map_or(0, |t| t.1)
         } else {
             0
         };
@@ -100,7 +102,9 @@ impl<'a> Reader<'a> {
                 return Err(self.fail("file ends before all elements were read"));
             };
             self.tok += 1;
-            return s.parse::<f64>().map_err(|_| self.fail(format!("'{s}' is not a number")));
+            return s
+                .parse::<f64>()
+                .map_err(|_| self.fail(format!("'{s}' is not a number")));
         }
         let n = t.size();
         if self.pos + n > self.data.len() {
@@ -145,7 +149,8 @@ pub fn parse(data: &[u8], path: &Path, flip_v: bool) -> Result<Mesh, SceneError>
         .windows(10)
         .position(|w| w == b"end_header")
         .ok_or_else(|| header_err(path, 1, "not a PLY file (no end_header)"))?;
-    let header = std::str::from_utf8(&data[..end]).map_err(|_| header_err(path, 1, "header is not text"))?;
+    let header =
+        std::str::from_utf8(&data[..end]).map_err(|_| header_err(path, 1, "header is not text"))?;
     let mut body = end + 10;
     while body < data.len() && (data[body] == b'\r' || data[body] == b' ') {
         body += 1;
@@ -177,9 +182,9 @@ pub fn parse(data: &[u8], path: &Path, flip_v: bool) -> Result<Mesh, SceneError>
                 let (Some(name), Some(count)) = (t.get(1), t.get(2)) else {
                     return Err(header_err(path, ln, "element needs a name and a count"));
                 };
-                let count: usize = count
-                    .parse()
-                    .map_err(|_| header_err(path, ln, format!("element count '{count}' is not a number")))?;
+                let count: usize = count.parse().map_err(|_| {
+                    header_err(path, ln, format!("element count '{count}' is not a number"))
+                })?;
                 elements.push(Element {
                     name: name.to_string(),
                     count,
@@ -192,33 +197,51 @@ pub fn parse(data: &[u8], path: &Path, flip_v: bool) -> Result<Mesh, SceneError>
                 };
                 let p = if t.get(1) == Some(&"list") {
                     let (Some(c), Some(v), Some(n)) = (t.get(2), t.get(3), t.get(4)) else {
-                        return Err(header_err(path, ln, "list property needs count type, value type and name"));
+                        return Err(header_err(
+                            path,
+                            ln,
+                            "list property needs count type, value type and name",
+                        ));
                     };
-                    let c = Scalar::parse(c).ok_or_else(|| header_err(path, ln, format!("unknown type '{c}'")))?;
-                    let v = Scalar::parse(v).ok_or_else(|| header_err(path, ln, format!("unknown type '{v}'")))?;
+                    let c = Scalar::parse(c)
+                        .ok_or_else(|| header_err(path, ln, format!("unknown type '{c}'")))?;
+                    let v = Scalar::parse(v)
+                        .ok_or_else(|| header_err(path, ln, format!("unknown type '{v}'")))?;
                     Property::List(n.to_string(), c, v)
                 } else {
                     let (Some(ty), Some(n)) = (t.get(1), t.get(2)) else {
                         return Err(header_err(path, ln, "property needs a type and a name"));
                     };
-                    let ty = Scalar::parse(ty).ok_or_else(|| header_err(path, ln, format!("unknown type '{ty}'")))?;
+                    let ty = Scalar::parse(ty)
+                        .ok_or_else(|| header_err(path, ln, format!("unknown type '{ty}'")))?;
                     Property::Scalar(n.to_string(), ty)
                 };
                 e.props.push(p);
             }
-            Some(other) => return Err(header_err(path, ln, format!("unknown header line '{other}'"))),
+            Some(other) => {
+                return Err(header_err(
+                    path,
+                    ln,
+                    format!("unknown header line '{other}'"),
+                ))
+            }
         }
     }
     let format = format.ok_or_else(|| header_err(path, 1, "missing format line"))?;
     // every element needs at least one byte (binary) or one token (ascii): reject counts the
     // file cannot possibly hold before allocating for them
     let remaining = data.len().saturating_sub(body);
-    let total: usize = elements.iter().map(|e| e.count).fold(0usize, |a, b| a.saturating_add(b));
+    let total: usize = elements
+        .iter()
+        .map(|e| e.count)
+        .fold(0usize, |a, b| a.saturating_add(b));
     if total > remaining {
         return Err(header_err(
             path,
             1,
-            format!("header declares {total} elements but the file has only {remaining} bytes of data"),
+            format!(
+                "header declares {total} elements but the file has only {remaining} bytes of data"
+            ),
         ));
     }
     let body_text;
@@ -231,7 +254,8 @@ pub fn parse(data: &[u8], path: &Path, flip_v: bool) -> Result<Mesh, SceneError>
         tok: 0,
     };
     if format == Format::Ascii {
-        body_text = std::str::from_utf8(&data[body..]).map_err(|_| header_err(path, 1, "ASCII body is not text"))?;
+        body_text = std::str::from_utf8(&data[body..])
+            .map_err(|_| header_err(path, 1, "ASCII body is not text"))?;
         let header_lines = header.lines().count() as u32 + 1;
         for (i, l) in body_text.lines().enumerate() {
             for tok in l.split_ascii_whitespace() {
@@ -240,7 +264,11 @@ pub fn parse(data: &[u8], path: &Path, flip_v: bool) -> Result<Mesh, SceneError>
         }
     }
     let mut mesh = Mesh {
-        name: path.file_stem().and_then(|s| s.to_str()).unwrap_or("ply").to_string(),
+        name: path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("ply")
+            .to_string(),
         ..Default::default()
     };
     let mut have_n = false;
@@ -257,7 +285,9 @@ pub fn parse(data: &[u8], path: &Path, flip_v: bool) -> Result<Mesh, SceneError>
                 })
                 .collect();
             have_n = names.contains(&"nx");
-            have_uv = names.iter().any(|n| matches!(*n, "u" | "s" | "texture_u" | "texture_s"));
+            have_uv = names
+                .iter()
+                .any(|n| matches!(*n, "u" | "s" | "texture_u" | "texture_s"));
             mesh.positions.reserve(e.count);
         }
         let mut vals = [0f64; 8]; // x y z nx ny nz u v
@@ -303,25 +333,33 @@ pub fn parse(data: &[u8], path: &Path, flip_v: bool) -> Result<Mesh, SceneError>
                 }
             }
             if is_vertex {
-                mesh.positions.push(Vec3::new(vals[0] as f32, vals[1] as f32, vals[2] as f32));
+                mesh.positions
+                    .push(Vec3::new(vals[0] as f32, vals[1] as f32, vals[2] as f32));
                 if have_n {
-                    mesh.normals.push(Vec3::new(vals[3] as f32, vals[4] as f32, vals[5] as f32));
+                    mesh.normals
+                        .push(Vec3::new(vals[3] as f32, vals[4] as f32, vals[5] as f32));
                 }
                 if have_uv {
                     let v = vals[7] as f32;
-                    mesh.uvs.push(Vec2::new(vals[6] as f32, if flip_v { 1.0 - v } else { v }));
+                    mesh.uvs
+                        .push(Vec2::new(vals[6] as f32, if flip_v { 1.0 - v } else { v }));
                 }
             }
             if is_face && face_idx.len() >= 3 {
                 for k in 1..face_idx.len() - 1 {
-                    mesh.indices.push([face_idx[0], face_idx[k], face_idx[k + 1]]);
+                    mesh.indices
+                        .push([face_idx[0], face_idx[k], face_idx[k + 1]]);
                 }
             }
         }
     }
     let n = mesh.positions.len() as u32;
     if let Some(bad) = mesh.indices.iter().flatten().find(|&&i| i >= n) {
-        return Err(header_err(path, 0, format!("face refers to vertex {bad} but there are only {n}")));
+        return Err(header_err(
+            path,
+            0,
+            format!("face refers to vertex {bad} but there are only {n}"),
+        ));
     }
     Ok(mesh)
 }
@@ -378,10 +416,14 @@ mod tests {
         let huge = b"ply\nformat binary_little_endian 1.0\nelement vertex 4000000000\nproperty float x\nend_header\n";
         assert!(parse(huge, Path::new("h.ply"), false).is_err());
         let trunc = b"ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x00\x00\x00\x00";
-        let e = parse(trunc, Path::new("t.ply"), false).unwrap_err().to_string();
+        let e = parse(trunc, Path::new("t.ply"), false)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("truncated"), "{e}");
         let bad_index = b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n3 0 1 2\n";
-        let e = parse(bad_index, Path::new("i.ply"), false).unwrap_err().to_string();
+        let e = parse(bad_index, Path::new("i.ply"), false)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("only 1"), "{e}");
         assert!(parse(b"garbage", Path::new("g.ply"), false).is_err());
     }

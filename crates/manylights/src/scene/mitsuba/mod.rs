@@ -40,7 +40,11 @@ struct Loader<'a> {
     default_material: Option<MaterialId>,
 }
 
-fn register_ids<'a>(el: &'a Element, ids: &mut HashMap<String, &'a Element>, warnings: &mut Vec<Warning>) {
+fn register_ids<'a>(
+    el: &'a Element,
+    ids: &mut HashMap<String, &'a Element>,
+    warnings: &mut Vec<Warning>,
+) {
     for c in &el.children {
         if c.tag != "ref" {
             if let Some(id) = c.attr("id") {
@@ -91,17 +95,24 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
             "emitter" => l.emitter(c)?,
             "bsdf" | "texture" => {
                 if c.attr("id").is_none() {
-                    l.warn(&c.loc, format!("<{}> at scene level without an id is never used", c.tag));
+                    l.warn(
+                        &c.loc,
+                        format!("<{}> at scene level without an id is never used", c.tag),
+                    );
                 }
             }
-            "medium" | "phase" | "volume" => {
-                l.warn(&c.loc, format!("participating media are not supported: <{}> ignored", c.tag))
-            }
+            "medium" | "phase" | "volume" => l.warn(
+                &c.loc,
+                format!("participating media are not supported: <{}> ignored", c.tag),
+            ),
             other => l.warn(&c.loc, format!("unknown element <{other}> ignored")),
         }
     }
     if !have_sensor {
-        l.warn(&root.loc, "no <sensor>: using Mitsuba's default camera at the origin looking down +z");
+        l.warn(
+            &root.loc,
+            "no <sensor>: using Mitsuba's default camera at the origin looking down +z",
+        );
     }
     Ok(l.desc)
 }
@@ -112,10 +123,16 @@ fn parse_distribution(p: &Props, loc: &Location) -> Result<MicrofacetType, Scene
         Some((s, l)) => match s.as_str() {
             "ggx" => Ok(MicrofacetType::Ggx),
             "beckmann" => Ok(MicrofacetType::Beckmann),
-            "phong" | "as" => Err(SceneError::invalid(&l, format!("microfacet distribution '{s}' is not supported (use ggx or beckmann)"))),
+            "phong" | "as" => Err(SceneError::invalid(
+                &l,
+                format!("microfacet distribution '{s}' is not supported (use ggx or beckmann)"),
+            )),
             _ => {
                 let _ = loc;
-                Err(SceneError::invalid(&l, format!("unknown microfacet distribution '{s}'")))
+                Err(SceneError::invalid(
+                    &l,
+                    format!("unknown microfacet distribution '{s}'"),
+                ))
             }
         },
     }
@@ -152,7 +169,12 @@ impl<'a> Loader<'a> {
                 s.max_depth = p.int("max_depth", if ty == "direct" { 2 } else { -1 })? as i32;
                 s.rr_depth = p.int("rr_depth", 5)? as i32;
                 s.hide_emitters = p.bool("hide_emitters", false)?;
-                p.ignore(&["strict_normals", "emitter_samples", "bsdf_samples", "samples_per_pass"]);
+                p.ignore(&[
+                    "strict_normals",
+                    "emitter_samples",
+                    "bsdf_samples",
+                    "samples_per_pass",
+                ]);
                 if ty == "direct" {
                     s.max_depth = 2;
                 }
@@ -163,12 +185,20 @@ impl<'a> Loader<'a> {
                 match inner.first() {
                     Some(i) => {
                         let loc = el.loc.clone();
-                        self.warn(&loc, format!("integrator '{ty}' is not supported; using its nested integrator"));
+                        self.warn(
+                            &loc,
+                            format!(
+                                "integrator '{ty}' is not supported; using its nested integrator"
+                            ),
+                        );
                         self.integrator(i)?;
                     }
                     None => {
                         let loc = el.loc.clone();
-                        self.warn(&loc, format!("integrator '{ty}' is not supported; using path"));
+                        self.warn(
+                            &loc,
+                            format!("integrator '{ty}' is not supported; using path"),
+                        );
                         self.desc.integrator.name = "path".into();
                     }
                 }
@@ -180,7 +210,10 @@ impl<'a> Loader<'a> {
                 s.rr_depth = p.int("rr_depth", 5)? as i32;
                 s.name = "path".into();
                 let loc = el.loc.clone();
-                self.warn(&loc, format!("integrator '{ty}' is not available; using the path tracer"));
+                self.warn(
+                    &loc,
+                    format!("integrator '{ty}' is not available; using the path tracer"),
+                );
             }
         }
         Ok(())
@@ -215,25 +248,32 @@ impl<'a> Loader<'a> {
         if p.has("fov") {
             cam.fov_deg = p.float("fov", 39.3077)?;
         } else if let Some((fl, l)) = p.string("focal_length") {
-            let mm: f32 = fl
-                .trim_end_matches("mm")
-                .trim()
-                .parse()
-                .map_err(|_| SceneError::invalid(&l, format!("focal_length '{fl}' is not a length in mm")))?;
+            let mm: f32 = fl.trim_end_matches("mm").trim().parse().map_err(|_| {
+                SceneError::invalid(&l, format!("focal_length '{fl}' is not a length in mm"))
+            })?;
             cam.fov_deg = 2.0 * (36.0 / (2.0 * mm)).atan().to_degrees();
             cam.fov_axis = FovAxis::X;
         }
         if !(cam.fov_deg > 0.0 && cam.fov_deg < 180.0) {
-            return Err(SceneError::invalid(&el.loc, format!("fov {} is outside (0, 180) degrees", cam.fov_deg)));
+            return Err(SceneError::invalid(
+                &el.loc,
+                format!("fov {} is outside (0, 180) degrees", cam.fov_deg),
+            ));
         }
         if !(cam.near_clip >= 0.0 && cam.far_clip > cam.near_clip) {
-            return Err(SceneError::invalid(&el.loc, "need 0 <= near_clip < far_clip"));
+            return Err(SceneError::invalid(
+                &el.loc,
+                "need 0 <= near_clip < far_clip",
+            ));
         }
         if ty == "thinlens" {
             cam.lens_radius = p.float("aperture_radius", 0.03)?;
             cam.focus_distance = p.float("focus_distance", 1.0)?;
             if cam.lens_radius < 0.0 || cam.focus_distance <= 0.0 {
-                return Err(SceneError::invalid(&el.loc, "aperture_radius must be >= 0 and focus_distance > 0"));
+                return Err(SceneError::invalid(
+                    &el.loc,
+                    "aperture_radius must be >= 0 and focus_distance > 0",
+                ));
             }
         }
         let open = p.float("shutter_open", 0.0)?;
@@ -250,10 +290,20 @@ impl<'a> Loader<'a> {
             let sp = Props::new(s, "sampler");
             let n = sp.int("sample_count", 4)?;
             if n <= 0 || n > 1 << 24 {
-                return Err(SceneError::invalid(&s.loc, format!("sample_count {n} is out of range (1..2^24)")));
+                return Err(SceneError::invalid(
+                    &s.loc,
+                    format!("sample_count {n} is out of range (1..2^24)"),
+                ));
             }
             self.desc.spp = n as u32;
-            sp.ignore(&["seed", "jitter", "scramble", "dimension", "strength", "resolution"]);
+            sp.ignore(&[
+                "seed",
+                "jitter",
+                "scramble",
+                "dimension",
+                "strength",
+                "resolution",
+            ]);
             self.finish(sp);
         }
         self.finish(p);
@@ -265,7 +315,10 @@ impl<'a> Loader<'a> {
         let w = p.int("width", 768)?;
         let h = p.int("height", 576)?;
         if w <= 0 || h <= 0 {
-            return Err(SceneError::invalid(&el.loc, format!("film size {w}x{h} has no pixels")));
+            return Err(SceneError::invalid(
+                &el.loc,
+                format!("film size {w}x{h} has no pixels"),
+            ));
         }
         let mut film = FilmDesc {
             width: w as usize,
@@ -288,8 +341,16 @@ impl<'a> Loader<'a> {
         ]);
         if p.has("crop_width") || p.has("crop_offset_x") {
             let loc = el.loc.clone();
-            self.warn(&loc, "film crop windows are not supported; rendering the full frame");
-            p.ignore(&["crop_width", "crop_height", "crop_offset_x", "crop_offset_y"]);
+            self.warn(
+                &loc,
+                "film crop windows are not supported; rendering the full frame",
+            );
+            p.ignore(&[
+                "crop_width",
+                "crop_height",
+                "crop_offset_x",
+                "crop_offset_y",
+            ]);
         }
         for rf in p.children("rfilter") {
             let rp = Props::new(rf, "rfilter");
@@ -304,7 +365,10 @@ impl<'a> Loader<'a> {
                 other => {
                     let loc = rf.loc.clone();
                     let other = other.to_string();
-                    self.warn(&loc, format!("pixel filter '{other}' is not supported; using gaussian"));
+                    self.warn(
+                        &loc,
+                        format!("pixel filter '{other}' is not supported; using gaussian"),
+                    );
                     PixelFilter::Gaussian { stddev: 0.5 }
                 }
             };
@@ -347,16 +411,19 @@ impl<'a> Loader<'a> {
             return Ok(t);
         }
         if el.tag != "texture" {
-            return Err(SceneError::invalid(&el.loc, format!("expected a texture, found <{}>", el.tag)));
+            return Err(SceneError::invalid(
+                &el.loc,
+                format!("expected a texture, found <{}>", el.tag),
+            ));
         }
         let p = Props::new(el, "texture");
         let ty = p.ty().to_string();
         let uv = self.uv_transform(&p)?;
         let t = match ty.as_str() {
             "bitmap" => {
-                let (file, floc) = p
-                    .string("filename")
-                    .ok_or_else(|| SceneError::invalid(&el.loc, "bitmap texture needs a filename"))?;
+                let (file, floc) = p.string("filename").ok_or_else(|| {
+                    SceneError::invalid(&el.loc, "bitmap texture needs a filename")
+                })?;
                 let mut raw = p.bool("raw", false)?;
                 if p.has("gamma") {
                     // Mitsuba 0.6: gamma 1 means linear data
@@ -392,8 +459,12 @@ impl<'a> Loader<'a> {
                 }
             }
             "checkerboard" => {
-                let a = p.color("color0", &mut self.desc.warnings)?.unwrap_or(Vec3::splat(0.4));
-                let b = p.color("color1", &mut self.desc.warnings)?.unwrap_or(Vec3::splat(0.2));
+                let a = p
+                    .color("color0", &mut self.desc.warnings)?
+                    .unwrap_or(Vec3::splat(0.4));
+                let b = p
+                    .color("color1", &mut self.desc.warnings)?
+                    .unwrap_or(Vec3::splat(0.2));
                 Texture::Checkerboard { a, b, to_uv: uv }
             }
             "scale" => {
@@ -401,12 +472,17 @@ impl<'a> Loader<'a> {
                 let inner = p
                     .plugin("texture")
                     .or_else(|| p.children("texture").first().copied())
-                    .ok_or_else(|| SceneError::invalid(&el.loc, "scale texture needs a nested texture"))?;
+                    .ok_or_else(|| {
+                        SceneError::invalid(&el.loc, "scale texture needs a nested texture")
+                    })?;
                 self.texture_of(inner)?.scaled(Vec3::splat(s))
             }
             other => {
                 let other = other.to_string();
-                self.warn(&el.loc, format!("texture type '{other}' is not supported; using 0.5 grey"));
+                self.warn(
+                    &el.loc,
+                    format!("texture type '{other}' is not supported; using 0.5 grey"),
+                );
                 return Ok(Texture::constant(0.5));
             }
         };
@@ -419,20 +495,29 @@ impl<'a> Loader<'a> {
         if let Some(t) = p.transform("to_uv")? {
             let m = t.m;
             a = Affine2::from_mat2_translation(
-                Mat2::from_cols(m.x_axis.truncate().truncate(), m.y_axis.truncate().truncate()),
+                Mat2::from_cols(
+                    m.x_axis.truncate().truncate(),
+                    m.y_axis.truncate().truncate(),
+                ),
                 m.w_axis.truncate().truncate(),
             );
         }
         let (us, vs) = (p.float("uscale", 1.0)?, p.float("vscale", 1.0)?);
         let (uo, vo) = (p.float("uoffset", 0.0)?, p.float("voffset", 0.0)?);
         if us != 1.0 || vs != 1.0 || uo != 0.0 || vo != 0.0 {
-            a = Affine2::from_scale_angle_translation(Vec2::new(us, vs), 0.0, Vec2::new(uo, vo)) * a;
+            a = Affine2::from_scale_angle_translation(Vec2::new(us, vs), 0.0, Vec2::new(uo, vo))
+                * a;
         }
         Ok(a)
     }
 
     /// A parameter that may be a colour or a texture.
-    fn tex_param(&mut self, p: &Props<'a>, name: &str, default: Texture) -> Result<Texture, SceneError> {
+    fn tex_param(
+        &mut self,
+        p: &Props<'a>,
+        name: &str,
+        default: Texture,
+    ) -> Result<Texture, SceneError> {
         if let Some(c) = p.color(name, &mut self.desc.warnings)? {
             return Ok(Texture::Constant(c));
         }
@@ -443,7 +528,12 @@ impl<'a> Loader<'a> {
     }
 
     /// A scalar parameter that may be a float or a texture (roughness maps).
-    fn float_tex(&mut self, p: &Props<'a>, name: &str, default: f32) -> Result<Option<Texture>, SceneError> {
+    fn float_tex(
+        &mut self,
+        p: &Props<'a>,
+        name: &str,
+        default: f32,
+    ) -> Result<Option<Texture>, SceneError> {
         if !p.has(name) {
             return Ok(None);
         }
@@ -460,12 +550,16 @@ impl<'a> Loader<'a> {
             return Ok(default);
         }
         if let Some((s, l)) = p.string(name) {
-            return ior::dielectric(&s)
-                .ok_or_else(|| SceneError::invalid(&l, format!("unknown index of refraction '{s}'")));
+            return ior::dielectric(&s).ok_or_else(|| {
+                SceneError::invalid(&l, format!("unknown index of refraction '{s}'"))
+            });
         }
         let v = p.float(name, default)?;
         if v <= 0.0 {
-            return Err(SceneError::invalid(p.loc(), format!("{name} must be positive")));
+            return Err(SceneError::invalid(
+                p.loc(),
+                format!("{name} must be positive"),
+            ));
         }
         Ok(v)
     }
@@ -475,7 +569,10 @@ impl<'a> Loader<'a> {
         let ext = self.ior_param(p, "ext_ior", 1.000277)?;
         let eta = int / ext;
         if (eta - 1.0).abs() < 1e-6 {
-            return Err(SceneError::invalid(p.loc(), "interior and exterior IOR must differ"));
+            return Err(SceneError::invalid(
+                p.loc(),
+                "interior and exterior IOR must differ",
+            ));
         }
         Ok(eta)
     }
@@ -483,12 +580,16 @@ impl<'a> Loader<'a> {
     fn conductor_ior(&mut self, p: &Props) -> Result<(Rgb, Rgb), SceneError> {
         let ext = p.float("ext_eta", 1.0)?;
         let (mut eta, mut k) = if let Some((m, l)) = p.string("material") {
-            ior::conductor(&m).ok_or_else(|| SceneError::invalid(&l, format!("unknown conductor material '{m}'")))?
+            ior::conductor(&m).ok_or_else(|| {
+                SceneError::invalid(&l, format!("unknown conductor material '{m}'"))
+            })?
         } else {
             ior::conductor("none").unwrap()
         };
         if p.has("eta") || p.has("k") {
-            eta = p.color("eta", &mut self.desc.warnings)?.unwrap_or(Vec3::ZERO);
+            eta = p
+                .color("eta", &mut self.desc.warnings)?
+                .unwrap_or(Vec3::ZERO);
             k = p.color("k", &mut self.desc.warnings)?.unwrap_or(Vec3::ONE);
         }
         Ok((eta / ext, k / ext))
@@ -498,8 +599,12 @@ impl<'a> Loader<'a> {
         if let Some(a) = self.float_tex(p, "alpha", 0.1)? {
             return Ok((a.clone(), a));
         }
-        let au = self.float_tex(p, "alpha_u", 0.1)?.unwrap_or(Texture::constant(0.1));
-        let av = self.float_tex(p, "alpha_v", 0.1)?.unwrap_or(Texture::constant(0.1));
+        let au = self
+            .float_tex(p, "alpha_u", 0.1)?
+            .unwrap_or(Texture::constant(0.1));
+        let av = self
+            .float_tex(p, "alpha_v", 0.1)?
+            .unwrap_or(Texture::constant(0.1));
         Ok((au, av))
     }
 
@@ -511,7 +616,10 @@ impl<'a> Loader<'a> {
             }
             let target = self.resolve(el)?;
             if target.tag != "bsdf" {
-                return Err(SceneError::invalid(&el.loc, format!("'{id}' is a <{}>, not a bsdf", target.tag)));
+                return Err(SceneError::invalid(
+                    &el.loc,
+                    format!("'{id}' is a <{}>, not a bsdf", target.tag),
+                ));
             }
             let m = self.material_of(target)?;
             self.materials.insert(id, m);
@@ -534,18 +642,17 @@ impl<'a> Loader<'a> {
     }
 
     fn nested_bsdf(&mut self, p: &Props<'a>) -> Result<Option<Material>, SceneError> {
-        let kids: Vec<&Element> = p
-            .children("bsdf")
-            .into_iter()
-            .chain(p.refs())
-            .collect();
+        let kids: Vec<&Element> = p.children("bsdf").into_iter().chain(p.refs()).collect();
         match kids.first() {
             None => Ok(None),
             Some(k) => {
                 let k = if k.tag == "ref" { self.resolve(k)? } else { k };
                 if kids.len() > 1 {
                     let loc = p.loc().clone();
-                    self.warn(&loc, format!("{}: only the first nested bsdf is used", p.what));
+                    self.warn(
+                        &loc,
+                        format!("{}: only the first nested bsdf is used", p.what),
+                    );
                 }
                 self.bsdf(k).map(Some)
             }
@@ -593,7 +700,10 @@ impl<'a> Loader<'a> {
                 let distribution = parse_distribution(&p, &el.loc)?;
                 let alpha = p.float("alpha", 0.1)?;
                 if p.has("alpha_u") || p.plugin("alpha").is_some() {
-                    return Err(SceneError::invalid(&el.loc, "roughplastic takes a constant isotropic alpha (as Mitsuba)"));
+                    return Err(SceneError::invalid(
+                        &el.loc,
+                        "roughplastic takes a constant isotropic alpha (as Mitsuba)",
+                    ));
                 }
                 p.ignore(&["sample_visible"]);
                 let eta = self.eta_of(&p, 1.49)?;
@@ -607,9 +717,17 @@ impl<'a> Loader<'a> {
                 let reflect = self.tex_param(&p, "specular_reflectance", c(1.0))?;
                 let transmit = self.tex_param(&p, "specular_transmittance", c(1.0))?;
                 if ty == "dielectric" {
-                    MaterialKind::Dielectric { eta, reflect, transmit }
+                    MaterialKind::Dielectric {
+                        eta,
+                        reflect,
+                        transmit,
+                    }
                 } else {
-                    MaterialKind::ThinDielectric { eta, reflect, transmit }
+                    MaterialKind::ThinDielectric {
+                        eta,
+                        reflect,
+                        transmit,
+                    }
                 }
             }
             "roughdielectric" => {
@@ -637,7 +755,10 @@ impl<'a> Loader<'a> {
                 p.ignore(&["map", "normalmap", "scale", "opacity", "weight"]);
                 p.children("texture");
                 let loc = el.loc.clone();
-                self.warn(&loc, format!("bsdf '{ty}' is not supported; using its nested bsdf without it"));
+                self.warn(
+                    &loc,
+                    format!("bsdf '{ty}' is not supported; using its nested bsdf without it"),
+                );
                 let m = self.nested_bsdf(&p)?.unwrap_or_default();
                 self.finish(p);
                 return Ok(m);
@@ -645,7 +766,10 @@ impl<'a> Loader<'a> {
             other => {
                 let other = other.to_string();
                 let loc = el.loc.clone();
-                self.warn(&loc, format!("bsdf '{other}' is not supported; using diffuse 0.5"));
+                self.warn(
+                    &loc,
+                    format!("bsdf '{other}' is not supported; using diffuse 0.5"),
+                );
                 return Ok(Material::diffuse(Vec3::splat(0.5)));
             }
         };
@@ -674,7 +798,10 @@ impl<'a> Loader<'a> {
             .ok_or_else(|| SceneError::invalid(&el.loc, format!("{ty} shape needs a filename")))?;
         let path = el.dir.join(&file);
         if !path.is_file() {
-            return Err(SceneError::invalid(&floc, format!("mesh file {} not found", path.display())));
+            return Err(SceneError::invalid(
+                &floc,
+                format!("mesh file {} not found", path.display()),
+            ));
         }
         let mut mesh = if ty == "obj" {
             let flip_v = p.bool("flip_tex_coords", true)?;
@@ -709,7 +836,10 @@ impl<'a> Loader<'a> {
                 let c = p.point("center")?.unwrap_or(Vec3::ZERO);
                 let r = p.float("radius", 1.0)?;
                 if r <= 0.0 {
-                    return Err(SceneError::invalid(&el.loc, "sphere radius must be positive"));
+                    return Err(SceneError::invalid(
+                        &el.loc,
+                        "sphere radius must be positive",
+                    ));
                 }
                 shapes::sphere(c, r, 48)
             }
@@ -719,7 +849,10 @@ impl<'a> Loader<'a> {
                 let r = p.float("radius", 1.0)?;
                 let axis = p1 - p0;
                 if axis.length() == 0.0 || r <= 0.0 {
-                    return Err(SceneError::invalid(&el.loc, "cylinder needs p0 != p1 and a positive radius"));
+                    return Err(SceneError::invalid(
+                        &el.loc,
+                        "cylinder needs p0 != p1 and a positive radius",
+                    ));
                 }
                 let mut m = shapes::cylinder(r, 64);
                 let f = crate::math::Frame::from_normal(axis.normalize());
@@ -751,17 +884,20 @@ impl<'a> Loader<'a> {
                 return Ok(());
             }
             "instance" => {
-                let r = p
-                    .refs()
-                    .first()
-                    .copied()
-                    .ok_or_else(|| SceneError::invalid(&el.loc, "instance needs a <ref> to a shapegroup"))?;
+                let r = p.refs().first().copied().ok_or_else(|| {
+                    SceneError::invalid(&el.loc, "instance needs a <ref> to a shapegroup")
+                })?;
                 let id = r.attr("id").unwrap_or("");
-                let gi = *self
-                    .groups
-                    .get(id)
-                    .ok_or_else(|| SceneError::invalid(&r.loc, format!("'{id}' is not a shapegroup defined before")))?;
-                self.desc.instances.push(InstanceDesc { group: gi, to_world });
+                let gi = *self.groups.get(id).ok_or_else(|| {
+                    SceneError::invalid(
+                        &r.loc,
+                        format!("'{id}' is not a shapegroup defined before"),
+                    )
+                })?;
+                self.desc.instances.push(InstanceDesc {
+                    group: gi,
+                    to_world,
+                });
                 self.finish(p);
                 return Ok(());
             }
@@ -778,7 +914,10 @@ impl<'a> Loader<'a> {
             other => {
                 let other = other.to_string();
                 let loc = el.loc.clone();
-                self.warn(&loc, format!("shape type '{other}' is not supported; skipped"));
+                self.warn(
+                    &loc,
+                    format!("shape type '{other}' is not supported; skipped"),
+                );
                 return Ok(());
             }
         };
@@ -800,7 +939,10 @@ impl<'a> Loader<'a> {
                 if target.tag == "texture" || target.tag == "emitter" {
                     continue;
                 }
-                return Err(SceneError::invalid(&b.loc, format!("shape references a <{}>, expected a bsdf", target.tag)));
+                return Err(SceneError::invalid(
+                    &b.loc,
+                    format!("shape references a <{}>, expected a bsdf", target.tag),
+                ));
             }
             if material.is_some() {
                 let loc = b.loc.clone();
@@ -819,7 +961,10 @@ impl<'a> Loader<'a> {
             if ep.ty() != "area" {
                 let loc = e.loc.clone();
                 let t = ep.ty().to_string();
-                self.warn(&loc, format!("emitter '{t}' inside a shape is not supported (only area)"));
+                self.warn(
+                    &loc,
+                    format!("emitter '{t}' inside a shape is not supported (only area)"),
+                );
                 continue;
             }
             let radiance = self.tex_param(&ep, "radiance", Texture::constant(1.0))?;
@@ -858,18 +1003,25 @@ impl<'a> Loader<'a> {
                 };
                 LightDesc::Point {
                     position: pos,
-                    intensity: p.color("intensity", &mut self.desc.warnings)?.unwrap_or(Vec3::ONE),
+                    intensity: p
+                        .color("intensity", &mut self.desc.warnings)?
+                        .unwrap_or(Vec3::ONE),
                 }
             }
             "spot" => {
                 let cutoff = p.float("cutoff_angle", 20.0)?;
                 let beam = p.float("beam_width", cutoff * 0.75)?;
                 if !(cutoff > 0.0 && cutoff <= 180.0) {
-                    return Err(SceneError::invalid(&el.loc, "spot cutoff_angle must be in (0, 180]"));
+                    return Err(SceneError::invalid(
+                        &el.loc,
+                        "spot cutoff_angle must be in (0, 180]",
+                    ));
                 }
                 LightDesc::Spot {
                     to_world: to_world.unwrap_or_default(),
-                    intensity: p.color("intensity", &mut self.desc.warnings)?.unwrap_or(Vec3::ONE),
+                    intensity: p
+                        .color("intensity", &mut self.desc.warnings)?
+                        .unwrap_or(Vec3::ONE),
                     cutoff_deg: cutoff,
                     beam_width_deg: beam,
                 }
@@ -880,11 +1032,16 @@ impl<'a> Loader<'a> {
                     None => to_world.unwrap_or_default().vector(Vec3::Z),
                 };
                 if dir.length_squared() == 0.0 {
-                    return Err(SceneError::invalid(&el.loc, "directional light needs a non-zero direction"));
+                    return Err(SceneError::invalid(
+                        &el.loc,
+                        "directional light needs a non-zero direction",
+                    ));
                 }
                 LightDesc::Directional {
                     direction: dir.normalize(),
-                    irradiance: p.color("irradiance", &mut self.desc.warnings)?.unwrap_or(Vec3::ONE),
+                    irradiance: p
+                        .color("irradiance", &mut self.desc.warnings)?
+                        .unwrap_or(Vec3::ONE),
                 }
             }
             "envmap" => {
@@ -893,7 +1050,8 @@ impl<'a> Loader<'a> {
                     .ok_or_else(|| SceneError::invalid(&el.loc, "envmap needs a filename"))?;
                 let scale = p.float("scale", 1.0)?;
                 let path = el.dir.join(&file);
-                let img = Image::read(&path, true).map_err(|e| SceneError::invalid(&floc, e.to_string()))?;
+                let img = Image::read(&path, true)
+                    .map_err(|e| SceneError::invalid(&floc, e.to_string()))?;
                 LightDesc::Envmap {
                     image: Arc::new(img),
                     to_world: to_world.unwrap_or_default(),
@@ -901,14 +1059,22 @@ impl<'a> Loader<'a> {
                 }
             }
             "constant" => LightDesc::Constant {
-                radiance: p.color("radiance", &mut self.desc.warnings)?.unwrap_or(Vec3::ONE),
+                radiance: p
+                    .color("radiance", &mut self.desc.warnings)?
+                    .unwrap_or(Vec3::ONE),
             },
             "area" => {
-                return Err(SceneError::invalid(&el.loc, "an area emitter must be inside a <shape>"));
+                return Err(SceneError::invalid(
+                    &el.loc,
+                    "an area emitter must be inside a <shape>",
+                ));
             }
             other => {
                 let other = other.to_string();
-                self.warn(&el.loc, format!("emitter '{other}' is not supported; skipped"));
+                self.warn(
+                    &el.loc,
+                    format!("emitter '{other}' is not supported; skipped"),
+                );
                 return Ok(());
             }
         };

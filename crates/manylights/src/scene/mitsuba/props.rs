@@ -9,7 +9,16 @@ use std::cell::RefCell;
 
 /// Tags that hold a parameter value (the rest are nested plugins).
 pub const PROPERTY_TAGS: &[&str] = &[
-    "float", "integer", "boolean", "string", "rgb", "srgb", "spectrum", "point", "vector", "transform",
+    "float",
+    "integer",
+    "boolean",
+    "string",
+    "rgb",
+    "srgb",
+    "spectrum",
+    "point",
+    "vector",
+    "transform",
     "blackbody",
 ];
 
@@ -35,7 +44,10 @@ fn parse_vec3(s: &str, loc: &Location, what: &str) -> Result<Vec3, SceneError> {
     match v.len() {
         1 => Ok(Vec3::splat(v[0])),
         3 => Ok(Vec3::new(v[0], v[1], v[2])),
-        n => Err(SceneError::invalid(loc, format!("{what}: expected 3 numbers, found {n}"))),
+        n => Err(SceneError::invalid(
+            loc,
+            format!("{what}: expected 3 numbers, found {n}"),
+        )),
     }
 }
 
@@ -43,7 +55,10 @@ fn finite(v: f32, loc: &Location, what: &str) -> Result<f32, SceneError> {
     if v.is_finite() {
         Ok(v)
     } else {
-        Err(SceneError::invalid(loc, format!("{what} must be finite, got {v}")))
+        Err(SceneError::invalid(
+            loc,
+            format!("{what} must be finite, got {v}"),
+        ))
     }
 }
 
@@ -58,10 +73,9 @@ pub fn parse_transform(el: &Element) -> Result<Transform, SceneError> {
             }
             let c = |n: &str| -> Result<f32, SceneError> {
                 match op.attr(n) {
-                    Some(s) => s
-                        .trim()
-                        .parse::<f32>()
-                        .map_err(|_| SceneError::invalid(loc, format!("<{}> {n}='{s}' is not a number", op.tag))),
+                    Some(s) => s.trim().parse::<f32>().map_err(|_| {
+                        SceneError::invalid(loc, format!("<{}> {n}='{s}' is not a number", op.tag))
+                    }),
                     None => Ok(dflt),
                 }
             };
@@ -87,20 +101,27 @@ pub fn parse_transform(el: &Element) -> Result<Transform, SceneError> {
                 let v = parse_floats(op.attr("value").unwrap_or(""), loc, "<matrix>")?;
                 match v.len() {
                     16 => Mat4::from_cols_array(&[
-                        v[0], v[4], v[8], v[12], v[1], v[5], v[9], v[13], v[2], v[6], v[10], v[14], v[3], v[7],
-                        v[11], v[15],
+                        v[0], v[4], v[8], v[12], v[1], v[5], v[9], v[13], v[2], v[6], v[10], v[14],
+                        v[3], v[7], v[11], v[15],
                     ]),
                     9 => Mat4::from_cols_array(&[
-                        v[0], v[3], v[6], 0.0, v[1], v[4], v[7], 0.0, v[2], v[5], v[8], 0.0, 0.0, 0.0, 0.0, 1.0,
+                        v[0], v[3], v[6], 0.0, v[1], v[4], v[7], 0.0, v[2], v[5], v[8], 0.0, 0.0,
+                        0.0, 0.0, 1.0,
                     ]),
-                    n => return Err(SceneError::invalid(loc, format!("<matrix> needs 16 (or 9) numbers, found {n}"))),
+                    n => {
+                        return Err(SceneError::invalid(
+                            loc,
+                            format!("<matrix> needs 16 (or 9) numbers, found {n}"),
+                        ))
+                    }
                 }
             }
             "lookat" => {
                 let g = |n: &str| -> Result<Vec3, SceneError> {
                     parse_vec3(
-                        op.attr(n)
-                            .ok_or_else(|| SceneError::invalid(loc, format!("<lookat> needs '{n}'")))?,
+                        op.attr(n).ok_or_else(|| {
+                            SceneError::invalid(loc, format!("<lookat> needs '{n}'"))
+                        })?,
                         loc,
                         "<lookat>",
                     )
@@ -110,16 +131,29 @@ pub fn parse_transform(el: &Element) -> Result<Transform, SceneError> {
                     None => Vec3::Y,
                 };
                 Transform::look_at(g("origin")?, g("target")?, up)
-                    .ok_or_else(|| SceneError::invalid(loc, "<lookat>: origin equals target or up is parallel to the view"))?
+                    .ok_or_else(|| {
+                        SceneError::invalid(
+                            loc,
+                            "<lookat>: origin equals target or up is parallel to the view",
+                        )
+                    })?
                     .m
             }
-            other => return Err(SceneError::invalid(loc, format!("unknown transform operation <{other}>"))),
+            other => {
+                return Err(SceneError::invalid(
+                    loc,
+                    format!("unknown transform operation <{other}>"),
+                ))
+            }
         };
         m = t * m;
     }
     let t = Transform::new(m);
     if !t.is_valid() {
-        return Err(SceneError::invalid(&el.loc, "transform is singular or not finite"));
+        return Err(SceneError::invalid(
+            &el.loc,
+            "transform is singular or not finite",
+        ));
     }
     Ok(t)
 }
@@ -171,7 +205,14 @@ impl<'a> Props<'a> {
 
     fn raw(&self, name: &str) -> Option<(&'a Element, &'a str)> {
         let e = self.take(name)?;
-        Some((e, e.attrs.iter().find(|(k, _)| k == "value").map(|(_, v)| v.as_str()).unwrap_or("")))
+        Some((
+            e,
+            e.attrs
+                .iter()
+                .find(|(k, _)| k == "value")
+                .map(|(_, v)| v.as_str())
+                .unwrap_or(""),
+        ))
     }
 
     pub fn float(&self, name: &str, default: f32) -> Result<f32, SceneError> {
@@ -179,12 +220,17 @@ impl<'a> Props<'a> {
             None => Ok(default),
             Some((e, v)) => {
                 if !matches!(e.tag.as_str(), "float" | "integer") {
-                    return Err(SceneError::invalid(&e.loc, format!("{}: '{name}' must be a float", self.what)));
+                    return Err(SceneError::invalid(
+                        &e.loc,
+                        format!("{}: '{name}' must be a float", self.what),
+                    ));
                 }
-                let f: f32 = v
-                    .trim()
-                    .parse()
-                    .map_err(|_| SceneError::invalid(&e.loc, format!("{}: '{name}'='{v}' is not a number", self.what)))?;
+                let f: f32 = v.trim().parse().map_err(|_| {
+                    SceneError::invalid(
+                        &e.loc,
+                        format!("{}: '{name}'='{v}' is not a number", self.what),
+                    )
+                })?;
                 finite(f, &e.loc, name)
             }
         }
@@ -215,12 +261,20 @@ impl<'a> Props<'a> {
             Some((e, v)) => match v.trim() {
                 "true" | "1" => Ok(true),
                 "false" | "0" => Ok(false),
-                _ => Err(SceneError::invalid(&e.loc, format!("{}: '{name}'='{v}' is not a boolean", self.what))),
+                _ => Err(SceneError::invalid(
+                    &e.loc,
+                    format!("{}: '{name}'='{v}' is not a boolean", self.what),
+                )),
             },
         }
     }
 
+    /// A `<string>` parameter (other tags of that name are left for the typed getters).
     pub fn string(&self, name: &str) -> Option<(String, Location)> {
+        let (_, e) = self.find(name)?;
+        if e.tag != "string" {
+            return None;
+        }
         let (e, v) = self.raw(name)?;
         Some((v.to_string(), e.loc.clone()))
     }
@@ -233,11 +287,9 @@ impl<'a> Props<'a> {
                     return parse_vec3(v, &e.loc, name).map(Some);
                 }
                 let c = |n: &str| -> Result<f32, SceneError> {
-                    e.attr(n)
-                        .unwrap_or("0")
-                        .trim()
-                        .parse()
-                        .map_err(|_| SceneError::invalid(&e.loc, format!("{name}.{n} is not a number")))
+                    e.attr(n).unwrap_or("0").trim().parse().map_err(|_| {
+                        SceneError::invalid(&e.loc, format!("{name}.{n} is not a number"))
+                    })
                 };
                 Ok(Some(Vec3::new(c("x")?, c("y")?, c("z")?)))
             }
@@ -248,17 +300,27 @@ impl<'a> Props<'a> {
         match self.take(name) {
             None => Ok(None),
             Some(e) if e.tag == "transform" => parse_transform(e).map(Some),
-            Some(e) => Err(SceneError::invalid(&e.loc, format!("{}: '{name}' must be a <transform>", self.what))),
+            Some(e) => Err(SceneError::invalid(
+                &e.loc,
+                format!("{}: '{name}' must be a <transform>", self.what),
+            )),
         }
     }
 
     /// A colour parameter given as rgb/srgb/spectrum/float. Spectra given as wavelength
     /// samples are reduced to their mean, with a warning.
-    pub fn color(&self, name: &str, warnings: &mut Vec<Warning>) -> Result<Option<Rgb>, SceneError> {
+    pub fn color(
+        &self,
+        name: &str,
+        warnings: &mut Vec<Warning>,
+    ) -> Result<Option<Rgb>, SceneError> {
         let Some(e) = self.find(name).map(|(_, e)| e) else {
             return Ok(None);
         };
-        if !matches!(e.tag.as_str(), "rgb" | "srgb" | "spectrum" | "float" | "integer" | "blackbody") {
+        if !matches!(
+            e.tag.as_str(),
+            "rgb" | "srgb" | "spectrum" | "float" | "integer" | "blackbody"
+        ) {
             return Ok(None); // a texture: the caller asks for it with `texture_el`
         }
         self.take(name);
@@ -329,7 +391,10 @@ pub fn color_value(e: &Element, warnings: &mut Vec<Warning>) -> Result<Rgb, Scen
         "srgb" => {
             let c = if v.trim_start().starts_with('#') {
                 let h = v.trim().trim_start_matches('#');
-                let p = |i: usize| u8::from_str_radix(h.get(i..i + 2).unwrap_or("00"), 16).unwrap_or(0) as f32 / 255.0;
+                let p = |i: usize| {
+                    u8::from_str_radix(h.get(i..i + 2).unwrap_or("00"), 16).unwrap_or(0) as f32
+                        / 255.0
+                };
                 Vec3::new(p(0), p(2), p(4))
             } else {
                 parse_vec3(v, &e.loc, "colour")?
@@ -349,13 +414,14 @@ pub fn color_value(e: &Element, warnings: &mut Vec<Warning>) -> Result<Rgb, Scen
                 for pair in v.split(',') {
                     let mut it = pair.split(':');
                     let (Some(_), Some(x)) = (it.next(), it.next()) else {
-                        return Err(SceneError::invalid(&e.loc, format!("bad spectrum entry '{pair}'")));
+                        return Err(SceneError::invalid(
+                            &e.loc,
+                            format!("bad spectrum entry '{pair}'"),
+                        ));
                     };
-                    vals.push(
-                        x.trim()
-                            .parse::<f32>()
-                            .map_err(|_| SceneError::invalid(&e.loc, format!("bad spectrum value '{x}'")))?,
-                    );
+                    vals.push(x.trim().parse::<f32>().map_err(|_| {
+                        SceneError::invalid(&e.loc, format!("bad spectrum value '{x}'"))
+                    })?);
                 }
                 let mean = vals.iter().sum::<f32>() / vals.len().max(1) as f32;
                 warnings.push(Warning {
@@ -373,6 +439,9 @@ pub fn color_value(e: &Element, warnings: &mut Vec<Warning>) -> Result<Rgb, Scen
             });
             Ok(Vec3::ONE)
         }
-        t => Err(SceneError::invalid(&e.loc, format!("<{t}> is not a colour"))),
+        t => Err(SceneError::invalid(
+            &e.loc,
+            format!("<{t}> is not a colour"),
+        )),
     }
 }

@@ -22,7 +22,10 @@ pub struct Element {
 
 impl Element {
     pub fn attr(&self, name: &str) -> Option<&str> {
-        self.attrs.iter().find(|(k, _)| k == name).map(|(_, v)| v.as_str())
+        self.attrs
+            .iter()
+            .find(|(k, _)| k == name)
+            .map(|(_, v)| v.as_str())
     }
 }
 
@@ -36,7 +39,10 @@ pub struct Parsed {
 fn read_text(path: &Path) -> Result<String, SceneError> {
     let meta = std::fs::metadata(path).map_err(|e| SceneError::io(path, e))?;
     if meta.len() > MAX_FILE_BYTES {
-        return Err(SceneError::io(path, format!("file is too large ({} bytes)", meta.len())));
+        return Err(SceneError::io(
+            path,
+            format!("file is too large ({} bytes)", meta.len()),
+        ));
     }
     std::fs::read_to_string(path).map_err(|e| SceneError::io(path, e))
 }
@@ -46,7 +52,10 @@ pub fn snake_case(name: &str) -> String {
     let mut out = String::with_capacity(name.len() + 4);
     let chars: Vec<char> = name.chars().collect();
     for (i, &c) in chars.iter().enumerate() {
-        if c.is_ascii_uppercase() && i > 0 && (chars[i - 1].is_ascii_lowercase() || chars[i - 1].is_ascii_digit()) {
+        if c.is_ascii_uppercase()
+            && i > 0
+            && (chars[i - 1].is_ascii_lowercase() || chars[i - 1].is_ascii_digit())
+        {
             out.push('_');
         }
         out.push(c.to_ascii_lowercase());
@@ -118,7 +127,10 @@ fn expand_includes(el: &mut Element, stack: &mut Vec<PathBuf>) -> Result<(), Sce
                 message: format!("included from {}: {e}", c.loc),
             })?;
             if stack.contains(&canon) {
-                return Err(SceneError::invalid(&c.loc, format!("recursive include of {}", path.display())));
+                return Err(SceneError::invalid(
+                    &c.loc,
+                    format!("recursive include of {}", path.display()),
+                ));
             }
             if stack.len() >= MAX_INCLUDE_DEPTH {
                 return Err(SceneError::invalid(&c.loc, "includes nested too deeply"));
@@ -161,7 +173,9 @@ fn substitute(el: &mut Element, params: &HashMap<String, String>) -> Result<(), 
                 None => {
                     return Err(SceneError::invalid(
                         &el.loc,
-                        format!("parameter ${name} has no value (give it a <default> or -D {name}=…)"),
+                        format!(
+                            "parameter ${name} has no value (give it a <default> or -D {name}=…)"
+                        ),
                     ))
                 }
             }
@@ -196,7 +210,10 @@ pub fn parse(path: &Path, params: &[(String, String)]) -> Result<Parsed, SceneEr
     for c in &root.children {
         if c.tag == "default" {
             let (Some(n), Some(v)) = (c.attr("name"), c.attr("value")) else {
-                return Err(SceneError::invalid(&c.loc, "<default> needs name and value"));
+                return Err(SceneError::invalid(
+                    &c.loc,
+                    "<default> needs name and value",
+                ));
             };
             values.entry(n.to_string()).or_insert_with(|| v.to_string());
         }

@@ -1,0 +1,301 @@
+//! The command line on good and bad input: every failure is one clear line and a non-zero
+//! exit, and nothing half-written is left behind.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_manylights"))
+}
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn tmpdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ml-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Runs and returns (exit code, stderr).
+fn run(args: &[&str]) -> (i32, String, String) {
+    let out = bin().args(args).output().expect("runs");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).to_string(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    )
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.to_string_lossy().to_string()
+}
+
+fn scene_xml(body: &str) -> String {
+    format!(
+        r#"<?xml version="1.0"?>
+<scene version="3.0.0">
+  <sensor type="perspective">
+    <float name="fov" value="40"/>
+    <transform name="to_world"><lookat origin="0,0,5" target="0,0,0" up="0,1,0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="32"/><integer name="height" value="24"/></film>
+    <sampler type="independent"><integer name="sample_count" value="2"/></sampler>
+  </sensor>
+{body}
+</scene>"#
+    )
+}
+
+fn leftovers(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains(".tmp"))
+        .collect()
+}
+
+#[test]
+fn renders_the_bundled_scene_and_writes_exr_and_png() {
+    let d = tmpdir("ok");
+    let out = d.join("cbox.exr");
+    let scene = repo().join("scenes/cbox/cbox.xml");
+    let (code, _, err) = run(&[
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--spp",
+        "2",
+        "--res",
+        "64x64",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.exists() && d.join("cbox.png").exists());
+    assert!(err.contains("rays/s"), "{err}");
+    let img = manylights::image::Image::read(&out, false).unwrap();
+    assert_eq!((img.width, img.height), (64, 64));
+    assert!(img.mean().x > 0.05);
+    // compare against itself: zero error
+    let (code, stdout, _) = run(&[
+        "compare",
+        out.to_str().unwrap(),
+        out.to_str().unwrap(),
+        "--error-map",
+        d.join("e.png").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    assert!(stdout.contains("relMSE 0.0000e0"), "{stdout}");
+    assert!(d.join("e.png").exists());
+    let (code, stdout, _) = run(&["info", scene.to_str().unwrap()]);
+    assert_eq!(code, 0);
+    assert!(
+        stdout.contains("triangles   36") && stdout.contains("2 area"),
+        "{stdout}"
+    );
+    assert!(leftovers(&d).is_empty());
+}
+
+fn expect_error(args: &[&str], needles: &[&str]) {
+    let (code, _, err) = run(args);
+    assert_ne!(code, 0, "should fail: {args:?}");
+    let last = err.lines().last().unwrap_or("");
+    assert!(last.starts_with("error: "), "{err}");
+    for n in needles {
+        assert!(err.contains(n), "expected '{n}' in: {err}");
+    }
+}
+
+#[test]
+fn bad_input_gives_one_clear_line() {
+    let d = tmpdir("bad");
+    let out = d.join("o.exr");
+    let o = out.to_str().unwrap();
+    // malformed XML names the line
+    let f = write(
+        &d,
+        "malformed.xml",
+        "<scene version=\"3.0.0\">\n<shape type=\"cube\">\n</scene>\n",
+    );
+    expect_error(
+        &["render", &f, "-o", o],
+        &["malformed.xml:3", "malformed XML"],
+    );
+    // missing mesh file names it
+    let f = write(
+        &d,
+        "nomesh.xml",
+        &scene_xml(r#"<shape type="obj"><string name="filename" value="missing.obj"/></shape>"#),
+    );
+    expect_error(&["render", &f, "-o", o], &["missing.obj", "not found"]);
+    // unknown reference
+    let f = write(
+        &d,
+        "badref.xml",
+        &scene_xml(r#"<shape type="cube"><ref id="nope"/></shape>"#),
+    );
+    expect_error(&["render", &f, "-o", o], &["unknown id 'nope'"]);
+    // bad numbers, with the line
+    let f = write(
+        &d,
+        "badnum.xml",
+        &scene_xml(r#"<shape type="sphere"><float name="radius" value="big"/></shape>"#),
+    );
+    expect_error(
+        &["render", &f, "-o", o],
+        &["badnum.xml:9", "'big' is not a number"],
+    );
+    // zero and absurd resolutions, zero spp
+    let ok = repo().join("scenes/cbox/cbox.xml");
+    let okp = ok.to_str().unwrap();
+    expect_error(
+        &["render", okp, "-o", o, "--res", "0x10"],
+        &["at least one pixel"],
+    );
+    expect_error(
+        &["render", okp, "-o", o, "--res", "100000x100000"],
+        &["too large"],
+    );
+    expect_error(&["render", okp, "-o", o, "--spp", "0"], &["at least 1"]);
+    let (code, _, _) = run(&["render", okp, "-o", o, "--spp", "-3"]);
+    assert_ne!(code, 0);
+    let f = write(
+        &d,
+        "hugefilm.xml",
+        &scene_xml("").replace("value=\"32\"", "value=\"9000000\""),
+    );
+    expect_error(&["render", &f, "-o", o], &["too large"]);
+    // unwritable output
+    expect_error(
+        &["render", okp, "-o", "/nonexistent-dir/x.exr", "--spp", "1"],
+        &["does not exist"],
+    );
+    // recursive include
+    let a = write(
+        &d,
+        "a.xml",
+        "<scene version=\"3.0.0\"><include filename=\"b.xml\"/></scene>",
+    );
+    write(
+        &d,
+        "b.xml",
+        "<scene version=\"3.0.0\"><include filename=\"a.xml\"/></scene>",
+    );
+    expect_error(&["render", &a, "-o", o], &["recursive include"]);
+    // unknown format, missing file
+    let f = write(&d, "scene.txt", "hello");
+    expect_error(&["render", &f, "-o", o], &["unknown scene format"]);
+    expect_error(&["render", "/no/such/scene.xml", "-o", o], &["not found"]);
+    // a parameter with no value
+    let f = write(
+        &d,
+        "param.xml",
+        &scene_xml(r#"<shape type="sphere"><float name="radius" value="$r"/></shape>"#),
+    );
+    expect_error(&["render", &f, "-o", o], &["$r has no value"]);
+    // ... which -D supplies
+    let (code, _, err) = run(&["render", &f, "-o", o, "-D", "r=0.5", "-q"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!leftovers(&d).iter().any(|n| n.contains("o.exr")));
+}
+
+#[test]
+fn degenerate_geometry_and_nan_vertices_are_dropped_with_warnings() {
+    let d = tmpdir("nan");
+    write(
+        &d,
+        "m.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 0 0\nv 2 0 0\nf 1 2 3\nf 1 2 4\nf 1 2 5\n",
+    );
+    let f = write(
+        &d,
+        "nan.xml",
+        &scene_xml(
+            r#"<shape type="obj"><string name="filename" value="m.obj"/></shape>
+<emitter type="constant"><rgb name="radiance" value="1"/></emitter>"#,
+        ),
+    );
+    let out = d.join("nan.exr");
+    let (code, _, err) = run(&["render", &f, "-o", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("non-finite") && err.contains("degenerate"),
+        "{err}"
+    );
+    let img = manylights::image::Image::read(&out, false).unwrap();
+    assert_eq!(img.count_non_finite(), 0);
+}
+
+#[test]
+fn empty_scene_and_no_emitters_render_black_with_warnings() {
+    let d = tmpdir("empty");
+    let f = write(&d, "empty.xml", &scene_xml(""));
+    let out = d.join("e.exr");
+    let (code, _, err) = run(&["render", &f, "-o", out.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("no geometry") && err.contains("no emitters"),
+        "{err}"
+    );
+    let img = manylights::image::Image::read(&out, false).unwrap();
+    assert_eq!(img.mean().to_array(), [0.0; 3]);
+}
+
+#[test]
+fn unknown_and_unused_parameters_are_reported_with_their_line() {
+    let d = tmpdir("unused");
+    let f = write(
+        &d,
+        "u.xml",
+        &scene_xml(
+            r#"<shape type="cube"><bsdf type="diffuse"><float name="roughness" value="0.3"/></bsdf></shape>
+<shape type="teapot"/>
+<emitter type="constant"/>"#,
+        ),
+    );
+    let (code, _, err) = run(&["render", &f, "-o", d.join("u.exr").to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("u.xml:9") && err.contains("unused parameter 'roughness'"),
+        "{err}"
+    );
+    assert!(
+        err.contains("u.xml:10") && err.contains("'teapot' is not supported"),
+        "{err}"
+    );
+}
+
+#[test]
+fn mitsuba_06_scene_loads_with_camel_case_names() {
+    let d = tmpdir("v06");
+    let f = write(
+        &d,
+        "old.xml",
+        r#"<?xml version="1.0"?>
+<scene version="0.6.0">
+  <default name="spp" value="2"/>
+  <integrator type="path"><integer name="maxDepth" value="3"/></integrator>
+  <sensor type="perspective">
+    <float name="fov" value="40"/>
+    <transform name="toWorld"><lookat origin="0,0,5" target="0,0,0" up="0,1,0"/></transform>
+    <sampler type="independent"><integer name="sampleCount" value="$spp"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="16"/><integer name="height" value="16"/><boolean name="banner" value="false"/></film>
+  </sensor>
+  <bsdf type="roughplastic" id="p"><float name="intIOR" value="1.5"/><rgb name="diffuseReflectance" value="0.5"/><string name="distribution" value="ggx"/></bsdf>
+  <shape type="cube"><ref id="p"/></shape>
+  <shape type="rectangle"><transform name="toWorld"><translate z="3"/></transform><emitter type="area"><spectrum name="radiance" value="5"/></emitter></shape>
+</scene>"#,
+    );
+    let (code, stdout, err) = run(&["info", &f]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("max_depth 3")
+            && stdout.contains("1 roughplastic")
+            && stdout.contains("warnings    0"),
+        "{stdout}"
+    );
+}

@@ -1,0 +1,83 @@
+//! Property tests: parsers meet mangled input with an error, never a panic, a hang or
+//! unbounded memory. (Mutations of valid files reach deeper than random bytes.)
+
+use manylights::scene::{self, LoadOptions};
+use proptest::prelude::*;
+use std::path::PathBuf;
+
+fn tmp(name: &str, data: &[u8]) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ml-fuzz-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let p = d.join(name);
+    std::fs::write(&p, data).unwrap();
+    p
+}
+
+/// Applies byte-level edits to a valid file.
+fn mutate(base: &[u8], edits: &[(usize, u8, u8)]) -> Vec<u8> {
+    let mut v = base.to_vec();
+    for &(pos, kind, byte) in edits {
+        if v.is_empty() {
+            v.push(byte);
+            continue;
+        }
+        let i = pos % v.len();
+        match kind % 4 {
+            0 => v[i] = byte,
+            1 => v.insert(i, byte),
+            2 => {
+                v.remove(i);
+            }
+            _ => {
+                // duplicate a chunk (grows structure: repeated elements, attributes)
+                let end = (i + (byte as usize % 64)).min(v.len());
+                let chunk: Vec<u8> = v[i..end].to_vec();
+                v.splice(i..i, chunk);
+            }
+        }
+    }
+    v
+}
+
+fn load_and_build(p: &PathBuf) {
+    if let Ok(mut d) = scene::load_desc(p, &LoadOptions::default()) {
+        // keep any render the fuzzer produces tiny
+        d.film.width = d.film.width.min(8);
+        d.film.height = d.film.height.min(8);
+        let _ = scene::build::build(d);
+    }
+}
+
+const CBOX_XML: &str = include_str!("../../../scenes/cbox/cbox-glossy.xml");
+const OBJ: &str = include_str!("../../../scenes/mcguire-cornell/CornellBox-Original.obj");
+const PLY: &[u8] = b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty float u\nproperty float v\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0 0 0\n1 0 0 1 0\n1 1 0 1 1\n0 1 0 0 1\n3 0 1 2\n4 0 2 3 1\n";
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn mitsuba_xml_never_panics(edits in prop::collection::vec((any::<usize>(), any::<u8>(), any::<u8>()), 1..8)) {
+        let p = tmp("f.xml", &mutate(CBOX_XML.as_bytes(), &edits));
+        load_and_build(&p);
+    }
+
+    #[test]
+    fn obj_never_panics(edits in prop::collection::vec((any::<usize>(), any::<u8>(), any::<u8>()), 1..12)) {
+        let p = tmp("f.obj", &mutate(OBJ.as_bytes(), &edits));
+        load_and_build(&p);
+    }
+
+    #[test]
+    fn ply_never_panics(edits in prop::collection::vec((any::<usize>(), any::<u8>(), any::<u8>()), 1..8)) {
+        let p = tmp("f.ply", &mutate(PLY, &edits));
+        load_and_build(&p);
+    }
+
+    #[test]
+    fn binary_ply_never_panics(bytes in prop::collection::vec(any::<u8>(), 0..400), n in 0u32..1000) {
+        let mut data = format!("ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\nelement face {n}\nproperty list uchar int vertex_indices\nend_header\n").into_bytes();
+        data.extend(bytes);
+        let p = tmp("b.ply", &data);
+        load_and_build(&p);
+    }
+}
