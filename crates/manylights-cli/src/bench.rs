@@ -1,15 +1,436 @@
 //! `manylights bench`: the figures the issues ask for, each against a baseline measured in
-//! the same run. (Filled in per issue; see README "Benchmarks".)
+//! the same run on the same machine. Timings are medians of repeated runs (the machine is
+//! noisy); Mitsuba 3 and Embree run through Python when it has them (`pip install
+//! mitsuba==3.9.1 embreex`), and are skipped with the reason otherwise.
 
-use anyhow::Result;
+use anyhow::{bail, Context, Result};
+use glam::{Vec2, Vec3, Vec3A};
+use manylights::geometry::bvh::Blas;
+use manylights::image::{compare, Image};
+use manylights::render::{render, RenderSettings};
+use manylights::sampling::Pcg32;
+use manylights::scene::{self, LoadOptions};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
 
 #[derive(clap::Args)]
 pub struct BenchArgs {
-    /// Which benchmark: pt (path-tracing throughput)
-    #[arg(default_value = "pt")]
+    /// Which benchmark: pt (path-tracing throughput vs Mitsuba 3), bvh (build, memory,
+    /// rays/s vs Embree), all.
+    #[arg(default_value = "all")]
     pub which: String,
+    /// Python with `mitsuba` (and `embreex`) for the side-by-side runs
+    /// [default: $MANYLIGHTS_PYTHON, else python3].
+    #[arg(long)]
+    pub python: Option<String>,
+    /// Directory for generated scenes, images and the report.
+    #[arg(long, default_value = "bench-out")]
+    pub out: PathBuf,
+    /// Repeats per measurement (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    pub repeats: usize,
+    /// Fewer samples and rays: a smoke run.
+    #[arg(long)]
+    pub quick: bool,
 }
 
-pub fn run(_a: BenchArgs) -> Result<()> {
-    anyhow::bail!("no benchmarks yet")
+fn repo_root() -> PathBuf {
+    // the scenes live next to the binary's workspace when run from a checkout
+    let here = std::env::current_dir().unwrap_or_default();
+    for a in here.ancestors() {
+        if a.join("scenes/cbox/cbox.xml").exists() {
+            return a.to_path_buf();
+        }
+    }
+    here
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[v.len() / 2]
+}
+
+fn python(args: &BenchArgs) -> String {
+    args.python
+        .clone()
+        .or_else(|| std::env::var("MANYLIGHTS_PYTHON").ok())
+        .unwrap_or_else(|| "python3".into())
+}
+
+/// Whether `py` can import `module`; the reason when not.
+fn has_module(py: &str, module: &str) -> std::result::Result<(), String> {
+    match Command::new(py).args(["-c", &format!("import {module}")]).output() {
+        Ok(o) if o.status.success() => Ok(()),
+        Ok(o) => Err(format!(
+            "{py} cannot import {module} ({}); install with `pip install {}`",
+            String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("").trim(),
+            if module == "mitsuba" { "mitsuba==3.9.1 (llvm_ad_rgb also needs libllvm19)" } else { module }
+        )),
+        Err(e) => Err(format!("cannot run {py}: {e}")),
+    }
+}
+
+/// A displaced sphere of about `2·rings²` triangles (a stand-in for a scanned model).
+fn bumpy_sphere(center: Vec3, radius: f32, rings: u32) -> manylights::geometry::Mesh {
+    let mut m = manylights::geometry::shapes::sphere(Vec3::ZERO, 1.0, rings);
+    for p in &mut m.positions {
+        let d = p.normalize_or_zero();
+        let (theta, phi) = (d.z.clamp(-1.0, 1.0).acos(), d.y.atan2(d.x));
+        let bump = 1.0 + 0.04 * (9.0 * theta).sin() * (13.0 * phi).sin() + 0.015 * (37.0 * theta + 5.0 * phi).sin();
+        *p = center + d * radius * bump;
+    }
+    m.normals.clear();
+    m.compute_smooth_normals();
+    m
+}
+
+fn write_ply(path: &Path, m: &manylights::geometry::Mesh) -> Result<()> {
+    let mut out = format!(
+        "ply\nformat binary_little_endian 1.0\nelement vertex {}\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\nproperty float ny\nproperty float nz\nelement face {}\nproperty list uchar int vertex_indices\nend_header\n",
+        m.positions.len(),
+        m.indices.len()
+    )
+    .into_bytes();
+    for (p, n) in m.positions.iter().zip(&m.normals) {
+        for v in [p.x, p.y, p.z, n.x, n.y, n.z] {
+            out.extend(v.to_le_bytes());
+        }
+    }
+    for t in &m.indices {
+        out.push(3);
+        for i in t {
+            out.extend((*i as i32).to_le_bytes());
+        }
+    }
+    std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))
+}
+
+/// The Cornell box with its short box replaced by a ~130k-triangle displaced sphere.
+fn highpoly_scene(root: &Path, out: &Path) -> Result<PathBuf> {
+    let dir = out.join("highpoly");
+    std::fs::create_dir_all(&dir)?;
+    let ply = dir.join("bumpy-sphere.ply");
+    if !ply.exists() {
+        write_ply(&ply, &bumpy_sphere(Vec3::new(0.335, -0.62, 0.38), 0.36, 256))?;
+    }
+    let cbox = std::fs::read_to_string(root.join("scenes/cbox/cbox.xml"))?;
+    let start = cbox.find("<shape type=\"cube\" id=\"small-box\">").context("cbox.xml layout changed")?;
+    let end = start + cbox[start..].find("</shape>").context("cbox.xml layout changed")? + "</shape>".len();
+    let replacement = "<shape type=\"ply\" id=\"bumpy\"><string name=\"filename\" value=\"bumpy-sphere.ply\"/><ref id=\"white\"/></shape>";
+    let xml = format!("{}{}{}", &cbox[..start], replacement, &cbox[end..]);
+    let path = dir.join("cbox-highpoly.xml");
+    std::fs::write(&path, xml)?;
+    Ok(path)
+}
+
+struct PtRow {
+    scene: String,
+    renderer: String,
+    seconds: f64,
+    samples_per_s: f64,
+    rel_mse: Option<f64>,
+}
+
+fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
+    let spp: u32 = if args.quick { 16 } else { 64 };
+    let max_depth = 8;
+    let scenes = vec![
+        ("cbox".to_string(), root.join("scenes/cbox/cbox.xml"), Some(root.join("scenes/cbox/ref/cbox.exr"))),
+        ("cbox-highpoly (130k tris)".to_string(), highpoly_scene(root, &args.out)?, None),
+    ];
+    let py = python(args);
+    let mts = has_module(&py, "mitsuba");
+    let mut rows: Vec<PtRow> = Vec::new();
+    for (name, path, reference) in &scenes {
+        let mut desc = scene::load_desc(path, &LoadOptions::default())?;
+        desc.integrator.max_depth = max_depth;
+        let s = scene::build::build(desc)?;
+        let pixels = (s.camera.width * s.camera.height) as f64;
+        let pt = manylights::reference::PathTracer::from_scene(&s);
+        let settings = RenderSettings {
+            spp,
+            ..Default::default()
+        };
+        let mut times = Vec::new();
+        let mut img = None;
+        for k in 0..args.repeats {
+            let st = RenderSettings { seed: k as u64, ..settings.clone() };
+            let r = render(&s, &pt, &st, &|_, _| {}, &AtomicBool::new(false))?;
+            times.push(r.seconds);
+            img = Some(r.image);
+        }
+        let t = median(times);
+        let refimg = reference.as_ref().map(|r| Image::read(r, false)).transpose()?;
+        let err = |i: &Image| refimg.as_ref().and_then(|r| compare(i, r).ok()).map(|e| e.rel_mse);
+        rows.push(PtRow {
+            scene: name.clone(),
+            renderer: "manylights".into(),
+            seconds: t,
+            samples_per_s: pixels * spp as f64 / t,
+            rel_mse: img.as_ref().and_then(err),
+        });
+        match &mts {
+            Err(why) => eprintln!("skipping Mitsuba 3: {why}"),
+            Ok(()) => {
+                for variant in ["scalar_rgb", "llvm_ad_rgb"] {
+                    let out_img = args.out.join(format!("mitsuba-{variant}-{}.exr", path.file_stem().unwrap().to_string_lossy()));
+                    let o = Command::new(&py)
+                        .arg(root.join("tools/bench/mitsuba_time.py"))
+                        .arg(path)
+                        .arg(variant)
+                        .arg(spp.to_string())
+                        .arg(args.repeats.to_string())
+                        .arg(&out_img)
+                        .output()?;
+                    if !o.status.success() {
+                        eprintln!(
+                            "skipping Mitsuba {variant}: {}",
+                            String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("failed")
+                        );
+                        continue;
+                    }
+                    let j: serde_json::Value = serde_json::from_slice(
+                        o.stdout.split(|&b| b == b'\n').rfind(|l| l.starts_with(b"{")).unwrap_or(b"{}"),
+                    )?;
+                    let ts: Vec<f64> = j["times"].as_array().into_iter().flatten().filter_map(|v| v.as_f64()).collect();
+                    let t = median(ts);
+                    let e = Image::read(&out_img, false).ok().as_ref().and_then(err);
+                    rows.push(PtRow {
+                        scene: name.clone(),
+                        renderer: format!("mitsuba {variant}"),
+                        seconds: t,
+                        samples_per_s: pixels * spp as f64 / t,
+                        rel_mse: e,
+                    });
+                }
+            }
+        }
+    }
+    let mut s = format!(
+        "## Path-tracing throughput\n\n256x256, {spp} spp, max_depth {max_depth}, rr_depth 5, both cores; median of {} runs.\n\n\
+         | scene | renderer | seconds | M samples/s | ours ÷ theirs (throughput) | relMSE vs reference |\n|---|---|---|---|---|---|\n",
+        args.repeats
+    );
+    for r in &rows {
+        let ours = rows
+            .iter()
+            .find(|o| o.scene == r.scene && o.renderer == "manylights")
+            .map(|o| o.samples_per_s)
+            .unwrap_or(f64::NAN);
+        s += &format!(
+            "| {} | {} | {:.2} | {:.2} | {} | {} |\n",
+            r.scene,
+            r.renderer,
+            r.seconds,
+            r.samples_per_s / 1e6,
+            if r.renderer == "manylights" { "1".to_string() } else { format!("{:.2}", ours / r.samples_per_s) },
+            r.rel_mse.map_or("–".into(), |e| format!("{e:.2e}"))
+        );
+    }
+    print!("{s}");
+    report.push_str(&s);
+    Ok(())
+}
+
+/// Incoherent rays through a mesh's bounds: origins on a sphere around it, directions to
+/// random points inside, occlusion distance to that point.
+fn random_rays(b: &manylights::math::Bounds3, n: usize) -> Vec<(Vec3, Vec3, f32)> {
+    let mut rng = Pcg32::new(42, 0);
+    let (c, r) = b.bounding_sphere();
+    (0..n)
+        .map(|_| {
+            let o = c + manylights::sampling::warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32())) * r * 1.5;
+            let t = b.min + (b.max - b.min) * Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let d = t - o;
+            let len = d.length();
+            (o, d / len, len)
+        })
+        .collect()
+}
+
+fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
+    let rings = if args.quick { 200 } else { 500 };
+    let mesh = bumpy_sphere(Vec3::ZERO, 1.0, rings);
+    let nt = mesh.indices.len();
+    let mut builds = Vec::new();
+    let mut blas = Blas::default();
+    for _ in 0..args.repeats {
+        let t = Instant::now();
+        blas = Blas::build(&[(&mesh, 0)]);
+        builds.push(t.elapsed().as_secs_f64());
+    }
+    let build_s = median(builds);
+    let mem = blas.memory_bytes();
+    let n_rays = if args.quick { 200_000 } else { 1_000_000 };
+    let rays = random_rays(&mesh.bounds(), n_rays);
+    let mut t_closest = Vec::new();
+    let mut t_occl = Vec::new();
+    let (mut hits, mut occluded) = (0usize, 0usize);
+    for _ in 0..args.repeats {
+        let t = Instant::now();
+        hits = 0;
+        for (o, d, _) in &rays {
+            let mut h = manylights::geometry::Hit {
+                t: f32::INFINITY,
+                instance: 0,
+                mesh: 0,
+                tri: 0,
+                b: Vec2::ZERO,
+            };
+            if blas.intersect(Vec3A::from(*o), Vec3A::from(*d), &mut h, 0) {
+                hits += 1;
+            }
+        }
+        t_closest.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        occluded = 0;
+        for (o, d, tmax) in &rays {
+            if blas.occluded(Vec3A::from(*o), Vec3A::from(*d), *tmax) {
+                occluded += 1;
+            }
+        }
+        t_occl.push(t.elapsed().as_secs_f64());
+    }
+    let ours_c = n_rays as f64 / median(t_closest);
+    let ours_o = n_rays as f64 / median(t_occl);
+    let mut s = format!(
+        "## BVH\n\nDisplaced sphere, {nt} triangles; {n_rays} incoherent rays, one thread; median of {} runs.\n\n\
+         | | manylights (obvhs CWBVH + our node test) | Embree 4 (embreex) | ours ÷ Embree |\n|---|---|---|---|\n",
+        args.repeats
+    );
+    let py = python(args);
+    let embree = match has_module(&py, "embreex") {
+        Err(why) => {
+            eprintln!("skipping Embree: {why}");
+            None
+        }
+        Ok(()) => {
+            let file = args.out.join("bvh-rays.bin");
+            let mut buf = Vec::new();
+            for v in [mesh.positions.len() as u64, nt as u64, n_rays as u64] {
+                buf.extend(v.to_le_bytes());
+            }
+            for p in &mesh.positions {
+                for c in p.to_array() {
+                    buf.extend(c.to_le_bytes());
+                }
+            }
+            for t in &mesh.indices {
+                for i in t {
+                    buf.extend(i.to_le_bytes());
+                }
+            }
+            for (o, _, _) in &rays {
+                for c in o.to_array() {
+                    buf.extend(c.to_le_bytes());
+                }
+            }
+            for (_, d, _) in &rays {
+                for c in d.to_array() {
+                    buf.extend(c.to_le_bytes());
+                }
+            }
+            for (_, _, t) in &rays {
+                buf.extend(t.to_le_bytes());
+            }
+            std::fs::write(&file, buf)?;
+            let root = repo_root();
+            let o = Command::new(&py).arg(root.join("tools/bench/embree_rays.py")).arg(&file).output()?;
+            let _ = std::fs::remove_file(&file);
+            if !o.status.success() {
+                eprintln!("skipping Embree: {}", String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or(""));
+                None
+            } else {
+                let j: serde_json::Value = serde_json::from_slice(
+                    o.stdout.split(|&b| b == b'\n').rfind(|l| l.starts_with(b"{")).unwrap_or(b"{}"),
+                )?;
+                Some(j)
+            }
+        }
+    };
+    let ef = |k: &str| embree.as_ref().and_then(|j| j[k].as_f64());
+    let ratio = |ours: f64, k: &str| ef(k).map_or("–".into(), |e| format!("{:.2}", ours / e));
+    s += &format!(
+        "| build (s, {} threads) | {:.3} | {} (its own threads) | – |\n",
+        rayon::current_num_threads(),
+        build_s,
+        ef("build_s").map_or("–".into(), |v| format!("{v:.3}"))
+    );
+    s += &format!("| memory per triangle (bytes, BVH + triangles) | {:.1} | – | – |\n", mem as f64 / nt as f64);
+    s += &format!(
+        "| closest-hit rays/s (M) | {:.2} | {} | {} |\n",
+        ours_c / 1e6,
+        ef("closest_rays_per_s").map_or("–".into(), |v| format!("{:.2}", v / 1e6)),
+        ratio(ours_c, "closest_rays_per_s")
+    );
+    s += &format!(
+        "| occlusion rays/s (M) | {:.2} | {} | {} |\n",
+        ours_o / 1e6,
+        ef("occluded_rays_per_s").map_or("–".into(), |v| format!("{:.2}", v / 1e6)),
+        ratio(ours_o, "occluded_rays_per_s")
+    );
+    s += &format!(
+        "\nHits: ours {hits} closest / {occluded} occluded; Embree {} / {}.\n",
+        ef("hit_count").map_or("–".into(), |v| format!("{v}")),
+        ef("occluded_count").map_or("–".into(), |v| format!("{v}"))
+    );
+    print!("{s}");
+    report.push_str(&s);
+    Ok(())
+}
+
+pub fn run(args: BenchArgs) -> Result<()> {
+    let root = repo_root();
+    if !root.join("scenes/cbox/cbox.xml").exists() {
+        bail!("run `manylights bench` from the repository (it needs scenes/cbox)");
+    }
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let mut report = format!(
+        "# manylights bench\n\n{} · {} · {} cores\n\n",
+        chrono_like_now(),
+        std::fs::read_to_string("/proc/cpuinfo")
+            .ok()
+            .and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+            .unwrap_or_default(),
+        rayon::current_num_threads()
+    );
+    match args.which.as_str() {
+        "pt" => bench_pt(&args, &root, &mut report)?,
+        "bvh" => bench_bvh(&args, &mut report)?,
+        "all" => {
+            bench_bvh(&args, &mut report)?;
+            bench_pt(&args, &root, &mut report)?;
+        }
+        other => bail!("unknown benchmark '{other}' (pt, bvh, all)"),
+    }
+    let path = args.out.join(format!("bench-{}.md", args.which));
+    manylights::image::atomic_write(&path, |p| std::fs::write(p, &report).map_err(|e| e.to_string()))
+        .map_err(anyhow::Error::msg)?;
+    eprintln!("report written to {}", path.display());
+    Ok(())
+}
+
+/// Date for the report header (UTC, from the system clock).
+fn chrono_like_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    let days = (secs / 86400) as i64;
+    // civil-from-days (Howard Hinnant)
+    let z = days + 719468;
+    let era = z.div_euclid(146097);
+    let doe = z - era * 146097;
+    let yoe = (doe - doe / 1460 + doe / 36524 - doe / 146096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    format!("{}-{:02}-{:02}", if m <= 2 { y + 1 } else { y }, m, d)
 }

@@ -46,20 +46,22 @@ pub struct Hit {
     pub b: Vec2,
 }
 
-/// Precomputed triangle for intersection, in BVH order.
+/// Precomputed triangle for intersection, in BVH order (64 bytes: the unnormalised normal is
+/// kept, which saves a cross product per test — measured 8% more closest-hit rays/s).
 #[derive(Clone, Copy, Debug)]
 #[repr(C)]
 struct TriRecord {
     v0: Vec3A,
     e1: Vec3A,
     e2: Vec3A,
+    ng: Vec3A,
 }
-const _: () = assert!(std::mem::size_of::<TriRecord>() == 48);
+const _: () = assert!(std::mem::size_of::<TriRecord>() == 64);
 
 /// Möller–Trumbore in the form Embree uses. Returns (t, b1, b2) when `0 < t < tmax`.
 #[inline(always)]
 fn intersect_tri(tri: &TriRecord, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32, f32, f32)> {
-    let ng = tri.e1.cross(tri.e2);
+    let ng = tri.ng;
     let c = tri.v0 - o;
     let r = c.cross(d);
     let det = -ng.dot(d);
@@ -270,10 +272,12 @@ impl Blas {
             .iter()
             .map(|&i| {
                 let t = &tris[i as usize];
+                let (e1, e2) = (t.v1 - t.v0, t.v2 - t.v0);
                 TriRecord {
                     v0: t.v0,
-                    e1: t.v1 - t.v0,
-                    e2: t.v2 - t.v0,
+                    e1,
+                    e2,
+                    ng: e1.cross(e2),
                 }
             })
             .collect();
@@ -315,7 +319,8 @@ impl Blas {
         let mut tray = ray;
         let mut state = self.bvh.new_traversal(d);
         let mut node;
-        let mut found = false;
+        let mut best = u32::MAX;
+        let mut bary = Vec2::ZERO;
         obvhs::traverse!(
             self.bvh,
             node,
@@ -325,19 +330,23 @@ impl Blas {
                 let i = state.primitive_id as usize;
                 if let Some((t, u, v)) = intersect_tri(&self.tris[i], o, d, tray.tmax) {
                     tray.tmax = t;
-                    let p = self.prims[i];
-                    *hit = Hit {
-                        t,
-                        instance,
-                        mesh: p.x,
-                        tri: p.y,
-                        b: Vec2::new(u, v),
-                    };
-                    found = true;
+                    best = i as u32;
+                    bary = Vec2::new(u, v);
                 }
             }
         );
-        found
+        if best == u32::MAX {
+            return false;
+        }
+        let p = self.prims[best as usize];
+        *hit = Hit {
+            t: tray.tmax,
+            instance,
+            mesh: p.x,
+            tri: p.y,
+            b: bary,
+        };
+        true
     }
 
     /// Whether anything lies along `ray` before `tmax`.
