@@ -64,12 +64,23 @@ fn python(args: &BenchArgs) -> String {
 
 /// Whether `py` can import `module`; the reason when not.
 fn has_module(py: &str, module: &str) -> std::result::Result<(), String> {
-    match Command::new(py).args(["-c", &format!("import {module}")]).output() {
+    match Command::new(py)
+        .args(["-c", &format!("import {module}")])
+        .output()
+    {
         Ok(o) if o.status.success() => Ok(()),
         Ok(o) => Err(format!(
             "{py} cannot import {module} ({}); install with `pip install {}`",
-            String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("").trim(),
-            if module == "mitsuba" { "mitsuba==3.9.1 (llvm_ad_rgb also needs libllvm19)" } else { module }
+            String::from_utf8_lossy(&o.stderr)
+                .lines()
+                .last()
+                .unwrap_or("")
+                .trim(),
+            if module == "mitsuba" {
+                "mitsuba==3.9.1 (llvm_ad_rgb also needs libllvm19)"
+            } else {
+                module
+            }
         )),
         Err(e) => Err(format!("cannot run {py}: {e}")),
     }
@@ -81,7 +92,9 @@ fn bumpy_sphere(center: Vec3, radius: f32, rings: u32) -> manylights::geometry::
     for p in &mut m.positions {
         let d = p.normalize_or_zero();
         let (theta, phi) = (d.z.clamp(-1.0, 1.0).acos(), d.y.atan2(d.x));
-        let bump = 1.0 + 0.04 * (9.0 * theta).sin() * (13.0 * phi).sin() + 0.015 * (37.0 * theta + 5.0 * phi).sin();
+        let bump = 1.0
+            + 0.04 * (9.0 * theta).sin() * (13.0 * phi).sin()
+            + 0.015 * (37.0 * theta + 5.0 * phi).sin();
         *p = center + d * radius * bump;
     }
     m.normals.clear();
@@ -116,11 +129,20 @@ fn highpoly_scene(root: &Path, out: &Path) -> Result<PathBuf> {
     std::fs::create_dir_all(&dir)?;
     let ply = dir.join("bumpy-sphere.ply");
     if !ply.exists() {
-        write_ply(&ply, &bumpy_sphere(Vec3::new(0.335, -0.62, 0.38), 0.36, 256))?;
+        write_ply(
+            &ply,
+            &bumpy_sphere(Vec3::new(0.335, -0.62, 0.38), 0.36, 256),
+        )?;
     }
     let cbox = std::fs::read_to_string(root.join("scenes/cbox/cbox.xml"))?;
-    let start = cbox.find("<shape type=\"cube\" id=\"small-box\">").context("cbox.xml layout changed")?;
-    let end = start + cbox[start..].find("</shape>").context("cbox.xml layout changed")? + "</shape>".len();
+    let start = cbox
+        .find("<shape type=\"cube\" id=\"small-box\">")
+        .context("cbox.xml layout changed")?;
+    let end = start
+        + cbox[start..]
+            .find("</shape>")
+            .context("cbox.xml layout changed")?
+        + "</shape>".len();
     let replacement = "<shape type=\"ply\" id=\"bumpy\"><string name=\"filename\" value=\"bumpy-sphere.ply\"/><ref id=\"white\"/></shape>";
     let xml = format!("{}{}{}", &cbox[..start], replacement, &cbox[end..]);
     let path = dir.join("cbox-highpoly.xml");
@@ -140,8 +162,16 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
     let spp: u32 = if args.quick { 16 } else { 64 };
     let max_depth = 8;
     let scenes = vec![
-        ("cbox".to_string(), root.join("scenes/cbox/cbox.xml"), Some(root.join("scenes/cbox/ref/cbox.exr"))),
-        ("cbox-highpoly (130k tris)".to_string(), highpoly_scene(root, &args.out)?, None),
+        (
+            "cbox".to_string(),
+            root.join("scenes/cbox/cbox.xml"),
+            Some(root.join("scenes/cbox/ref/cbox.exr")),
+        ),
+        (
+            "cbox-highpoly (130k tris)".to_string(),
+            highpoly_scene(root, &args.out)?,
+            None,
+        ),
     ];
     let py = python(args);
     let mts = has_module(&py, "mitsuba");
@@ -159,14 +189,25 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
         let mut times = Vec::new();
         let mut img = None;
         for k in 0..args.repeats {
-            let st = RenderSettings { seed: k as u64, ..settings.clone() };
+            let st = RenderSettings {
+                seed: k as u64,
+                ..settings.clone()
+            };
             let r = render(&s, &pt, &st, &|_, _| {}, &AtomicBool::new(false))?;
             times.push(r.seconds);
             img = Some(r.image);
         }
         let t = median(times);
-        let refimg = reference.as_ref().map(|r| Image::read(r, false)).transpose()?;
-        let err = |i: &Image| refimg.as_ref().and_then(|r| compare(i, r).ok()).map(|e| e.rel_mse);
+        let refimg = reference
+            .as_ref()
+            .map(|r| Image::read(r, false))
+            .transpose()?;
+        let err = |i: &Image| {
+            refimg
+                .as_ref()
+                .and_then(|r| compare(i, r).ok())
+                .map(|e| e.rel_mse)
+        };
         rows.push(PtRow {
             scene: name.clone(),
             renderer: "manylights".into(),
@@ -178,7 +219,10 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             Err(why) => eprintln!("skipping Mitsuba 3: {why}"),
             Ok(()) => {
                 for variant in ["scalar_rgb", "llvm_ad_rgb"] {
-                    let out_img = args.out.join(format!("mitsuba-{variant}-{}.exr", path.file_stem().unwrap().to_string_lossy()));
+                    let out_img = args.out.join(format!(
+                        "mitsuba-{variant}-{}.exr",
+                        path.file_stem().unwrap().to_string_lossy()
+                    ));
                     let o = Command::new(&py)
                         .arg(root.join("tools/bench/mitsuba_time.py"))
                         .arg(path)
@@ -190,14 +234,25 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
                     if !o.status.success() {
                         eprintln!(
                             "skipping Mitsuba {variant}: {}",
-                            String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or("failed")
+                            String::from_utf8_lossy(&o.stderr)
+                                .lines()
+                                .last()
+                                .unwrap_or("failed")
                         );
                         continue;
                     }
                     let j: serde_json::Value = serde_json::from_slice(
-                        o.stdout.split(|&b| b == b'\n').rfind(|l| l.starts_with(b"{")).unwrap_or(b"{}"),
+                        o.stdout
+                            .split(|&b| b == b'\n')
+                            .rfind(|l| l.starts_with(b"{"))
+                            .unwrap_or(b"{}"),
                     )?;
-                    let ts: Vec<f64> = j["times"].as_array().into_iter().flatten().filter_map(|v| v.as_f64()).collect();
+                    let ts: Vec<f64> = j["times"]
+                        .as_array()
+                        .into_iter()
+                        .flatten()
+                        .filter_map(|v| v.as_f64())
+                        .collect();
                     let t = median(ts);
                     let e = Image::read(&out_img, false).ok().as_ref().and_then(err);
                     rows.push(PtRow {
@@ -228,7 +283,11 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             r.renderer,
             r.seconds,
             r.samples_per_s / 1e6,
-            if r.renderer == "manylights" { "1".to_string() } else { format!("{:.2}", ours / r.samples_per_s) },
+            if r.renderer == "manylights" {
+                "1".to_string()
+            } else {
+                format!("{:.2}", ours / r.samples_per_s)
+            },
             r.rel_mse.map_or("–".into(), |e| format!("{e:.2e}"))
         );
     }
@@ -244,8 +303,13 @@ fn random_rays(b: &manylights::math::Bounds3, n: usize) -> Vec<(Vec3, Vec3, f32)
     let (c, r) = b.bounding_sphere();
     (0..n)
         .map(|_| {
-            let o = c + manylights::sampling::warp::square_to_uniform_sphere(Vec2::new(rng.next_f32(), rng.next_f32())) * r * 1.5;
-            let t = b.min + (b.max - b.min) * Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let o = c + manylights::sampling::warp::square_to_uniform_sphere(Vec2::new(
+                rng.next_f32(),
+                rng.next_f32(),
+            )) * r
+                * 1.5;
+            let t =
+                b.min + (b.max - b.min) * Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
             let d = t - o;
             let len = d.length();
             (o, d / len, len)
@@ -340,14 +404,26 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
             }
             std::fs::write(&file, buf)?;
             let root = repo_root();
-            let o = Command::new(&py).arg(root.join("tools/bench/embree_rays.py")).arg(&file).output()?;
+            let o = Command::new(&py)
+                .arg(root.join("tools/bench/embree_rays.py"))
+                .arg(&file)
+                .output()?;
             let _ = std::fs::remove_file(&file);
             if !o.status.success() {
-                eprintln!("skipping Embree: {}", String::from_utf8_lossy(&o.stderr).lines().last().unwrap_or(""));
+                eprintln!(
+                    "skipping Embree: {}",
+                    String::from_utf8_lossy(&o.stderr)
+                        .lines()
+                        .last()
+                        .unwrap_or("")
+                );
                 None
             } else {
                 let j: serde_json::Value = serde_json::from_slice(
-                    o.stdout.split(|&b| b == b'\n').rfind(|l| l.starts_with(b"{")).unwrap_or(b"{}"),
+                    o.stdout
+                        .split(|&b| b == b'\n')
+                        .rfind(|l| l.starts_with(b"{"))
+                        .unwrap_or(b"{}"),
                 )?;
                 Some(j)
             }
@@ -361,7 +437,10 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
         build_s,
         ef("build_s").map_or("–".into(), |v| format!("{v:.3}"))
     );
-    s += &format!("| memory per triangle (bytes, BVH + triangles) | {:.1} | – | – |\n", mem as f64 / nt as f64);
+    s += &format!(
+        "| memory per triangle (bytes, BVH + triangles) | {:.1} | – | – |\n",
+        mem as f64 / nt as f64
+    );
     s += &format!(
         "| closest-hit rays/s (M) | {:.2} | {} | {} |\n",
         ours_c / 1e6,
@@ -389,13 +468,21 @@ pub fn run(args: BenchArgs) -> Result<()> {
     if !root.join("scenes/cbox/cbox.xml").exists() {
         bail!("run `manylights bench` from the repository (it needs scenes/cbox)");
     }
-    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
     let mut report = format!(
         "# manylights bench\n\n{} · {} · {} cores\n\n",
         chrono_like_now(),
         std::fs::read_to_string("/proc/cpuinfo")
             .ok()
-            .and_then(|c| c.lines().find(|l| l.starts_with("model name")).map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string()))
+            .and_then(
+                |c| c.lines().find(|l| l.starts_with("model name")).map(|l| l
+                    .split(':')
+                    .nth(1)
+                    .unwrap_or("")
+                    .trim()
+                    .to_string())
+            )
             .unwrap_or_default(),
         rayon::current_num_threads()
     );
@@ -409,8 +496,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
         other => bail!("unknown benchmark '{other}' (pt, bvh, all)"),
     }
     let path = args.out.join(format!("bench-{}.md", args.which));
-    manylights::image::atomic_write(&path, |p| std::fs::write(p, &report).map_err(|e| e.to_string()))
-        .map_err(anyhow::Error::msg)?;
+    manylights::image::atomic_write(&path, |p| {
+        std::fs::write(p, &report).map_err(|e| e.to_string())
+    })
+    .map_err(anyhow::Error::msg)?;
     eprintln!("report written to {}", path.display());
     Ok(())
 }

@@ -62,9 +62,12 @@ struct RenderArgs {
     /// Image size WIDTHxHEIGHT [default: the scene's].
     #[arg(long, value_name = "WxH")]
     res: Option<String>,
-    /// Integrator: path (reference path tracer) or direct [default: the scene's].
+    /// Integrator: path (reference path tracer), direct, ir (instant radiosity)
+    /// [default: the scene's].
     #[arg(long)]
     integrator: Option<String>,
+    #[command(flatten)]
+    ir: IrArgs,
     /// Longest path in segments (-1: unlimited) [default: the scene's].
     #[arg(long, allow_hyphen_values = true)]
     max_depth: Option<i32>,
@@ -86,6 +89,66 @@ struct RenderArgs {
     /// No progress bar or summary.
     #[arg(short, long)]
     quiet: bool,
+}
+
+/// Instant-radiosity options (`--integrator ir`).
+#[derive(clap::Args, Clone)]
+struct IrArgs {
+    /// Virtual lights per pass.
+    #[arg(long, default_value_t = 10_000, help_heading = "Instant radiosity")]
+    vpls: usize,
+    /// Independent sets of virtual lights, averaged (the image converges as they grow).
+    #[arg(long, default_value_t = 1, help_heading = "Instant radiosity")]
+    passes: u32,
+    /// Bound on the geometry term: auto (the virtual-light density, relaxing as lights
+    /// grow), off, or a value in 1/m².
+    #[arg(long, default_value = "auto", help_heading = "Instant radiosity")]
+    clamp: String,
+    /// Restore what clamping removes by path tracing (Kollig & Keller): unbiased.
+    #[arg(long, help_heading = "Instant radiosity")]
+    compensate: bool,
+    /// Virtual spherical lights (Hašan et al. 2009) instead of points, for glossy scenes.
+    #[arg(long, help_heading = "Instant radiosity")]
+    vsl: bool,
+    /// Direct light from virtual lights (vpl) or from the emitters themselves (emitters).
+    #[arg(long, default_value = "vpl", help_heading = "Instant radiosity")]
+    direct: String,
+}
+
+impl IrArgs {
+    fn settings(&self) -> Result<manylights::ir::IrSettings> {
+        use manylights::ir::{ClampSetting, IrSettings};
+        let clamp = match self.clamp.as_str() {
+            "auto" => ClampSetting::Auto,
+            "off" => ClampSetting::Off,
+            v => {
+                let b: f32 = v
+                    .parse()
+                    .with_context(|| format!("--clamp expects auto, off or a number, got '{v}'"))?;
+                if !(b > 0.0) {
+                    bail!("--clamp must be positive");
+                }
+                ClampSetting::Value(b)
+            }
+        };
+        let direct = match self.direct.as_str() {
+            "vpl" => manylights::vpl::DirectMode::Vpl,
+            "emitters" => manylights::vpl::DirectMode::Emitters,
+            d => bail!("--direct expects vpl or emitters, got '{d}'"),
+        };
+        if self.vpls == 0 || self.vpls > 100_000_000 {
+            bail!("--vpls must be between 1 and 10^8");
+        }
+        Ok(IrSettings {
+            vpls: self.vpls,
+            passes: self.passes.max(1),
+            direct,
+            clamp,
+            compensate: self.compensate,
+            vsl: self.vsl,
+            ..Default::default()
+        })
+    }
 }
 
 fn parse_defines(d: &[String]) -> Result<Vec<(String, String)>> {
@@ -127,7 +190,7 @@ pub fn make_integrator(name: &str, scene: &scene::Scene) -> Result<Box<dyn Integ
             pt.max_depth = 2;
             Ok(Box::new(pt))
         }
-        other => bail!("unknown integrator '{other}' (available: path, direct)"),
+        other => bail!("unknown integrator '{other}' (available: path, direct, ir)"),
     }
 }
 
@@ -212,7 +275,16 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         .integrator
         .clone()
         .unwrap_or(scene.integrator.name.clone());
-    let integrator = make_integrator(&integrator_name, &scene)?;
+    let ir_settings = if integrator_name == "ir" {
+        Some(args.ir.settings()?)
+    } else {
+        None
+    };
+    let integrator = if ir_settings.is_some() {
+        None
+    } else {
+        Some(make_integrator(&integrator_name, &scene)?)
+    };
     let settings = RenderSettings {
         spp: scene.spp,
         seed: args.seed,
@@ -242,11 +314,40 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         bar.set_length(total);
         bar.set_position(done);
     };
-    let res = render::render(&scene, integrator.as_ref(), &settings, &progress, &cancel)?;
+    let mut summary_extra = String::new();
+    let (res, name) = match (&integrator, &ir_settings) {
+        (Some(i), _) => (
+            render::render(&scene, i.as_ref(), &settings, &progress, &cancel)?,
+            i.name(),
+        ),
+        (None, Some(irs)) => {
+            let (r, rep) =
+                manylights::ir::render(&scene, irs, None, &settings, &progress, &cancel)?;
+            summary_extra = format!(
+                "instant radiosity: {} virtual lights/pass ({} bytes each), {} passes, generated in {:.2} s; clamp bound {} ; clamped away {:.2}% of the image{}",
+                rep.vpls_per_pass.first().copied().unwrap_or(0),
+                std::mem::size_of::<manylights::vpl::VirtualLight>(),
+                rep.vpls_per_pass.len(),
+                rep.generate_seconds,
+                if rep.clamp_bound.is_finite() { format!("{:.3} /m²", rep.clamp_bound) } else { "off".into() },
+                rep.clamped_fraction * 100.0,
+                if irs.compensate { " (restored by compensation)" } else { "" }
+            );
+            (
+                r,
+                format!(
+                    "ir{}{}",
+                    if irs.vsl { "+vsl" } else { "" },
+                    if irs.compensate { "+comp" } else { "" }
+                ),
+            )
+        }
+        _ => unreachable!(),
+    };
     bar.finish_and_clear();
     let meta = vec![
         ("scene".to_string(), scene.source.display().to_string()),
-        ("integrator".to_string(), integrator.name()),
+        ("integrator".to_string(), name.clone()),
         ("spp".to_string(), res.spp.to_string()),
         ("seconds".to_string(), format!("{:.3}", res.seconds)),
         ("seed".to_string(), args.seed.to_string()),
@@ -265,12 +366,15 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             w,
             h,
             res.spp,
-            integrator.name(),
+            name,
             res.seconds,
             load_s,
             samples / res.seconds / 1e6,
             res.stats.total_rays() as f64 / res.seconds / 1e6
         );
+        if !summary_extra.is_empty() {
+            eprintln!("{summary_extra}");
+        }
         if res.stats.bad_samples > 0 {
             eprintln!(
                 "warning: {} samples had non-finite radiance and were dropped",

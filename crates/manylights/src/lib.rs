@@ -5,8 +5,11 @@
 //! with [`reference`] (a unidirectional path tracer) as the ground truth.
 
 pub mod camera;
+pub mod compensate;
+pub mod gather;
 pub mod geometry;
 pub mod image;
+pub mod ir;
 pub mod light;
 pub mod material;
 pub mod math;
@@ -14,3 +17,5 @@ pub mod reference;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod solve;
+pub mod vpl;

@@ -365,3 +365,55 @@ mod tests {
         assert!((t.vector(Vec3::X) - Vec3::NEG_X).length() < 1e-6);
     }
 }
+
+/// Unit vector to 32 bits (octahedral mapping, 16 bits per coordinate; error < 1e-4 rad).
+#[inline]
+pub fn encode_octahedral(v: Vec3) -> u32 {
+    let l1 = v.x.abs() + v.y.abs() + v.z.abs();
+    if !(l1 > 0.0) {
+        return 0;
+    }
+    let (mut x, mut y) = (v.x / l1, v.y / l1);
+    if v.z < 0.0 {
+        let (ox, oy) = (x, y);
+        x = (1.0 - oy.abs()) * ox.signum();
+        y = (1.0 - ox.abs()) * oy.signum();
+    }
+    let q = |c: f32| (((c.clamp(-1.0, 1.0) * 0.5 + 0.5) * 65535.0).round() as u32) & 0xffff;
+    q(x) | (q(y) << 16)
+}
+
+/// Inverse of [`encode_octahedral`].
+#[inline]
+pub fn decode_octahedral(e: u32) -> Vec3 {
+    let x = (e & 0xffff) as f32 / 65535.0 * 2.0 - 1.0;
+    let y = (e >> 16) as f32 / 65535.0 * 2.0 - 1.0;
+    let z = 1.0 - x.abs() - y.abs();
+    let (x, y) = if z < 0.0 {
+        ((1.0 - y.abs()) * x.signum(), (1.0 - x.abs()) * y.signum())
+    } else {
+        (x, y)
+    };
+    Vec3::new(x, y, z).normalize_or_zero()
+}
+
+#[cfg(test)]
+mod octahedral_tests {
+    use super::*;
+
+    #[test]
+    fn octahedral_round_trip() {
+        let mut rng = crate::sampling::Pcg32::new(1, 1);
+        for _ in 0..10_000 {
+            let v = crate::sampling::warp::square_to_uniform_sphere(Vec2::new(
+                rng.next_f32(),
+                rng.next_f32(),
+            ));
+            let w = decode_octahedral(encode_octahedral(v));
+            assert!(v.dot(w) > 1.0 - 1e-7, "{v:?} {w:?}");
+        }
+        for v in [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z] {
+            assert!(decode_octahedral(encode_octahedral(v)).dot(v) > 0.99999);
+        }
+    }
+}

@@ -98,30 +98,39 @@ pub enum RenderError {
     Threads(usize, String),
 }
 
-/// Runs the camera-ray loop of `integrator` over the image.
-pub fn render(
-    scene: &Scene,
-    integrator: &dyn Integrator,
+/// Output of [`render_pixels`].
+pub struct PixelsResult {
+    pub image: Image,
+    /// Extra per-pixel channels, `n_aov` per pixel, row-major.
+    pub aovs: Vec<f32>,
+    pub stats: RayStats,
+    pub cancelled: bool,
+}
+
+/// The tile loop every integrator runs on: `pixel(x, y, aov_out, sampler, stats)` returns
+/// the pixel's value and may fill `n_aov` extra channels. Tiles run on a pool of
+/// `settings.threads` threads; progress is reported per tile; a raised `cancel` skips the
+/// tiles not started yet.
+pub fn render_pixels(
+    width: usize,
+    height: usize,
+    n_aov: usize,
     settings: &RenderSettings,
     progress: &(dyn Fn(u64, u64) + Sync),
     cancel: &AtomicBool,
-) -> Result<RenderResult, RenderError> {
-    let cam = &scene.camera;
-    let (w, h) = (cam.width, cam.height);
+    pixel: &(dyn Fn(usize, usize, &mut [f32], &mut Sampler, &mut RayStats) -> Rgb + Sync),
+) -> Result<PixelsResult, RenderError> {
+    let (w, h) = (width, height);
     let ts = settings.tile_size.max(1);
     let tiles: Vec<(usize, usize)> = (0..h.div_ceil(ts))
         .flat_map(|ty| (0..w.div_ceil(ts)).map(move |tx| (tx * ts, ty * ts)))
         .collect();
     let total = tiles.len() as u64;
     let done = Arc::new(AtomicU64::new(0));
-    let aov_names = integrator.aov_names();
-    let n_aov = aov_names.len();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(settings.threads)
         .build()
         .map_err(|e| RenderError::Threads(settings.threads, e.to_string()))?;
-    let t0 = std::time::Instant::now();
-    let spp = settings.spp.max(1);
     type TileOut = ((usize, usize), Vec<Rgb>, Vec<f32>, RayStats);
     let results: Vec<TileOut> = pool.install(|| {
         use rayon::prelude::*;
@@ -139,26 +148,9 @@ pub fn render(
                 let mut sampler = Sampler::new(settings.sampler);
                 for y in y0..y1 {
                     for x in x0..x1 {
-                        let pixel_index = (y * w + x) as u64;
-                        let mut sum = glam::DVec3::ZERO;
-                        for s in 0..spp {
-                            sampler.start(settings.seed, pixel_index, s);
-                            let off = cam.filter.sample(sampler.get_2d(0));
-                            let film = Vec2::new(x as f32 + 0.5 + off.x, y as f32 + 0.5 + off.y);
-                            let ray = cam.generate_ray(film, sampler.get_2d(2));
-                            stats.camera_rays += 1;
-                            let l = integrator.li(scene, &ray, &mut sampler, &mut stats);
-                            if l.is_finite() {
-                                sum += l.max(Rgb::ZERO).as_dvec3();
-                            } else {
-                                stats.bad_samples += 1;
-                            }
-                        }
-                        px.push((sum / spp as f64).as_vec3());
-                        if n_aov > 0 {
-                            let i = ((y - y0) * (x1 - x0) + (x - x0)) * n_aov;
-                            integrator.aovs((x, y), &mut aov[i..i + n_aov]);
-                        }
+                        let i = ((y - y0) * (x1 - x0) + (x - x0)) * n_aov;
+                        let c = pixel(x, y, &mut aov[i..i + n_aov], &mut sampler, &mut stats);
+                        px.push(if c.is_finite() { c } else { Rgb::ZERO });
                     }
                 }
                 let d = done.fetch_add(1, Ordering::Relaxed) + 1;
@@ -168,10 +160,7 @@ pub fn render(
             .collect()
     });
     let mut image = Image::new(w, h);
-    let mut aovs: Vec<(String, Vec<f32>)> = aov_names
-        .into_iter()
-        .map(|n| (n, vec![0.0; w * h]))
-        .collect();
+    let mut aovs = vec![0f32; w * h * n_aov];
     let mut stats = RayStats::default();
     let mut cancelled = false;
     for ((x0, y0), px, aov, st) in results {
@@ -184,17 +173,91 @@ pub fn render(
         for (i, c) in px.iter().enumerate() {
             let (x, y) = (x0 + i % (x1 - x0), y0 + i / (x1 - x0));
             image.set(x, y, *c);
-            for (k, (_, a)) in aovs.iter_mut().enumerate() {
-                a[y * w + x] = aov[i * n_aov + k];
-            }
+            aovs[(y * w + x) * n_aov..(y * w + x + 1) * n_aov]
+                .copy_from_slice(&aov[i * n_aov..(i + 1) * n_aov]);
         }
     }
-    Ok(RenderResult {
+    Ok(PixelsResult {
         image,
         aovs,
-        seconds: t0.elapsed().as_secs_f64(),
         stats,
-        spp,
         cancelled,
+    })
+}
+
+/// Splits interleaved AOV data into named planes.
+pub fn aov_planes(names: Vec<String>, data: &[f32], pixels: usize) -> Vec<(String, Vec<f32>)> {
+    let n = names.len();
+    names
+        .into_iter()
+        .enumerate()
+        .map(|(k, name)| (name, (0..pixels).map(|i| data[i * n + k]).collect()))
+        .collect()
+}
+
+/// A camera sample of pixel (x, y): the film position and ray, sampler positioned at
+/// sample `index` (dimensions 0–3 used).
+#[inline]
+pub fn camera_sample(
+    scene: &Scene,
+    x: usize,
+    y: usize,
+    index: u32,
+    seed: u64,
+    sampler: &mut Sampler,
+) -> Ray {
+    let cam = &scene.camera;
+    sampler.start(seed, (y * cam.width + x) as u64, index);
+    let off = cam.filter.sample(sampler.get_2d(0));
+    let film = Vec2::new(x as f32 + 0.5 + off.x, y as f32 + 0.5 + off.y);
+    cam.generate_ray(film, sampler.get_2d(2))
+}
+
+/// Runs the camera-ray loop of `integrator` over the image.
+pub fn render(
+    scene: &Scene,
+    integrator: &dyn Integrator,
+    settings: &RenderSettings,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<RenderResult, RenderError> {
+    let cam = &scene.camera;
+    let (w, h) = (cam.width, cam.height);
+    let aov_names = integrator.aov_names();
+    let n_aov = aov_names.len();
+    let t0 = std::time::Instant::now();
+    let spp = settings.spp.max(1);
+    let r = render_pixels(
+        w,
+        h,
+        n_aov,
+        settings,
+        progress,
+        cancel,
+        &|x, y, aov, sampler, stats| {
+            let mut sum = glam::DVec3::ZERO;
+            for s in 0..spp {
+                let ray = camera_sample(scene, x, y, s, settings.seed, sampler);
+                stats.camera_rays += 1;
+                let l = integrator.li(scene, &ray, sampler, stats);
+                if l.is_finite() {
+                    sum += l.max(Rgb::ZERO).as_dvec3();
+                } else {
+                    stats.bad_samples += 1;
+                }
+            }
+            if n_aov > 0 {
+                integrator.aovs((x, y), aov);
+            }
+            (sum / spp as f64).as_vec3()
+        },
+    )?;
+    Ok(RenderResult {
+        aovs: aov_planes(aov_names, &r.aovs, w * h),
+        image: r.image,
+        seconds: t0.elapsed().as_secs_f64(),
+        stats: r.stats,
+        spp,
+        cancelled: r.cancelled,
     })
 }

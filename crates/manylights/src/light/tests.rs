@@ -262,3 +262,35 @@ fn emission_sampling_conserves_flux() {
         );
     }
 }
+
+/// The particles leaving an area light are distributed by its cosine emission profile.
+#[test]
+fn emission_directions_match_cosine_profile() {
+    let lights = test_lights();
+    for id in [LightId(0), LightId(1)] {
+        let Light::Triangle { n, emission, .. } = lights.get(id).clone() else {
+            unreachable!()
+        };
+        let two = lights.emissions[emission as usize].two_sided;
+        let mut rng = Pcg32::new(12, id.0 as u64);
+        let r = chi2_sphere(
+            16,
+            300_000,
+            |_| {
+                lights
+                    .sample_le(
+                        id,
+                        Vec2::new(rng.next_f32(), rng.next_f32()),
+                        Vec2::new(rng.next_f32(), rng.next_f32()),
+                    )
+                    .map(|e| e.dir)
+            },
+            |d| {
+                let c = n.dot(d);
+                let c = if two { c.abs() * 0.5 } else { c.max(0.0) };
+                (c / crate::math::PI) as f64
+            },
+        );
+        assert!(r.p_value > 1e-4, "light {}: {r:?}", id.0);
+    }
+}

@@ -3,6 +3,7 @@
 
 pub mod chi2;
 pub mod distribution;
+pub mod halton;
 pub mod rng;
 pub mod sobol;
 pub mod warp;

@@ -1,0 +1,311 @@
+//! Instant radiosity (Keller 1997; course chapters 2–3) as an integrator: per pass, a fresh
+//! set of virtual lights is traced, every pixel's gather points sum it with a solver, the
+//! clamped-away part is (optionally) compensated by path tracing, and passes are averaged —
+//! consistent as passes grow, with the spread between passes as a per-pixel error estimate.
+//!
+//! Parameters: `vpls` (virtual lights per pass), `passes`, `direct` (virtual lights or the
+//! emitters themselves for direct light), `clamp` (`Auto`: bound the geometry term by the
+//! virtual light density N/A, and each light's share of a gather point's total by 4/√n —
+//! both relax as the number of lights grows; `Off`; a geometry bound in 1/m²),
+//! `compensate`, `vsl` (virtual spherical lights, radius `vsl_scale` × distance to the
+//! `vsl_k`-th nearest light), `spp` gather points per pixel (interleaved: each uses 1/spp of
+//! the lights, so a pixel sees every light once).
+
+use crate::compensate::{direct_light, Compensation};
+use crate::gather;
+use crate::math::{luminance, Rgb};
+use crate::render::{
+    aov_planes, camera_sample, render_pixels, RayStats, RenderError, RenderResult, RenderSettings,
+};
+use crate::sampling::rng::hash3;
+use crate::sampling::Pcg32;
+use crate::scene::Scene;
+use crate::solve::{brute::Brute, SolveCtx, Solver, Subset};
+use crate::vpl::{
+    self, knn, Clamp, DirectMode, GenerateSettings, LightCache, VirtualLights, VlKind, VslSamples,
+};
+use std::sync::atomic::AtomicBool;
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ClampSetting {
+    Auto,
+    Off,
+    Value(f32),
+}
+
+#[derive(Clone, Debug)]
+pub struct IrSettings {
+    pub vpls: usize,
+    pub passes: u32,
+    pub direct: DirectMode,
+    /// Light samples per gather point when direct light comes from the emitters.
+    pub direct_samples: u32,
+    pub clamp: ClampSetting,
+    pub compensate: bool,
+    pub vsl: bool,
+    pub vsl_k: usize,
+    pub vsl_scale: f32,
+    pub vsl_samples: VslSamples,
+    pub interleave: bool,
+    /// Longest particle path; further limited by the scene's `max_depth`.
+    pub max_bounces: u32,
+}
+
+impl Default for IrSettings {
+    fn default() -> Self {
+        IrSettings {
+            vpls: 10_000,
+            passes: 1,
+            direct: DirectMode::Vpl,
+            direct_samples: 1,
+            clamp: ClampSetting::Auto,
+            compensate: false,
+            vsl: false,
+            vsl_k: 10,
+            vsl_scale: 1.0,
+            vsl_samples: VslSamples::default(),
+            interleave: true,
+            max_bounces: 64,
+        }
+    }
+}
+
+/// Per-render figures for reports and the CLI summary.
+#[derive(Clone, Debug, Default)]
+pub struct IrReport {
+    pub vpls_per_pass: Vec<usize>,
+    pub clamp_bound: f32,
+    /// Image-mean radiance the clamp removed, before compensation, over the image mean.
+    pub clamped_fraction: f64,
+    pub generate_seconds: f64,
+    pub paths_per_pass: Vec<u64>,
+    pub light_bytes: usize,
+}
+
+/// Total surface area of the scene's triangles (after instancing).
+pub fn scene_area(scene: &Scene) -> f32 {
+    let g = &scene.geometry;
+    g.instances
+        .iter()
+        .map(|inst| {
+            g.objects[inst.object as usize]
+                .meshes
+                .iter()
+                .map(|&m| {
+                    let mesh = &g.meshes[m as usize];
+                    (0..mesh.triangle_count())
+                        .map(|t| {
+                            let v = mesh.vertices(t).map(|p| inst.to_world.point(p));
+                            0.5 * (v[1] - v[0]).cross(v[2] - v[0]).length()
+                        })
+                        .sum::<f32>()
+                })
+                .sum::<f32>()
+        })
+        .sum()
+}
+
+/// The geometry-term bound for a light set: the density of virtual lights on the scene's
+/// surfaces, N / A — connections closer than the typical spacing between lights are clamped,
+/// and the bound grows (the bias vanishes) as the number of lights grows.
+pub fn auto_clamp(scene: &Scene, n_surface: usize) -> f32 {
+    let a = scene_area(scene).max(1e-12);
+    (n_surface.max(1) as f32 / a).max(1e-6)
+}
+
+pub fn make_clamp(setting: ClampSetting, scene: &Scene, vls: &VirtualLights) -> Clamp {
+    match setting {
+        ClampSetting::Off => Clamp::Off,
+        ClampSetting::Value(b) => Clamp::Geometry(b),
+        ClampSetting::Auto => {
+            let n = vls
+                .lights
+                .iter()
+                .filter(|l| l.depth > 0 || l.kind == VlKind::Emitter)
+                .count();
+            Clamp::Geometry(auto_clamp(scene, n))
+        }
+    }
+}
+
+/// The contribution clamp that goes with a clamp setting: on unless clamping is off
+/// (scale 4: a light may carry up to 4/√n of its gather point's total).
+pub fn relative_clamp(setting: ClampSetting) -> Option<crate::solve::RelativeClamp> {
+    match setting {
+        ClampSetting::Off => None,
+        _ => Some(crate::solve::RelativeClamp { scale: 4.0 }),
+    }
+}
+
+/// Turns surface lights into VSLs: radius = scale × distance to the k-th nearest surface light.
+pub fn make_vsls(vls: &mut VirtualLights, k: usize, scale: f32) {
+    let idx: Vec<usize> = (0..vls.len())
+        .filter(|&i| vls.lights[i].kind == VlKind::Surface)
+        .collect();
+    let pts: Vec<glam::Vec3> = idx.iter().map(|&i| vls.lights[i].position()).collect();
+    let r = knn::radii(&pts, k, scale);
+    for (&i, r) in idx.iter().zip(r) {
+        vls.lights[i].radius = r;
+    }
+}
+
+/// Particle bounces that keep paths within the scene's `max_depth` (Mitsuba counts
+/// segments: camera → gather point → virtual light of bounce k is k + 2 segments).
+pub fn effective_bounces(scene: &Scene, s: &IrSettings) -> u32 {
+    let md = scene.integrator.max_depth;
+    if md < 0 {
+        s.max_bounces
+    } else {
+        s.max_bounces.min((md - 2).max(0) as u32)
+    }
+}
+
+/// Generates the virtual lights of one pass.
+pub fn pass_lights(scene: &Scene, s: &IrSettings, seed: u64, pass: u32) -> VirtualLights {
+    let mut vls = vpl::generate(
+        scene,
+        &GenerateSettings {
+            target: s.vpls,
+            max_bounces: effective_bounces(scene, s),
+            direct: s.direct,
+            seed: hash3(seed, pass as u64, 0x1e) | 1,
+            ..Default::default()
+        },
+    );
+    if s.vsl {
+        make_vsls(&mut vls, s.vsl_k, s.vsl_scale);
+    }
+    vls
+}
+
+/// Renders with instant radiosity and the given solver (brute force when None).
+pub fn render(
+    scene: &Scene,
+    s: &IrSettings,
+    solver: Option<&dyn Solver>,
+    rs: &RenderSettings,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancel: &AtomicBool,
+) -> Result<(RenderResult, IrReport), RenderError> {
+    let brute = Brute;
+    let solver: &dyn Solver = solver.unwrap_or(&brute);
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let spp = rs.spp.max(1);
+    let passes = s.passes.max(1);
+    let t0 = std::time::Instant::now();
+    let mut sum = vec![glam::DVec3::ZERO; w * h];
+    let mut sum_lum2 = vec![0f64; w * h];
+    let mut stats = RayStats::default();
+    let mut report = IrReport::default();
+    let mut clamped_total = 0f64;
+    let mut cancelled = false;
+    for pass in 0..passes {
+        let tg = std::time::Instant::now();
+        let vls = pass_lights(scene, s, rs.seed, pass);
+        report.generate_seconds += tg.elapsed().as_secs_f64();
+        report.vpls_per_pass.push(vls.len());
+        report.paths_per_pass.push(vls.stats.paths);
+        report.light_bytes = vls.bytes();
+        let cache = LightCache::new(scene, &vls);
+        let clamp = make_clamp(s.clamp, scene, &vls);
+        report.clamp_bound = clamp.bound();
+        let ctx = SolveCtx {
+            scene,
+            vls: &vls,
+            cache: &cache,
+            clamp,
+            // compensation restores what the geometry bound removes; the share bound it
+            // cannot restore, so compensated renders (unbiased) go without it
+            relative_clamp: if s.compensate {
+                None
+            } else {
+                relative_clamp(s.clamp)
+            },
+            vsl: s.vsl_samples,
+        };
+        let comp = Compensation {
+            solver,
+            direct: s.direct,
+            direct_samples: s.direct_samples,
+            // each compensation bounce lengthens the path by one segment
+            max_depth: effective_bounces(scene, s).clamp(1, 4),
+        };
+        let n_sub = if s.interleave { spp } else { 1 };
+        // pass progress spread over the whole render
+        let prog = |d: u64, t: u64| progress(pass as u64 * t + d, passes as u64 * t);
+        let r = render_pixels(w, h, 1, rs, &prog, cancel, &|x, y, aov, sampler, st| {
+            let mut acc = Rgb::ZERO;
+            let mut clamped = 0f32;
+            let mut rng = Pcg32::new(hash3(rs.seed, (y * w + x) as u64, pass as u64), 7);
+            for k in 0..spp {
+                let ray = camera_sample(scene, x, y, pass * spp + k, rs.seed, sampler);
+                st.camera_rays += 1;
+                let g = gather::trace(scene, &ray, sampler, st, scene.integrator.hide_emitters);
+                let mut l = g.emitted;
+                let subset = Subset {
+                    k: k % n_sub,
+                    n: n_sub,
+                };
+                for gp in &g.points {
+                    let mut lg = Rgb::ZERO;
+                    if s.direct == DirectMode::Emitters {
+                        lg += direct_light(&ctx, gp, s.direct_samples, &mut rng, st);
+                    }
+                    let sh = solver.shade(&ctx, gp, subset, &mut rng, st);
+                    lg += sh.value;
+                    clamped += luminance(gp.weight * sh.clamped_away);
+                    if s.compensate {
+                        lg += comp.estimate(&ctx, gp, subset, &mut rng, st, 0);
+                    }
+                    l += gp.weight * lg;
+                }
+                acc += l;
+            }
+            aov[0] = clamped / spp as f32;
+            acc / spp as f32
+        })?;
+        stats.add(&r.stats);
+        cancelled |= r.cancelled;
+        for (i, p) in r.image.pixels.iter().enumerate() {
+            sum[i] += p.as_dvec3();
+            let lum = luminance(*p) as f64;
+            sum_lum2[i] += lum * lum;
+            clamped_total += r.aovs[i] as f64;
+        }
+        if cancelled {
+            break;
+        }
+    }
+    let mut image = crate::image::Image::new(w, h);
+    let mut err = vec![0f32; w * h];
+    let np = passes as f64;
+    let mut total = 0f64;
+    for i in 0..w * h {
+        let m = sum[i] / np;
+        image.pixels[i] = m.as_vec3();
+        total += luminance(m.as_vec3()) as f64;
+        if passes > 1 {
+            let ml = luminance(m.as_vec3()) as f64;
+            let var = (sum_lum2[i] / np - ml * ml).max(0.0) * np / (np - 1.0);
+            err[i] = (var / np).sqrt() as f32; // standard error of the mean
+        }
+    }
+    report.clamped_fraction = if total > 0.0 {
+        clamped_total / np / total
+    } else {
+        0.0
+    };
+    let mut aovs = aov_planes(vec!["error.Y".into()], &err, w * h);
+    aovs[0].0 = "error.Y".into();
+    Ok((
+        RenderResult {
+            image,
+            aovs,
+            seconds: t0.elapsed().as_secs_f64(),
+            stats,
+            spp: spp * passes,
+            cancelled,
+        },
+        report,
+    ))
+}

@@ -1,0 +1,95 @@
+//! The oracle: every gather point sums every virtual light, each with a shadow ray.
+
+use super::{Shade, SolveCtx, Solver, Subset};
+use crate::math::Rgb;
+use crate::render::RayStats;
+use crate::sampling::Pcg32;
+use crate::vpl::{element, GatherPoint};
+
+#[derive(Clone, Debug, Default)]
+pub struct Brute;
+
+impl Brute {
+    /// The full row of the matrix for one gather point: each light's contribution with
+    /// visibility (what matrix methods sample).
+    pub fn row(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+    ) -> Vec<Rgb> {
+        (0..ctx.vls.len())
+            .map(|j| {
+                match element(
+                    ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
+                ) {
+                    None => Rgb::ZERO,
+                    Some(e) => {
+                        stats.shadow_rays += 1;
+                        if ctx.scene.occluded(&e.shadow) {
+                            Rgb::ZERO
+                        } else {
+                            e.value
+                        }
+                    }
+                }
+            })
+            .collect()
+    }
+}
+
+impl Solver for Brute {
+    fn name(&self) -> String {
+        "brute".into()
+    }
+
+    fn shade(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        subset: Subset,
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+    ) -> Shade {
+        thread_local! {
+            static VALUES: std::cell::RefCell<Vec<Rgb>> = const { std::cell::RefCell::new(Vec::new()) };
+        }
+        let mut s = Shade::default();
+        let n = ctx.vls.len();
+        let mut j = subset.k as usize;
+        let step = subset.n.max(1) as usize;
+        VALUES.with_borrow_mut(|values| {
+            values.clear();
+            while j < n {
+                if let Some(e) = element(
+                    ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
+                ) {
+                    s.evaluated += 1;
+                    stats.shadow_rays += 1;
+                    if !ctx.scene.occluded(&e.shadow) {
+                        s.clamped_away += e.clamped_away;
+                        // spherical lights have no spikes to cut
+                        if ctx.relative_clamp.is_some() && ctx.vls.lights[j].radius == 0.0 {
+                            values.push(e.value);
+                        } else {
+                            s.value += e.value;
+                        }
+                    }
+                }
+                j += step;
+            }
+            if let Some(rc) = ctx.relative_clamp {
+                // the bound counts every light the point sums, visible or not
+                values.resize(s.evaluated.max(values.len() as u32) as usize, Rgb::ZERO);
+                let (sum, removed) = rc.apply(values);
+                s.value += sum;
+                s.clamped_away += removed;
+            }
+        });
+        let scale = step as f32;
+        s.value *= scale;
+        s.clamped_away *= scale;
+        s
+    }
+}

@@ -1,0 +1,89 @@
+//! Solvers sum the many-light matrix for a gather point: Σ_j A(i, j) over the virtual lights,
+//! each in its own way. [`brute`] evaluates every element with a shadow ray — the oracle
+//! every other solver is checked against on the same lights and gather points.
+
+pub mod brute;
+
+use crate::math::Rgb;
+use crate::render::RayStats;
+use crate::sampling::Pcg32;
+use crate::scene::Scene;
+use crate::vpl::{Clamp, GatherPoint, LightCache, VirtualLights, VslSamples};
+
+/// What every solver needs besides the gather point.
+pub struct SolveCtx<'a> {
+    pub scene: &'a Scene,
+    pub vls: &'a VirtualLights,
+    pub cache: &'a LightCache<'a>,
+    pub clamp: Clamp,
+    /// Bound on one light's share of a gather point's total (spikes of glossy lights):
+    /// contributions above `k · total` are cut to it; None: off.
+    pub relative_clamp: Option<RelativeClamp>,
+    pub vsl: VslSamples,
+}
+
+/// Clamp of each light's contribution relative to the gather point's total: at most
+/// `scale / √n` of it, where n is the number of lights the point sums. Well-sampled lights
+/// each carry O(1/n) of the total, so the bias vanishes as n grows; a glossy VPL's spike
+/// that carries a finite share is cut.
+#[derive(Clone, Copy, Debug)]
+pub struct RelativeClamp {
+    pub scale: f32,
+}
+
+impl RelativeClamp {
+    #[inline]
+    pub fn bound(&self, n: usize) -> f32 {
+        self.scale / (n.max(1) as f32).sqrt()
+    }
+
+    /// Cuts each value to `bound · Σ` (by luminance); returns (sum, removed).
+    pub fn apply(&self, values: &[Rgb]) -> (Rgb, Rgb) {
+        let total: Rgb = values.iter().sum();
+        let lt = crate::math::luminance(total);
+        if !(lt > 0.0) {
+            return (total, Rgb::ZERO);
+        }
+        let cap = self.bound(values.len()) * lt;
+        let mut sum = Rgb::ZERO;
+        for v in values {
+            let l = crate::math::luminance(*v);
+            sum += if l > cap { *v * (cap / l) } else { *v };
+        }
+        (sum, total - sum)
+    }
+}
+
+/// A solver's answer for one gather point.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Shade {
+    pub value: Rgb,
+    /// Energy the clamp removed (visible part), for reporting.
+    pub clamped_away: Rgb,
+    /// Lights (or clusters) evaluated: the cut size for lightcuts.
+    pub evaluated: u32,
+}
+
+/// Which lights a gather point sums (interleaved sampling: subset k of n, each light in
+/// exactly one subset, values scaled by n).
+#[derive(Clone, Copy, Debug)]
+pub struct Subset {
+    pub k: u32,
+    pub n: u32,
+}
+
+impl Subset {
+    pub const ALL: Subset = Subset { k: 0, n: 1 };
+}
+
+pub trait Solver: Sync + Send {
+    fn name(&self) -> String;
+    fn shade(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        subset: Subset,
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+    ) -> Shade;
+}

@@ -1,0 +1,365 @@
+//! Instant radiosity's first step (Keller 1997): light particles traced from every emitter
+//! along a randomised Halton sequence, leaving a virtual light where they land.
+//!
+//! A particle starts at an emitter chosen in proportion to its power, with flux
+//! Φ / (p_choice · paths). Every non-specular surface it reaches gets a `Surface` light
+//! carrying its flux; it continues by sampling the BSDF (importance transport) with Russian
+//! roulette. The flux of the virtual lights of bounce k sums, in expectation, to the power
+//! that reaches the scene's surfaces for the k-th time.
+//!
+//! When direct light is to be represented by virtual lights too ([`DirectMode::Vpl`], the
+//! form lightcuts needs), the emitters are discretised separately — a share
+//! `direct_fraction` of the budget, as points stratified over the emitters by their own
+//! Halton sequence (`Emitter`/`Omni`/`Spot`/`Directional` lights) — so that shadows get
+//! many more samples than there are particle paths.
+
+use super::{VirtualLight, VirtualLights};
+use crate::geometry::LightId;
+use crate::light::Light;
+use crate::material::TransportMode;
+use crate::math::{luminance, Rgb, PI};
+use crate::sampling::halton::Halton;
+use crate::sampling::AliasTable;
+use crate::scene::Scene;
+use glam::Vec2;
+#[cfg(test)]
+use glam::Vec3;
+
+/// How direct illumination reaches gather points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DirectMode {
+    /// Emitters become virtual lights too (area lights: oriented points; sky/sun:
+    /// directional lights). Everything is in one matrix.
+    Vpl,
+    /// Direct light is computed from the emitters themselves; virtual lights carry indirect
+    /// light only.
+    Emitters,
+}
+
+#[derive(Clone, Debug)]
+pub struct GenerateSettings {
+    /// Stop starting new particle paths once this many virtual lights exist.
+    pub target: usize,
+    /// Longest particle path (surface bounces).
+    pub max_bounces: u32,
+    pub direct: DirectMode,
+    /// Rotation of the Halton sequence: independent sets for independent seeds.
+    pub seed: u64,
+    /// Bounce at which Russian roulette starts.
+    pub rr_depth: u32,
+    /// Share of `target` spent on discretising the emitters (DirectMode::Vpl).
+    pub direct_fraction: f32,
+}
+
+impl Default for GenerateSettings {
+    fn default() -> Self {
+        GenerateSettings {
+            target: 10_000,
+            max_bounces: 7,
+            direct: DirectMode::Vpl,
+            seed: 1,
+            rr_depth: 2,
+            direct_fraction: 0.25,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct GenerateStats {
+    pub paths: u64,
+    /// Total emitted power of the scene's emitters (W per channel).
+    pub emitted_power: Rgb,
+    /// Flux of the emitter virtual lights (equals `emitted_power` in expectation).
+    pub direct_flux: Rgb,
+    /// Virtual lights per bounce (index 0: emitter lights).
+    pub per_bounce: Vec<usize>,
+    pub seconds: f64,
+}
+
+/// Traces light particles through `scene` and returns the virtual lights.
+pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
+    let t0 = std::time::Instant::now();
+    let lights = &scene.lights;
+    let n = lights.len();
+    let powers: Vec<f32> = (0..n)
+        .map(|i| luminance(lights.power(LightId(i as u32))).max(0.0))
+        .collect();
+    let table = AliasTable::new(&powers);
+    let mut out = VirtualLights::default();
+    out.stats.emitted_power = (0..n).map(|i| lights.power(LightId(i as u32))).sum();
+    if n == 0 || powers.iter().all(|&p| p == 0.0) || s.target == 0 {
+        return out;
+    }
+    let h = Halton::new(s.seed);
+    let mut raw: Vec<VirtualLight> = Vec::with_capacity(s.target + 64);
+    let mut per_bounce = vec![0usize; s.max_bounces as usize + 1];
+    if s.direct == DirectMode::Vpl {
+        let n_direct = ((s.target as f32 * s.direct_fraction) as usize).clamp(1, s.target);
+        let hd = Halton::new(s.seed ^ 0xd1ec7);
+        for i in 0..n_direct as u64 {
+            if let Some(v) = emitter_light(scene, &table, &hd, i) {
+                raw.push(v);
+            }
+        }
+        let inv = 1.0 / n_direct as f32;
+        for l in &mut raw {
+            for c in &mut l.power {
+                *c *= inv;
+            }
+        }
+        per_bounce[0] = raw.len();
+    }
+    // particle paths until the target is reached; their fluxes are normalised by the final
+    // path count afterwards
+    let first_indirect = raw.len();
+    let mut paths: u64 = 0;
+    let max_paths = (s.target as u64).saturating_mul(64).max(1024);
+    if s.max_bounces > 0 {
+        while raw.len() < s.target && paths < max_paths {
+            trace_path(scene, &table, &h, paths, s, &mut raw, &mut per_bounce);
+            paths += 1;
+        }
+    }
+    let inv = 1.0 / paths.max(1) as f32;
+    for l in &mut raw[first_indirect..] {
+        for c in &mut l.power {
+            *c *= inv;
+        }
+    }
+    out.stats.paths = paths;
+    out.stats.direct_flux = raw
+        .iter()
+        .filter(|l| l.depth == 0)
+        .map(|l| l.flux(lights.scene_radius))
+        .sum();
+    out.stats.per_bounce = per_bounce;
+    out.lights = raw;
+    out.stats.seconds = t0.elapsed().as_secs_f64();
+    out
+}
+
+/// Point `i` of the emitter discretisation: a light chosen by power, a point on it, the
+/// virtual light standing for it (flux before dividing by the number of points).
+fn emitter_light(scene: &Scene, table: &AliasTable, h: &Halton, i: u64) -> Option<VirtualLight> {
+    let lights = &scene.lights;
+    let (li, pmf, _) = table.sample(h.get(i, 0));
+    if pmf <= 0.0 {
+        return None;
+    }
+    let id = LightId(li as u32);
+    let e = lights.sample_le(
+        id,
+        Vec2::new(h.get(i, 1), h.get(i, 2)),
+        Vec2::new(h.get(i, 3), h.get(i, 4)),
+    )?;
+    let flux = e.weight / pmf;
+    if !(flux.max_element() > 0.0) || !flux.is_finite() {
+        return None;
+    }
+    Some(match lights.get(id) {
+        Light::Triangle { emission, .. } => {
+            // intensity along the normal of a point carrying flux Φ of a cosine emitter
+            let two = lights.emissions[*emission as usize].two_sided;
+            VirtualLight::emitter(e.p, e.n, flux / if two { 2.0 * PI } else { PI }, two)
+        }
+        Light::Point { p, .. } => VirtualLight::omni(*p, flux / (4.0 * PI)),
+        Light::Spot {
+            p,
+            frame,
+            cos_cutoff,
+            beam_width,
+            ..
+        } => {
+            let cb = beam_width.cos();
+            let solid = 2.0 * PI * ((1.0 - cb) + 0.5 * (cb - cos_cutoff));
+            VirtualLight::spot(*p, frame.n, flux / solid, *cos_cutoff, cb)
+        }
+        Light::Directional { .. } | Light::Envmap(_) | Light::Constant { .. } => {
+            let r = lights.scene_radius.max(1e-3);
+            VirtualLight::directional(e.dir, flux / (PI * r * r))
+        }
+    })
+}
+
+/// Dimensions of particle path i: 0 light choice, 1–2 position, 3–4 direction, then 4 per
+/// bounce (lobe, direction ×2, roulette).
+fn trace_path(
+    scene: &Scene,
+    table: &AliasTable,
+    h: &Halton,
+    i: u64,
+    s: &GenerateSettings,
+    out: &mut Vec<VirtualLight>,
+    per_bounce: &mut [usize],
+) {
+    let lights = &scene.lights;
+    let (li, pmf, _) = table.sample(h.get(i, 0));
+    if pmf <= 0.0 {
+        return;
+    }
+    let id = LightId(li as u32);
+    let Some(e) = lights.sample_le(
+        id,
+        Vec2::new(h.get(i, 1), h.get(i, 2)),
+        Vec2::new(h.get(i, 3), h.get(i, 4)),
+    ) else {
+        return;
+    };
+    // flux of this particle before normalising by the path count
+    let flux = e.weight / pmf;
+    if !(flux.max_element() > 0.0) || !flux.is_finite() {
+        return;
+    }
+    // the particle travels on
+    let mut beta = flux;
+    let mut origin = if e.offset > 0.0 {
+        e.p + e.n * e.offset * e.n.dot(e.dir).signum()
+    } else {
+        e.p
+    };
+    let mut dir = e.dir;
+    for bounce in 1..=s.max_bounces {
+        let ray = crate::geometry::Ray::new(origin, dir, f32::INFINITY);
+        let Some(si) = scene.intersect(&ray) else {
+            return;
+        };
+        let bsdf = scene.bsdf(&si);
+        let base = 5 + 4 * (bounce as usize - 1);
+        if !bsdf.bsdf.is_delta() {
+            out.push(VirtualLight::surface(
+                si.p,
+                si.sh.n,
+                si.wo,
+                beta,
+                si.material,
+                si.uv,
+                bounce,
+            ));
+            per_bounce[bounce as usize] += 1;
+        }
+        if bounce == s.max_bounces {
+            return;
+        }
+        let Some(bs) = bsdf.sample(
+            si.wo,
+            h.get(i, base),
+            Vec2::new(h.get(i, base + 1), h.get(i, base + 2)),
+            TransportMode::Importance,
+        ) else {
+            return;
+        };
+        let mut next = beta * bs.weight;
+        if bounce >= s.rr_depth {
+            // survive with the throughput ratio: keeps particle fluxes roughly equal
+            let q = (next.max_element() / beta.max_element()).clamp(0.0, 0.95);
+            if h.get(i, base + 3) >= q {
+                return;
+            }
+            next /= q;
+        }
+        if !(next.max_element() > 0.0) || !next.is_finite() {
+            return;
+        }
+        beta = next;
+        origin = si.spawn_origin(bs.wi);
+        dir = bs.wi;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cbox() -> Scene {
+        let root =
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cbox/cbox.xml");
+        crate::scene::load(&root, &Default::default()).unwrap()
+    }
+
+    /// The emitter virtual lights carry exactly the emitters' power (in expectation; with
+    /// QMC over the one light, to sampling accuracy).
+    #[test]
+    fn direct_flux_equals_emitted_power() {
+        let s = cbox();
+        let v = generate(
+            &s,
+            &GenerateSettings {
+                target: 20_000,
+                ..Default::default()
+            },
+        );
+        let (a, b) = (v.stats.direct_flux, v.stats.emitted_power);
+        assert!(((a - b) / b).abs().max_element() < 1e-3, "{a:?} vs {b:?}");
+        assert!(v.stats.per_bounce[1] > 0 && v.stats.per_bounce[2] > 0);
+        // every light is finite and has positive flux
+        assert!(v
+            .lights
+            .iter()
+            .all(|l| l.power().is_finite() && l.power().min_element() >= 0.0));
+    }
+
+    /// First-bounce lights carry the power the emitters deliver to surfaces: in a closed box
+    /// every particle lands, so their flux equals the emitted power.
+    #[test]
+    fn first_bounce_flux_equals_power_in_a_closed_box() {
+        use crate::geometry::shapes;
+        use crate::light::AreaEmission;
+        use crate::material::{Material, Texture};
+        use crate::math::Transform;
+        use crate::scene::desc::{SceneDesc, ShapeDesc};
+        let mut d = SceneDesc {
+            spp: 1,
+            ..Default::default()
+        };
+        let m = d.add_material(Material::diffuse(Vec3::splat(0.5)));
+        let mut room = shapes::cube();
+        room.flip();
+        d.shapes.push(ShapeDesc {
+            mesh: room,
+            to_world: Transform::IDENTITY,
+            material: m,
+            emission: None,
+            loc: None,
+        });
+        let xf = Transform::scale(Vec3::splat(0.3))
+            .then(&Transform::rotate(Vec3::X, 90.0))
+            .then(&Transform::translate(Vec3::new(0.1, 0.9, 0.0)));
+        d.shapes.push(ShapeDesc {
+            mesh: shapes::rectangle(),
+            to_world: xf,
+            material: m,
+            emission: Some(AreaEmission {
+                radiance: Texture::constant(2.0),
+                two_sided: false,
+            }),
+            loc: None,
+        });
+        let s = crate::scene::build::build(d).unwrap();
+        let v = generate(
+            &s,
+            &GenerateSettings {
+                target: 40_000,
+                direct: DirectMode::Emitters,
+                ..Default::default()
+            },
+        );
+        let f1: Rgb = v
+            .lights
+            .iter()
+            .filter(|l| l.depth == 1)
+            .map(|l| l.power())
+            .sum();
+        let ratio = f1 / v.stats.emitted_power;
+        assert!((ratio - Vec3::ONE).abs().max_element() < 1e-3, "{ratio:?}");
+        assert_eq!(v.stats.per_bounce[0], 0);
+        // the second bounce carries albedo × the first (0.5 here)
+        let f2: Rgb = v
+            .lights
+            .iter()
+            .filter(|l| l.depth == 2)
+            .map(|l| l.power())
+            .sum();
+        let r2 = f2 / f1;
+        assert!((r2 - Vec3::splat(0.5)).abs().max_element() < 0.02, "{r2:?}");
+    }
+}

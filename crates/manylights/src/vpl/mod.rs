@@ -1,0 +1,510 @@
+//! Virtual lights — the columns of the many-light matrix — and their contribution to a
+//! gather point (the matrix element, shared by every solver).
+//!
+//! | kind | made from | `power` holds | emission towards ω |
+//! |---|---|---|---|
+//! | `Surface` | a light particle landing on a surface (Keller 1997) | flux Φ (W) | Φ · f*(ωin, ω)·\|cos θ\| — the cosine-weighted BSDF lobe, diffuse *and* glossy |
+//! | `Emitter` | a point sampled on an area light | intensity along the normal I₀ = Φ/π (W/sr) | I₀ · max(cos θ, 0) (both faces if two-sided) |
+//! | `Omni` | a point light | intensity I (W/sr) | I |
+//! | `Spot` | a spot light | intensity I (W/sr) | I · falloff(θ) |
+//! | `Directional` | a sun, a sky or environment direction | irradiance E (W/m²) | E along one direction |
+//!
+//! A `Surface` light with `radius > 0` is a virtual *spherical* light (Hašan et al. 2009): its
+//! flux spread over a sphere, its contribution an integral over the cone the sphere subtends.
+//! Storage is 48 bytes per light ([`VirtualLight`]).
+
+pub mod generate;
+pub mod knn;
+
+pub use generate::{generate, DirectMode, GenerateSettings, GenerateStats};
+
+use crate::geometry::{MaterialId, Ray};
+use crate::material::{Bsdf, SurfaceBsdf, TransportMode};
+use crate::math::{decode_octahedral, encode_octahedral, Frame, Rgb, PI};
+use crate::sampling::{warp, Pcg32};
+use crate::scene::Scene;
+use glam::{Vec2, Vec3};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u8)]
+pub enum VlKind {
+    Surface = 0,
+    Emitter = 1,
+    Omni = 2,
+    Spot = 3,
+    Directional = 4,
+}
+
+/// One virtual light, 48 bytes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
+pub struct VirtualLight {
+    /// Position; for `Directional`, the unit direction the light travels.
+    pub p: [f32; 3],
+    /// See the module table: flux, intensity or irradiance per channel.
+    pub power: [f32; 3],
+    /// Octahedral-encoded normal (`Surface`, `Emitter`) or spot axis.
+    pub n: u32,
+    /// Octahedral-encoded direction towards where the light came from (`Surface`).
+    pub wi: u32,
+    /// Material at the light's surface (`Surface`).
+    pub material: u32,
+    /// Texture coordinates as two half floats (`Surface`); the spot's cos(beam width) bits.
+    pub uv: u32,
+    /// VSL radius (`Surface`; 0 = a point light); the spot's cos(cutoff).
+    pub radius: f32,
+    pub kind: VlKind,
+    /// bit 0: emits from both faces (`Emitter`)
+    pub flags: u8,
+    /// Bounce that made it (0 = the emitter itself).
+    pub depth: u8,
+    pub _pad: u8,
+}
+const _: () = assert!(std::mem::size_of::<VirtualLight>() == 48);
+
+impl VirtualLight {
+    #[inline]
+    pub fn position(&self) -> Vec3 {
+        Vec3::from_array(self.p)
+    }
+    #[inline]
+    pub fn power(&self) -> Rgb {
+        Vec3::from_array(self.power)
+    }
+    #[inline]
+    pub fn normal(&self) -> Vec3 {
+        decode_octahedral(self.n)
+    }
+    #[inline]
+    pub fn incident(&self) -> Vec3 {
+        decode_octahedral(self.wi)
+    }
+    pub fn uv(&self) -> Vec2 {
+        Vec2::new(
+            half::f16::from_bits((self.uv & 0xffff) as u16).to_f32(),
+            half::f16::from_bits((self.uv >> 16) as u16).to_f32(),
+        )
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    pub fn surface(
+        p: Vec3,
+        n: Vec3,
+        wi: Vec3,
+        flux: Rgb,
+        material: MaterialId,
+        uv: Vec2,
+        depth: u32,
+    ) -> VirtualLight {
+        let h = |v: f32| half::f16::from_f32(v).to_bits() as u32;
+        VirtualLight {
+            p: p.to_array(),
+            power: flux.to_array(),
+            n: encode_octahedral(n),
+            wi: encode_octahedral(wi),
+            material: material.0,
+            uv: h(uv.x) | (h(uv.y) << 16),
+            radius: 0.0,
+            kind: VlKind::Surface,
+            flags: 0,
+            depth: depth.min(255) as u8,
+            _pad: 0,
+        }
+    }
+
+    pub fn emitter(p: Vec3, n: Vec3, intensity: Rgb, two_sided: bool) -> VirtualLight {
+        VirtualLight {
+            p: p.to_array(),
+            power: intensity.to_array(),
+            n: encode_octahedral(n),
+            wi: 0,
+            material: 0,
+            uv: 0,
+            radius: 0.0,
+            kind: VlKind::Emitter,
+            flags: two_sided as u8,
+            depth: 0,
+            _pad: 0,
+        }
+    }
+
+    pub fn omni(p: Vec3, intensity: Rgb) -> VirtualLight {
+        VirtualLight {
+            kind: VlKind::Omni,
+            ..VirtualLight::emitter(p, Vec3::Z, intensity, false)
+        }
+    }
+
+    pub fn spot(
+        p: Vec3,
+        axis: Vec3,
+        intensity: Rgb,
+        cos_cutoff: f32,
+        cos_beam: f32,
+    ) -> VirtualLight {
+        VirtualLight {
+            kind: VlKind::Spot,
+            radius: cos_cutoff,
+            uv: cos_beam.to_bits(),
+            ..VirtualLight::emitter(p, axis, intensity, false)
+        }
+    }
+
+    pub fn directional(dir: Vec3, irradiance: Rgb) -> VirtualLight {
+        VirtualLight {
+            kind: VlKind::Directional,
+            ..VirtualLight::emitter(dir, dir, irradiance, false)
+        }
+    }
+
+    /// Total flux this light represents (W per channel), for conservation checks; the
+    /// scene radius converts a directional light's irradiance over the scene's disk.
+    pub fn flux(&self, scene_radius: f32) -> Rgb {
+        let w = self.power();
+        match self.kind {
+            VlKind::Surface => w,
+            VlKind::Emitter => w * if self.flags & 1 != 0 { 2.0 * PI } else { PI },
+            VlKind::Omni => w * 4.0 * PI,
+            VlKind::Spot => {
+                let (cc, cb) = (self.radius, f32::from_bits(self.uv));
+                w * (2.0 * PI * ((1.0 - cb) + 0.5 * (cb - cc)))
+            }
+            VlKind::Directional => w * PI * scene_radius * scene_radius,
+        }
+    }
+}
+
+/// A set of virtual lights with how it was made.
+#[derive(Clone, Debug, Default)]
+pub struct VirtualLights {
+    pub lights: Vec<VirtualLight>,
+    pub stats: GenerateStats,
+}
+
+impl VirtualLights {
+    pub fn len(&self) -> usize {
+        self.lights.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.lights.is_empty()
+    }
+    pub fn bytes(&self) -> usize {
+        self.lights.len() * std::mem::size_of::<VirtualLight>()
+    }
+}
+
+/// Per-light data resolved once per solve: the BSDF and frame of surface lights.
+pub struct LightCache<'a> {
+    pub bsdfs: Vec<Option<SurfaceBsdf<'a>>>,
+}
+
+impl<'a> LightCache<'a> {
+    pub fn new(scene: &'a Scene, vls: &VirtualLights) -> LightCache<'a> {
+        let bsdfs = vls
+            .lights
+            .iter()
+            .map(|l| {
+                if l.kind != VlKind::Surface {
+                    return None;
+                }
+                let m = &scene.materials[l.material as usize];
+                Some(SurfaceBsdf::new(
+                    Frame::from_normal(l.normal()),
+                    m.bsdf_at(l.uv()),
+                    m.two_sided,
+                ))
+            })
+            .collect();
+        LightCache { bsdfs }
+    }
+}
+
+/// A shading point of the image (a row of the matrix): where a camera path stopped on a
+/// surface that is not a perfect mirror or glass.
+#[derive(Clone, Copy, Debug)]
+pub struct GatherPoint<'a> {
+    pub p: Vec3,
+    /// Geometric normal and ray offset, for spawning shadow rays.
+    pub ng: Vec3,
+    pub offset: f32,
+    /// Direction to the camera (or the previous vertex).
+    pub wo: Vec3,
+    pub bsdf: SurfaceBsdf<'a>,
+    /// Throughput from the camera to here (delta bounces, filter weights).
+    pub weight: Rgb,
+}
+
+impl GatherPoint<'_> {
+    #[inline]
+    pub fn shading_normal(&self) -> Vec3 {
+        self.bsdf.frame.n
+    }
+    #[inline]
+    pub fn spawn_origin(&self, d: Vec3) -> Vec3 {
+        if d.dot(self.ng) >= 0.0 {
+            self.p + self.ng * self.offset
+        } else {
+            self.p - self.ng * self.offset
+        }
+    }
+}
+
+/// How the geometry term is bounded (Kollig & Keller 2004).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Clamp {
+    Off,
+    /// G ≤ b (1/m²).
+    Geometry(f32),
+}
+
+impl Clamp {
+    #[inline]
+    pub fn bound(&self) -> f32 {
+        match self {
+            Clamp::Off => f32::INFINITY,
+            Clamp::Geometry(b) => *b,
+        }
+    }
+}
+
+/// Options of the VSL cone integral.
+#[derive(Clone, Copy, Debug)]
+pub struct VslSamples {
+    /// Stratified uniform samples of the cone.
+    pub cone: u32,
+    /// Samples of the receiver's BSDF and of the light's BSDF each.
+    pub bsdf: u32,
+}
+
+impl Default for VslSamples {
+    fn default() -> Self {
+        VslSamples { cone: 4, bsdf: 2 }
+    }
+}
+
+/// One matrix element before visibility: the contribution of light `j` to gather point `gp`
+/// if nothing is in between, the part the clamp removed, and the shadow ray to test.
+#[derive(Clone, Copy, Debug)]
+pub struct Element {
+    pub value: Rgb,
+    pub clamped_away: Rgb,
+    pub shadow: Ray,
+}
+
+#[inline]
+fn shadow_to(gp: &GatherPoint, target: Vec3) -> Ray {
+    let o = gp.spawn_origin(target - gp.p);
+    let v = target - o;
+    let dist = v.length();
+    Ray::new(o, v / dist.max(1e-30), dist * (1.0 - 1e-4))
+}
+
+/// Evaluates light `j` at `gp` (unshadowed). `rng` drives the VSL cone integral.
+#[inline]
+pub fn element(
+    scene: &Scene,
+    vls: &VirtualLights,
+    cache: &LightCache,
+    gp: &GatherPoint,
+    j: usize,
+    clamp: Clamp,
+    vsl: VslSamples,
+    rng: &mut Pcg32,
+) -> Option<Element> {
+    let l = &vls.lights[j];
+    let power = l.power();
+    if l.kind == VlKind::Directional {
+        let dir = l.position();
+        let wi = -dir;
+        let f = gp.bsdf.eval(gp.wo, wi, TransportMode::Radiance);
+        if f == Rgb::ZERO {
+            return None;
+        }
+        let far =
+            2.0 * scene.lights.scene_radius.max(1e-3) + (gp.p - scene.lights.scene_center).length();
+        let o = gp.spawn_origin(wi);
+        return Some(Element {
+            value: power * f,
+            clamped_away: Rgb::ZERO,
+            shadow: Ray::new(o, wi, far),
+        });
+    }
+    let pl = l.position();
+    let to = pl - gp.p;
+    let d2 = to.length_squared();
+    if !(d2 > 0.0) {
+        return None;
+    }
+    let dist = d2.sqrt();
+    let w = to / dist; // gather point → light
+    let mut target = pl;
+    let (value, g) = match l.kind {
+        VlKind::Surface => {
+            let n = l.normal();
+            // push the light's end of the shadow ray off its surface
+            target = pl - w * (1e-5 * (1.0 + pl.abs().max_element()));
+            let lb = cache.bsdfs[j].as_ref()?;
+            if l.radius > 0.0 {
+                let v = vsl_integral(gp, lb, l.incident(), n, dist, w, l.radius, vsl, rng);
+                // a VSL's flux is spread over a sphere: no singular geometry term to clamp
+                return (v != Rgb::ZERO).then(|| Element {
+                    value: power * v,
+                    clamped_away: Rgb::ZERO,
+                    shadow: shadow_to(gp, target),
+                });
+            }
+            let fl = lb.eval(l.incident(), -w, TransportMode::Importance); // includes |cos θ_l|
+            if fl == Rgb::ZERO {
+                return None;
+            }
+            let fx = gp.bsdf.eval(gp.wo, w, TransportMode::Radiance); // includes |cos θ_x|
+            if fx == Rgb::ZERO {
+                return None;
+            }
+            let cos_l = n.dot(w).abs();
+            let cos_x = gp.shading_normal().dot(w).abs();
+            (power * fl * fx / d2, cos_l * cos_x / d2)
+        }
+        VlKind::Emitter => {
+            let n = l.normal();
+            let mut c = -n.dot(w);
+            if l.flags & 1 != 0 {
+                c = c.abs();
+            }
+            if c <= 0.0 {
+                return None;
+            }
+            let fx = gp.bsdf.eval(gp.wo, w, TransportMode::Radiance);
+            if fx == Rgb::ZERO {
+                return None;
+            }
+            let cos_x = gp.shading_normal().dot(w).abs();
+            (power * fx * (c / d2), c * cos_x / d2)
+        }
+        VlKind::Omni | VlKind::Spot => {
+            let mut f = 1.0;
+            if l.kind == VlKind::Spot {
+                let c = l.normal().dot(-w);
+                let (cc, cb) = (l.radius, f32::from_bits(l.uv));
+                if c <= cc {
+                    return None;
+                }
+                let a = c.clamp(-1.0, 1.0).acos();
+                let (ac, ab) = (cc.clamp(-1.0, 1.0).acos(), cb.clamp(-1.0, 1.0).acos());
+                f = if a <= ab || ac <= ab {
+                    1.0
+                } else {
+                    (ac - a) / (ac - ab)
+                };
+            }
+            let fx = gp.bsdf.eval(gp.wo, w, TransportMode::Radiance);
+            if fx == Rgb::ZERO {
+                return None;
+            }
+            let cos_x = gp.shading_normal().dot(w).abs();
+            (power * fx * (f / d2), cos_x / d2)
+        }
+        VlKind::Directional => unreachable!(),
+    };
+    let b = clamp.bound();
+    let (value, clamped_away) = if g > b {
+        let s = b / g;
+        (value * s, value * (1.0 - s))
+    } else {
+        (value, Rgb::ZERO)
+    };
+    Some(Element {
+        value,
+        clamped_away,
+        shadow: shadow_to(gp, target),
+    })
+}
+
+/// The VSL integral (Hašan et al. 2009):
+/// (1/(π r²)) ∫_cone f_x(ω)|cos θ_x| · f_l(−ω)|cos θ_l| dω over the cone the sphere of radius
+/// `r` at distance `dist` along `w` subtends (all directions when inside it), estimated with
+/// stratified cone samples and samples of both BSDFs, combined by the balance heuristic.
+#[allow(clippy::too_many_arguments)]
+fn vsl_integral(
+    gp: &GatherPoint,
+    lb: &SurfaceBsdf,
+    wi_l: Vec3,
+    n_l: Vec3,
+    dist: f32,
+    w: Vec3,
+    r: f32,
+    s: VslSamples,
+    rng: &mut Pcg32,
+) -> Rgb {
+    let _ = n_l;
+    let cos_max = if dist > r {
+        (1.0 - (r / dist) * (r / dist)).max(0.0).sqrt()
+    } else {
+        -1.0
+    };
+    let cone_pdf = warp::uniform_cone_pdf(cos_max);
+    let frame = Frame::from_normal(w);
+    let in_cone = |d: Vec3| d.dot(w) >= cos_max;
+    let (nc, nb) = (s.cone.max(1) as f32, s.bsdf as f32);
+    let integrand = |d: Vec3| -> Rgb {
+        let fx = gp.bsdf.eval(gp.wo, d, TransportMode::Radiance);
+        if fx == Rgb::ZERO {
+            return Rgb::ZERO;
+        }
+        fx * lb.eval(wi_l, -d, TransportMode::Importance)
+    };
+    // multi-sample balance heuristic: each sample divided by Σ_k n_k p_k
+    let denom = |d: Vec3| -> f32 {
+        let mut q = nc * cone_pdf;
+        if nb > 0.0 {
+            q += nb * gp.bsdf.pdf(gp.wo, d);
+            q += nb * lb.pdf(wi_l, -d);
+        }
+        q
+    };
+    let mut acc = Rgb::ZERO;
+    let strata = s.cone.max(1);
+    for k in 0..strata {
+        let u = Vec2::new((k as f32 + rng.next_f32()) / strata as f32, rng.next_f32());
+        let d = frame.to_world(warp::square_to_uniform_cone(u, cos_max));
+        let q = denom(d);
+        if q > 0.0 {
+            acc += integrand(d) / q;
+        }
+    }
+    for _ in 0..s.bsdf {
+        if let Some(bs) = gp.bsdf.sample(
+            gp.wo,
+            rng.next_f32(),
+            Vec2::new(rng.next_f32(), rng.next_f32()),
+            TransportMode::Radiance,
+        ) {
+            if !bs.delta && in_cone(bs.wi) {
+                let q = denom(bs.wi);
+                if q > 0.0 {
+                    acc += integrand(bs.wi) / q;
+                }
+            }
+        }
+        if let Some(bs) = lb.sample(
+            wi_l,
+            rng.next_f32(),
+            Vec2::new(rng.next_f32(), rng.next_f32()),
+            TransportMode::Importance,
+        ) {
+            let d = -bs.wi;
+            if !bs.delta && in_cone(d) {
+                let q = denom(d);
+                if q > 0.0 {
+                    acc += integrand(d) / q;
+                }
+            }
+        }
+    }
+    acc / (PI * r * r)
+}
+
+/// Whether a resolved BSDF has no glossy or specular part (diffuse VPLs are cheap to bound).
+pub fn is_diffuse(b: &Bsdf) -> bool {
+    matches!(b, Bsdf::Diffuse { .. })
+}

@@ -1,0 +1,258 @@
+//! Instant radiosity against known answers and the reference path tracer: flux and energy
+//! accounting, clamping darkens (and says by how much), compensation restores the energy,
+//! passes converge, VSLs keep the glossy energy that clamped VPLs lose.
+
+mod common;
+use common::*;
+use glam::Vec3;
+use manylights::image::compare;
+use manylights::ir::{self, ClampSetting, IrSettings};
+use manylights::render::RenderSettings;
+use manylights::scene::desc::{FilmDesc, SceneDesc};
+use manylights::vpl::DirectMode;
+use std::sync::atomic::AtomicBool;
+
+fn ir_render(
+    scene: &manylights::scene::Scene,
+    s: &IrSettings,
+    spp: u32,
+    seed: u64,
+) -> (manylights::render::RenderResult, ir::IrReport) {
+    let rs = RenderSettings {
+        spp,
+        seed,
+        ..Default::default()
+    };
+    ir::render(scene, s, None, &rs, &|_, _| {}, &AtomicBool::new(false)).unwrap()
+}
+
+fn small(path: &str, w: usize) -> manylights::scene::Scene {
+    let mut d: SceneDesc =
+        manylights::scene::load_desc(&repo().join(path), &Default::default()).unwrap();
+    d.film = FilmDesc {
+        width: w,
+        height: w,
+        ..d.film
+    };
+    manylights::scene::build::build(d).unwrap()
+}
+
+/// Inside a closed emitting diffuse sphere the answer is e/(1−a) everywhere; the VPL
+/// estimate (no clamping, unbounded bounces) must average to it.
+#[test]
+fn closed_sphere_furnace() {
+    use manylights::geometry::shapes;
+    use manylights::light::AreaEmission;
+    use manylights::material::{Material, MaterialKind, Texture};
+    use manylights::math::Transform;
+    use manylights::scene::desc::{CameraDesc, ShapeDesc};
+    let (albedo, e) = (0.5f32, 1.0f32);
+    let mut d = SceneDesc {
+        camera: CameraDesc {
+            to_world: Transform::look_at(
+                Vec3::new(0.1, 0.2, 0.0),
+                Vec3::new(1.0, 0.0, 0.3),
+                Vec3::Y,
+            )
+            .unwrap(),
+            fov_deg: 60.0,
+            ..Default::default()
+        },
+        film: FilmDesc {
+            width: 24,
+            height: 16,
+            ..Default::default()
+        },
+        spp: 4,
+        ..Default::default()
+    };
+    let m = d.add_material(Material {
+        name: "w".into(),
+        kind: MaterialKind::Diffuse {
+            reflectance: Texture::constant(albedo),
+        },
+        two_sided: false,
+    });
+    let mut sph = shapes::sphere(Vec3::ZERO, 2.0, 16);
+    sph.flip();
+    d.shapes.push(ShapeDesc {
+        mesh: sph,
+        to_world: Transform::IDENTITY,
+        material: m,
+        emission: Some(AreaEmission {
+            radiance: Texture::constant(e),
+            two_sided: false,
+        }),
+        loc: None,
+    });
+    let s = manylights::scene::build::build(d).unwrap();
+    let settings = IrSettings {
+        vpls: 4000,
+        passes: 8,
+        clamp: ClampSetting::Off,
+        ..Default::default()
+    };
+    let (r, rep) = ir_render(&s, &settings, 4, 1);
+    let expect = e / (1.0 - albedo);
+    let mean = r.image.mean();
+    eprintln!(
+        "furnace: mean {mean:?} expected {expect}, {} lights/pass",
+        rep.vpls_per_pass[0]
+    );
+    assert!(
+        (mean - Vec3::splat(expect)).abs().max_element() < 0.01 * expect,
+        "{mean:?}"
+    );
+    // the per-pixel error estimate from the spread between passes exists and is sane
+    let err = &r.aovs.iter().find(|(n, _)| n == "error.Y").unwrap().1;
+    let mean_err = err.iter().sum::<f32>() / err.len() as f32;
+    assert!(mean_err > 0.0 && mean_err < 0.2 * expect, "{mean_err}");
+}
+
+#[test]
+fn clamping_darkens_and_compensation_restores_the_cornell_box() {
+    let s = small("scenes/cbox/cbox.xml", 128);
+    let reference = reference("scenes/cbox/ref/cbox.exr").downsample(2);
+    let base = IrSettings {
+        vpls: 1500,
+        passes: 6,
+        ..Default::default()
+    };
+    let (clamped, rep) = ir_render(&s, &base, 4, 3);
+    let (comp, _) = ir_render(
+        &s,
+        &IrSettings {
+            compensate: true,
+            ..base.clone()
+        },
+        4,
+        3,
+    );
+    let sc = compare(&clamped.image, &reference).unwrap();
+    let sk = compare(&comp.image, &reference).unwrap();
+    eprintln!(
+        "clamped: mean {:?}, clamped away {:.3}% (bound {:.1}); compensated: mean {:?}, relMSE {:.2e}",
+        sc.mean_ratio,
+        rep.clamped_fraction * 100.0,
+        rep.clamp_bound,
+        sk.mean_ratio,
+        sk.rel_mse
+    );
+    assert!(rep.clamped_fraction > 1e-4, "the clamp removed nothing");
+    let lum = |m: [f64; 3]| 0.2126 * m[0] + 0.7152 * m[1] + 0.0722 * m[2];
+    assert!(
+        lum(sc.mean_ratio) < lum(sk.mean_ratio),
+        "clamped is not darker than compensated"
+    );
+    for c in sk.mean_ratio {
+        assert!(
+            (c - 1.0).abs() < 0.01,
+            "compensated mean {:?}",
+            sk.mean_ratio
+        );
+    }
+}
+
+#[test]
+fn error_falls_as_passes_grow() {
+    let s = small("scenes/cbox/cbox.xml", 64);
+    let reference = reference("scenes/cbox/ref/cbox.exr").downsample(4);
+    let err = |passes: u32| {
+        let (r, _) = ir_render(
+            &s,
+            &IrSettings {
+                vpls: 800,
+                passes,
+                compensate: true,
+                ..Default::default()
+            },
+            4,
+            11,
+        );
+        compare(&r.image, &reference).unwrap().rel_mse
+    };
+    let (e1, e8) = (err(1), err(8));
+    eprintln!("relMSE 1 pass {e1:.2e}, 8 passes {e8:.2e}");
+    assert!(e8 < 0.5 * e1, "{e1} -> {e8}");
+}
+
+/// VSLs spread a glossy light's flux instead of letting the clamp cut its spikes: on the
+/// glossy box at equal light count they lose at least 2× less energy than clamped VPLs.
+#[test]
+fn vsls_lose_less_energy_than_clamped_vpls_on_the_glossy_box() {
+    let s = small("scenes/cbox/cbox-glossy.xml", 96);
+    let reference = reference("scenes/cbox/ref/cbox-glossy.exr");
+    // the reference at 96² by resampling: compare image means only
+    let ref_mean = reference.mean();
+    // direct light from the emitters (as Hašan et al. render it): the comparison is about
+    // the indirect light the virtual lights carry
+    let base = IrSettings {
+        vpls: 2000,
+        passes: 4,
+        direct: DirectMode::Emitters,
+        ..Default::default()
+    };
+    let (vpl, _) = ir_render(&s, &base, 4, 5);
+    let (vsl, _) = ir_render(
+        &s,
+        &IrSettings {
+            vsl: true,
+            ..base.clone()
+        },
+        4,
+        5,
+    );
+    let lum = |c: Vec3| manylights::math::luminance(c);
+    let loss_vpl = 1.0 - lum(vpl.image.mean()) / lum(ref_mean);
+    let loss_vsl = 1.0 - lum(vsl.image.mean()) / lum(ref_mean);
+    eprintln!(
+        "energy lost: clamped VPLs {:.2}%, VSLs {:.2}%",
+        loss_vpl * 100.0,
+        loss_vsl * 100.0
+    );
+    assert!(loss_vpl > 0.0);
+    assert!(
+        loss_vsl.abs() * 2.0 < loss_vpl,
+        "VPL loss {loss_vpl}, VSL loss {loss_vsl}"
+    );
+}
+
+#[test]
+fn brute_row_sums_to_its_shade() {
+    use manylights::sampling::Pcg32;
+    use manylights::solve::{brute::Brute, SolveCtx, Solver, Subset};
+    let s = small("scenes/cbox/cbox.xml", 32);
+    let vls = ir::pass_lights(
+        &s,
+        &IrSettings {
+            vpls: 500,
+            ..Default::default()
+        },
+        1,
+        0,
+    );
+    let cache = manylights::vpl::LightCache::new(&s, &vls);
+    let ctx = SolveCtx {
+        scene: &s,
+        vls: &vls,
+        cache: &cache,
+        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
+        relative_clamp: None,
+        vsl: Default::default(),
+    };
+    let mut sampler = manylights::sampling::Sampler::new(manylights::sampling::SamplerKind::Sobol);
+    let mut stats = Default::default();
+    let mut checked = 0;
+    for (x, y) in [(16, 16), (5, 28), (27, 9)] {
+        let ray = manylights::render::camera_sample(&s, x, y, 0, 0, &mut sampler);
+        let g = manylights::gather::trace(&s, &ray, &mut sampler, &mut stats, false);
+        for gp in &g.points {
+            let row = Brute.row(&ctx, gp, &mut Pcg32::new(1, 1), &mut stats);
+            let sum: Vec3 = row.iter().sum();
+            let sh = Brute.shade(&ctx, gp, Subset::ALL, &mut Pcg32::new(1, 1), &mut stats);
+            assert!((sum - sh.value).abs().max_element() <= 1e-4 * sum.max_element().max(1e-3));
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 3);
+}
