@@ -62,8 +62,8 @@ struct RenderArgs {
     /// Image size WIDTHxHEIGHT [default: the scene's].
     #[arg(long, value_name = "WxH")]
     res: Option<String>,
-    /// Integrator: path (reference path tracer), direct, ir (instant radiosity)
-    /// [default: the scene's].
+    /// Integrator: path (reference path tracer), direct, ir (instant radiosity, brute-force
+    /// sum), lightcuts, slc (stochastic lightcuts) [default: the scene's].
     #[arg(long)]
     integrator: Option<String>,
     #[command(flatten)]
@@ -113,11 +113,35 @@ struct IrArgs {
     /// Direct light from virtual lights (vpl) or from the emitters themselves (emitters).
     #[arg(long, default_value = "vpl", help_heading = "Instant radiosity")]
     direct: String,
+    /// Lightcuts: relative error threshold of a cut (Weber's law).
+    #[arg(long, default_value_t = 0.02, help_heading = "Lightcuts")]
+    error: f32,
+    /// Lightcuts: largest cut (clusters per gather point).
+    #[arg(long, default_value_t = 1000, help_heading = "Lightcuts")]
+    max_cut: usize,
 }
 
 impl IrArgs {
-    fn settings(&self) -> Result<manylights::ir::IrSettings> {
-        use manylights::ir::{ClampSetting, IrSettings};
+    fn settings(&self, integrator: &str) -> Result<manylights::ir::IrSettings> {
+        use manylights::ir::{ClampSetting, IrSettings, SolverChoice};
+        if !(self.error > 0.0 && self.error < 1.0) {
+            bail!("--error must be in (0, 1), got {}", self.error);
+        }
+        if self.max_cut == 0 {
+            bail!("--max-cut must be at least 1");
+        }
+        let solver = match integrator {
+            "ir" => SolverChoice::Brute,
+            "lightcuts" => SolverChoice::Lightcuts {
+                error: self.error,
+                max_cut: self.max_cut,
+            },
+            "slc" => SolverChoice::Stochastic {
+                error: self.error,
+                max_cut: self.max_cut,
+            },
+            other => bail!("'{other}' is not a many-light integrator"),
+        };
         let clamp = match self.clamp.as_str() {
             "auto" => ClampSetting::Auto,
             "off" => ClampSetting::Off,
@@ -140,6 +164,7 @@ impl IrArgs {
             bail!("--vpls must be between 1 and 10^8");
         }
         Ok(IrSettings {
+            solver,
             vpls: self.vpls,
             passes: self.passes.max(1),
             direct,
@@ -190,7 +215,9 @@ pub fn make_integrator(name: &str, scene: &scene::Scene) -> Result<Box<dyn Integ
             pt.max_depth = 2;
             Ok(Box::new(pt))
         }
-        other => bail!("unknown integrator '{other}' (available: path, direct, ir)"),
+        other => {
+            bail!("unknown integrator '{other}' (available: path, direct, ir, lightcuts, slc)")
+        }
     }
 }
 
@@ -275,8 +302,9 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         .integrator
         .clone()
         .unwrap_or(scene.integrator.name.clone());
-    let ir_settings = if integrator_name == "ir" {
-        Some(args.ir.settings()?)
+    let many = matches!(integrator_name.as_str(), "ir" | "lightcuts" | "slc");
+    let ir_settings = if many {
+        Some(args.ir.settings(&integrator_name)?)
     } else {
         None
     };
@@ -321,8 +349,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             i.name(),
         ),
         (None, Some(irs)) => {
-            let (r, rep) =
-                manylights::ir::render(&scene, irs, None, &settings, &progress, &cancel)?;
+            let (r, rep) = manylights::ir::render(&scene, irs, &settings, &progress, &cancel)?;
             summary_extra = format!(
                 "instant radiosity: {} virtual lights/pass ({} bytes each), {} passes, generated in {:.2} s; clamp bound {} ; clamped away {:.2}% of the image{}",
                 rep.vpls_per_pass.first().copied().unwrap_or(0),
@@ -333,10 +360,20 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
                 rep.clamped_fraction * 100.0,
                 if irs.compensate { " (restored by compensation)" } else { "" }
             );
+            if irs.solver != manylights::ir::SolverChoice::Brute {
+                summary_extra += &format!(
+                    "\nlightcuts: mean cut {:.1} ({:.2}% of the lights), largest pixel mean {:.0}; trees {} KiB built in {:.3} s",
+                    rep.mean_cut,
+                    100.0 * rep.mean_cut / rep.vpls_per_pass.first().copied().unwrap_or(1).max(1) as f64,
+                    rep.max_cut,
+                    rep.tree_bytes / 1024,
+                    rep.tree_seconds
+                );
+            }
             (
                 r,
                 format!(
-                    "ir{}{}",
+                    "{integrator_name}{}{}",
                     if irs.vsl { "+vsl" } else { "" },
                     if irs.compensate { "+comp" } else { "" }
                 ),
@@ -358,6 +395,26 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     ];
     res.image.write_exr(&exr_path, &meta, &res.aovs)?;
     res.image.write_png(&png_path, args.exposure)?;
+    if let Some((_, cut)) = res.aovs.iter().find(|(n, _)| n == "cut.Y") {
+        if cut.iter().any(|&c| c > 0.0) && integrator_name != "ir" {
+            let max = cut.iter().cloned().fold(1.0f32, f32::max);
+            let fc = image::false_colour(cut, res.image.width, res.image.height, 1.0, max);
+            let p = exr_path.with_file_name(format!(
+                "{}-cut.png",
+                exr_path
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or("render")
+            ));
+            fc.write_png(&p, 0.0)?;
+            if !args.quiet {
+                eprintln!(
+                    "cut sizes (false colour, log scale 1 … {max:.0}) written to {}",
+                    p.display()
+                );
+            }
+        }
+    }
     if !args.quiet {
         let (w, h) = (res.image.width, res.image.height);
         let samples = (w * h) as f64 * res.spp as f64;

@@ -33,8 +33,20 @@ pub enum ClampSetting {
     Value(f32),
 }
 
+/// How each gather point sums the virtual lights.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum SolverChoice {
+    /// Every light with a shadow ray (the oracle).
+    Brute,
+    /// Lightcuts with a relative error threshold and a maximum cut size.
+    Lightcuts { error: f32, max_cut: usize },
+    /// Stochastic lightcuts (unbiased).
+    Stochastic { error: f32, max_cut: usize },
+}
+
 #[derive(Clone, Debug)]
 pub struct IrSettings {
+    pub solver: SolverChoice,
     pub vpls: usize,
     pub passes: u32,
     pub direct: DirectMode,
@@ -54,6 +66,7 @@ pub struct IrSettings {
 impl Default for IrSettings {
     fn default() -> Self {
         IrSettings {
+            solver: SolverChoice::Brute,
             vpls: 10_000,
             passes: 1,
             direct: DirectMode::Vpl,
@@ -80,6 +93,11 @@ pub struct IrReport {
     pub generate_seconds: f64,
     pub paths_per_pass: Vec<u64>,
     pub light_bytes: usize,
+    /// Lights (or clusters) each gather point evaluated: mean and largest pixel mean.
+    pub mean_cut: f64,
+    pub max_cut: f32,
+    pub tree_seconds: f64,
+    pub tree_bytes: usize,
 }
 
 /// Total surface area of the scene's triangles (after instancing).
@@ -178,17 +196,14 @@ pub fn pass_lights(scene: &Scene, s: &IrSettings, seed: u64, pass: u32) -> Virtu
     vls
 }
 
-/// Renders with instant radiosity and the given solver (brute force when None).
+/// Renders with instant radiosity and the solver `s.solver` names.
 pub fn render(
     scene: &Scene,
     s: &IrSettings,
-    solver: Option<&dyn Solver>,
     rs: &RenderSettings,
     progress: &(dyn Fn(u64, u64) + Sync),
     cancel: &AtomicBool,
 ) -> Result<(RenderResult, IrReport), RenderError> {
-    let brute = Brute;
-    let solver: &dyn Solver = solver.unwrap_or(&brute);
     let (w, h) = (scene.camera.width, scene.camera.height);
     let spp = rs.spp.max(1);
     let passes = s.passes.max(1);
@@ -198,6 +213,7 @@ pub fn render(
     let mut stats = RayStats::default();
     let mut report = IrReport::default();
     let mut clamped_total = 0f64;
+    let mut cut_sum = vec![0f32; w * h];
     let mut cancelled = false;
     for pass in 0..passes {
         let tg = std::time::Instant::now();
@@ -207,6 +223,26 @@ pub fn render(
         report.paths_per_pass.push(vls.stats.paths);
         report.light_bytes = vls.bytes();
         let cache = LightCache::new(scene, &vls);
+        let brute = Brute;
+        let cuts;
+        let solver: &dyn Solver = match s.solver {
+            SolverChoice::Brute => &brute,
+            SolverChoice::Lightcuts { error, max_cut }
+            | SolverChoice::Stochastic { error, max_cut } => {
+                let diag = scene.geometry.bounds.diagonal().length();
+                let trees =
+                    crate::solve::lighttree::build_trees(&vls, &cache, diag, rs.seed ^ pass as u64);
+                report.tree_seconds += trees.build_seconds;
+                report.tree_bytes = trees.bytes();
+                cuts = crate::solve::lightcuts::Lightcuts {
+                    trees,
+                    error,
+                    max_cut,
+                    stochastic: matches!(s.solver, SolverChoice::Stochastic { .. }),
+                };
+                &cuts
+            }
+        };
         let clamp = make_clamp(s.clamp, scene, &vls);
         report.clamp_bound = clamp.bound();
         let ctx = SolveCtx {
@@ -230,12 +266,19 @@ pub fn render(
             // each compensation bounce lengthens the path by one segment
             max_depth: effective_bounces(scene, s).clamp(1, 4),
         };
-        let n_sub = if s.interleave { spp } else { 1 };
+        // interleaving splits the lights among a pixel's gather points; cuts use them all
+        let n_sub = if s.interleave && s.solver == SolverChoice::Brute {
+            spp
+        } else {
+            1
+        };
         // pass progress spread over the whole render
         let prog = |d: u64, t: u64| progress(pass as u64 * t + d, passes as u64 * t);
-        let r = render_pixels(w, h, 1, rs, &prog, cancel, &|x, y, aov, sampler, st| {
+        let r = render_pixels(w, h, 2, rs, &prog, cancel, &|x, y, aov, sampler, st| {
             let mut acc = Rgb::ZERO;
             let mut clamped = 0f32;
+            let mut cut = 0u32;
+            let mut n_gp = 0u32;
             let mut rng = Pcg32::new(hash3(rs.seed, (y * w + x) as u64, pass as u64), 7);
             for k in 0..spp {
                 let ray = camera_sample(scene, x, y, pass * spp + k, rs.seed, sampler);
@@ -252,6 +295,8 @@ pub fn render(
                         lg += direct_light(&ctx, gp, s.direct_samples, &mut rng, st);
                     }
                     let sh = solver.shade(&ctx, gp, subset, &mut rng, st);
+                    cut += sh.evaluated;
+                    n_gp += 1;
                     lg += sh.value;
                     clamped += luminance(gp.weight * sh.clamped_away);
                     if s.compensate {
@@ -262,6 +307,11 @@ pub fn render(
                 acc += l;
             }
             aov[0] = clamped / spp as f32;
+            aov[1] = if n_gp > 0 {
+                cut as f32 / n_gp as f32
+            } else {
+                0.0
+            };
             acc / spp as f32
         })?;
         stats.add(&r.stats);
@@ -270,7 +320,8 @@ pub fn render(
             sum[i] += p.as_dvec3();
             let lum = luminance(*p) as f64;
             sum_lum2[i] += lum * lum;
-            clamped_total += r.aovs[i] as f64;
+            clamped_total += r.aovs[2 * i] as f64;
+            cut_sum[i] += r.aovs[2 * i + 1];
         }
         if cancelled {
             break;
@@ -296,7 +347,15 @@ pub fn render(
         0.0
     };
     let mut aovs = aov_planes(vec!["error.Y".into()], &err, w * h);
-    aovs[0].0 = "error.Y".into();
+    let cut_mean: Vec<f32> = cut_sum.iter().map(|c| c / np as f32).collect();
+    let (mut csum, mut cmax) = (0f64, 0f32);
+    for c in &cut_mean {
+        csum += *c as f64;
+        cmax = cmax.max(*c);
+    }
+    report.mean_cut = csum / (w * h).max(1) as f64;
+    report.max_cut = cmax;
+    aovs.push(("cut.Y".into(), cut_mean));
     Ok((
         RenderResult {
             image,

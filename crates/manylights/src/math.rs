@@ -283,6 +283,12 @@ impl Bounds3 {
         2.0 * (d.x * d.y + d.y * d.z + d.z * d.x)
     }
 
+    /// Whether `p` lies in the box (boundary included).
+    #[inline]
+    pub fn contains(&self, p: Vec3) -> bool {
+        p.cmpge(self.min).all() && p.cmple(self.max).all()
+    }
+
     /// Squared distance from `p` to the nearest point of the box (0 inside).
     #[inline]
     pub fn distance_squared(&self, p: Vec3) -> f32 {

@@ -23,7 +23,7 @@ fn ir_render(
         seed,
         ..Default::default()
     };
-    ir::render(scene, s, None, &rs, &|_, _| {}, &AtomicBool::new(false)).unwrap()
+    ir::render(scene, s, &rs, &|_, _| {}, &AtomicBool::new(false)).unwrap()
 }
 
 fn small(path: &str, w: usize) -> manylights::scene::Scene {

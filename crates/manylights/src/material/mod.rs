@@ -13,6 +13,7 @@
 //! | `ThinDielectric` | `thindielectric` | int_ior/ext_ior |
 //! | `RoughDielectric` | `roughdielectric` | distribution, alpha_u/alpha_v, int_ior/ext_ior |
 
+pub mod bound;
 pub mod bsdf;
 pub mod ior;
 pub mod microfacet;

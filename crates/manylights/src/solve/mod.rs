@@ -3,6 +3,8 @@
 //! every other solver is checked against on the same lights and gather points.
 
 pub mod brute;
+pub mod lightcuts;
+pub mod lighttree;
 
 use crate::math::Rgb;
 use crate::render::RayStats;

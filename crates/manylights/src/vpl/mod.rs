@@ -345,7 +345,16 @@ pub fn element(
             target = pl - w * (1e-5 * (1.0 + pl.abs().max_element()));
             let lb = cache.bsdfs[j].as_ref()?;
             if l.radius > 0.0 {
-                let v = vsl_integral(gp, lb, l.incident(), n, dist, w, l.radius, vsl, rng);
+                // the cone integral's random numbers depend only on (gather point, light), so
+                // every solver sees the same value for the same matrix element
+                let _ = &rng;
+                let key = crate::sampling::rng::hash3(
+                    j as u64,
+                    gp.p.x.to_bits() as u64 ^ ((gp.p.y.to_bits() as u64) << 32),
+                    gp.p.z.to_bits() as u64,
+                );
+                let mut prng = Pcg32::new(key, 0x75);
+                let v = vsl_integral(gp, lb, l.incident(), n, dist, w, l.radius, vsl, &mut prng);
                 // a VSL's flux is spread over a sphere: no singular geometry term to clamp
                 return (v != Rgb::ZERO).then(|| Element {
                     value: power * v,

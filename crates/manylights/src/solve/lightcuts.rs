@@ -1,0 +1,378 @@
+//! Lightcuts (Walter et al. 2005) and stochastic lightcuts (Yuksel 2019).
+//!
+//! A cut through the light trees partitions the lights into clusters; each cluster is shaded
+//! by its representative, scaled by the cluster's intensity. Starting from the roots, the
+//! cluster with the largest upper bound on its error — intensity × material bound (the
+//! receiver's BSDF over the cone towards the cluster, glossy or diffuse) × geometric bound
+//! (1/d² to its box, and the cosine bound of its normals for oriented lights) — is replaced by
+//! its children until every bound is below [`CLUSTER_SHARE`] × `error` × the total (`error`
+//! is the per-pixel target, Weber's law: 2%) or the cut has `max_cut` clusters. One child keeps its parent's representative, whose evaluation is
+//! reused: refining costs one new shadow ray.
+//!
+//! The stochastic variant forms the cut from the bounds alone and shades each cluster with
+//! one light drawn from its subtree in proportion to the children's bounds, divided by its
+//! probability: unbiased, free of the representatives' correlated structure, converging with
+//! samples.
+//!
+//! Parameters: `error` (relative threshold, default 0.02), `max_cut` (default 1000).
+
+use super::lighttree::{LightTrees, LtNode, TreeKind};
+use super::{Shade, SolveCtx, Solver, Subset};
+use crate::material::bound::max_cos_box;
+use crate::math::{luminance, Rgb};
+use crate::render::RayStats;
+use crate::sampling::Pcg32;
+use crate::vpl::{element, GatherPoint};
+use glam::Vec3;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// Share of the pixel error target each cluster's bound may take. Walter et al. stop when
+/// every cluster's bound is below the target itself; cluster errors then add up to several
+/// times the target (measured here: 6% worst-case and a quarter of the pixels beyond 2% on
+/// the Cornell box). A quarter of it keeps ≥ 99% of the pixels within the target on every
+/// test scene (see tests/lightcuts.rs).
+pub const CLUSTER_SHARE: f32 = 0.25;
+
+pub struct Lightcuts {
+    pub trees: LightTrees,
+    pub error: f32,
+    pub max_cut: usize,
+    pub stochastic: bool,
+}
+
+struct Entry {
+    bound: f32,
+    tree: u16,
+    node: u32,
+    /// Representative's contribution (with visibility), and the cluster's estimate.
+    rep_value: Rgb,
+    estimate: Rgb,
+}
+
+impl PartialEq for Entry {
+    fn eq(&self, o: &Self) -> bool {
+        self.bound == o.bound
+    }
+}
+impl Eq for Entry {}
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Entry {
+    fn cmp(&self, o: &Self) -> Ordering {
+        self.bound.total_cmp(&o.bound)
+    }
+}
+
+/// Per-channel ratio a/b with a luminance fallback where b has no energy.
+#[inline]
+fn ratio(a: Rgb, b: Rgb) -> Rgb {
+    let (la, lb) = (luminance(a), luminance(b));
+    let s = if lb > 0.0 { la / lb } else { 0.0 };
+    Rgb::new(
+        if b.x > 1e-30 { a.x / b.x } else { s },
+        if b.y > 1e-30 { a.y / b.y } else { s },
+        if b.z > 1e-30 { a.z / b.z } else { s },
+    )
+}
+
+impl Lightcuts {
+    /// Upper bound (luminance) on the contribution of any light of `n` to `gp`.
+    pub fn bound(&self, gp: &GatherPoint, kind: TreeKind, n: &LtNode, clamp_bound: f32) -> f32 {
+        let i = n.intensity();
+        if kind == TreeKind::Directional {
+            let b = n.bounds();
+            let c = b.center();
+            let len = c.length();
+            let r = b.diagonal().length() * 0.5;
+            let (axis, cos_half) = if len > r && len > 0.0 {
+                (c / len, (1.0 - (r / len) * (r / len)).max(0.0).sqrt())
+            } else {
+                (Vec3::Z, -1.0)
+            };
+            let m = gp.bsdf.bound_over_cone(gp.wo, -axis, cos_half);
+            return luminance(i * m);
+        }
+        let b = n.bounds();
+        let d2 = b.distance_squared(gp.p);
+        let (rmin, rmax) = if kind == TreeKind::Omni {
+            n.radii()
+        } else {
+            (0.0, 0.0)
+        };
+        let (c, r0) = b.bounding_sphere();
+        let r = r0 + rmax;
+        let to = c - gp.p;
+        let d = to.length();
+        let (axis, cos_half) = if d > r && d > 0.0 {
+            (to / d, (1.0 - (r / d) * (r / d)).max(0.0).sqrt())
+        } else {
+            (Vec3::Z, -1.0)
+        };
+        let rv = Vec3::splat(rmax);
+        let m = gp
+            .bsdf
+            .bound_towards_box(gp.wo, gp.p, b.min - rv, b.max + rv, axis, cos_half);
+        let lm = luminance(i * m);
+        if lm == 0.0 {
+            return 0.0;
+        }
+        let mut g = if rmax > 0.0 {
+            // spherical lights: the cone integral is at most Ω/(π r²), Ω ≤ min(2π, π r²/(d² − r²))
+            let vsl = 1.0 / (d2 - rmax * rmax).max(1e-12);
+            let vsl = if rmin > 0.0 {
+                vsl.min(2.0 / (rmin * rmin))
+            } else {
+                vsl
+            };
+            vsl.max(if rmin == 0.0 {
+                1.0 / d2.max(1e-30)
+            } else {
+                0.0
+            })
+        } else if d2 > 0.0 {
+            1.0 / d2
+        } else {
+            f32::INFINITY
+        };
+        if kind == TreeKind::Oriented {
+            // emission cosine: normals within the node's cone, towards the gather point from
+            // anywhere in the box — the box bound of the angle to the axis, less the cone
+            let w = n.axis();
+            let c = max_cos_box(w, gp.p - b.max, gp.p - b.min);
+            let ang = c.clamp(-1.0, 1.0).acos() - n.cos_half.clamp(-1.0, 1.0).acos();
+            g *= if ang <= 0.0 {
+                1.0
+            } else if ang >= std::f32::consts::FRAC_PI_2 {
+                0.0
+            } else {
+                ang.cos()
+            };
+        }
+        let mut v = lm * g;
+        // clamped elements are at most I·f·b (the value with G replaced by the bound b):
+        // for a diffuse receiver f ≤ ρ/π, which caps the bound of nearby clusters
+        if let crate::material::Bsdf::Diffuse { reflectance } = gp.bsdf.bsdf {
+            let b = clamp_bound;
+            if b.is_finite() {
+                v = v.min(luminance(i * reflectance) * crate::math::FRAC_1_PI * b);
+            }
+        }
+        if v.is_nan() {
+            f32::INFINITY
+        } else {
+            v
+        }
+    }
+
+    /// Contribution of light `j` with visibility.
+    #[inline]
+    fn eval(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        j: usize,
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+    ) -> (Rgb, Rgb) {
+        match element(
+            ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
+        ) {
+            None => (Rgb::ZERO, Rgb::ZERO),
+            Some(e) => {
+                stats.shadow_rays += 1;
+                if ctx.scene.occluded(&e.shadow) {
+                    (Rgb::ZERO, Rgb::ZERO)
+                } else {
+                    (e.value, e.clamped_away)
+                }
+            }
+        }
+    }
+
+    fn shade_deterministic(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+    ) -> Shade {
+        let mut heap = BinaryHeap::new();
+        let mut total = Rgb::ZERO;
+        let mut clamped = Rgb::ZERO;
+        let mut exact = 0u32; // clusters resolved to single lights
+        for (ti, t) in self.trees.trees.iter().enumerate() {
+            let root = &t.nodes[0];
+            let (v, c) = self.eval(ctx, gp, root.rep as usize, rng, stats);
+            clamped += c;
+            let est = v * ratio(root.intensity(), self.trees.intensity[root.rep as usize]);
+            total += est;
+            if root.is_leaf() {
+                exact += 1;
+                continue;
+            }
+            heap.push(Entry {
+                bound: self.bound(gp, t.kind, root, ctx.clamp.bound()),
+                tree: ti as u16,
+                node: 0,
+                rep_value: v,
+                estimate: est,
+            });
+        }
+        let mut cut = heap.len() as u32 + exact;
+        let eps = self.error * CLUSTER_SHARE;
+        while let Some(top) = heap.peek() {
+            if top.bound <= eps * luminance(total) || cut as usize >= self.max_cut {
+                break;
+            }
+            let e = heap.pop().unwrap();
+            let t = &self.trees.trees[e.tree as usize];
+            let n = &t.nodes[e.node as usize];
+            total -= e.estimate;
+            cut += 1;
+            for ci in [e.node as usize + 1, n.right as usize] {
+                let c = &t.nodes[ci];
+                let v = if c.rep == n.rep {
+                    e.rep_value
+                } else {
+                    let (v, cl) = self.eval(ctx, gp, c.rep as usize, rng, stats);
+                    clamped += cl;
+                    v
+                };
+                let est = v * ratio(c.intensity(), self.trees.intensity[c.rep as usize]);
+                total += est;
+                if !c.is_leaf() {
+                    heap.push(Entry {
+                        bound: self.bound(gp, t.kind, c, ctx.clamp.bound()),
+                        tree: e.tree,
+                        node: ci as u32,
+                        rep_value: v,
+                        estimate: est,
+                    });
+                }
+            }
+        }
+        Shade {
+            value: total,
+            clamped_away: clamped,
+            evaluated: cut,
+        }
+    }
+
+    fn shade_stochastic(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+    ) -> Shade {
+        // cut from the bounds alone
+        let mut heap = BinaryHeap::new();
+        let mut cut: Vec<(u16, u32)> = Vec::new();
+        let mut total_bound = 0.0f32;
+        for (ti, t) in self.trees.trees.iter().enumerate() {
+            let b = self.bound(gp, t.kind, &t.nodes[0], ctx.clamp.bound());
+            total_bound += b;
+            heap.push(Entry {
+                bound: b,
+                tree: ti as u16,
+                node: 0,
+                rep_value: Rgb::ZERO,
+                estimate: Rgb::ZERO,
+            });
+        }
+        while let Some(top) = heap.peek() {
+            let leaf = self.trees.trees[top.tree as usize].nodes[top.node as usize].is_leaf();
+            if leaf
+                || top.bound <= self.error * CLUSTER_SHARE * total_bound
+                || cut.len() + heap.len() >= self.max_cut
+            {
+                let e = heap.pop().unwrap();
+                cut.push((e.tree, e.node));
+                continue;
+            }
+            let e = heap.pop().unwrap();
+            let t = &self.trees.trees[e.tree as usize];
+            let n = &t.nodes[e.node as usize];
+            total_bound -= e.bound;
+            for ci in [e.node as usize + 1, n.right as usize] {
+                let b = self.bound(gp, t.kind, &t.nodes[ci], ctx.clamp.bound());
+                total_bound += b;
+                heap.push(Entry {
+                    bound: b,
+                    tree: e.tree,
+                    node: ci as u32,
+                    rep_value: Rgb::ZERO,
+                    estimate: Rgb::ZERO,
+                });
+            }
+        }
+        let mut total = Rgb::ZERO;
+        let mut clamped = Rgb::ZERO;
+        for &(ti, ni) in &cut {
+            let t = &self.trees.trees[ti as usize];
+            let mut i = ni as usize;
+            let mut p = 1.0f32;
+            // descend: children chosen in proportion to their bounds (intensity if both 0)
+            while !t.nodes[i].is_leaf() {
+                let (a, b) = (i + 1, t.nodes[i].right as usize);
+                let mut wa = self.bound(gp, t.kind, &t.nodes[a], ctx.clamp.bound());
+                let mut wb = self.bound(gp, t.kind, &t.nodes[b], ctx.clamp.bound());
+                if !(wa.is_finite() && wb.is_finite()) || wa + wb <= 0.0 {
+                    wa = luminance(t.nodes[a].intensity());
+                    wb = luminance(t.nodes[b].intensity());
+                }
+                if wa + wb <= 0.0 {
+                    p = 0.0;
+                    break;
+                }
+                let pa = wa / (wa + wb);
+                if rng.next_f32() < pa {
+                    p *= pa;
+                    i = a;
+                } else {
+                    p *= 1.0 - pa;
+                    i = b;
+                }
+            }
+            if p > 0.0 {
+                let (v, c) = self.eval(ctx, gp, t.nodes[i].rep as usize, rng, stats);
+                total += v / p;
+                clamped += c / p;
+            }
+        }
+        Shade {
+            value: total,
+            clamped_away: clamped,
+            evaluated: cut.len() as u32,
+        }
+    }
+}
+
+impl Solver for Lightcuts {
+    fn name(&self) -> String {
+        if self.stochastic {
+            "slc".into()
+        } else {
+            "lightcuts".into()
+        }
+    }
+
+    fn shade(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        _subset: Subset,
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+    ) -> Shade {
+        if self.stochastic {
+            self.shade_stochastic(ctx, gp, rng, stats)
+        } else {
+            self.shade_deterministic(ctx, gp, rng, stats)
+        }
+    }
+}

@@ -1,0 +1,556 @@
+//! The light tree of lightcuts (Walter et al. 2005): a binary hierarchy over the virtual
+//! lights, one tree per kind of bound — oriented (cosine emitters: area-light points and
+//! diffuse VPLs), omni (points, spots, glossy VPLs and VSLs) and directional — each node
+//! holding its lights' total intensity, bounding box, cone of normals and a representative
+//! chosen among its lights in proportion to intensity.
+//!
+//! Built top-down in O(n log n): each node splits its lights along the widest axis at the
+//! cheapest of 16 bins by Walter's cluster metric I·(diag² + c²(1 − cos θ)²); subtrees are
+//! built in parallel. Nodes are 56 bytes ([`LtNode`]), stored depth first (the first child
+//! follows its parent).
+
+use crate::math::{decode_octahedral, encode_octahedral, luminance, Bounds3, Rgb};
+use crate::sampling::rng::hash3;
+use crate::vpl::{LightCache, VirtualLights, VlKind};
+use glam::Vec3;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TreeKind {
+    Oriented,
+    Omni,
+    Directional,
+}
+
+/// Light-tree node (56 bytes).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C)]
+pub struct LtNode {
+    /// Bounds of the lights' positions (directional: of their unit directions).
+    pub bmin: [f32; 3],
+    pub bmax: [f32; 3],
+    /// Octahedral axis of the cone of normals (oriented trees).
+    pub axis: u32,
+    /// Cosine of the cone's half angle (−1: any direction).
+    pub cos_half: f32,
+    /// Total intensity of the subtree's lights (see [`light_intensity`]).
+    pub intensity: [f32; 3],
+    /// Index (into the virtual lights) of the representative light.
+    pub rep: u32,
+    /// Index of the second child; `u32::MAX` for a leaf (then `rep` is the light).
+    pub right: u32,
+    /// Smallest and largest VSL radius below (two half floats; 0 for point lights).
+    pub radii: u32,
+}
+const _: () = assert!(std::mem::size_of::<LtNode>() == 56);
+
+impl LtNode {
+    #[inline]
+    pub fn is_leaf(&self) -> bool {
+        self.right == u32::MAX
+    }
+    #[inline]
+    pub fn bounds(&self) -> Bounds3 {
+        Bounds3 {
+            min: Vec3::from_array(self.bmin),
+            max: Vec3::from_array(self.bmax),
+        }
+    }
+    #[inline]
+    pub fn intensity(&self) -> Rgb {
+        Vec3::from_array(self.intensity)
+    }
+    #[inline]
+    pub fn axis(&self) -> Vec3 {
+        decode_octahedral(self.axis)
+    }
+    pub fn radii(&self) -> (f32, f32) {
+        (
+            half::f16::from_bits((self.radii & 0xffff) as u16).to_f32(),
+            half::f16::from_bits((self.radii >> 16) as u16).to_f32(),
+        )
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct LightTree {
+    pub kind: TreeKind,
+    pub nodes: Vec<LtNode>,
+}
+
+/// The trees over one set of virtual lights, and each light's intensity.
+#[derive(Clone, Debug, Default)]
+pub struct LightTrees {
+    pub trees: Vec<LightTree>,
+    /// Per light: its intensity (the scale of its emission profile, per channel).
+    pub intensity: Vec<Rgb>,
+    /// Per light: the emission normal the oriented tree bounds (octahedral).
+    pub normal: Vec<u32>,
+    pub build_seconds: f64,
+}
+
+impl LightTrees {
+    pub fn node_count(&self) -> usize {
+        self.trees.iter().map(|t| t.nodes.len()).sum()
+    }
+    pub fn bytes(&self) -> usize {
+        self.node_count() * std::mem::size_of::<LtNode>()
+    }
+}
+
+/// One light as the tree sees it.
+#[derive(Clone, Copy, Debug)]
+struct Item {
+    light: u32,
+    p: Vec3,
+    n: Vec3,
+    intensity: Rgb,
+    radius: f32,
+}
+
+/// A light's intensity and tree: cosine emitters (oriented), or bounded by the peak of
+/// their emission profile in every direction (omni).
+fn classify(vls: &VirtualLights, cache: &LightCache, j: usize) -> (TreeKind, Rgb, Vec3) {
+    let l = &vls.lights[j];
+    match l.kind {
+        VlKind::Emitter => {
+            if l.flags & 1 != 0 {
+                (TreeKind::Omni, l.power(), l.normal())
+            } else {
+                (TreeKind::Oriented, l.power(), l.normal())
+            }
+        }
+        VlKind::Omni | VlKind::Spot => (TreeKind::Omni, l.power(), Vec3::Z),
+        VlKind::Directional => (TreeKind::Directional, l.power(), l.position()),
+        VlKind::Surface => {
+            let sb = cache.bsdfs[j].as_ref().expect("surface light has a BSDF");
+            let wi = l.incident();
+            match sb.bsdf {
+                crate::material::Bsdf::Diffuse { reflectance } if l.radius == 0.0 => {
+                    // emission Φ·ρ/π·cos towards the side the light came from
+                    let n = l.normal();
+                    let n = if n.dot(wi) < 0.0 { -n } else { n };
+                    let two = sb.two_sided;
+                    let i = l.power() * reflectance * crate::math::FRAC_1_PI;
+                    (
+                        if two {
+                            TreeKind::Omni
+                        } else {
+                            TreeKind::Oriented
+                        },
+                        i,
+                        n,
+                    )
+                }
+                _ => {
+                    let lo = sb.frame.to_local(wi);
+                    let lo = if sb.two_sided && lo.z < 0.0 { -lo } else { lo };
+                    let peak = sb.bsdf.peak(lo);
+                    (TreeKind::Omni, l.power() * peak, Vec3::Z)
+                }
+            }
+        }
+    }
+}
+
+/// Intensity of light `j` (as the trees use it).
+pub fn light_intensity(vls: &VirtualLights, cache: &LightCache, j: usize) -> Rgb {
+    classify(vls, cache, j).1
+}
+
+/// Cone around `a` with half angle `ta` and `b` with `tb` (radians): the smallest cone
+/// containing both, as (axis, half angle).
+fn cone_union(a: Vec3, ta: f32, b: Vec3, tb: f32) -> (Vec3, f32) {
+    use std::f32::consts::PI;
+    if ta >= PI || tb >= PI {
+        return (a, PI);
+    }
+    let d = a.dot(b).clamp(-1.0, 1.0).acos();
+    if d + tb <= ta {
+        return (a, ta);
+    }
+    if d + ta <= tb {
+        return (b, tb);
+    }
+    let t = (ta + d + tb) * 0.5;
+    if t >= PI {
+        return (a, PI);
+    }
+    let axis = a.cross(b);
+    if axis.length_squared() < 1e-12 {
+        return (a, PI);
+    }
+    let rot = glam::Quat::from_axis_angle(axis.normalize(), t - ta);
+    ((rot * a).normalize(), t)
+}
+
+#[derive(Clone, Copy)]
+struct Summary {
+    b: Bounds3,
+    axis: Vec3,
+    half: f32,
+    intensity: Rgb,
+    rmin: f32,
+    rmax: f32,
+}
+
+fn summarise(items: &[Item], kind: TreeKind) -> Summary {
+    let mut b = Bounds3::EMPTY;
+    let mut intensity = Rgb::ZERO;
+    let (mut rmin, mut rmax) = (f32::INFINITY, 0.0f32);
+    let mut axis = items[0].n;
+    let mut half = 0.0f32;
+    for (k, it) in items.iter().enumerate() {
+        b.extend(it.p);
+        intensity += it.intensity;
+        rmin = rmin.min(it.radius);
+        rmax = rmax.max(it.radius);
+        if kind == TreeKind::Oriented && k > 0 {
+            let (a, h) = cone_union(axis, half, it.n, 0.0);
+            axis = a;
+            half = h;
+        }
+    }
+    if kind != TreeKind::Oriented {
+        half = std::f32::consts::PI;
+    }
+    Summary {
+        b,
+        axis,
+        half,
+        intensity,
+        rmin,
+        rmax,
+    }
+}
+
+/// Walter's cluster metric: intensity × (diagonal² + c²(1 − cos θ)²).
+fn metric(s: &Summary, c2: f32) -> f32 {
+    let d = s.b.diagonal().length_squared();
+    let one_minus = 1.0 - s.half.cos();
+    luminance(s.intensity).max(1e-30) * (d + c2 * one_minus * one_minus)
+}
+
+fn make_node(s: &Summary, rep: u32, right: u32) -> LtNode {
+    let h = |v: f32| half::f16::from_f32(v).to_bits() as u32;
+    LtNode {
+        bmin: s.b.min.to_array(),
+        bmax: s.b.max.to_array(),
+        axis: encode_octahedral(s.axis),
+        cos_half: if s.half >= std::f32::consts::PI {
+            -1.0
+        } else {
+            s.half.cos()
+        },
+        intensity: s.intensity.to_array(),
+        rep,
+        right,
+        radii: h(if s.rmin.is_finite() { s.rmin } else { 0.0 }) | (h(s.rmax) << 16),
+    }
+}
+
+/// Builds the subtree over `items`; returns its nodes (depth first, indices relative).
+fn build(items: &mut [Item], kind: TreeKind, c2: f32, seed: u64, depth: u32) -> Vec<LtNode> {
+    let s = summarise(items, kind);
+    if items.len() == 1 {
+        return vec![make_node(&s, items[0].light, u32::MAX)];
+    }
+    let split = best_split(items, kind, c2, &s, depth);
+    let (l, r) = items.split_at_mut(split);
+    let (ln, rn) = if l.len() + r.len() > 4096 {
+        rayon::join(
+            || build(l, kind, c2, seed, depth + 1),
+            || build(r, kind, c2, seed, depth + 1),
+        )
+    } else {
+        (
+            build(l, kind, c2, seed, depth + 1),
+            build(r, kind, c2, seed, depth + 1),
+        )
+    };
+    // representative: the left child's with probability I_l / (I_l + I_r)
+    let (il, ir) = (luminance(ln[0].intensity()), luminance(rn[0].intensity()));
+    let u = (hash3(seed, ln[0].rep as u64, rn[0].rep as u64) >> 40) as f32 / (1u64 << 24) as f32;
+    let rep = if il + ir <= 0.0 || u * (il + ir) < il {
+        ln[0].rep
+    } else {
+        rn[0].rep
+    };
+    let mut nodes = Vec::with_capacity(ln.len() + rn.len() + 1);
+    let right = (ln.len() + 1) as u32;
+    nodes.push(make_node(&s, rep, right));
+    for mut n in ln {
+        if !n.is_leaf() {
+            n.right += 1;
+        }
+        nodes.push(n);
+    }
+    for mut n in rn {
+        if !n.is_leaf() {
+            n.right += right;
+        }
+        nodes.push(n);
+    }
+    nodes
+}
+
+fn best_split(items: &mut [Item], kind: TreeKind, c2: f32, s: &Summary, depth: u32) -> usize {
+    const BINS: usize = 16;
+    let mut cb = Bounds3::EMPTY;
+    for it in items.iter() {
+        cb.extend(it.p);
+    }
+    let ext = cb.diagonal();
+    let axis = if ext.x >= ext.y && ext.x >= ext.z {
+        0
+    } else if ext.y >= ext.z {
+        1
+    } else {
+        2
+    };
+    let _ = s;
+    if !(ext[axis] > 0.0) || depth > 48 {
+        // coincident lights (or a pathologically deep tree): split the list in half
+        return items.len() / 2;
+    }
+    let bin_of =
+        |p: Vec3| (((p[axis] - cb.min[axis]) / ext[axis] * BINS as f32) as usize).min(BINS - 1);
+    let mut groups: Vec<Vec<Item>> = vec![Vec::new(); BINS];
+    if items.len() <= 64 {
+        // small: evaluate every split position along the axis exactly
+        items.sort_by(|a, b| a.p[axis].total_cmp(&b.p[axis]));
+        let mut best = (f32::INFINITY, items.len() / 2);
+        for k in 1..items.len() {
+            let c = metric(&summarise(&items[..k], kind), c2)
+                + metric(&summarise(&items[k..], kind), c2);
+            if c < best.0 {
+                best = (c, k);
+            }
+        }
+        return best.1;
+    }
+    for it in items.iter() {
+        groups[bin_of(it.p)].push(*it);
+    }
+    let sums: Vec<Option<Summary>> = groups
+        .iter()
+        .map(|g| {
+            if g.is_empty() {
+                None
+            } else {
+                Some(summarise(g, kind))
+            }
+        })
+        .collect();
+    let merge = |a: Option<Summary>, b: &Option<Summary>| -> Option<Summary> {
+        match (a, b) {
+            (None, None) => None,
+            (Some(a), None) => Some(a),
+            (None, Some(b)) => Some(*b),
+            (Some(a), Some(b)) => {
+                let (ax, h) = if kind == TreeKind::Oriented {
+                    cone_union(a.axis, a.half, b.axis, b.half)
+                } else {
+                    (a.axis, std::f32::consts::PI)
+                };
+                Some(Summary {
+                    b: a.b.union(&b.b),
+                    axis: ax,
+                    half: h,
+                    intensity: a.intensity + b.intensity,
+                    rmin: a.rmin.min(b.rmin),
+                    rmax: a.rmax.max(b.rmax),
+                })
+            }
+        }
+    };
+    let mut left: Vec<Option<Summary>> = Vec::with_capacity(BINS);
+    let mut acc: Option<Summary> = None;
+    for sm in &sums {
+        acc = merge(acc, sm);
+        left.push(acc);
+    }
+    let mut right: Vec<Option<Summary>> = (0..BINS).map(|_| None).collect();
+    let mut acc: Option<Summary> = None;
+    for k in (0..BINS).rev() {
+        acc = merge(acc, &sums[k]);
+        right[k] = acc;
+    }
+    let mut best = (f32::INFINITY, 0usize);
+    for k in 1..BINS {
+        if let (Some(l), Some(r)) = (&left[k - 1], &right[k]) {
+            let c = metric(l, c2) + metric(r, c2);
+            if c < best.0 {
+                best = (c, k);
+            }
+        }
+    }
+    if best.1 == 0 {
+        return items.len() / 2;
+    }
+    let mut i = 0;
+    for g in groups.iter().take(best.1) {
+        for it in g {
+            items[i] = *it;
+            i += 1;
+        }
+    }
+    let split = i;
+    for g in groups.iter().skip(best.1) {
+        for it in g {
+            items[i] = *it;
+            i += 1;
+        }
+    }
+    split
+}
+
+/// Builds the trees over a set of virtual lights. `scene_diag` sets Walter's c.
+pub fn build_trees(
+    vls: &VirtualLights,
+    cache: &LightCache,
+    scene_diag: f32,
+    seed: u64,
+) -> LightTrees {
+    let t0 = std::time::Instant::now();
+    let mut by_kind: [Vec<Item>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+    let mut intensity = Vec::with_capacity(vls.len());
+    let mut normal = Vec::with_capacity(vls.len());
+    for j in 0..vls.len() {
+        let (kind, i, n) = classify(vls, cache, j);
+        intensity.push(i);
+        normal.push(encode_octahedral(n));
+        if !(luminance(i) > 0.0) || !i.is_finite() {
+            continue;
+        }
+        let l = &vls.lights[j];
+        let k = match kind {
+            TreeKind::Oriented => 0,
+            TreeKind::Omni => 1,
+            TreeKind::Directional => 2,
+        };
+        by_kind[k].push(Item {
+            light: j as u32,
+            p: l.position(),
+            n,
+            intensity: i,
+            radius: if l.kind == VlKind::Surface {
+                l.radius
+            } else {
+                0.0
+            },
+        });
+    }
+    let c2 = scene_diag * scene_diag;
+    let mut trees = Vec::new();
+    for (k, kind) in [TreeKind::Oriented, TreeKind::Omni, TreeKind::Directional]
+        .into_iter()
+        .enumerate()
+    {
+        let items = &mut by_kind[k];
+        if items.is_empty() {
+            continue;
+        }
+        // directional lights: the metric's distance term is meaningless; c² weighs angles
+        let c = if kind == TreeKind::Directional {
+            1.0
+        } else {
+            c2
+        };
+        let nodes = build(items, kind, c, seed ^ k as u64, 0);
+        trees.push(LightTree { kind, nodes });
+    }
+    LightTrees {
+        trees,
+        intensity,
+        normal,
+        build_seconds: t0.elapsed().as_secs_f64(),
+    }
+}
+
+impl LightTrees {
+    /// Checks the invariants: children partition their parent's lights, intensities add up,
+    /// bounds contain children, representatives lie in their subtree, each light appears
+    /// once. Returns a description of the first violation.
+    pub fn validate(&self, vls: &VirtualLights) -> Result<(), String> {
+        let mut seen = vec![false; vls.len()];
+        for t in &self.trees {
+            fn walk(
+                t: &LightTree,
+                i: usize,
+                seen: &mut [bool],
+                vls: &VirtualLights,
+                lt: &LightTrees,
+            ) -> Result<Vec<u32>, String> {
+                let n = &t.nodes[i];
+                if n.is_leaf() {
+                    let j = n.rep as usize;
+                    if j >= seen.len() {
+                        return Err(format!("leaf {i} names light {j} of {}", seen.len()));
+                    }
+                    if seen[j] {
+                        return Err(format!("light {j} appears twice"));
+                    }
+                    seen[j] = true;
+                    if !n.bounds().contains(vls.lights[j].position()) {
+                        return Err(format!("leaf {i} bounds miss its light"));
+                    }
+                    let d = (n.intensity() - lt.intensity[j]).abs().max_element();
+                    if d > 1e-5 * lt.intensity[j].max_element().max(1e-12) {
+                        return Err(format!("leaf {i} intensity differs from its light's"));
+                    }
+                    return Ok(vec![n.rep]);
+                }
+                let (a, b) = (i + 1, n.right as usize);
+                if b <= a || b >= t.nodes.len() {
+                    return Err(format!("node {i}: bad child index {b}"));
+                }
+                let mut la = walk(t, a, seen, vls, lt)?;
+                let lb = walk(t, b, seen, vls, lt)?;
+                let sum = t.nodes[a].intensity() + t.nodes[b].intensity();
+                if (sum - n.intensity()).abs().max_element()
+                    > 1e-3 * n.intensity().max_element().max(1e-12)
+                {
+                    return Err(format!(
+                        "node {i}: intensity is not the sum of its children"
+                    ));
+                }
+                for c in [a, b] {
+                    let cb = t.nodes[c].bounds();
+                    let pb = n.bounds();
+                    if !(pb.contains(cb.min) && pb.contains(cb.max)) {
+                        return Err(format!("node {i}: bounds do not contain child {c}"));
+                    }
+                }
+                la.extend(lb);
+                if t.kind == TreeKind::Oriented {
+                    // the cone must hold every normal below it (octahedral error ≈ 1e-4 rad)
+                    let ax = n.axis();
+                    let half = n.cos_half.clamp(-1.0, 1.0).acos();
+                    for &j in &la {
+                        let d = ax
+                            .dot(decode_octahedral(lt.normal[j as usize]))
+                            .clamp(-1.0, 1.0)
+                            .acos();
+                        if d > half + 1e-3 {
+                            return Err(format!("node {i}: cone misses the normal of light {j}"));
+                        }
+                    }
+                }
+                if !la.contains(&n.rep) {
+                    return Err(format!(
+                        "node {i}: representative {} is not below it",
+                        n.rep
+                    ));
+                }
+                Ok(la)
+            }
+            walk(t, 0, &mut seen, vls, self)?;
+        }
+        for (j, s) in seen.iter().enumerate() {
+            if !s && luminance(self.intensity[j]) > 0.0 && self.intensity[j].is_finite() {
+                return Err(format!("light {j} is in no tree"));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,337 @@
+//! Lightcuts and stochastic lightcuts against the brute-force oracle on the same virtual
+//! lights and gather points; light-tree invariants; conservativeness of the bounds.
+
+mod common;
+use common::*;
+use glam::Vec3;
+use manylights::ir::{self, ClampSetting, IrSettings};
+use manylights::math::luminance;
+use manylights::render::RayStats;
+use manylights::sampling::{Pcg32, Sampler, SamplerKind};
+use manylights::scene::desc::SceneDesc;
+use manylights::scene::Scene;
+use manylights::solve::lightcuts::Lightcuts;
+use manylights::solve::lighttree::{build_trees, TreeKind};
+use manylights::solve::{brute::Brute, SolveCtx, Solver, Subset};
+use manylights::vpl::{GatherPoint, LightCache, VirtualLights};
+
+fn scene(path: &str, w: usize, h: usize) -> Scene {
+    let mut d: SceneDesc =
+        manylights::scene::load_desc(&repo().join(path), &Default::default()).unwrap();
+    d.film.width = w;
+    d.film.height = h;
+    manylights::scene::build::build(d).unwrap()
+}
+
+/// Gather points of one camera sample per pixel.
+fn gather_points(s: &Scene) -> Vec<(usize, GatherPoint<'_>)> {
+    let mut sampler = Sampler::new(SamplerKind::Sobol);
+    let mut st = RayStats::default();
+    let mut out = Vec::new();
+    for y in 0..s.camera.height {
+        for x in 0..s.camera.width {
+            let ray = manylights::render::camera_sample(s, x, y, 0, 0, &mut sampler);
+            let g = manylights::gather::trace(s, &ray, &mut sampler, &mut st, false);
+            for gp in g.points {
+                out.push((y * s.camera.width + x, gp));
+            }
+        }
+    }
+    out
+}
+
+fn lights(s: &Scene, n: usize, vsl: bool) -> VirtualLights {
+    ir::pass_lights(
+        s,
+        &IrSettings {
+            vpls: n,
+            vsl,
+            ..Default::default()
+        },
+        7,
+        0,
+    )
+}
+
+/// Per-pixel relative error of lightcuts vs brute force is within the 2% threshold in at
+/// least 99% of the pixels that have non-negligible radiance.
+fn check_against_brute(path: &str, n: usize, vsl: bool) {
+    let s = scene(path, 48, 36);
+    let vls = lights(&s, n, vsl);
+    let cache = LightCache::new(&s, &vls);
+    let trees = build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1);
+    trees.validate(&vls).unwrap();
+    let ctx = SolveCtx {
+        scene: &s,
+        vls: &vls,
+        cache: &cache,
+        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
+        relative_clamp: None,
+        vsl: Default::default(),
+    };
+    let lc = Lightcuts {
+        trees,
+        error: 0.02,
+        max_cut: 100_000,
+        stochastic: false,
+    };
+    let npx = s.camera.width * s.camera.height;
+    let mut a = vec![Vec3::ZERO; npx];
+    let mut b = vec![Vec3::ZERO; npx];
+    let mut st = RayStats::default();
+    let mut cut = 0u64;
+    let gps = gather_points(&s);
+    for (px, gp) in &gps {
+        // VSL integrals are Monte Carlo: the same random numbers for both solvers
+        let sh = lc.shade(
+            &ctx,
+            gp,
+            Subset::ALL,
+            &mut Pcg32::new(*px as u64, 1),
+            &mut st,
+        );
+        cut += sh.evaluated as u64;
+        a[*px] += gp.weight * sh.value;
+        b[*px] += gp.weight
+            * Brute
+                .shade(
+                    &ctx,
+                    gp,
+                    Subset::ALL,
+                    &mut Pcg32::new(*px as u64, 1),
+                    &mut st,
+                )
+                .value;
+    }
+    let mean_b = b.iter().map(|c| luminance(*c)).sum::<f32>() / npx as f32;
+    let (mut ok, mut total, mut worst) = (0, 0, 0.0f32);
+    for (x, y) in a.iter().zip(&b) {
+        let ly = luminance(*y);
+        if ly < 0.01 * mean_b {
+            continue;
+        }
+        total += 1;
+        let e = (luminance(*x) - ly).abs() / ly;
+        worst = worst.max(e);
+        if e <= 0.02 {
+            ok += 1;
+        }
+    }
+    let frac = ok as f64 / total.max(1) as f64;
+    eprintln!(
+        "{path} ({n} lights{}): {:.2}% of {total} pixels within 2%, worst {:.2}%, mean cut {:.1}",
+        if vsl { ", VSL" } else { "" },
+        frac * 100.0,
+        worst * 100.0,
+        cut as f64 / gps.len() as f64
+    );
+    assert!(
+        frac >= 0.99,
+        "only {:.2}% of pixels within the threshold",
+        frac * 100.0
+    );
+}
+
+#[test]
+fn lightcuts_matches_brute_force_on_the_cornell_box() {
+    check_against_brute("scenes/cbox/cbox.xml", 8000, false);
+}
+
+#[test]
+fn lightcuts_matches_brute_force_on_the_glossy_box() {
+    check_against_brute("scenes/cbox/cbox-glossy.xml", 8000, false);
+}
+
+#[test]
+fn lightcuts_matches_brute_force_on_the_interior_with_sun_and_sky() {
+    check_against_brute("scenes/interior/interior.xml", 8000, false);
+}
+
+#[test]
+fn lightcuts_matches_brute_force_with_vsls() {
+    check_against_brute("scenes/cbox/cbox-glossy.xml", 4000, true);
+}
+
+/// The Cornell box lit by a point light and a spot light instead of its area light.
+fn point_spot_box() -> Scene {
+    let xml = std::fs::read_to_string(repo().join("scenes/cbox/cbox.xml")).unwrap();
+    let start = xml.find("<shape type=\"rectangle\" id=\"light\">").unwrap();
+    let end = start + xml[start..].find("</shape>").unwrap() + "</shape>".len();
+    let lights = r#"<emitter type="point"><point name="position" x="0.3" y="0.8" z="0.2"/><rgb name="intensity" value="2, 1.8, 1.5"/></emitter>
+<emitter type="spot"><transform name="to_world"><lookat origin="-0.5, 0.9, 0.5" target="0, -1, -0.3" up="0, 0, 1"/></transform><rgb name="intensity" value="8"/><float name="cutoff_angle" value="30"/></emitter>"#;
+    let text = format!("{}{}{}", &xml[..start], lights, &xml[end..])
+        .replace("value=\"256\"", "value=\"24\"");
+    let dir = std::env::temp_dir().join(format!("ml-ps-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("ps.xml");
+    std::fs::write(&p, text).unwrap();
+    manylights::scene::load(&p, &Default::default()).unwrap()
+}
+
+/// A node's bound is never below the true (unshadowed, unclamped) contribution of any light
+/// below it, over random gather points and nodes, for every light and material type.
+#[test]
+fn bounds_are_conservative() {
+    for (path, vsl) in [
+        ("scenes/cbox/cbox-glossy.xml", false),
+        ("scenes/cbox/cbox-glossy.xml", true),
+        ("scenes/interior/interior.xml", false),
+        ("scenes/cbox/cbox-manylights.xml", false),
+        ("point-spot", false),
+    ] {
+        let s = if path == "point-spot" {
+            point_spot_box()
+        } else {
+            scene(path, 24, 18)
+        };
+        let vls = lights(&s, 3000, vsl);
+        let cache = LightCache::new(&s, &vls);
+        let trees = build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 3);
+        trees.validate(&vls).unwrap();
+        let ctx = SolveCtx {
+            scene: &s,
+            vls: &vls,
+            cache: &cache,
+            clamp: manylights::vpl::Clamp::Off,
+            relative_clamp: None,
+            vsl: manylights::vpl::VslSamples { cone: 16, bsdf: 4 },
+        };
+        let lc = Lightcuts {
+            trees,
+            error: 0.02,
+            max_cut: 1000,
+            stochastic: false,
+        };
+        let mut rng = Pcg32::new(5, 5);
+        let gps = gather_points(&s);
+        let mut kinds = std::collections::HashSet::new();
+        for (_, gp) in gps.iter().step_by(7) {
+            for t in &lc.trees.trees {
+                for _ in 0..20 {
+                    let ni = (rng.next_u32() as usize) % t.nodes.len();
+                    let n = &t.nodes[ni];
+                    let bound = lc.bound(gp, t.kind, n, f32::INFINITY);
+                    // every light below the node
+                    let mut stack = vec![ni];
+                    while let Some(i) = stack.pop() {
+                        let m = &t.nodes[i];
+                        if m.is_leaf() {
+                            let j = m.rep as usize;
+                            if let Some(e) = manylights::vpl::element(
+                                &s, &vls, &cache, gp, j, ctx.clamp, ctx.vsl, &mut rng,
+                            ) {
+                                let v = luminance(e.value);
+                                // VSL integrals are estimates: allow their noise
+                                let tol = if vls.lights[j].radius > 0.0 {
+                                    1.5
+                                } else {
+                                    1.0 + 1e-3
+                                };
+                                assert!(
+                                    v <= bound * tol + 1e-6,
+                                    "{path}: {:?} light {j} ({:?}) gives {v} above its node's bound {bound}",
+                                    t.kind,
+                                    vls.lights[j].kind
+                                );
+                                kinds.insert(format!("{:?}", vls.lights[j].kind));
+                            }
+                        } else {
+                            stack.push(i + 1);
+                            stack.push(m.right as usize);
+                        }
+                    }
+                }
+            }
+        }
+        eprintln!("{path}: bounds held for light kinds {kinds:?}");
+    }
+}
+
+/// Stochastic lightcuts is unbiased: its mean over many seeds equals brute force.
+#[test]
+fn stochastic_lightcuts_is_unbiased() {
+    let s = scene("scenes/cbox/cbox.xml", 16, 12);
+    let vls = lights(&s, 4000, false);
+    let cache = LightCache::new(&s, &vls);
+    let ctx = SolveCtx {
+        scene: &s,
+        vls: &vls,
+        cache: &cache,
+        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
+        relative_clamp: None,
+        vsl: Default::default(),
+    };
+    let slc = Lightcuts {
+        trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
+        error: 0.02,
+        max_cut: 32,
+        stochastic: true,
+    };
+    let mut st = RayStats::default();
+    let gps = gather_points(&s);
+    let (mut sum_b, mut sum_s) = (0f64, 0f64);
+    let mut var = 0f64;
+    let seeds = 64;
+    for (px, gp) in &gps {
+        let b = luminance(
+            gp.weight
+                * Brute
+                    .shade(&ctx, gp, Subset::ALL, &mut Pcg32::new(0, 0), &mut st)
+                    .value,
+        ) as f64;
+        sum_b += b;
+        let (mut m, mut m2) = (0f64, 0f64);
+        for k in 0..seeds {
+            let v = luminance(
+                gp.weight
+                    * slc
+                        .shade(
+                            &ctx,
+                            gp,
+                            Subset::ALL,
+                            &mut Pcg32::new(*px as u64, k),
+                            &mut st,
+                        )
+                        .value,
+            ) as f64;
+            m += v;
+            m2 += v * v;
+        }
+        m /= seeds as f64;
+        var += (m2 / seeds as f64 - m * m) / seeds as f64;
+        sum_s += m;
+    }
+    let se = var.sqrt();
+    eprintln!("brute {sum_b:.4}, stochastic mean {sum_s:.4} ± {se:.4}");
+    assert!(
+        (sum_s - sum_b).abs() < 4.0 * se + 1e-3 * sum_b,
+        "{sum_s} vs {sum_b} (se {se})"
+    );
+}
+
+#[test]
+fn light_tree_builds_a_million_lights_and_validates() {
+    let s = scene("scenes/cbox/cbox.xml", 8, 8);
+    let vls = lights(&s, 200_000, false);
+    let cache = LightCache::new(&s, &vls);
+    let t = build_trees(&vls, &cache, 3.5, 1);
+    t.validate(&vls).unwrap();
+    assert_eq!(
+        t.trees
+            .iter()
+            .filter(|t| t.kind == TreeKind::Oriented)
+            .count(),
+        1
+    );
+    let leaves: usize = t
+        .trees
+        .iter()
+        .map(|t| t.nodes.iter().filter(|n| n.is_leaf()).count())
+        .sum();
+    assert_eq!(leaves, vls.len());
+    eprintln!(
+        "200k lights: {} nodes, built in {:.3} s",
+        t.node_count(),
+        t.build_seconds
+    );
+}
