@@ -18,7 +18,8 @@ use std::time::Instant;
 #[derive(clap::Args)]
 pub struct BenchArgs {
     /// Which benchmark: pt (path-tracing throughput vs Mitsuba 3), bvh (build, memory,
-    /// rays/s vs Embree), all.
+    /// rays/s vs Embree), ir (instant radiosity table), lightcuts (scaling table), equal-time
+    /// (anchor scenes), all.
     #[arg(default_value = "all")]
     pub which: String,
     /// Python with `mitsuba` (and `embreex`) for the side-by-side runs
@@ -489,11 +490,17 @@ pub fn run(args: BenchArgs) -> Result<()> {
     match args.which.as_str() {
         "pt" => bench_pt(&args, &root, &mut report)?,
         "bvh" => bench_bvh(&args, &mut report)?,
+        "ir" => crate::bench_many::bench_ir(&root, &args.out, args.quick, &mut report)?,
+        "lightcuts" => crate::bench_many::bench_lightcuts(&root, args.quick, &mut report)?,
+        "equal-time" => crate::bench_many::bench_equal_time(&root, args.quick, &mut report)?,
         "all" => {
             bench_bvh(&args, &mut report)?;
             bench_pt(&args, &root, &mut report)?;
+            crate::bench_many::bench_lightcuts(&root, args.quick, &mut report)?;
+            crate::bench_many::bench_equal_time(&root, args.quick, &mut report)?;
+            crate::bench_many::bench_ir(&root, &args.out, args.quick, &mut report)?;
         }
-        other => bail!("unknown benchmark '{other}' (pt, bvh, all)"),
+        other => bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, all)"),
     }
     let path = args.out.join(format!("bench-{}.md", args.which));
     manylights::image::atomic_write(&path, |p| {

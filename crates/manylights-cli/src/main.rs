@@ -1,6 +1,7 @@
 //! `manylights`: render scenes, compare images, inspect scenes, run benchmarks.
 
 mod bench;
+mod bench_many;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};

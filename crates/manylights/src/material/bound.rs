@@ -48,17 +48,8 @@ fn d_bound(mf: &Microfacet, theta: f32) -> f32 {
 /// cosine `cos_half`) — on the upper hemisphere only unless `both`.
 #[inline]
 pub fn max_cos(a: Vec3, cos_half: f32, both: bool) -> f32 {
-    let theta = a.z.clamp(-1.0, 1.0).acos();
-    let theta = if both { theta.min(PI - theta) } else { theta };
-    let half = cos_half.clamp(-1.0, 1.0).acos();
-    let m = theta - half;
-    if m <= 0.0 {
-        1.0
-    } else if m >= std::f32::consts::FRAC_PI_2 {
-        0.0
-    } else {
-        m.cos()
-    }
+    let c = if both { a.z.abs() } else { a.z };
+    cos_sub_clamped(c.clamp(-1.0, 1.0), cos_half.clamp(-1.0, 1.0))
 }
 
 /// Upper bound of cos(angle between `z` and v) over the points v of a box (given by its
@@ -66,33 +57,41 @@ pub fn max_cos(a: Vec3, cos_half: f32, both: bool) -> f32 {
 /// bound: the box's extent in a frame with `z` as its axis bounds z/|v| by
 /// z_max / √(min x² + min y² + z_max²).
 pub fn max_cos_box(z: Vec3, bmin: Vec3, bmax: Vec3) -> f32 {
-    let f = crate::math::Frame::from_normal(z);
-    let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
-    for i in 0..8 {
-        let c = Vec3::new(
-            if i & 1 == 0 { bmin.x } else { bmax.x },
-            if i & 2 == 0 { bmin.y } else { bmax.y },
-            if i & 4 == 0 { bmin.z } else { bmax.z },
-        );
-        let l = f.to_local(c);
-        lo = lo.min(l);
-        hi = hi.max(l);
-    }
+    max_cos_box_in(&crate::math::Frame::from_normal(z), bmin, bmax)
+}
+
+/// [`max_cos_box`] in a given frame (its `n` is the axis).
+#[inline]
+pub fn max_cos_box_in(f: &crate::math::Frame, bmin: Vec3, bmax: Vec3) -> f32 {
+    // the box's extent in the frame: its centre transformed, its half size through |rows|
+    let c = 0.5 * (bmin + bmax);
+    let e = 0.5 * (bmax - bmin);
+    let lc = f.to_local(c);
+    let he = Vec3::new(f.s.abs().dot(e), f.t.abs().dot(e), f.n.abs().dot(e));
+    let (lo, hi) = (lc - he, lc + he);
     if hi.z <= 0.0 {
         return 0.0;
     }
-    let m2 = |a: f32, b: f32| {
-        if a <= 0.0 && b >= 0.0 {
-            0.0
-        } else {
-            (a * a).min(b * b)
-        }
-    };
+    let m2 = |a: f32, b: f32| if a <= 0.0 && b >= 0.0 { 0.0 } else { (a * a).min(b * b) };
     let d2 = m2(lo.x, hi.x) + m2(lo.y, hi.y);
     if d2 == 0.0 {
         return 1.0;
     }
     (hi.z / (d2 + hi.z * hi.z).sqrt()).min(1.0)
+}
+
+/// cos(max(0, a − b)) for angles given by their cosines, clamped at 0 beyond π/2 — the
+/// largest cosine between a direction at angle a from an axis and any direction within b of
+/// it — without inverse trigonometry.
+#[inline]
+pub fn cos_sub_clamped(cos_a: f32, cos_b: f32) -> f32 {
+    if cos_a >= cos_b {
+        return 1.0;
+    }
+    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
+    let sin_b = (1.0 - cos_b * cos_b).max(0.0).sqrt();
+    // a > b here; a − b ≥ π/2 exactly when the cosine of the difference is ≤ 0
+    (cos_a * cos_b + sin_a * sin_b).max(0.0)
 }
 
 /// Smallest angle between direction `r` and the cone.
@@ -196,18 +195,29 @@ impl SurfaceBsdf<'_> {
         a: Vec3,
         cos_half: f32,
     ) -> Rgb {
+        if let Bsdf::Diffuse { reflectance } = self.bsdf {
+            // the common case, without leaving world space: ρ/π × the box's cosine bound
+            let mut frame = self.frame;
+            if wo.dot(frame.n) <= 0.0 {
+                if !self.two_sided {
+                    return Rgb::ZERO;
+                }
+                frame.n = -frame.n;
+            }
+            return reflectance * (FRAC_1_PI * max_cos_box_in(&frame, bmin - p, bmax - p));
+        }
         let mut lo = self.frame.to_local(wo);
         let mut la = self.frame.to_local(a);
-        let mut n = self.frame.n;
+        let mut frame = self.frame;
         if self.two_sided && lo.z < 0.0 {
             lo.z = -lo.z;
             la.z = -la.z;
-            n = -n;
+            frame.n = -frame.n;
         }
         let cos_max = if self.bsdf.transmits() {
             1.0
         } else {
-            max_cos_box(n, bmin - p, bmax - p)
+            max_cos_box_in(&frame, bmin - p, bmax - p)
         };
         self.bsdf.bound_over_cone_cos(lo, la, cos_half, cos_max)
     }

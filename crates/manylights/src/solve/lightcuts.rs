@@ -18,7 +18,7 @@
 
 use super::lighttree::{LightTrees, LtNode, TreeKind};
 use super::{Shade, SolveCtx, Solver, Subset};
-use crate::material::bound::max_cos_box;
+use crate::material::bound::{cos_sub_clamped, max_cos_box};
 use crate::math::{luminance, Rgb};
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
@@ -143,14 +143,7 @@ impl Lightcuts {
             // anywhere in the box — the box bound of the angle to the axis, less the cone
             let w = n.axis();
             let c = max_cos_box(w, gp.p - b.max, gp.p - b.min);
-            let ang = c.clamp(-1.0, 1.0).acos() - n.cos_half.clamp(-1.0, 1.0).acos();
-            g *= if ang <= 0.0 {
-                1.0
-            } else if ang >= std::f32::consts::FRAC_PI_2 {
-                0.0
-            } else {
-                ang.cos()
-            };
+            g *= cos_sub_clamped(c, n.cos_half.clamp(-1.0, 1.0));
         }
         let mut v = lm * g;
         // clamped elements are at most I·f·b (the value with G replaced by the bound b):

@@ -1,0 +1,344 @@
+//! Many-light benchmarks: instant radiosity (issue 4), lightcuts scaling (issue 5), and
+//! equal-time comparisons against the path tracers on the anchor scenes.
+
+use anyhow::Result;
+use glam::Vec3;
+use manylights::image::{compare, Image};
+use manylights::ir::{self, ClampSetting, IrSettings, SolverChoice};
+use manylights::math::Rgb;
+use manylights::render::{RayStats, RenderSettings};
+use manylights::sampling::{Pcg32, Sampler, SamplerKind};
+use manylights::scene::{self, Scene};
+use manylights::solve::lightcuts::Lightcuts;
+use manylights::solve::lighttree::build_trees;
+use manylights::solve::{brute::Brute, SolveCtx, Solver, Subset};
+use manylights::vpl::{GatherPoint, LightCache};
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+pub fn load_at(root: &Path, rel: &str, w: usize, h: usize) -> Result<Scene> {
+    let mut d = scene::load_desc(&root.join(rel), &Default::default())?;
+    d.film.width = w;
+    d.film.height = h;
+    Ok(scene::build::build(d)?)
+}
+
+fn render_ir(s: &Scene, irs: &IrSettings, spp: u32, seed: u64) -> Result<(manylights::render::RenderResult, ir::IrReport)> {
+    let rs = RenderSettings {
+        spp,
+        seed,
+        ..Default::default()
+    };
+    Ok(ir::render(s, irs, &rs, &|_, _| {}, &AtomicBool::new(false))?)
+}
+
+/// The reference image for a scene at a size: a bundled one when it matches, else a path
+/// traced one cached under `out`.
+fn reference(root: &Path, out: &Path, rel: &str, s: &Scene, spp: u32) -> Result<Image> {
+    let (w, h) = (s.camera.width, s.camera.height);
+    let bundled = root.join(rel.replace(".xml", ".exr").replace("cbox/", "cbox/ref/"));
+    if let Ok(img) = Image::read(&bundled, false) {
+        if img.width == w && img.height == h {
+            return Ok(img);
+        }
+        if img.width % w == 0 && img.width / w == img.height / h {
+            return Ok(img.downsample(img.width / w));
+        }
+    }
+    let name = rel.replace('/', "_").replace(".xml", "");
+    let cached = out.join(format!("ref-{name}-{w}x{h}-{spp}spp.exr"));
+    if let Ok(img) = Image::read(&cached, false) {
+        return Ok(img);
+    }
+    eprintln!("rendering a {spp}-spp reference of {rel} at {w}x{h} (cached in {})", cached.display());
+    let pt = manylights::reference::PathTracer::from_scene(s);
+    let r = manylights::render::render(
+        s,
+        &pt,
+        &RenderSettings {
+            spp,
+            seed: 12345,
+            ..Default::default()
+        },
+        &|_, _| {},
+        &AtomicBool::new(false),
+    )?;
+    r.image.write_exr(&cached, &[("reference".into(), format!("path tracer, {spp} spp"))], &[])?;
+    Ok(r.image)
+}
+
+pub fn bench_ir(root: &Path, out: &Path, quick: bool, report: &mut String) -> Result<()> {
+    let counts: Vec<usize> = if quick { vec![1000, 4000] } else { vec![1000, 10_000, 100_000] };
+    let scenes = [
+        ("scenes/cbox/cbox.xml", 128usize, 128usize),
+        ("scenes/cbox/cbox-glossy.xml", 128, 128),
+        ("scenes/interior/interior.xml", 160, 120),
+    ];
+    let mut s = String::from(
+        "## Instant radiosity (issue 4)\n\nEach row: one set of virtual lights, 4 interleaved gather points per pixel, relMSE against the reference \
+         (Mitsuba 3's for the boxes, box-filtered to the size; our path tracer at 4096 spp for the interior). Brute force sums every light; \
+         rows marked lightcuts use it instead (brute force at 100k lights would take tens of minutes per row).\n\n\
+         | scene | lights | variant | solver | seconds | relMSE | image mean ÷ reference | clamped away |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for (rel, w, h) in scenes {
+        let sc = load_at(root, rel, w, h)?;
+        let reference = reference(root, out, rel, &sc, 4096)?;
+        for &n in &counts {
+            for (variant, comp, vsl) in [("clamped", false, false), ("clamped + compensation", true, false), ("VSL", false, true)] {
+                let solver = if n > 20_000 {
+                    SolverChoice::Lightcuts { error: 0.02, max_cut: 1000 }
+                } else {
+                    SolverChoice::Brute
+                };
+                let irs = IrSettings {
+                    solver,
+                    vpls: n,
+                    compensate: comp,
+                    vsl,
+                    ..Default::default()
+                };
+                let (r, rep) = render_ir(&sc, &irs, 4, 1)?;
+                let st = compare(&r.image, &reference)?;
+                let lum = |m: [f64; 3]| 0.2126 * m[0] + 0.7152 * m[1] + 0.0722 * m[2];
+                s += &format!(
+                    "| {} | {} | {} | {} | {:.2} | {:.2e} | {:.4} | {:.2}% |\n",
+                    rel.rsplit('/').next().unwrap_or(rel),
+                    n,
+                    variant,
+                    if solver == SolverChoice::Brute { "brute" } else { "lightcuts" },
+                    r.seconds,
+                    st.rel_mse,
+                    lum(st.mean_ratio),
+                    rep.clamped_fraction * 100.0
+                );
+                eprint!(".");
+            }
+        }
+    }
+    eprintln!();
+    print!("{s}");
+    report.push_str(&s);
+    Ok(())
+}
+
+/// One camera sample per pixel: gather points with their pixel.
+fn gather_points(s: &Scene) -> Vec<(usize, GatherPoint<'_>)> {
+    let mut sampler = Sampler::new(SamplerKind::Sobol);
+    let mut st = RayStats::default();
+    let mut out = Vec::new();
+    for y in 0..s.camera.height {
+        for x in 0..s.camera.width {
+            let ray = manylights::render::camera_sample(s, x, y, 0, 0, &mut sampler);
+            for gp in manylights::gather::trace(s, &ray, &mut sampler, &mut st, false).points {
+                out.push((y * s.camera.width + x, gp));
+            }
+        }
+    }
+    out
+}
+
+/// Sums `solver` over gather points (in parallel); returns per-pixel values, seconds, mean
+/// and max of `evaluated`.
+fn solve_all(ctx: &SolveCtx, solver: &dyn Solver, gps: &[(usize, GatherPoint)], npx: usize) -> (Vec<Rgb>, f64, f64, u32) {
+    use rayon::prelude::*;
+    let t = Instant::now();
+    let res: Vec<(usize, Rgb, u32)> = gps
+        .par_iter()
+        .map(|(px, gp)| {
+            let mut st = RayStats::default();
+            let sh = solver.shade(ctx, gp, Subset::ALL, &mut Pcg32::new(*px as u64, 3), &mut st);
+            (*px, gp.weight * sh.value, sh.evaluated)
+        })
+        .collect();
+    let secs = t.elapsed().as_secs_f64();
+    let mut img = vec![Rgb::ZERO; npx];
+    let (mut sum, mut mx) = (0u64, 0u32);
+    for (px, v, e) in res {
+        img[px] += v;
+        sum += e as u64;
+        mx = mx.max(e);
+    }
+    (img, secs, sum as f64 / gps.len().max(1) as f64, mx)
+}
+
+fn rel_mse(a: &[Rgb], b: &[Rgb], pick: &dyn Fn(usize) -> bool) -> f64 {
+    let (mut e, mut n) = (0f64, 0usize);
+    for i in 0..a.len() {
+        if !pick(i) {
+            continue;
+        }
+        for c in 0..3 {
+            let d = (a[i][c] - b[i][c]) as f64;
+            e += d * d / ((b[i][c] as f64).powi(2) + 0.01);
+        }
+        n += 3;
+    }
+    e / n.max(1) as f64
+}
+
+pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<()> {
+    let counts: Vec<usize> = if quick { vec![1000, 10_000] } else { vec![1000, 10_000, 100_000, 1_000_000] };
+    let scenes = [("scenes/cbox/cbox.xml", 128usize, 128usize), ("scenes/interior/interior.xml", 160, 120)];
+    let mut s = String::from(
+        "## Lightcuts scaling (issue 5)\n\nOne gather point per pixel, error target 2% (cluster bound share 1/4), max cut 1000, \
+         geometry clamp auto. Brute force runs on the same lights and gather points: on every pixel up to 10k lights, on 1 pixel in 64 \
+         (8×8 subsampling) above, its time scaled by 64. relMSE is lightcuts against brute force on the pixels brute force computed.\n\n\
+         | scene | lights | mean cut | cut % of lights | max cut | lightcuts s | brute s | speedup | relMSE vs brute | tree build s | tree MiB | node bytes |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let mut slc_rows = String::new();
+    for (rel, w, h) in scenes {
+        let sc = load_at(root, rel, w, h)?;
+        let gps = gather_points(&sc);
+        let npx = w * h;
+        for &n in &counts {
+            let vls = ir::pass_lights(
+                &sc,
+                &IrSettings {
+                    vpls: n,
+                    ..Default::default()
+                },
+                1,
+                0,
+            );
+            let cache = LightCache::new(&sc, &vls);
+            let trees = build_trees(&vls, &cache, sc.geometry.bounds.diagonal().length(), 1);
+            let (build_s, tree_bytes) = (trees.build_seconds, trees.bytes());
+            let ctx = SolveCtx {
+                scene: &sc,
+                vls: &vls,
+                cache: &cache,
+                clamp: ir::make_clamp(ClampSetting::Auto, &sc, &vls),
+                relative_clamp: None,
+                vsl: Default::default(),
+            };
+            let lc = Lightcuts {
+                trees,
+                error: 0.02,
+                max_cut: 1000,
+                stochastic: false,
+            };
+            let (img_lc, t_lc, mean_cut, max_cut) = solve_all(&ctx, &lc, &gps, npx);
+            let sub = n > 10_000;
+            let pick = |px: usize| !sub || ((px % w) % 8 == 0 && (px / w) % 8 == 0);
+            let sub_gps: Vec<(usize, GatherPoint)> = gps.iter().filter(|(p, _)| pick(*p)).cloned().collect();
+            let (img_b, t_b, _, _) = solve_all(&ctx, &Brute, &sub_gps, npx);
+            let scale = gps.len() as f64 / sub_gps.len().max(1) as f64;
+            let t_brute = t_b * scale;
+            let e = rel_mse(&img_lc, &img_b, &pick);
+            s += &format!(
+                "| {} | {} | {:.1} | {:.3}% | {} | {:.2} | {:.1}{} | {:.0}× | {:.2e} | {:.3} | {:.1} | 56 |\n",
+                rel.rsplit('/').next().unwrap_or(rel),
+                vls.len(),
+                mean_cut,
+                100.0 * mean_cut / vls.len() as f64,
+                max_cut,
+                t_lc,
+                t_brute,
+                if sub { " (scaled)" } else { "" },
+                t_brute / t_lc,
+                e,
+                build_s,
+                tree_bytes as f64 / (1u64 << 20) as f64
+            );
+            eprint!(".");
+            if n == 10_000 {
+                // stochastic lightcuts: unbiased, one light per cluster; its error falls as 1/time
+                let mut slc = lc;
+                slc.stochastic = true;
+                let (img_s, t_s, cut_s, _) = solve_all(&ctx, &slc, &gps, npx);
+                let e_s = rel_mse(&img_s, &img_b, &pick);
+                // time SLC needs for lightcuts' error, extrapolating variance ∝ 1/samples
+                let t_eq = t_s * (e_s / e.max(1e-12));
+                slc_rows += &format!(
+                    "| {} | {} | {:.1} | {:.2} | {:.2e} | {:.2} | {:.2e} | {:.2} | {:.2} |\n",
+                    rel.rsplit('/').next().unwrap_or(rel),
+                    vls.len(),
+                    cut_s,
+                    t_s,
+                    e_s,
+                    t_lc,
+                    e,
+                    t_eq,
+                    t_eq / t_lc
+                );
+            }
+        }
+    }
+    eprintln!();
+    s += "\nStochastic vs deterministic lightcuts on the same lights (10k) and gather points, errors against brute force. \
+          'SLC time at LC's error' extrapolates SLC's variance as 1/samples.\n\n\
+          | scene | lights | SLC mean cut | SLC s | SLC relMSE | LC s | LC relMSE | SLC time at LC's error | ratio |\n|---|---|---|---|---|---|---|---|---|\n";
+    s += &slc_rows;
+    s += "\nMultidimensional lightcuts (gather trees per pixel): not implemented yet — no figure.\n";
+    print!("{s}");
+    report.push_str(&s);
+    Ok(())
+}
+
+/// Equal-time comparison on the anchor scenes: our path tracer, IR with lightcuts, against
+/// the anchors' own recorded figures (and Mitsuba run live when `mitsuba_rows` has them).
+pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result<()> {
+    let mut s = String::from(
+        "## Equal time on the anchor scenes (issues 4, 5)\n\n256x256, relMSE against the bundled Mitsuba 3 references (their own noise: \
+         cbox 3.3e-5, many-light box 5.9e-5). Anchor figures as recorded in scenes/cbox/PROVENANCE.md (same kind of machine); ours measured now.\n\n\
+         | scene | renderer | settings | seconds | relMSE | anchor at its time | ratio (anchor ÷ ours) |\n|---|---|---|---|---|---|---|\n",
+    );
+    let cases: Vec<(&str, f64, f64, &str)> = vec![
+        ("scenes/cbox/cbox.xml", 5.6, 1.1e-3, "Mitsuba 3 path, 256 spp"),
+        ("scenes/cbox/cbox.xml", 19.5, 3.0e-4, "Mitsuba 3 path, 1024 spp"),
+        ("scenes/cbox/cbox-manylights.xml", 12.3, 3.3e-3, "Cycles light tree, 64 spp"),
+        ("scenes/cbox/cbox-manylights.xml", 33.0, 2.9e-3, "Mitsuba 3 path, 1024 spp"),
+    ];
+    for (rel, budget, anchor_err, anchor) in cases {
+        let budget = if quick { budget / 4.0 } else { budget };
+        let sc = load_at(root, rel, 256, 256)?;
+        let reference = Image::read(&root.join(rel.replace("cbox/", "cbox/ref/").replace(".xml", ".exr")), false)?;
+        // path tracer: spp scaled to the budget from a short calibration run
+        let pt = manylights::reference::PathTracer::from_scene(&sc);
+        let cal = manylights::render::render(&sc, &pt, &RenderSettings { spp: 8, ..Default::default() }, &|_, _| {}, &AtomicBool::new(false))?;
+        let spp = ((budget / cal.seconds * 8.0) as u32).max(1);
+        let r = manylights::render::render(&sc, &pt, &RenderSettings { spp, seed: 3, ..Default::default() }, &|_, _| {}, &AtomicBool::new(false))?;
+        let e = compare(&r.image, &reference)?.rel_mse;
+        s += &format!(
+            "| {} | manylights path | {} spp | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
+            rel.rsplit('/').next().unwrap_or(rel),
+            spp,
+            r.seconds,
+            e,
+            anchor,
+            anchor_err,
+            budget,
+            anchor_err / e
+        );
+        // IR + lightcuts: passes of 10k lights at 2 gather points per pixel until the budget
+        let irs = IrSettings {
+            solver: SolverChoice::Lightcuts { error: 0.08, max_cut: 1000 },
+            vpls: 10_000,
+            passes: 1,
+            ..Default::default()
+        };
+        let (cal, _) = render_ir(&sc, &irs, 2, 1)?;
+        let passes = ((budget / cal.seconds) as u32).max(1);
+        let (r, _) = render_ir(&sc, &IrSettings { passes, ..irs.clone() }, 2, 2)?;
+        let e = compare(&r.image, &reference)?.rel_mse;
+        s += &format!(
+            "| {} | manylights lightcuts | 10k lights × {} passes, 2 gather/pixel, error 8% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
+            rel.rsplit('/').next().unwrap_or(rel),
+            passes,
+            r.seconds,
+            e,
+            anchor,
+            anchor_err,
+            budget,
+            anchor_err / e
+        );
+        eprint!(".");
+    }
+    eprintln!();
+    let _ = Vec3::ZERO;
+    print!("{s}");
+    report.push_str(&s);
+    Ok(())
+}
