@@ -24,13 +24,24 @@ pub fn load_at(root: &Path, rel: &str, w: usize, h: usize) -> Result<Scene> {
     Ok(scene::build::build(d)?)
 }
 
-fn render_ir(s: &Scene, irs: &IrSettings, spp: u32, seed: u64) -> Result<(manylights::render::RenderResult, ir::IrReport)> {
+fn render_ir(
+    s: &Scene,
+    irs: &IrSettings,
+    spp: u32,
+    seed: u64,
+) -> Result<(manylights::render::RenderResult, ir::IrReport)> {
     let rs = RenderSettings {
         spp,
         seed,
         ..Default::default()
     };
-    Ok(ir::render(s, irs, &rs, &|_, _| {}, &AtomicBool::new(false))?)
+    Ok(ir::render(
+        s,
+        irs,
+        &rs,
+        &|_, _| {},
+        &AtomicBool::new(false),
+    )?)
 }
 
 /// The reference image for a scene at a size: a bundled one when it matches, else a path
@@ -51,7 +62,10 @@ fn reference(root: &Path, out: &Path, rel: &str, s: &Scene, spp: u32) -> Result<
     if let Ok(img) = Image::read(&cached, false) {
         return Ok(img);
     }
-    eprintln!("rendering a {spp}-spp reference of {rel} at {w}x{h} (cached in {})", cached.display());
+    eprintln!(
+        "rendering a {spp}-spp reference of {rel} at {w}x{h} (cached in {})",
+        cached.display()
+    );
     let pt = manylights::reference::PathTracer::from_scene(s);
     let r = manylights::render::render(
         s,
@@ -64,12 +78,20 @@ fn reference(root: &Path, out: &Path, rel: &str, s: &Scene, spp: u32) -> Result<
         &|_, _| {},
         &AtomicBool::new(false),
     )?;
-    r.image.write_exr(&cached, &[("reference".into(), format!("path tracer, {spp} spp"))], &[])?;
+    r.image.write_exr(
+        &cached,
+        &[("reference".into(), format!("path tracer, {spp} spp"))],
+        &[],
+    )?;
     Ok(r.image)
 }
 
 pub fn bench_ir(root: &Path, out: &Path, quick: bool, report: &mut String) -> Result<()> {
-    let counts: Vec<usize> = if quick { vec![1000, 4000] } else { vec![1000, 10_000, 100_000] };
+    let counts: Vec<usize> = if quick {
+        vec![1000, 4000]
+    } else {
+        vec![1000, 10_000, 100_000]
+    };
     let scenes = [
         ("scenes/cbox/cbox.xml", 128usize, 128usize),
         ("scenes/cbox/cbox-glossy.xml", 128, 128),
@@ -85,9 +107,16 @@ pub fn bench_ir(root: &Path, out: &Path, quick: bool, report: &mut String) -> Re
         let sc = load_at(root, rel, w, h)?;
         let reference = reference(root, out, rel, &sc, 4096)?;
         for &n in &counts {
-            for (variant, comp, vsl) in [("clamped", false, false), ("clamped + compensation", true, false), ("VSL", false, true)] {
+            for (variant, comp, vsl) in [
+                ("clamped", false, false),
+                ("clamped + compensation", true, false),
+                ("VSL", false, true),
+            ] {
                 let solver = if n > 20_000 {
-                    SolverChoice::Lightcuts { error: 0.02, max_cut: 1000 }
+                    SolverChoice::Lightcuts {
+                        error: 0.02,
+                        max_cut: 1000,
+                    }
                 } else {
                     SolverChoice::Brute
                 };
@@ -106,7 +135,11 @@ pub fn bench_ir(root: &Path, out: &Path, quick: bool, report: &mut String) -> Re
                     rel.rsplit('/').next().unwrap_or(rel),
                     n,
                     variant,
-                    if solver == SolverChoice::Brute { "brute" } else { "lightcuts" },
+                    if solver == SolverChoice::Brute {
+                        "brute"
+                    } else {
+                        "lightcuts"
+                    },
                     r.seconds,
                     st.rel_mse,
                     lum(st.mean_ratio),
@@ -140,14 +173,25 @@ fn gather_points(s: &Scene) -> Vec<(usize, GatherPoint<'_>)> {
 
 /// Sums `solver` over gather points (in parallel); returns per-pixel values, seconds, mean
 /// and max of `evaluated`.
-fn solve_all(ctx: &SolveCtx, solver: &dyn Solver, gps: &[(usize, GatherPoint)], npx: usize) -> (Vec<Rgb>, f64, f64, u32) {
+fn solve_all(
+    ctx: &SolveCtx,
+    solver: &dyn Solver,
+    gps: &[(usize, GatherPoint)],
+    npx: usize,
+) -> (Vec<Rgb>, f64, f64, u32) {
     use rayon::prelude::*;
     let t = Instant::now();
     let res: Vec<(usize, Rgb, u32)> = gps
         .par_iter()
         .map(|(px, gp)| {
             let mut st = RayStats::default();
-            let sh = solver.shade(ctx, gp, Subset::ALL, &mut Pcg32::new(*px as u64, 3), &mut st);
+            let sh = solver.shade(
+                ctx,
+                gp,
+                Subset::ALL,
+                &mut Pcg32::new(*px as u64, 3),
+                &mut st,
+            );
             (*px, gp.weight * sh.value, sh.evaluated)
         })
         .collect();
@@ -178,8 +222,15 @@ fn rel_mse(a: &[Rgb], b: &[Rgb], pick: &dyn Fn(usize) -> bool) -> f64 {
 }
 
 pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<()> {
-    let counts: Vec<usize> = if quick { vec![1000, 10_000] } else { vec![1000, 10_000, 100_000, 1_000_000] };
-    let scenes = [("scenes/cbox/cbox.xml", 128usize, 128usize), ("scenes/interior/interior.xml", 160, 120)];
+    let counts: Vec<usize> = if quick {
+        vec![1000, 10_000]
+    } else {
+        vec![1000, 10_000, 100_000, 1_000_000]
+    };
+    let scenes = [
+        ("scenes/cbox/cbox.xml", 128usize, 128usize),
+        ("scenes/interior/interior.xml", 160, 120),
+    ];
     let mut s = String::from(
         "## Lightcuts scaling (issue 5)\n\nOne gather point per pixel, error target 2% (cluster bound share 1/4), max cut 1000, \
          geometry clamp auto. Brute force runs on the same lights and gather points: on every pixel up to 10k lights, on 1 pixel in 64 \
@@ -221,8 +272,10 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
             };
             let (img_lc, t_lc, mean_cut, max_cut) = solve_all(&ctx, &lc, &gps, npx);
             let sub = n > 10_000;
-            let pick = |px: usize| !sub || ((px % w) % 8 == 0 && (px / w) % 8 == 0);
-            let sub_gps: Vec<(usize, GatherPoint)> = gps.iter().filter(|(p, _)| pick(*p)).cloned().collect();
+            let pick =
+                |px: usize| !sub || ((px % w).is_multiple_of(8) && (px / w).is_multiple_of(8));
+            let sub_gps: Vec<(usize, GatherPoint)> =
+                gps.iter().filter(|(p, _)| pick(*p)).cloned().collect();
             let (img_b, t_b, _, _) = solve_all(&ctx, &Brute, &sub_gps, npx);
             let scale = gps.len() as f64 / sub_gps.len().max(1) as f64;
             let t_brute = t_b * scale;
@@ -271,7 +324,8 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
           'SLC time at LC's error' extrapolates SLC's variance as 1/samples.\n\n\
           | scene | lights | SLC mean cut | SLC s | SLC relMSE | LC s | LC relMSE | SLC time at LC's error | ratio |\n|---|---|---|---|---|---|---|---|---|\n";
     s += &slc_rows;
-    s += "\nMultidimensional lightcuts (gather trees per pixel): not implemented yet — no figure.\n";
+    s +=
+        "\nMultidimensional lightcuts (gather trees per pixel): not implemented yet — no figure.\n";
     print!("{s}");
     report.push_str(&s);
     Ok(())
@@ -286,20 +340,62 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
          | scene | renderer | settings | seconds | relMSE | anchor at its time | ratio (anchor ÷ ours) |\n|---|---|---|---|---|---|---|\n",
     );
     let cases: Vec<(&str, f64, f64, &str)> = vec![
-        ("scenes/cbox/cbox.xml", 5.6, 1.1e-3, "Mitsuba 3 path, 256 spp"),
-        ("scenes/cbox/cbox.xml", 19.5, 3.0e-4, "Mitsuba 3 path, 1024 spp"),
-        ("scenes/cbox/cbox-manylights.xml", 12.3, 3.3e-3, "Cycles light tree, 64 spp"),
-        ("scenes/cbox/cbox-manylights.xml", 33.0, 2.9e-3, "Mitsuba 3 path, 1024 spp"),
+        (
+            "scenes/cbox/cbox.xml",
+            5.6,
+            1.1e-3,
+            "Mitsuba 3 path, 256 spp",
+        ),
+        (
+            "scenes/cbox/cbox.xml",
+            19.5,
+            3.0e-4,
+            "Mitsuba 3 path, 1024 spp",
+        ),
+        (
+            "scenes/cbox/cbox-manylights.xml",
+            12.3,
+            3.3e-3,
+            "Cycles light tree, 64 spp",
+        ),
+        (
+            "scenes/cbox/cbox-manylights.xml",
+            33.0,
+            2.9e-3,
+            "Mitsuba 3 path, 1024 spp",
+        ),
     ];
     for (rel, budget, anchor_err, anchor) in cases {
         let budget = if quick { budget / 4.0 } else { budget };
         let sc = load_at(root, rel, 256, 256)?;
-        let reference = Image::read(&root.join(rel.replace("cbox/", "cbox/ref/").replace(".xml", ".exr")), false)?;
+        let reference = Image::read(
+            &root.join(rel.replace("cbox/", "cbox/ref/").replace(".xml", ".exr")),
+            false,
+        )?;
         // path tracer: spp scaled to the budget from a short calibration run
         let pt = manylights::reference::PathTracer::from_scene(&sc);
-        let cal = manylights::render::render(&sc, &pt, &RenderSettings { spp: 8, ..Default::default() }, &|_, _| {}, &AtomicBool::new(false))?;
+        let cal = manylights::render::render(
+            &sc,
+            &pt,
+            &RenderSettings {
+                spp: 8,
+                ..Default::default()
+            },
+            &|_, _| {},
+            &AtomicBool::new(false),
+        )?;
         let spp = ((budget / cal.seconds * 8.0) as u32).max(1);
-        let r = manylights::render::render(&sc, &pt, &RenderSettings { spp, seed: 3, ..Default::default() }, &|_, _| {}, &AtomicBool::new(false))?;
+        let r = manylights::render::render(
+            &sc,
+            &pt,
+            &RenderSettings {
+                spp,
+                seed: 3,
+                ..Default::default()
+            },
+            &|_, _| {},
+            &AtomicBool::new(false),
+        )?;
         let e = compare(&r.image, &reference)?.rel_mse;
         s += &format!(
             "| {} | manylights path | {} spp | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
@@ -314,14 +410,25 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
         );
         // IR + lightcuts: passes of 10k lights at 2 gather points per pixel until the budget
         let irs = IrSettings {
-            solver: SolverChoice::Lightcuts { error: 0.08, max_cut: 1000 },
+            solver: SolverChoice::Lightcuts {
+                error: 0.08,
+                max_cut: 1000,
+            },
             vpls: 10_000,
             passes: 1,
             ..Default::default()
         };
         let (cal, _) = render_ir(&sc, &irs, 2, 1)?;
         let passes = ((budget / cal.seconds) as u32).max(1);
-        let (r, _) = render_ir(&sc, &IrSettings { passes, ..irs.clone() }, 2, 2)?;
+        let (r, _) = render_ir(
+            &sc,
+            &IrSettings {
+                passes,
+                ..irs.clone()
+            },
+            2,
+            2,
+        )?;
         let e = compare(&r.image, &reference)?.rel_mse;
         s += &format!(
             "| {} | manylights lightcuts | 10k lights × {} passes, 2 gather/pixel, error 8% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",

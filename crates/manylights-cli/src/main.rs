@@ -150,7 +150,7 @@ impl IrArgs {
                 let b: f32 = v
                     .parse()
                     .with_context(|| format!("--clamp expects auto, off or a number, got '{v}'"))?;
-                if !(b > 0.0) {
+                if b.is_nan() || b <= 0.0 {
                     bail!("--clamp must be positive");
                 }
                 ClampSetting::Value(b)

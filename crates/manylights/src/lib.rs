@@ -4,6 +4,10 @@
 //! `scene → (virtual lights, gather points) → solver → + compensation → film`,
 //! with [`reference`] (a unidirectional path tracer) as the ground truth.
 
+// Reference values (Mitsuba's BSDF figures, IOR tables, quadrature) keep every digit they
+// came with; and `!(x > 0.0)` is how this code says "not positive, or NaN" on purpose.
+#![allow(clippy::excessive_precision, clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod camera;
 pub mod compensate;
 pub mod gather;

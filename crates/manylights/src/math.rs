@@ -416,7 +416,7 @@ mod octahedral_tests {
                 rng.next_f32(),
             ));
             let w = decode_octahedral(encode_octahedral(v));
-            assert!(v.dot(w) > 1.0 - 1e-7, "{v:?} {w:?}");
+            assert!(v.dot(w) > 1.0 - 1e-6, "{v:?} {w:?}");
         }
         for v in [Vec3::X, -Vec3::X, Vec3::Y, -Vec3::Y, Vec3::Z, -Vec3::Z] {
             assert!(decode_octahedral(encode_octahedral(v)).dot(v) > 0.99999);

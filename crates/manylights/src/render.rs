@@ -107,6 +107,10 @@ pub struct PixelsResult {
     pub cancelled: bool,
 }
 
+/// What computes one pixel: (x, y, extra channels out, sampler, counters) → value.
+pub type PixelFn<'a> =
+    dyn Fn(usize, usize, &mut [f32], &mut Sampler, &mut RayStats) -> Rgb + Sync + 'a;
+
 /// The tile loop every integrator runs on: `pixel(x, y, aov_out, sampler, stats)` returns
 /// the pixel's value and may fill `n_aov` extra channels. Tiles run on a pool of
 /// `settings.threads` threads; progress is reported per tile; a raised `cancel` skips the
@@ -118,7 +122,7 @@ pub fn render_pixels(
     settings: &RenderSettings,
     progress: &(dyn Fn(u64, u64) + Sync),
     cancel: &AtomicBool,
-    pixel: &(dyn Fn(usize, usize, &mut [f32], &mut Sampler, &mut RayStats) -> Rgb + Sync),
+    pixel: &PixelFn,
 ) -> Result<PixelsResult, RenderError> {
     let (w, h) = (width, height);
     let ts = settings.tile_size.max(1);

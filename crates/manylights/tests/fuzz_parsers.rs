@@ -39,7 +39,7 @@ fn mutate(base: &[u8], edits: &[(usize, u8, u8)]) -> Vec<u8> {
     v
 }
 
-fn load_and_build(p: &PathBuf) {
+fn load_and_build(p: &std::path::Path) {
     if let Ok(mut d) = scene::load_desc(p, &LoadOptions::default()) {
         // keep any render the fuzzer produces tiny
         d.film.width = d.film.width.min(8);

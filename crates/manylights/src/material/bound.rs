@@ -72,7 +72,13 @@ pub fn max_cos_box_in(f: &crate::math::Frame, bmin: Vec3, bmax: Vec3) -> f32 {
     if hi.z <= 0.0 {
         return 0.0;
     }
-    let m2 = |a: f32, b: f32| if a <= 0.0 && b >= 0.0 { 0.0 } else { (a * a).min(b * b) };
+    let m2 = |a: f32, b: f32| {
+        if a <= 0.0 && b >= 0.0 {
+            0.0
+        } else {
+            (a * a).min(b * b)
+        }
+    };
     let d2 = m2(lo.x, hi.x) + m2(lo.y, hi.y);
     if d2 == 0.0 {
         return 1.0;

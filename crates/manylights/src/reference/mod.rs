@@ -76,7 +76,8 @@ impl Integrator for PathTracer {
         loop {
             stats.closest_rays += 1;
             let Some(si) = scene.intersect(&ray) else {
-                if !lights.infinite.is_empty() && !(depth == 0 && self.hide_emitters) {
+                let hidden = depth == 0 && self.hide_emitters;
+                if !lights.infinite.is_empty() && !hidden {
                     for &id in &lights.infinite {
                         let le = match lights.get(id) {
                             crate::light::Light::Envmap(e) => e.eval(ray.d),

@@ -103,19 +103,24 @@ impl Lightcuts {
         } else {
             (0.0, 0.0)
         };
-        let (c, r0) = b.bounding_sphere();
-        let r = r0 + rmax;
-        let to = c - gp.p;
-        let d = to.length();
-        let (axis, cos_half) = if d > r && d > 0.0 {
-            (to / d, (1.0 - (r / d) * (r / d)).max(0.0).sqrt())
-        } else {
-            (Vec3::Z, -1.0)
-        };
         let rv = Vec3::splat(rmax);
-        let m = gp
-            .bsdf
-            .bound_towards_box(gp.wo, gp.p, b.min - rv, b.max + rv, axis, cos_half);
+        let m = if matches!(gp.bsdf.bsdf, crate::material::Bsdf::Diffuse { .. }) {
+            // diffuse receivers need only the box (no cone towards it)
+            gp.bsdf
+                .bound_towards_box(gp.wo, gp.p, b.min - rv, b.max + rv, Vec3::Z, -1.0)
+        } else {
+            let (c, r0) = b.bounding_sphere();
+            let r = r0 + rmax;
+            let to = c - gp.p;
+            let d = to.length();
+            let (axis, cos_half) = if d > r && d > 0.0 {
+                (to / d, (1.0 - (r / d) * (r / d)).max(0.0).sqrt())
+            } else {
+                (Vec3::Z, -1.0)
+            };
+            gp.bsdf
+                .bound_towards_box(gp.wo, gp.p, b.min - rv, b.max + rv, axis, cos_half)
+        };
         let lm = luminance(i * m);
         if lm == 0.0 {
             return 0.0;

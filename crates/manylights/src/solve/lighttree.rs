@@ -6,7 +6,7 @@
 //!
 //! Built top-down in O(n log n): each node splits its lights along the widest axis at the
 //! cheapest of 16 bins by Walter's cluster metric I·(diag² + c²(1 − cos θ)²); subtrees are
-//! built in parallel. Nodes are 56 bytes ([`LtNode`]), stored depth first (the first child
+//! built in parallel. Nodes are 64 bytes ([`LtNode`], one cache line), stored depth first (the first child
 //! follows its parent).
 
 use crate::math::{decode_octahedral, encode_octahedral, luminance, Bounds3, Rgb};
@@ -21,15 +21,15 @@ pub enum TreeKind {
     Directional,
 }
 
-/// Light-tree node (56 bytes).
+/// Light-tree node (64 bytes: one cache line).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(C)]
 pub struct LtNode {
     /// Bounds of the lights' positions (directional: of their unit directions).
     pub bmin: [f32; 3],
     pub bmax: [f32; 3],
-    /// Octahedral axis of the cone of normals (oriented trees).
-    pub axis: u32,
+    /// Axis of the cone of normals (oriented trees), unit.
+    pub axis: [f32; 3],
     /// Cosine of the cone's half angle (−1: any direction).
     pub cos_half: f32,
     /// Total intensity of the subtree's lights (see [`light_intensity`]).
@@ -41,7 +41,7 @@ pub struct LtNode {
     /// Smallest and largest VSL radius below (two half floats; 0 for point lights).
     pub radii: u32,
 }
-const _: () = assert!(std::mem::size_of::<LtNode>() == 56);
+const _: () = assert!(std::mem::size_of::<LtNode>() == 64);
 
 impl LtNode {
     #[inline]
@@ -61,7 +61,7 @@ impl LtNode {
     }
     #[inline]
     pub fn axis(&self) -> Vec3 {
-        decode_octahedral(self.axis)
+        Vec3::from_array(self.axis)
     }
     pub fn radii(&self) -> (f32, f32) {
         (
@@ -235,7 +235,7 @@ fn make_node(s: &Summary, rep: u32, right: u32) -> LtNode {
     LtNode {
         bmin: s.b.min.to_array(),
         bmax: s.b.max.to_array(),
-        axis: encode_octahedral(s.axis),
+        axis: s.axis.normalize_or_zero().to_array(),
         cos_half: if s.half >= std::f32::consts::PI {
             -1.0
         } else {

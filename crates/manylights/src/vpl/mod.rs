@@ -301,6 +301,7 @@ fn shadow_to(gp: &GatherPoint, target: Vec3) -> Ray {
 
 /// Evaluates light `j` at `gp` (unshadowed). `rng` drives the VSL cone integral.
 #[inline]
+#[allow(clippy::too_many_arguments)] // the matrix element's inputs, each used
 pub fn element(
     scene: &Scene,
     vls: &VirtualLights,
