@@ -64,7 +64,8 @@ struct RenderArgs {
     #[arg(long, value_name = "WxH")]
     res: Option<String>,
     /// Integrator: path (reference path tracer), direct, ir (instant radiosity, brute-force
-    /// sum), lightcuts, slc (stochastic lightcuts) [default: the scene's].
+    /// sum), lightcuts, slc (stochastic lightcuts), mdlc (multidimensional lightcuts)
+    /// [default: the scene's].
     #[arg(long)]
     integrator: Option<String>,
     #[command(flatten)]
@@ -138,6 +139,10 @@ impl IrArgs {
                 max_cut: self.max_cut,
             },
             "slc" => SolverChoice::Stochastic {
+                error: self.error,
+                max_cut: self.max_cut,
+            },
+            "mdlc" => SolverChoice::Mdlc {
                 error: self.error,
                 max_cut: self.max_cut,
             },
@@ -217,7 +222,9 @@ pub fn make_integrator(name: &str, scene: &scene::Scene) -> Result<Box<dyn Integ
             Ok(Box::new(pt))
         }
         other => {
-            bail!("unknown integrator '{other}' (available: path, direct, ir, lightcuts, slc)")
+            bail!(
+                "unknown integrator '{other}' (available: path, direct, ir, lightcuts, slc, mdlc)"
+            )
         }
     }
 }
@@ -303,7 +310,10 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         .integrator
         .clone()
         .unwrap_or(scene.integrator.name.clone());
-    let many = matches!(integrator_name.as_str(), "ir" | "lightcuts" | "slc");
+    let many = matches!(
+        integrator_name.as_str(),
+        "ir" | "lightcuts" | "slc" | "mdlc"
+    );
     let ir_settings = if many {
         Some(args.ir.settings(&integrator_name)?)
     } else {

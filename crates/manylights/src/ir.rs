@@ -42,6 +42,8 @@ pub enum SolverChoice {
     Lightcuts { error: f32, max_cut: usize },
     /// Stochastic lightcuts (unbiased).
     Stochastic { error: f32, max_cut: usize },
+    /// Multidimensional lightcuts: a cut through gather tree × light tree per pixel.
+    Mdlc { error: f32, max_cut: usize },
 }
 
 #[derive(Clone, Debug)]
@@ -59,6 +61,10 @@ pub struct IrSettings {
     pub vsl_scale: f32,
     pub vsl_samples: VslSamples,
     pub interleave: bool,
+    /// Camera samples per pixel for what the camera sees emit directly (light sources,
+    /// through mirrors): cheap, and small bright emitters need many to be anti-aliased. The
+    /// shading uses `spp` of them; both averages are unbiased, so the sum is too.
+    pub emission_spp: u32,
     /// Longest particle path; further limited by the scene's `max_depth`.
     pub max_bounces: u32,
 }
@@ -78,6 +84,7 @@ impl Default for IrSettings {
             vsl_scale: 1.0,
             vsl_samples: VslSamples::default(),
             interleave: true,
+            emission_spp: 64,
             max_bounces: 64,
         }
     }
@@ -224,24 +231,27 @@ pub fn render(
         report.light_bytes = vls.bytes();
         let cache = LightCache::new(scene, &vls);
         let brute = Brute;
-        let cuts;
-        let solver: &dyn Solver = match s.solver {
-            SolverChoice::Brute => &brute,
+        let cuts = match s.solver {
+            SolverChoice::Brute => None,
             SolverChoice::Lightcuts { error, max_cut }
-            | SolverChoice::Stochastic { error, max_cut } => {
+            | SolverChoice::Stochastic { error, max_cut }
+            | SolverChoice::Mdlc { error, max_cut } => {
                 let diag = scene.geometry.bounds.diagonal().length();
                 let trees =
                     crate::solve::lighttree::build_trees(&vls, &cache, diag, rs.seed ^ pass as u64);
                 report.tree_seconds += trees.build_seconds;
                 report.tree_bytes = trees.bytes();
-                cuts = crate::solve::lightcuts::Lightcuts {
+                Some(crate::solve::lightcuts::Lightcuts {
                     trees,
                     error,
                     max_cut,
                     stochastic: matches!(s.solver, SolverChoice::Stochastic { .. }),
-                };
-                &cuts
+                })
             }
+        };
+        let solver: &dyn Solver = match &cuts {
+            None => &brute,
+            Some(c) => c,
         };
         let clamp = make_clamp(s.clamp, scene, &vls);
         report.clamp_bound = clamp.bound();
@@ -274,17 +284,71 @@ pub fn render(
         };
         // pass progress spread over the whole render
         let prog = |d: u64, t: u64| progress(pass as u64 * t + d, passes as u64 * t);
+        // the emission average over `emission_spp` camera samples, given the sum over the
+        // first `n` (those that were shaded too)
+        let emission_only = |sum: Rgb,
+                             n: u32,
+                             x: usize,
+                             y: usize,
+                             sampler: &mut crate::sampling::Sampler,
+                             st: &mut RayStats|
+         -> Rgb {
+            let total = s.emission_spp.max(n);
+            let mut acc = sum;
+            for k in n..total {
+                // sample indices past the ones passes use for shading
+                let index = passes * spp + pass * total + k;
+                let ray = camera_sample(scene, x, y, index, rs.seed, sampler);
+                st.camera_rays += 1;
+                acc +=
+                    gather::trace(scene, &ray, sampler, st, scene.integrator.hide_emitters).emitted;
+            }
+            acc / total as f32
+        };
+        let mdlc = match (&s.solver, &cuts) {
+            (SolverChoice::Mdlc { .. }, Some(c)) => Some(crate::solve::mdlc::Mdlc { lc: c }),
+            _ => None,
+        };
         let r = render_pixels(w, h, 2, rs, &prog, cancel, &|x, y, aov, sampler, st| {
+            if let Some(md) = &mdlc {
+                // all of the pixel's gather points at once
+                let mut rng = Pcg32::new(hash3(rs.seed, (y * w + x) as u64, pass as u64), 7);
+                let mut l = Rgb::ZERO;
+                let mut pts = Vec::new();
+                for k in 0..spp {
+                    let ray = camera_sample(scene, x, y, pass * spp + k, rs.seed, sampler);
+                    st.camera_rays += 1;
+                    let g = gather::trace(scene, &ray, sampler, st, scene.integrator.hide_emitters);
+                    l += g.emitted;
+                    for mut gp in g.points {
+                        if s.direct == DirectMode::Emitters {
+                            l +=
+                                gp.weight * direct_light(&ctx, &gp, s.direct_samples, &mut rng, st);
+                        }
+                        if s.compensate {
+                            l += gp.weight * comp.estimate(&ctx, &gp, Subset::ALL, &mut rng, st, 0);
+                        }
+                        gp.weight /= spp as f32;
+                        pts.push(gp);
+                    }
+                }
+                let (v, pairs) = md.shade_pixel(&ctx, &pts, &mut rng, st);
+                aov[0] = 0.0;
+                aov[1] = pairs as f32;
+                return emission_only(l, spp, x, y, sampler, st) + v;
+            }
             let mut acc = Rgb::ZERO;
             let mut clamped = 0f32;
             let mut cut = 0u32;
             let mut n_gp = 0u32;
+            let mut emitted_sum = Rgb::ZERO;
             let mut rng = Pcg32::new(hash3(rs.seed, (y * w + x) as u64, pass as u64), 7);
             for k in 0..spp {
                 let ray = camera_sample(scene, x, y, pass * spp + k, rs.seed, sampler);
                 st.camera_rays += 1;
                 let g = gather::trace(scene, &ray, sampler, st, scene.integrator.hide_emitters);
                 let mut l = g.emitted;
+                emitted_sum += g.emitted;
                 let subset = Subset {
                     k: k % n_sub,
                     n: n_sub,
@@ -312,7 +376,7 @@ pub fn render(
             } else {
                 0.0
             };
-            acc / spp as f32
+            (acc - emitted_sum) / spp as f32 + emission_only(emitted_sum, spp, x, y, sampler, st)
         })?;
         stats.add(&r.stats);
         cancelled |= r.cancelled;

@@ -69,8 +69,12 @@ impl Solver for Brute {
                     stats.shadow_rays += 1;
                     if !ctx.scene.occluded(&e.shadow) {
                         s.clamped_away += e.clamped_away;
-                        // spherical lights have no spikes to cut
-                        if ctx.relative_clamp.is_some() && ctx.vls.lights[j].radius == 0.0 {
+                        // only point VPLs have the glossy spikes the share clamp is for:
+                        // emitters are bounded by the geometry clamp, spheres have none
+                        if ctx.relative_clamp.is_some()
+                            && ctx.vls.lights[j].kind == crate::vpl::VlKind::Surface
+                            && ctx.vls.lights[j].radius == 0.0
+                        {
                             values.push(e.value);
                         } else {
                             s.value += e.value;

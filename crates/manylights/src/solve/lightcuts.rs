@@ -22,7 +22,7 @@ use crate::material::bound::{cos_sub_clamped, max_cos_box};
 use crate::math::{luminance, Rgb};
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
-use crate::vpl::{element, GatherPoint};
+use crate::vpl::{element_response, GatherPoint};
 use glam::Vec3;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -45,7 +45,8 @@ struct Entry {
     bound: f32,
     tree: u16,
     node: u32,
-    /// Representative's contribution (with visibility), and the cluster's estimate.
+    /// Representative's response (contribution per unit intensity, with visibility), and
+    /// the cluster's estimate (its intensity ⊙ that response).
     rep_value: Rgb,
     estimate: Rgb,
 }
@@ -166,9 +167,10 @@ impl Lightcuts {
         }
     }
 
-    /// Contribution of light `j` with visibility.
+    /// Response of light `j` per unit of its intensity, with visibility (the contribution is
+    /// intensity ⊙ response): (response, clamped-away response).
     #[inline]
-    fn eval(
+    pub fn eval(
         &self,
         ctx: &SolveCtx,
         gp: &GatherPoint,
@@ -176,7 +178,7 @@ impl Lightcuts {
         rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> (Rgb, Rgb) {
-        match element(
+        match element_response(
             ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
         ) {
             None => (Rgb::ZERO, Rgb::ZERO),
@@ -184,6 +186,10 @@ impl Lightcuts {
                 stats.shadow_rays += 1;
                 if ctx.scene.occluded(&e.shadow) {
                     (Rgb::ZERO, Rgb::ZERO)
+                } else if ctx.vls.lights[j].kind == crate::vpl::VlKind::Surface {
+                    // a surface light's colour is in its flux and lobe: divide its intensity out
+                    let r = ratio(Rgb::ONE, self.trees.intensity[j]);
+                    (e.value * r, e.clamped_away * r)
                 } else {
                     (e.value, e.clamped_away)
                 }
@@ -205,8 +211,8 @@ impl Lightcuts {
         for (ti, t) in self.trees.trees.iter().enumerate() {
             let root = &t.nodes[0];
             let (v, c) = self.eval(ctx, gp, root.rep as usize, rng, stats);
-            clamped += c;
-            let est = v * ratio(root.intensity(), self.trees.intensity[root.rep as usize]);
+            clamped += c * root.intensity();
+            let est = v * root.intensity();
             total += est;
             if root.is_leaf() {
                 exact += 1;
@@ -237,10 +243,10 @@ impl Lightcuts {
                     e.rep_value
                 } else {
                     let (v, cl) = self.eval(ctx, gp, c.rep as usize, rng, stats);
-                    clamped += cl;
+                    clamped += cl * self.trees.intensity[c.rep as usize];
                     v
                 };
-                let est = v * ratio(c.intensity(), self.trees.intensity[c.rep as usize]);
+                let est = v * c.intensity();
                 total += est;
                 if !c.is_leaf() {
                     heap.push(Entry {
@@ -337,9 +343,11 @@ impl Lightcuts {
                 }
             }
             if p > 0.0 {
-                let (v, c) = self.eval(ctx, gp, t.nodes[i].rep as usize, rng, stats);
-                total += v / p;
-                clamped += c / p;
+                let j = t.nodes[i].rep as usize;
+                let (v, c) = self.eval(ctx, gp, j, rng, stats);
+                let int = self.trees.intensity[j];
+                total += v * int / p;
+                clamped += c * int / p;
             }
         }
         Shade {

@@ -17,9 +17,9 @@ use super::{VirtualLight, VirtualLights};
 use crate::geometry::LightId;
 use crate::light::Light;
 use crate::material::TransportMode;
-use crate::math::{luminance, Rgb, PI};
+use crate::math::{Rgb, PI};
 use crate::sampling::halton::Halton;
-use crate::sampling::AliasTable;
+use crate::sampling::Distribution1D;
 use crate::scene::Scene;
 use glam::Vec2;
 #[cfg(test)]
@@ -81,10 +81,14 @@ pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
     let t0 = std::time::Instant::now();
     let lights = &scene.lights;
     let n = lights.len();
+    // emitters are chosen by their mean channel power, not luminance: a saturated blue
+    // emitter carries most of the scene's blue light but little luminance
     let powers: Vec<f32> = (0..n)
-        .map(|i| luminance(lights.power(LightId(i as u32))).max(0.0))
+        .map(|i| crate::math::mean(lights.power(LightId(i as u32))).max(0.0))
         .collect();
-    let table = AliasTable::new(&powers);
+    // inversion of the CDF, not an alias table: an alias table's bins and a base-2 Halton
+    // dimension correlate (every point lands at a bin's start and the alias is never taken)
+    let table = Distribution1D::new(&powers);
     let mut out = VirtualLights::default();
     out.stats.emitted_power = (0..n).map(|i| lights.power(LightId(i as u32))).sum();
     if n == 0 || powers.iter().all(|&p| p == 0.0) || s.target == 0 {
@@ -140,9 +144,14 @@ pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
 
 /// Point `i` of the emitter discretisation: a light chosen by power, a point on it, the
 /// virtual light standing for it (flux before dividing by the number of points).
-fn emitter_light(scene: &Scene, table: &AliasTable, h: &Halton, i: u64) -> Option<VirtualLight> {
+fn emitter_light(
+    scene: &Scene,
+    table: &Distribution1D,
+    h: &Halton,
+    i: u64,
+) -> Option<VirtualLight> {
     let lights = &scene.lights;
-    let (li, pmf, _) = table.sample(h.get(i, 0));
+    let (li, pmf, _) = table.sample_discrete(h.get(i, 0));
     if pmf <= 0.0 {
         return None;
     }
@@ -185,7 +194,7 @@ fn emitter_light(scene: &Scene, table: &AliasTable, h: &Halton, i: u64) -> Optio
 /// bounce (lobe, direction ×2, roulette).
 fn trace_path(
     scene: &Scene,
-    table: &AliasTable,
+    table: &Distribution1D,
     h: &Halton,
     i: u64,
     s: &GenerateSettings,
@@ -193,7 +202,7 @@ fn trace_path(
     per_bounce: &mut [usize],
 ) {
     let lights = &scene.lights;
-    let (li, pmf, _) = table.sample(h.get(i, 0));
+    let (li, pmf, _) = table.sample_discrete(h.get(i, 0));
     if pmf <= 0.0 {
         return;
     }

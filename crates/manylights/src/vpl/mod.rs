@@ -312,8 +312,47 @@ pub fn element(
     vsl: VslSamples,
     rng: &mut Pcg32,
 ) -> Option<Element> {
+    element_scaled(scene, vls, cache, gp, j, clamp, vsl, rng, false)
+}
+
+/// As [`element`], but for lights whose emission is their intensity times a colourless
+/// profile (emitters, points, spots, directional) with that intensity set to 1: the light's
+/// response, so that a cluster's estimate is its intensity times its representative's
+/// response — right even when the representative lacks a colour the cluster has.
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub fn element_response(
+    scene: &Scene,
+    vls: &VirtualLights,
+    cache: &LightCache,
+    gp: &GatherPoint,
+    j: usize,
+    clamp: Clamp,
+    vsl: VslSamples,
+    rng: &mut Pcg32,
+) -> Option<Element> {
+    element_scaled(scene, vls, cache, gp, j, clamp, vsl, rng, true)
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn element_scaled(
+    scene: &Scene,
+    vls: &VirtualLights,
+    cache: &LightCache,
+    gp: &GatherPoint,
+    j: usize,
+    clamp: Clamp,
+    vsl: VslSamples,
+    rng: &mut Pcg32,
+    unit: bool,
+) -> Option<Element> {
     let l = &vls.lights[j];
-    let power = l.power();
+    let power = if unit && l.kind != VlKind::Surface {
+        Rgb::ONE
+    } else {
+        l.power()
+    };
     if l.kind == VlKind::Directional {
         let dir = l.position();
         let wi = -dir;

@@ -1,0 +1,335 @@
+//! Multidimensional lightcuts (Walter et al. 2006): a pixel's many gather points (from
+//! anti-aliasing, depth of field, motion, glossy splitting) are clustered into a gather
+//! tree, and a cut is chosen through the product of the gather tree and the light tree:
+//! each (gather cluster, light cluster) pair is shaded by one pair of representatives,
+//! scaled by the gather cluster's weight and the light cluster's intensity. Pairs are
+//! refined — on the side with the larger bounds — until every pair's error bound is below
+//! the cluster share of `error` × the pixel total. Sixteen gather points then cost a small
+//! multiple of one, instead of sixteen times.
+//!
+//! Gather clusters hold diffuse gather points (their bound is ρ/π × a cosine bound); other
+//! gather points are shaded on their own by lightcuts.
+
+use super::lightcuts::{Lightcuts, CLUSTER_SHARE};
+use super::lighttree::{LtNode, TreeKind};
+use super::{SolveCtx, Solver, Subset};
+use crate::material::bound::{cos_sub_clamped, max_cos_box_in};
+use crate::material::Bsdf;
+use crate::math::{luminance, Bounds3, Frame, Rgb};
+use crate::render::RayStats;
+use crate::sampling::rng::hash3;
+use crate::sampling::Pcg32;
+use crate::vpl::GatherPoint;
+use glam::Vec3;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+/// A node of a pixel's gather tree.
+#[derive(Clone, Copy, Debug)]
+struct GNode {
+    b: Bounds3,
+    /// Cone of shading normals (axis, cosine of half angle).
+    axis: Vec3,
+    cos_half: f32,
+    /// Σ weights of its gather points, and the largest diffuse albedo among them.
+    weight: Rgb,
+    albedo_max: Rgb,
+    rep: u32,
+    /// Second child (the first follows); u32::MAX for a leaf.
+    right: u32,
+}
+
+fn albedo(gp: &GatherPoint) -> Rgb {
+    match gp.bsdf.bsdf {
+        Bsdf::Diffuse { reflectance } => reflectance,
+        _ => Rgb::ZERO,
+    }
+}
+
+/// Normal of a gather point facing the viewer (two-sided surfaces flip).
+fn facing_normal(gp: &GatherPoint) -> Vec3 {
+    let n = gp.shading_normal();
+    if n.dot(gp.wo) < 0.0 {
+        -n
+    } else {
+        n
+    }
+}
+
+fn build_gather(gps: &[GatherPoint], idx: &mut [u32], out: &mut Vec<GNode>, seed: u64) -> usize {
+    let me = out.len();
+    let mut b = Bounds3::EMPTY;
+    let mut weight = Rgb::ZERO;
+    let mut amax = Rgb::ZERO;
+    let mut axis = Vec3::ZERO;
+    for &i in idx.iter() {
+        let g = &gps[i as usize];
+        b.extend(g.p);
+        weight += g.weight;
+        amax = amax.max(albedo(g));
+        axis += facing_normal(g);
+    }
+    let axis = axis.normalize_or_zero();
+    let axis = if axis == Vec3::ZERO { Vec3::Z } else { axis };
+    let cos_half = idx
+        .iter()
+        .map(|&i| axis.dot(facing_normal(&gps[i as usize])))
+        .fold(1.0f32, f32::min)
+        .clamp(-1.0, 1.0);
+    out.push(GNode {
+        b,
+        axis,
+        cos_half: if cos_half < 1.0 {
+            (cos_half - 1e-4).max(-1.0)
+        } else {
+            cos_half
+        },
+        weight,
+        albedo_max: amax,
+        rep: idx[0],
+        right: u32::MAX,
+    });
+    if idx.len() == 1 {
+        return me;
+    }
+    let ext = b.diagonal();
+    let a = if ext.x >= ext.y && ext.x >= ext.z {
+        0
+    } else if ext.y >= ext.z {
+        1
+    } else {
+        2
+    };
+    idx.sort_by(|&p, &q| gps[p as usize].p[a].total_cmp(&gps[q as usize].p[a]));
+    let mid = idx.len() / 2;
+    let (l, r) = idx.split_at_mut(mid);
+    let li = build_gather(gps, l, out, seed);
+    let ri = build_gather(gps, r, out, seed);
+    // representative: in proportion to the children's weights
+    let (wl, wr) = (luminance(out[li].weight), luminance(out[ri].weight));
+    let u =
+        (hash3(seed, out[li].rep as u64, out[ri].rep as u64) >> 40) as f32 / (1u64 << 24) as f32;
+    out[me].rep = if wl + wr <= 0.0 || u * (wl + wr) < wl {
+        out[li].rep
+    } else {
+        out[ri].rep
+    };
+    out[me].right = ri as u32;
+    me
+}
+
+struct Pair {
+    bound: f32,
+    g: u32,
+    tree: u16,
+    l: u32,
+    /// L(rep gather, rep light) with visibility, and the pair's estimate.
+    value: Rgb,
+    estimate: Rgb,
+}
+
+impl PartialEq for Pair {
+    fn eq(&self, o: &Self) -> bool {
+        self.bound == o.bound
+    }
+}
+impl Eq for Pair {}
+impl PartialOrd for Pair {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Pair {
+    fn cmp(&self, o: &Self) -> Ordering {
+        self.bound.total_cmp(&o.bound)
+    }
+}
+
+/// Per-pixel shading with multidimensional lightcuts.
+pub struct Mdlc<'a> {
+    pub lc: &'a Lightcuts,
+}
+
+impl Mdlc<'_> {
+    /// Bound on Σ over the pair's gather points (weighted) and lights of the contributions.
+    fn bound(&self, ctx: &SolveCtx, g: &GNode, kind: TreeKind, l: &LtNode) -> f32 {
+        let i = l.intensity();
+        let lb = l.bounds();
+        if kind == TreeKind::Directional {
+            // incident directions −dir for dir in the node's box of unit vectors
+            let f = Frame::from_normal(g.axis);
+            let c = max_cos_box_in(&f, -lb.max, -lb.min);
+            let cos = cos_sub_clamped(c, g.cos_half);
+            return luminance(g.weight * g.albedo_max * i) * crate::math::FRAC_1_PI * cos;
+        }
+        // directions from the gather box to the light box: the Minkowski difference
+        let (rmin, rmax) = if kind == TreeKind::Omni {
+            l.radii()
+        } else {
+            (0.0, 0.0)
+        };
+        let rv = Vec3::splat(rmax);
+        let dmin = lb.min - rv - g.b.max;
+        let dmax = lb.max + rv - g.b.min;
+        let gap = (lb.min - g.b.max).max(g.b.min - lb.max).max(Vec3::ZERO);
+        let d2 = gap.length_squared();
+        let f = Frame::from_normal(g.axis);
+        let cos_r = cos_sub_clamped(max_cos_box_in(&f, dmin, dmax), g.cos_half);
+        if cos_r <= 0.0 {
+            return 0.0;
+        }
+        let mut geo = if rmax > 0.0 {
+            let v = 1.0 / (d2 - rmax * rmax).max(1e-12);
+            let v = if rmin > 0.0 {
+                v.min(2.0 / (rmin * rmin))
+            } else {
+                v
+            };
+            v.max(if rmin == 0.0 {
+                1.0 / d2.max(1e-30)
+            } else {
+                0.0
+            })
+        } else if d2 > 0.0 {
+            1.0 / d2
+        } else {
+            f32::INFINITY
+        };
+        let b = ctx.clamp.bound();
+        if kind == TreeKind::Oriented {
+            let w = l.axis();
+            let fw = Frame::from_normal(w);
+            // directions from lights to gather points: −(difference box)
+            let c = max_cos_box_in(&fw, -dmax, -dmin);
+            geo *= cos_sub_clamped(c, l.cos_half.clamp(-1.0, 1.0));
+        }
+        let m = luminance(g.weight * g.albedo_max * i) * crate::math::FRAC_1_PI;
+        let mut v = m * cos_r * geo;
+        if b.is_finite() {
+            // clamped elements are at most I·ρ/π·b each
+            v = v.min(m * b);
+        }
+        if v.is_nan() {
+            f32::INFINITY
+        } else {
+            v
+        }
+    }
+
+    /// The light's response at the gather point (per unit intensity, with visibility).
+    fn eval(&self, ctx: &SolveCtx, gp: &GatherPoint, j: usize, stats: &mut RayStats) -> Rgb {
+        let mut rng = Pcg32::new(j as u64, 0);
+        self.lc.eval(ctx, gp, j, &mut rng, stats).0
+    }
+
+    /// Σ_i weight_i ⊙ radiance_i over the pixel's gather points; also returns the number of
+    /// (gather cluster, light cluster) pairs evaluated.
+    pub fn shade_pixel(
+        &self,
+        ctx: &SolveCtx,
+        gps: &[GatherPoint],
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+    ) -> (Rgb, u32) {
+        let mut total = Rgb::ZERO;
+        let mut pairs = 0u32;
+        // non-diffuse gather points: ordinary lightcuts each
+        let mut diffuse: Vec<GatherPoint> = Vec::with_capacity(gps.len());
+        for gp in gps {
+            if matches!(gp.bsdf.bsdf, Bsdf::Diffuse { .. }) {
+                diffuse.push(*gp);
+            } else {
+                let sh = self.lc.shade(ctx, gp, Subset::ALL, rng, stats);
+                total += gp.weight * sh.value;
+                pairs += sh.evaluated;
+            }
+        }
+        if diffuse.is_empty() {
+            return (total, pairs);
+        }
+        let mut nodes = Vec::with_capacity(2 * diffuse.len());
+        let mut idx: Vec<u32> = (0..diffuse.len() as u32).collect();
+        build_gather(&diffuse, &mut idx, &mut nodes, rng.next_u32() as u64);
+        let trees = &self.lc.trees;
+        let mut heap = BinaryHeap::new();
+        let mut est_total = Rgb::ZERO;
+        let push = |heap: &mut BinaryHeap<Pair>,
+                    est_total: &mut Rgb,
+                    pairs: &mut u32,
+                    g: u32,
+                    tree: u16,
+                    l: u32,
+                    value: Rgb| {
+            let gn = &nodes[g as usize];
+            let t = &trees.trees[tree as usize];
+            let ln = &t.nodes[l as usize];
+            let est = gn.weight * value * ln.intensity();
+            *est_total += est;
+            *pairs += 1;
+            let leaf = gn.right == u32::MAX && ln.is_leaf();
+            heap.push(Pair {
+                bound: if leaf {
+                    0.0
+                } else {
+                    self.bound(ctx, gn, t.kind, ln)
+                },
+                g,
+                tree,
+                l,
+                value,
+                estimate: est,
+            });
+        };
+        for (ti, t) in trees.trees.iter().enumerate() {
+            let v = self.eval(
+                ctx,
+                &diffuse[nodes[0].rep as usize],
+                t.nodes[0].rep as usize,
+                stats,
+            );
+            push(&mut heap, &mut est_total, &mut pairs, 0, ti as u16, 0, v);
+        }
+        let eps = self.lc.error * CLUSTER_SHARE;
+        while let Some(top) = heap.peek() {
+            if top.bound <= eps * luminance(est_total) || pairs as usize >= self.lc.max_cut * 4 {
+                break;
+            }
+            let p = heap.pop().unwrap();
+            est_total -= p.estimate;
+            pairs -= 1;
+            let gn = nodes[p.g as usize];
+            let t = &trees.trees[p.tree as usize];
+            let ln = &t.nodes[p.l as usize];
+            // refine the side whose box is larger (a leaf cannot be refined)
+            let refine_light = if gn.right == u32::MAX {
+                true
+            } else if ln.is_leaf() {
+                false
+            } else {
+                ln.bounds().diagonal().length_squared() >= gn.b.diagonal().length_squared()
+            };
+            if refine_light {
+                for c in [p.l + 1, ln.right] {
+                    let cn = &t.nodes[c as usize];
+                    let v = if cn.rep == ln.rep {
+                        p.value
+                    } else {
+                        self.eval(ctx, &diffuse[gn.rep as usize], cn.rep as usize, stats)
+                    };
+                    push(&mut heap, &mut est_total, &mut pairs, p.g, p.tree, c, v);
+                }
+            } else {
+                for c in [p.g + 1, gn.right] {
+                    let cg = &nodes[c as usize];
+                    let v = if cg.rep == gn.rep {
+                        p.value
+                    } else {
+                        self.eval(ctx, &diffuse[cg.rep as usize], ln.rep as usize, stats)
+                    };
+                    push(&mut heap, &mut est_total, &mut pairs, c, p.tree, p.l, v);
+                }
+            }
+        }
+        (total + est_total, pairs)
+    }
+}
