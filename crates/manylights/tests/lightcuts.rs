@@ -335,3 +335,78 @@ fn light_tree_builds_a_million_lights_and_validates() {
         t.build_seconds
     );
 }
+
+/// Multidimensional lightcuts against brute force over all gather × light pairs of each
+/// pixel (8 gather points per pixel): within the 2% target in ≥ 99% of the pixels.
+#[test]
+fn mdlc_matches_brute_force_over_all_pairs() {
+    for path in ["scenes/cbox/cbox.xml", "scenes/interior/interior.xml"] {
+        let s = scene(path, 32, 24);
+        let vls = lights(&s, 6000, false);
+        let cache = LightCache::new(&s, &vls);
+        let ctx = SolveCtx {
+            scene: &s,
+            vls: &vls,
+            cache: &cache,
+            clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
+            relative_clamp: None,
+            vsl: Default::default(),
+        };
+        let lc = Lightcuts {
+            trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
+            error: 0.02,
+            max_cut: 100_000,
+            stochastic: false,
+        };
+        let md = manylights::solve::mdlc::Mdlc { lc: &lc };
+        let mut sampler = Sampler::new(SamplerKind::Sobol);
+        let mut st = RayStats::default();
+        let (mut vals, mut pairs) = (Vec::new(), 0u64);
+        for y in 0..s.camera.height {
+            for x in 0..s.camera.width {
+                let mut pts = Vec::new();
+                for k in 0..8 {
+                    let ray = manylights::render::camera_sample(&s, x, y, k, 0, &mut sampler);
+                    for mut gp in
+                        manylights::gather::trace(&s, &ray, &mut sampler, &mut st, false).points
+                    {
+                        gp.weight /= 8.0;
+                        pts.push(gp);
+                    }
+                }
+                let (v, p) =
+                    md.shade_pixel(&ctx, &pts, &mut Pcg32::new(x as u64, y as u64), &mut st);
+                pairs += p as u64;
+                let b: Vec3 = pts
+                    .iter()
+                    .map(|gp| {
+                        gp.weight
+                            * Brute
+                                .shade(&ctx, gp, Subset::ALL, &mut Pcg32::new(0, 0), &mut st)
+                                .value
+                    })
+                    .sum();
+                vals.push((luminance(v), luminance(b)));
+            }
+        }
+        let mean_b = vals.iter().map(|v| v.1).sum::<f32>() / vals.len() as f32;
+        let sig: Vec<&(f32, f32)> = vals.iter().filter(|v| v.1 >= 0.01 * mean_b).collect();
+        let ok = sig
+            .iter()
+            .filter(|(a, b)| (a - b).abs() <= 0.02 * b)
+            .count();
+        let worst = sig
+            .iter()
+            .map(|(a, b)| (a - b).abs() / b)
+            .fold(0.0f32, f32::max);
+        let frac = ok as f64 / sig.len().max(1) as f64;
+        eprintln!(
+            "{path}: MDLC {:.2}% of {} pixels within 2% (worst {:.2}%), {:.0} pairs per pixel for 8 gather points",
+            frac * 100.0,
+            sig.len(),
+            worst * 100.0,
+            pairs as f64 / vals.len() as f64
+        );
+        assert!(frac >= 0.99, "{path}: {:.2}%", frac * 100.0);
+    }
+}

@@ -37,6 +37,9 @@ struct GNode {
     rep: u32,
     /// Second child (the first follows); u32::MAX for a leaf.
     right: u32,
+    /// Its gather points: positions lo..hi of the tree-ordered index.
+    lo: u32,
+    hi: u32,
 }
 
 fn albedo(gp: &GatherPoint) -> Rgb {
@@ -56,7 +59,13 @@ fn facing_normal(gp: &GatherPoint) -> Vec3 {
     }
 }
 
-fn build_gather(gps: &[GatherPoint], idx: &mut [u32], out: &mut Vec<GNode>, seed: u64) -> usize {
+fn build_gather(
+    gps: &[GatherPoint],
+    idx: &mut [u32],
+    base: u32,
+    out: &mut Vec<GNode>,
+    seed: u64,
+) -> usize {
     let me = out.len();
     let mut b = Bounds3::EMPTY;
     let mut weight = Rgb::ZERO;
@@ -88,6 +97,8 @@ fn build_gather(gps: &[GatherPoint], idx: &mut [u32], out: &mut Vec<GNode>, seed
         albedo_max: amax,
         rep: idx[0],
         right: u32::MAX,
+        lo: base,
+        hi: base + idx.len() as u32,
     });
     if idx.len() == 1 {
         return me;
@@ -103,8 +114,8 @@ fn build_gather(gps: &[GatherPoint], idx: &mut [u32], out: &mut Vec<GNode>, seed
     idx.sort_by(|&p, &q| gps[p as usize].p[a].total_cmp(&gps[q as usize].p[a]));
     let mid = idx.len() / 2;
     let (l, r) = idx.split_at_mut(mid);
-    let li = build_gather(gps, l, out, seed);
-    let ri = build_gather(gps, r, out, seed);
+    let li = build_gather(gps, l, base, out, seed);
+    let ri = build_gather(gps, r, base + mid as u32, out, seed);
     // representative: in proportion to the children's weights
     let (wl, wr) = (luminance(out[li].weight), luminance(out[ri].weight));
     let u =
@@ -121,6 +132,8 @@ fn build_gather(gps: &[GatherPoint], idx: &mut [u32], out: &mut Vec<GNode>, seed
 struct Pair {
     bound: f32,
     g: u32,
+    /// The gather point shading this pair: a position in the tree-ordered index.
+    gpos: u32,
     tree: u16,
     l: u32,
     /// L(rep gather, rep light) with visibility, and the pair's estimate.
@@ -144,6 +157,12 @@ impl Ord for Pair {
         self.bound.total_cmp(&o.bound)
     }
 }
+
+/// Share of the pixel error target each pair's bound may take. Pairs are many more per pixel
+/// than a single point's clusters and share gather representatives, so their errors add up
+/// more: a quarter of lightcuts' share keeps the cbox and interior tests within the target
+/// (tests/lightcuts.rs); the 1024-emitter box still has 16% of pixels between 2% and 6%.
+pub const MDLC_SHARE: f32 = CLUSTER_SHARE * 0.25;
 
 /// Per-pixel shading with multidimensional lightcuts.
 pub struct Mdlc<'a> {
@@ -248,15 +267,35 @@ impl Mdlc<'_> {
             return (total, pairs);
         }
         let mut nodes = Vec::with_capacity(2 * diffuse.len());
-        let mut idx: Vec<u32> = (0..diffuse.len() as u32).collect();
-        build_gather(&diffuse, &mut idx, &mut nodes, rng.next_u32() as u64);
+        let mut order: Vec<u32> = (0..diffuse.len() as u32).collect();
+        build_gather(&diffuse, &mut order, 0, &mut nodes, rng.next_u32() as u64);
+        // prefix sums of gather weights in tree order: a random point of a gather cluster in
+        // proportion to weight. Each pair draws its own gather representative, so that the
+        // deviation of one representative does not repeat over every light cluster paired
+        // with it (which makes errors add up linearly instead of cancelling).
+        let mut cum = Vec::with_capacity(order.len() + 1);
+        cum.push(0f32);
+        for &o in &order {
+            let w = luminance(diffuse[o as usize].weight).max(0.0);
+            cum.push(cum.last().unwrap() + w);
+        }
+        let pick = |g: &GNode, key: u64| -> u32 {
+            let (a, b) = (cum[g.lo as usize], cum[g.hi as usize]);
+            let u = (hash3(key, g.lo as u64, g.hi as u64) >> 40) as f32 / (1u64 << 24) as f32;
+            let t = a + u * (b - a);
+            let k = cum[g.lo as usize + 1..=g.hi as usize].partition_point(|&c| c <= t);
+            g.lo + (k as u32).min(g.hi - g.lo - 1)
+        };
+        let point = |pos: u32| &diffuse[order[pos as usize] as usize];
         let trees = &self.lc.trees;
         let mut heap = BinaryHeap::new();
         let mut est_total = Rgb::ZERO;
+        let mut key = rng.next_u32() as u64;
         let push = |heap: &mut BinaryHeap<Pair>,
                     est_total: &mut Rgb,
                     pairs: &mut u32,
                     g: u32,
+                    gpos: u32,
                     tree: u16,
                     l: u32,
                     value: Rgb| {
@@ -274,6 +313,7 @@ impl Mdlc<'_> {
                     self.bound(ctx, gn, t.kind, ln)
                 },
                 g,
+                gpos,
                 tree,
                 l,
                 value,
@@ -281,15 +321,21 @@ impl Mdlc<'_> {
             });
         };
         for (ti, t) in trees.trees.iter().enumerate() {
-            let v = self.eval(
-                ctx,
-                &diffuse[nodes[0].rep as usize],
-                t.nodes[0].rep as usize,
-                stats,
+            key = key.wrapping_add(1);
+            let gpos = pick(&nodes[0], key);
+            let v = self.eval(ctx, point(gpos), t.nodes[0].rep as usize, stats);
+            push(
+                &mut heap,
+                &mut est_total,
+                &mut pairs,
+                0,
+                gpos,
+                ti as u16,
+                0,
+                v,
             );
-            push(&mut heap, &mut est_total, &mut pairs, 0, ti as u16, 0, v);
         }
-        let eps = self.lc.error * CLUSTER_SHARE;
+        let eps = self.lc.error * MDLC_SHARE;
         while let Some(top) = heap.peek() {
             if top.bound <= eps * luminance(est_total) || pairs as usize >= self.lc.max_cut * 4 {
                 break;
@@ -311,25 +357,164 @@ impl Mdlc<'_> {
             if refine_light {
                 for c in [p.l + 1, ln.right] {
                     let cn = &t.nodes[c as usize];
-                    let v = if cn.rep == ln.rep {
-                        p.value
+                    // the child keeping the light representative keeps the pair's gather one
+                    let (gpos, v) = if cn.rep == ln.rep {
+                        (p.gpos, p.value)
                     } else {
-                        self.eval(ctx, &diffuse[gn.rep as usize], cn.rep as usize, stats)
+                        key = key.wrapping_add(1);
+                        let gpos = pick(&gn, key);
+                        (gpos, self.eval(ctx, point(gpos), cn.rep as usize, stats))
                     };
-                    push(&mut heap, &mut est_total, &mut pairs, p.g, p.tree, c, v);
+                    push(
+                        &mut heap,
+                        &mut est_total,
+                        &mut pairs,
+                        p.g,
+                        gpos,
+                        p.tree,
+                        c,
+                        v,
+                    );
                 }
             } else {
                 for c in [p.g + 1, gn.right] {
                     let cg = &nodes[c as usize];
-                    let v = if cg.rep == gn.rep {
-                        p.value
+                    let (gpos, v) = if (cg.lo..cg.hi).contains(&p.gpos) {
+                        (p.gpos, p.value)
                     } else {
-                        self.eval(ctx, &diffuse[cg.rep as usize], ln.rep as usize, stats)
+                        key = key.wrapping_add(1);
+                        let gpos = pick(cg, key);
+                        (gpos, self.eval(ctx, point(gpos), ln.rep as usize, stats))
                     };
-                    push(&mut heap, &mut est_total, &mut pairs, c, p.tree, p.l, v);
+                    push(
+                        &mut heap,
+                        &mut est_total,
+                        &mut pairs,
+                        c,
+                        gpos,
+                        p.tree,
+                        p.l,
+                        v,
+                    );
                 }
             }
         }
         (total + est_total, pairs)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ir::{self, ClampSetting, IrSettings};
+    use crate::solve::lighttree::build_trees;
+    use crate::vpl::LightCache;
+
+    /// The pair bound is never below the pair's true (unshadowed) contribution.
+    #[test]
+    fn pair_bounds_are_conservative() {
+        let root =
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cbox/cbox.xml");
+        let mut d = crate::scene::load_desc(&root, &Default::default()).unwrap();
+        d.film.width = 16;
+        d.film.height = 16;
+        let s = crate::scene::build::build(d).unwrap();
+        let vls = ir::pass_lights(
+            &s,
+            &IrSettings {
+                vpls: 3000,
+                ..Default::default()
+            },
+            1,
+            0,
+        );
+        let cache = LightCache::new(&s, &vls);
+        let ctx = SolveCtx {
+            scene: &s,
+            vls: &vls,
+            cache: &cache,
+            clamp: crate::vpl::Clamp::Off,
+            relative_clamp: None,
+            vsl: Default::default(),
+        };
+        let lc = Lightcuts {
+            trees: build_trees(&vls, &cache, 3.5, 1),
+            error: 0.02,
+            max_cut: 1000,
+            stochastic: false,
+        };
+        let md = Mdlc { lc: &lc };
+        let mut sampler = crate::sampling::Sampler::new(crate::sampling::SamplerKind::Sobol);
+        let mut st = RayStats::default();
+        let mut rng = Pcg32::new(3, 3);
+        let mut checked = 0;
+        for y in 0..16 {
+            for x in 0..16 {
+                let mut pts = Vec::new();
+                for k in 0..8 {
+                    let ray = crate::render::camera_sample(&s, x, y, k, 0, &mut sampler);
+                    for mut gp in
+                        crate::gather::trace(&s, &ray, &mut sampler, &mut st, false).points
+                    {
+                        gp.weight /= 8.0;
+                        if matches!(gp.bsdf.bsdf, Bsdf::Diffuse { .. }) {
+                            pts.push(gp);
+                        }
+                    }
+                }
+                if pts.is_empty() {
+                    continue;
+                }
+                let mut nodes = Vec::new();
+                let mut idx: Vec<u32> = (0..pts.len() as u32).collect();
+                build_gather(&pts, &mut idx, 0, &mut nodes, 1);
+                for t in &lc.trees.trees {
+                    for _ in 0..6 {
+                        let gi = rng.next_u32() as usize % nodes.len();
+                        let li = rng.next_u32() as usize % t.nodes.len();
+                        let b = md.bound(&ctx, &nodes[gi], t.kind, &t.nodes[li]);
+                        // gather points below gi, lights below li
+                        let mut gs = vec![gi];
+                        let mut gl = Vec::new();
+                        while let Some(i) = gs.pop() {
+                            if nodes[i].right == u32::MAX {
+                                gl.push(nodes[i].rep as usize)
+                            } else {
+                                gs.push(i + 1);
+                                gs.push(nodes[i].right as usize)
+                            }
+                        }
+                        let mut ls = vec![li];
+                        let mut ll = Vec::new();
+                        while let Some(i) = ls.pop() {
+                            if t.nodes[i].is_leaf() {
+                                ll.push(t.nodes[i].rep as usize)
+                            } else {
+                                ls.push(i + 1);
+                                ls.push(t.nodes[i].right as usize)
+                            }
+                        }
+                        let mut sum = Rgb::ZERO;
+                        for &g in &gl {
+                            for &j in &ll {
+                                if let Some(e) = crate::vpl::element(
+                                    &s, &vls, &cache, &pts[g], j, ctx.clamp, ctx.vsl, &mut rng,
+                                ) {
+                                    sum += pts[g].weight * e.value;
+                                }
+                            }
+                        }
+                        assert!(
+                            luminance(sum) <= b * 1.001 + 1e-7,
+                            "pair ({gi}, {li}) in {:?}: sum {} above bound {b}",
+                            t.kind,
+                            luminance(sum)
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 100);
     }
 }
