@@ -406,7 +406,7 @@ impl Mdlc<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ir::{self, ClampSetting, IrSettings};
+    use crate::ir::{self, IrSettings};
     use crate::solve::lighttree::build_trees;
     use crate::vpl::LightCache;
 
