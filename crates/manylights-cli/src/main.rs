@@ -64,8 +64,9 @@ struct RenderArgs {
     #[arg(long, value_name = "WxH")]
     res: Option<String>,
     /// Integrator: path (reference path tracer), direct, ir (instant radiosity, brute-force
-    /// sum), lightcuts, slc (stochastic lightcuts), mdlc (multidimensional lightcuts)
-    /// [default: the scene's].
+    /// sum), lightcuts, slc (stochastic lightcuts), mdlc (multidimensional lightcuts),
+    /// mrcs (matrix row-column sampling), lightslice, visclust (visibility clustering),
+    /// kmeans-vis (clustered visibility) [default: the scene's].
     #[arg(long)]
     integrator: Option<String>,
     #[command(flatten)]
@@ -121,6 +122,18 @@ struct IrArgs {
     /// Lightcuts: largest cut (clusters per gather point).
     #[arg(long, default_value_t = 1000, help_heading = "Lightcuts")]
     max_cut: usize,
+    /// Matrix methods: sampled rows (LightSlice: slices of the image, one row each).
+    #[arg(long, default_value_t = 300, help_heading = "Matrix methods")]
+    rows: usize,
+    /// Matrix methods: clusters — representative columns (mrcs, lightslice) or shadow
+    /// rays (visclust, kmeans-vis) per gather point.
+    #[arg(long, default_value_t = 900, help_heading = "Matrix methods")]
+    columns: usize,
+    /// mrcs: choose rows and columns automatically for a budget, time:SECONDS (the solve's
+    /// wall time) or error:RELATIVE (predicted error of the image sum), instead of
+    /// --rows/--columns.
+    #[arg(long, value_name = "KIND:VALUE", help_heading = "Matrix methods")]
+    budget: Option<String>,
 }
 
 impl IrArgs {
@@ -146,6 +159,41 @@ impl IrArgs {
                 error: self.error,
                 max_cut: self.max_cut,
             },
+            "mrcs" | "lightslice" | "visclust" | "kmeans-vis" => {
+                use manylights::solve::matrix::{Method, Settings};
+                if self.rows == 0 || self.columns == 0 {
+                    bail!("--rows and --columns must be at least 1");
+                }
+                if self.rows > 100_000 {
+                    bail!(
+                        "--rows {} is more than 100000 (each row costs a shadow ray per light)",
+                        self.rows
+                    );
+                }
+                if self.compensate {
+                    bail!("--compensate works with ir, lightcuts, slc and mdlc, not with {integrator}");
+                }
+                let budget = match &self.budget {
+                    None => None,
+                    Some(b) if integrator == "mrcs" => Some(
+                        b.parse()
+                            .map_err(|e: String| anyhow::anyhow!("--budget: {e}"))?,
+                    ),
+                    Some(_) => bail!("--budget is for --integrator mrcs only"),
+                };
+                SolverChoice::Matrix(Settings {
+                    method: match integrator {
+                        "mrcs" => Method::Mrcs,
+                        "lightslice" => Method::LightSlice,
+                        "visclust" => Method::VisClust,
+                        _ => Method::KmeansVis,
+                    },
+                    rows: self.rows,
+                    columns: self.columns,
+                    budget,
+                    ..Default::default()
+                })
+            }
             other => bail!("'{other}' is not a many-light integrator"),
         };
         let clamp = match self.clamp.as_str() {
@@ -312,7 +360,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         .unwrap_or(scene.integrator.name.clone());
     let many = matches!(
         integrator_name.as_str(),
-        "ir" | "lightcuts" | "slc" | "mdlc"
+        "ir" | "lightcuts" | "slc" | "mdlc" | "mrcs" | "lightslice" | "visclust" | "kmeans-vis"
     );
     let ir_settings = if many {
         Some(args.ir.settings(&integrator_name)?)
@@ -371,7 +419,21 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
                 rep.clamped_fraction * 100.0,
                 if irs.compensate { " (restored by compensation)" } else { "" }
             );
-            if irs.solver != manylights::ir::SolverChoice::Brute {
+            if let Some(m) = &rep.matrix {
+                summary_extra += &format!(
+                    "\nmatrix: {} rows, {:.0} clusters; rows {:.2} s, clustering {:.2} s, columns {:.2} s{}",
+                    m.rows,
+                    m.columns,
+                    m.row_seconds,
+                    m.cluster_seconds,
+                    m.column_seconds,
+                    if m.predicted_error > 0.0 {
+                        format!("; predicted relative error {:.2e}", m.predicted_error)
+                    } else {
+                        String::new()
+                    }
+                );
+            } else if irs.solver != manylights::ir::SolverChoice::Brute {
                 summary_extra += &format!(
                     "\nlightcuts: mean cut {:.1} ({:.2}% of the lights), largest pixel mean {:.0}; trees {} KiB built in {:.3} s",
                     rep.mean_cut,

@@ -44,6 +44,9 @@ pub enum SolverChoice {
     Stochastic { error: f32, max_cut: usize },
     /// Multidimensional lightcuts: a cut through gather tree × light tree per pixel.
     Mdlc { error: f32, max_cut: usize },
+    /// A matrix method (row-column sampling, LightSlice, visibility clustering) over all
+    /// of the image's gather points at once.
+    Matrix(crate::solve::matrix::Settings),
 }
 
 #[derive(Clone, Debug)]
@@ -105,6 +108,8 @@ pub struct IrReport {
     pub max_cut: f32,
     pub tree_seconds: f64,
     pub tree_bytes: usize,
+    /// Matrix methods: what the last pass's solve did (times summed over passes).
+    pub matrix: Option<crate::solve::matrix::Report>,
 }
 
 /// Total surface area of the scene's triangles (after instancing).
@@ -203,6 +208,104 @@ pub fn pass_lights(scene: &Scene, s: &IrSettings, seed: u64, pass: u32) -> Virtu
     vls
 }
 
+/// The emission average of a pixel given the sum over the camera samples shaded so far.
+type EmissionFn<'a> =
+    dyn Fn(Rgb, u32, usize, usize, &mut crate::sampling::Sampler, &mut RayStats) -> Rgb + Sync + 'a;
+
+/// One pass of a matrix method: trace every pixel's gather points (and what they see emit
+/// directly), solve the whole matrix at once, add each point's value to its pixel.
+#[allow(clippy::too_many_arguments)]
+fn matrix_pass(
+    scene: &Scene,
+    s: &IrSettings,
+    ms: &crate::solve::matrix::Settings,
+    rs: &RenderSettings,
+    ctx: &SolveCtx,
+    pass: u32,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancel: &AtomicBool,
+    emission_only: &EmissionFn,
+    report: &mut IrReport,
+) -> Result<crate::render::PixelsResult, RenderError> {
+    use crate::solve::matrix::{self, GatherSet};
+    use std::sync::OnceLock;
+    let (w, h) = (scene.camera.width, scene.camera.height);
+    let spp = rs.spp.max(1);
+    let slots: Vec<OnceLock<Vec<vpl::GatherPoint>>> = (0..w * h).map(|_| OnceLock::new()).collect();
+    // the gather phase is the first half of the pass's progress
+    let half = |d: u64, t: u64| progress(d, 2 * t);
+    let mut r = render_pixels(w, h, 2, rs, &half, cancel, &|x, y, _aov, sampler, st| {
+        let mut rng = Pcg32::new(hash3(rs.seed, (y * w + x) as u64, pass as u64), 7);
+        let mut emitted = Rgb::ZERO;
+        let mut direct = Rgb::ZERO;
+        let mut pts = Vec::new();
+        for k in 0..spp {
+            let ray = camera_sample(scene, x, y, pass * spp + k, rs.seed, sampler);
+            st.camera_rays += 1;
+            let g = gather::trace(scene, &ray, sampler, st, scene.integrator.hide_emitters);
+            emitted += g.emitted;
+            for mut gp in g.points {
+                if s.direct == DirectMode::Emitters {
+                    direct += gp.weight * direct_light(ctx, &gp, s.direct_samples, &mut rng, st);
+                }
+                gp.weight /= spp as f32;
+                pts.push(gp);
+            }
+        }
+        let _ = slots[y * w + x].set(pts);
+        direct / spp as f32 + emission_only(emitted, spp, x, y, sampler, st)
+    })?;
+    let mut gset = GatherSet {
+        points: Vec::new(),
+        pixel: Vec::new(),
+        width: w,
+        height: h,
+    };
+    for (i, slot) in slots.into_iter().enumerate() {
+        for gp in slot.into_inner().unwrap_or_default() {
+            gset.points.push(gp);
+            gset.pixel.push(i as u32);
+        }
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(rs.threads)
+        .build()
+        .map_err(|e| RenderError::Threads(rs.threads, e.to_string()))?;
+    let second = |d: u64, t: u64| progress(t + d, 2 * t);
+    let sol = pool.install(|| {
+        matrix::solve(
+            ctx,
+            &gset,
+            ms,
+            hash3(rs.seed, pass as u64, 0x3c),
+            &second,
+            cancel,
+        )
+    });
+    r.stats.add(&sol.stats);
+    r.cancelled |= sol.cancelled;
+    let mut count = vec![0u32; w * h];
+    for ((&p, v), &e) in gset.pixel.iter().zip(&sol.values).zip(&sol.evaluated) {
+        let p = p as usize;
+        r.image.pixels[p] += *v;
+        r.aovs[2 * p + 1] += e as f32;
+        count[p] += 1;
+    }
+    for (p, &c) in count.iter().enumerate() {
+        if c > 0 {
+            r.aovs[2 * p + 1] /= c as f32;
+        }
+    }
+    let m = report.matrix.get_or_insert_with(Default::default);
+    m.rows = sol.report.rows;
+    m.columns = sol.report.columns;
+    m.predicted_error = sol.report.predicted_error;
+    m.row_seconds += sol.report.row_seconds;
+    m.cluster_seconds += sol.report.cluster_seconds;
+    m.column_seconds += sol.report.column_seconds;
+    Ok(r)
+}
+
 /// Renders with instant radiosity and the solver `s.solver` names.
 pub fn render(
     scene: &Scene,
@@ -232,7 +335,7 @@ pub fn render(
         let cache = LightCache::new(scene, &vls);
         let brute = Brute;
         let cuts = match s.solver {
-            SolverChoice::Brute => None,
+            SolverChoice::Brute | SolverChoice::Matrix(_) => None,
             SolverChoice::Lightcuts { error, max_cut }
             | SolverChoice::Stochastic { error, max_cut }
             | SolverChoice::Mdlc { error, max_cut } => {
@@ -305,6 +408,37 @@ pub fn render(
             }
             acc / total as f32
         };
+        if let SolverChoice::Matrix(ms) = &s.solver {
+            if s.compensate {
+                return Err(RenderError::Unsupported(
+                    "compensation with a matrix method (use --integrator ir or lightcuts)".into(),
+                ));
+            }
+            let r = matrix_pass(
+                scene,
+                s,
+                ms,
+                rs,
+                &ctx,
+                pass,
+                &prog,
+                cancel,
+                &emission_only,
+                &mut report,
+            )?;
+            stats.add(&r.stats);
+            cancelled |= r.cancelled;
+            for (i, p) in r.image.pixels.iter().enumerate() {
+                sum[i] += p.as_dvec3();
+                let lum = luminance(*p) as f64;
+                sum_lum2[i] += lum * lum;
+                cut_sum[i] += r.aovs[2 * i + 1];
+            }
+            if cancelled {
+                break;
+            }
+            continue;
+        }
         let mdlc = match (&s.solver, &cuts) {
             (SolverChoice::Mdlc { .. }, Some(c)) => Some(crate::solve::mdlc::Mdlc { lc: c }),
             _ => None,

@@ -96,6 +96,8 @@ pub struct RenderResult {
 pub enum RenderError {
     #[error("cannot start {0} threads: {1}")]
     Threads(usize, String),
+    #[error("not supported: {0}")]
+    Unsupported(String),
 }
 
 /// Output of [`render_pixels`].

@@ -5,6 +5,7 @@
 pub mod brute;
 pub mod lightcuts;
 pub mod lighttree;
+pub mod matrix;
 pub mod mdlc;
 
 use crate::math::Rgb;

@@ -299,6 +299,26 @@ fn shadow_to(gp: &GatherPoint, target: Vec3) -> Ray {
     Ray::new(o, v / dist.max(1e-30), dist * (1.0 - 1e-4))
 }
 
+/// The shadow ray from `gp` to light `j` whether or not the light reaches it: what a
+/// visibility query for a cluster represented by `j` tests.
+pub fn visibility_ray(scene: &Scene, vls: &VirtualLights, gp: &GatherPoint, j: usize) -> Ray {
+    let l = &vls.lights[j];
+    if l.kind == VlKind::Directional {
+        let wi = -l.position();
+        let far =
+            2.0 * scene.lights.scene_radius.max(1e-3) + (gp.p - scene.lights.scene_center).length();
+        return Ray::new(gp.spawn_origin(wi), wi, far);
+    }
+    let pl = l.position();
+    let target = if l.kind == VlKind::Surface {
+        let w = (pl - gp.p).normalize_or_zero();
+        pl - w * (1e-5 * (1.0 + pl.abs().max_element()))
+    } else {
+        pl
+    };
+    shadow_to(gp, target)
+}
+
 /// Evaluates light `j` at `gp` (unshadowed). `rng` drives the VSL cone integral.
 #[inline]
 #[allow(clippy::too_many_arguments)] // the matrix element's inputs, each used

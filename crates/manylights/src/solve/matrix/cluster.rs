@@ -1,0 +1,414 @@
+//! Clustering of weighted points, the engine of the matrix methods (Hašan et al. 2007).
+//!
+//! Each light `j` is a point `x_j` (its reduced column, or a variant of it) with a weight
+//! `w_j`. A cluster's cost is the sum over its pairs
+//!
+//! ```text
+//! cost(C) = Σ_{j,l ∈ C} w_j w_l ‖x_j − x_l‖²  =  2 (W·Q − ‖S‖²),
+//! W = Σ w_j,  Q = Σ w_j ‖x_j‖²,  S = Σ w_j x_j,
+//! ```
+//!
+//! so it is known from three running sums. For MRCS, `x_j = ρ_j / ‖ρ_j‖` and `w_j = ‖ρ_j‖`:
+//! then `cost(C) / 2` is exactly the variance (summed over the reduced rows) of the
+//! estimate `W_C x_k` with the representative k drawn with probability `w_k / W_C` — the
+//! clustering minimises the error of the reduced matrix's estimate.
+//!
+//! Clusters are refined top-down: the cluster of highest cost is split by projecting its
+//! points on a random line and cutting the sorted projections where the two halves' costs
+//! sum least (the cut is exact, not a median). A split never raises the total cost: the
+//! cross pairs it removes are non-negative.
+
+use crate::sampling::Pcg32;
+use std::collections::BinaryHeap;
+
+/// Points stored column by column: point `j` is `x[j*dim .. (j+1)*dim]`.
+pub struct Points<'a> {
+    pub dim: usize,
+    pub x: &'a [f32],
+    pub w: &'a [f32],
+}
+
+impl Points<'_> {
+    #[inline]
+    pub fn point(&self, j: u32) -> &[f32] {
+        let j = j as usize;
+        &self.x[j * self.dim..(j + 1) * self.dim]
+    }
+    pub fn len(&self) -> usize {
+        self.w.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.w.is_empty()
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Cluster {
+    pub members: Vec<u32>,
+    pub cost: f64,
+    /// Σ w over the members.
+    pub weight: f64,
+}
+
+#[inline]
+fn dot(a: &[f32], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(&x, &y)| x as f64 * y).sum()
+}
+
+/// The cluster of `members` with its cost and weight.
+pub fn cluster(points: &Points, members: Vec<u32>) -> Cluster {
+    let mut s = vec![0f64; points.dim];
+    let (mut w, mut q) = (0f64, 0f64);
+    for &j in &members {
+        let wj = points.w[j as usize] as f64;
+        if wj == 0.0 {
+            continue;
+        }
+        let x = points.point(j);
+        w += wj;
+        let mut n2 = 0f64;
+        for (sk, &xk) in s.iter_mut().zip(x) {
+            *sk += wj * xk as f64;
+            n2 += xk as f64 * xk as f64;
+        }
+        q += wj * n2;
+    }
+    let s2: f64 = s.iter().map(|v| v * v).sum();
+    Cluster {
+        members,
+        cost: (2.0 * (w * q - s2)).max(0.0),
+        weight: w,
+    }
+}
+
+/// Splits a cluster in two along a random line (see the module notes); None when it
+/// cannot be split (one member, or no cost to remove).
+pub fn split(points: &Points, c: &Cluster, rng: &mut Pcg32) -> Option<(Cluster, Cluster)> {
+    let m = c.members.len();
+    if m < 2 {
+        return None;
+    }
+    let dim = points.dim;
+    // members of zero weight never change a cost: they follow the side of the cut they
+    // project to, but do not take part in choosing it
+    let mut dir = vec![0f32; dim];
+    for d in dir.iter_mut() {
+        // Box–Muller: a Gaussian direction is uniform on the sphere
+        let u1 = rng.next_f32().max(1e-12);
+        let u2 = rng.next_f32();
+        *d = (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos();
+    }
+    let mut proj: Vec<(f32, u32)> = c
+        .members
+        .iter()
+        .map(|&j| {
+            let x = points.point(j);
+            (x.iter().zip(&dir).map(|(a, b)| a * b).sum::<f32>(), j)
+        })
+        .collect();
+    proj.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+    // totals
+    let mut s = vec![0f64; dim];
+    let (mut wt, mut qt) = (0f64, 0f64);
+    let mut n2 = vec![0f64; m];
+    for (k, &(_, j)) in proj.iter().enumerate() {
+        let wj = points.w[j as usize] as f64;
+        let x = points.point(j);
+        let nn: f64 = x.iter().map(|&v| v as f64 * v as f64).sum();
+        n2[k] = nn;
+        if wj == 0.0 {
+            continue;
+        }
+        wt += wj;
+        qt += wj * nn;
+        for (sk, &xk) in s.iter_mut().zip(x) {
+            *sk += wj * xk as f64;
+        }
+    }
+    let s2t: f64 = s.iter().map(|v| v * v).sum();
+    // sweep: left = proj[..=k]
+    let mut sl = vec![0f64; dim];
+    let (mut wl, mut ql, mut sl2, mut ssl) = (0f64, 0f64, 0f64, 0f64);
+    let mut best = (f64::INFINITY, 0usize);
+    for k in 0..m - 1 {
+        let j = proj[k].1;
+        let wj = points.w[j as usize] as f64;
+        if wj > 0.0 {
+            let x = points.point(j);
+            // ‖S_L + w x‖² = ‖S_L‖² + 2w x·S_L + w²‖x‖²;  S·(S_L + w x) = S·S_L + w x·S
+            sl2 += 2.0 * wj * dot(x, &sl) + wj * wj * n2[k];
+            ssl += wj * dot(x, &s);
+            for (a, &xk) in sl.iter_mut().zip(x) {
+                *a += wj * xk as f64;
+            }
+            wl += wj;
+            ql += wj * n2[k];
+        }
+        // never cut between equal projections: they could not be told apart
+        if proj[k].0 == proj[k + 1].0 {
+            continue;
+        }
+        let (wr, qr) = (wt - wl, qt - ql);
+        let sr2 = s2t - 2.0 * ssl + sl2;
+        let cost = (wl * ql - sl2).max(0.0) + (wr * qr - sr2).max(0.0);
+        if cost < best.0 {
+            best = (cost, k);
+        }
+    }
+    if !best.0.is_finite() {
+        // every projection equal: halve by count so that refinement still progresses
+        best.1 = m / 2 - 1;
+    }
+    let cut = best.1 + 1;
+    let left: Vec<u32> = proj[..cut].iter().map(|p| p.1).collect();
+    let right: Vec<u32> = proj[cut..].iter().map(|p| p.1).collect();
+    Some((cluster(points, left), cluster(points, right)))
+}
+
+/// Max-heap entry by cost, then size (clusters without cost are split largest first:
+/// their lights are the ones the rows did not see), then index.
+struct ByCost(f64, usize, usize);
+impl PartialEq for ByCost {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == std::cmp::Ordering::Equal
+    }
+}
+impl Eq for ByCost {}
+impl PartialOrd for ByCost {
+    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for ByCost {
+    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+        self.0
+            .total_cmp(&o.0)
+            .then(self.1.cmp(&o.1))
+            .then(self.2.cmp(&o.2))
+    }
+}
+
+/// When refinement stops.
+#[derive(Clone, Copy, Debug)]
+pub struct Stop {
+    /// Largest number of clusters.
+    pub max_clusters: usize,
+    /// Stop once Σ cost ≤ this (0: only the count stops).
+    pub total_cost: f64,
+}
+
+/// Splits the costliest cluster until `stop` holds or nothing can be split.
+pub fn refine(
+    points: &Points,
+    clusters: Vec<Cluster>,
+    stop: Stop,
+    rng: &mut Pcg32,
+) -> Vec<Cluster> {
+    let mut heap = BinaryHeap::new();
+    let mut all: Vec<Option<Cluster>> = Vec::with_capacity(stop.max_clusters.max(clusters.len()));
+    let mut total = 0f64;
+    let mut done = Vec::new();
+    for c in clusters {
+        total += c.cost;
+        heap.push(ByCost(c.cost, c.members.len(), all.len()));
+        all.push(Some(c));
+    }
+    let mut count = all.len();
+    while count < stop.max_clusters {
+        if stop.total_cost > 0.0 && total <= stop.total_cost {
+            break;
+        }
+        let Some(ByCost(_, size, i)) = heap.pop() else {
+            break;
+        };
+        if size < 2 {
+            // the costliest cannot be split, so every other is a single light too
+            break;
+        }
+        let c = all[i].take().expect("a cluster is split once");
+        match split(points, &c, rng) {
+            None => done.push(c),
+            Some((a, b)) => {
+                total += a.cost + b.cost - c.cost;
+                for part in [a, b] {
+                    heap.push(ByCost(part.cost, part.members.len(), all.len()));
+                    all.push(Some(part));
+                }
+                count += 1;
+            }
+        }
+    }
+    done.extend(all.into_iter().flatten());
+    done
+}
+
+/// Σ cost over clusters.
+pub fn total_cost(clusters: &[Cluster]) -> f64 {
+    clusters.iter().map(|c| c.cost).sum()
+}
+
+/// Draws a representative of `c`: with probability `(1 − δ) w_j / W + δ / |C|` (the
+/// paper's `w_j / W` mixed with a little uniform choice, so that a light the sampled rows
+/// did not see can still be picked and the estimate stays unbiased). Returns the light and
+/// the weight `1 / p` its column is scaled by.
+pub fn pick_representative(w: &[f32], c: &Cluster, defensive: f64, rng: &mut Pcg32) -> (u32, f32) {
+    let m = c.members.len() as f64;
+    let delta = if c.weight > 0.0 { defensive } else { 1.0 };
+    let u = rng.next_f32() as f64;
+    let mut acc = 0f64;
+    let mut chosen = *c.members.last().expect("clusters are never empty");
+    let mut p_chosen = 0f64;
+    for &j in &c.members {
+        let p = if c.weight > 0.0 {
+            (1.0 - delta) * w[j as usize] as f64 / c.weight + delta / m
+        } else {
+            1.0 / m
+        };
+        acc += p;
+        chosen = j;
+        p_chosen = p;
+        if u < acc {
+            break;
+        }
+    }
+    (chosen, (1.0 / p_chosen.max(1e-30)) as f32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute_cost(points: &Points, members: &[u32]) -> f64 {
+        let mut c = 0f64;
+        for &a in members {
+            for &b in members {
+                let d: f64 = points
+                    .point(a)
+                    .iter()
+                    .zip(points.point(b))
+                    .map(|(x, y)| (*x as f64 - *y as f64).powi(2))
+                    .sum();
+                c += points.w[a as usize] as f64 * points.w[b as usize] as f64 * d;
+            }
+        }
+        c
+    }
+
+    fn random_points(n: usize, dim: usize, seed: u64) -> (Vec<f32>, Vec<f32>) {
+        let mut rng = Pcg32::new(seed, 1);
+        let x = (0..n * dim).map(|_| rng.next_f32()).collect();
+        let w = (0..n)
+            .map(|i| {
+                if i % 7 == 0 {
+                    0.0
+                } else {
+                    rng.next_f32() * 3.0
+                }
+            })
+            .collect();
+        (x, w)
+    }
+
+    #[test]
+    fn cost_matches_the_pairwise_sum() {
+        let (x, w) = random_points(60, 5, 3);
+        let p = Points {
+            dim: 5,
+            x: &x,
+            w: &w,
+        };
+        let members: Vec<u32> = (0..60).collect();
+        let c = cluster(&p, members.clone());
+        let b = brute_cost(&p, &members);
+        assert!((c.cost - b).abs() <= 1e-6 * b, "{} vs {b}", c.cost);
+    }
+
+    #[test]
+    fn splitting_never_increases_the_cost() {
+        let (x, w) = random_points(500, 8, 9);
+        let p = Points {
+            dim: 8,
+            x: &x,
+            w: &w,
+        };
+        let mut rng = Pcg32::new(5, 5);
+        let mut clusters = vec![cluster(&p, (0..500).collect())];
+        let mut last = total_cost(&clusters);
+        let root = last;
+        for target in [2, 4, 16, 64, 200] {
+            clusters = refine(
+                &p,
+                clusters,
+                Stop {
+                    max_clusters: target,
+                    total_cost: 0.0,
+                },
+                &mut rng,
+            );
+            let t = total_cost(&clusters);
+            assert!(t <= last * (1.0 + 1e-9), "cost rose from {last} to {t}");
+            assert!(clusters.len() <= target);
+            last = t;
+            // every light in exactly one cluster
+            let mut seen = vec![0u8; 500];
+            for c in &clusters {
+                for &j in &c.members {
+                    seen[j as usize] += 1;
+                }
+                let b = brute_cost(&p, &c.members);
+                // the running sums cancel: absolute error relative to the root's cost
+                assert!(
+                    (c.cost - b).abs() <= 1e-6 * b + 1e-9 * root,
+                    "{} vs {b}",
+                    c.cost
+                );
+            }
+            assert!(seen.iter().all(|&s| s == 1));
+        }
+    }
+
+    #[test]
+    fn the_split_is_the_best_cut_along_its_line() {
+        // two well-separated groups on a line: any random direction separates them
+        let dim = 3;
+        let mut x = Vec::new();
+        for i in 0..40 {
+            let base = if i < 20 { 0.0 } else { 10.0 };
+            x.extend_from_slice(&[base + (i % 3) as f32 * 0.01, base, base]);
+        }
+        let w = vec![1.0; 40];
+        let p = Points { dim, x: &x, w: &w };
+        let c = cluster(&p, (0..40).collect());
+        let (a, b) = split(&p, &c, &mut Pcg32::new(1, 1)).unwrap();
+        assert_eq!(a.members.len(), 20);
+        assert_eq!(b.members.len(), 20);
+        assert!(a.cost + b.cost < 1e-3 * c.cost);
+    }
+
+    #[test]
+    fn representatives_are_drawn_with_the_stated_probability() {
+        let w = [1.0f32, 3.0, 0.0, 4.0];
+        let x = [0f32; 4];
+        let p = Points {
+            dim: 1,
+            x: &x,
+            w: &w,
+        };
+        let c = cluster(&p, vec![0, 1, 2, 3]);
+        let mut rng = Pcg32::new(2, 2);
+        let n = 200_000;
+        let mut counts = [0u32; 4];
+        let mut mean_w = [0f64; 4];
+        for _ in 0..n {
+            let (j, wt) = pick_representative(&w, &c, 0.1, &mut rng);
+            counts[j as usize] += 1;
+            mean_w[j as usize] = wt as f64;
+        }
+        for j in 0..4 {
+            let p = 0.9 * w[j] as f64 / 8.0 + 0.1 / 4.0;
+            let f = counts[j] as f64 / n as f64;
+            assert!((f - p).abs() < 4.0 * (p * (1.0 - p) / n as f64).sqrt() + 1e-4);
+            assert!((mean_w[j] - 1.0 / p).abs() < 1e-3 / p);
+        }
+    }
+}

@@ -1,0 +1,239 @@
+//! LightSlice (Ou & Pellacini 2011): one global clustering of the lights, refined
+//! differently in each slice of the image.
+//!
+//! 1. The gather points are cut into `rows` slices of nearby position and normal (median
+//!    splits of the largest slice along its widest axis); each slice gives one row.
+//! 2. The lights are clustered on all rows, as in MRCS, into `columns / 2` clusters.
+//! 3. Per slice, the global clusters are split further — on the rows of the slice and its
+//!    nearest neighbour slices only, since one row alone is too little to cluster on — into
+//!    `columns` clusters, and representatives are drawn on those local reduced columns.
+//!
+//! A gather point evaluates its slice's representatives: the same number of shadow rays as
+//! MRCS with `columns`, spent where its neighbourhood needs them.
+
+use super::cluster::{self, Points, Stop};
+use super::{
+    for_each_point, normalise_columns, reduced_columns, shade_reps, GatherSet, Report, Settings,
+    Solution,
+};
+use crate::render::RayStats;
+use crate::sampling::Pcg32;
+use crate::solve::SolveCtx;
+use rayon::prelude::*;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+/// Neighbour slices (the slice itself included) whose rows refine a slice's clusters.
+const NEIGHBOURS: usize = 10;
+/// Weight of the normal against position (scene diagonal = 1) when slicing.
+const NORMAL_WEIGHT: f32 = 0.15;
+
+fn key(ctx: &SolveCtx, gp: &crate::vpl::GatherPoint) -> [f32; 6] {
+    let b = &ctx.scene.geometry.bounds;
+    let inv = 1.0 / b.diagonal().length().max(1e-12);
+    let p = (gp.p - b.min) * inv;
+    let n = gp.shading_normal() * NORMAL_WEIGHT;
+    [p.x, p.y, p.z, n.x, n.y, n.z]
+}
+
+/// Slices of gather points: repeatedly halves the slice with most points at the median of
+/// its widest key axis.
+pub(super) fn slices(keys: &[[f32; 6]], count: usize) -> Vec<Vec<u32>> {
+    let mut out: Vec<Vec<u32>> = vec![(0..keys.len() as u32).collect()];
+    while out.len() < count {
+        let (i, _) = out
+            .iter()
+            .enumerate()
+            .max_by_key(|(_, s)| s.len())
+            .expect("at least one slice");
+        if out[i].len() < 2 {
+            break;
+        }
+        let mut s = std::mem::take(&mut out[i]);
+        let mut lo = [f32::INFINITY; 6];
+        let mut hi = [f32::NEG_INFINITY; 6];
+        for &g in &s {
+            for a in 0..6 {
+                lo[a] = lo[a].min(keys[g as usize][a]);
+                hi[a] = hi[a].max(keys[g as usize][a]);
+            }
+        }
+        let axis = (0..6)
+            .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
+            .unwrap_or(0);
+        let mid = s.len() / 2;
+        s.select_nth_unstable_by(mid, |&a, &b| {
+            keys[a as usize][axis].total_cmp(&keys[b as usize][axis])
+        });
+        let right = s.split_off(mid);
+        out[i] = s;
+        out.push(right);
+    }
+    out
+}
+
+pub(super) fn solve(
+    ctx: &SolveCtx,
+    gset: &GatherSet,
+    s: &Settings,
+    rng: &mut Pcg32,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancel: &AtomicBool,
+) -> Solution {
+    let mut stats = RayStats::default();
+    let n = ctx.vls.len();
+    let n_gp = gset.points.len();
+    let keys: Vec<[f32; 6]> = gset.points.iter().map(|gp| key(ctx, gp)).collect();
+    let sl = slices(&keys, s.rows.max(1));
+    let mut slice_of = vec![0u32; n_gp];
+    for (k, members) in sl.iter().enumerate() {
+        for &g in members {
+            slice_of[g as usize] = k as u32;
+        }
+    }
+    // one row per slice, and the slice's centre for finding neighbours
+    let rows: Vec<usize> = sl
+        .iter()
+        .map(|m| m[(rng.next_u32() as usize) % m.len().max(1)] as usize)
+        .collect();
+    let centres: Vec<[f32; 6]> = sl
+        .iter()
+        .map(|m| {
+            let mut c = [0f32; 6];
+            for &g in m {
+                for a in 0..6 {
+                    c[a] += keys[g as usize][a];
+                }
+            }
+            c.map(|v| v / m.len().max(1) as f32)
+        })
+        .collect();
+    let r = rows.len();
+    let tr = Instant::now();
+    let (mut x, _) = reduced_columns(ctx, gset, &rows, false, &mut stats);
+    let row_seconds = tr.elapsed().as_secs_f64();
+
+    let tc = Instant::now();
+    let w = normalise_columns(&mut x, r);
+    let points = Points {
+        dim: r,
+        x: &x,
+        w: &w,
+    };
+    let global = cluster::refine(
+        &points,
+        vec![cluster::cluster(&points, (0..n as u32).collect())],
+        Stop {
+            max_clusters: (s.columns / 2).clamp(1, n.max(1)),
+            total_cost: 0.0,
+        },
+        rng,
+    );
+    let seeds: Vec<u64> = (0..r).map(|_| rng.next_u32() as u64).collect();
+    let local_reps: Vec<Vec<(u32, f32)>> = (0..r)
+        .into_par_iter()
+        .map(|k| {
+            let mut near: Vec<(f32, usize)> = centres
+                .iter()
+                .enumerate()
+                .map(|(o, c)| {
+                    let d: f32 = c
+                        .iter()
+                        .zip(&centres[k])
+                        .map(|(a, b)| (a - b).powi(2))
+                        .sum();
+                    (d, o)
+                })
+                .collect();
+            near.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
+            let dims: Vec<usize> = near.iter().take(NEIGHBOURS).map(|p| p.1).collect();
+            let d = dims.len();
+            // the local reduced columns, ρ_j restricted to the neighbour rows (x w = ρ)
+            let mut lx = vec![0f32; n * d];
+            for j in 0..n {
+                let col = &x[j * r..(j + 1) * r];
+                for (m, &dk) in dims.iter().enumerate() {
+                    lx[j * d + m] = col[dk] * w[j];
+                }
+            }
+            let lw = normalise_columns(&mut lx, d);
+            let lp = Points {
+                dim: d,
+                x: &lx,
+                w: &lw,
+            };
+            let mut lrng = Pcg32::new(seeds[k], 0x51);
+            let start = global
+                .iter()
+                .map(|c| cluster::cluster(&lp, c.members.clone()))
+                .collect();
+            let local = cluster::refine(
+                &lp,
+                start,
+                Stop {
+                    max_clusters: s.columns.clamp(1, n.max(1)),
+                    total_cost: 0.0,
+                },
+                &mut lrng,
+            );
+            local
+                .iter()
+                .map(|c| cluster::pick_representative(&lw, c, s.defensive as f64, &mut lrng))
+                .collect()
+        })
+        .collect();
+    drop(x);
+    let cluster_seconds = tc.elapsed().as_secs_f64();
+    let tcol = Instant::now();
+    let (values, evaluated, cancelled) = for_each_point(
+        n_gp,
+        rng.next_u32() as u64,
+        progress,
+        cancel,
+        &|i, rng, rays| {
+            let reps = &local_reps[slice_of[i] as usize];
+            shade_reps(ctx, &gset.points[i], reps, rng, rays)
+        },
+    );
+    stats.shadow_rays += evaluated.iter().map(|&e| e as u64).sum::<u64>();
+    let mean_cols =
+        local_reps.iter().map(|v| v.len() as f64).sum::<f64>() / local_reps.len().max(1) as f64;
+    Solution {
+        values,
+        evaluated,
+        report: Report {
+            rows: r,
+            columns: mean_cols,
+            row_seconds,
+            cluster_seconds,
+            column_seconds: tcol.elapsed().as_secs_f64(),
+            predicted_error: 0.0,
+        },
+        stats,
+        cancelled,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slices_partition_the_points_into_equal_halves() {
+        let mut rng = Pcg32::new(4, 4);
+        let keys: Vec<[f32; 6]> = (0..1000)
+            .map(|_| std::array::from_fn(|_| rng.next_f32()))
+            .collect();
+        let s = slices(&keys, 64);
+        assert_eq!(s.len(), 64);
+        let mut seen = vec![false; 1000];
+        for m in &s {
+            assert!((15..=16).contains(&m.len()), "{}", m.len());
+            for &g in m {
+                assert!(!seen[g as usize]);
+                seen[g as usize] = true;
+            }
+        }
+        assert!(seen.iter().all(|&b| b));
+    }
+}

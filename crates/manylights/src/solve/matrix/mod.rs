@@ -1,0 +1,382 @@
+//! Matrix methods (course chapter 5): the image is a gather points × lights matrix; a few
+//! rows are evaluated in full, the lights are clustered on what the rows show, and only
+//! representative columns (or representative visibility) are computed for every gather
+//! point.
+//!
+//! | method | rows | what a gather point evaluates |
+//! |---|---|---|
+//! | [`Method::Mrcs`] (Hašan et al. 2007) | stratified over the image | one weighted representative column per cluster |
+//! | [`Method::LightSlice`] (Ou & Pellacini 2011) | one per slice of gather points | its slice's refinement of a global clustering |
+//! | [`Method::VisClust`] (Davidovič et al. 2010) | stratified | every light's shading, one shadow ray per cluster |
+//! | [`Method::KmeansVis`] (Dong et al. 2009) | none | as above, clusters by k-means on position and normal |
+//!
+//! Unlike a per-pixel [`super::Solver`], these need every gather point of the image at
+//! once: [`GatherSet`] holds them, [`solve`] returns each one's value.
+//!
+//! Matrix elements are the same [`crate::vpl::element`]s `solve::brute` sums (same clamp,
+//! same VSL integral), so every method is checked against brute force on the same lights
+//! and gather points. Clustering works on luminance (one float per reduced element); the
+//! estimates are full colour.
+
+pub mod cluster;
+mod lightslice;
+mod mrcs;
+mod visclust;
+
+use super::SolveCtx;
+use crate::math::{luminance, Rgb};
+use crate::render::RayStats;
+use crate::sampling::Pcg32;
+use crate::vpl::{element, GatherPoint};
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Every gather point of an image (of one pass): `points[i]` belongs to pixel `pixel[i]`,
+/// its `weight` already divided by the pixel's sample count.
+pub struct GatherSet<'a> {
+    pub points: Vec<GatherPoint<'a>>,
+    pub pixel: Vec<u32>,
+    pub width: usize,
+    pub height: usize,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    Mrcs,
+    LightSlice,
+    VisClust,
+    KmeansVis,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Mrcs => "mrcs",
+            Method::LightSlice => "lightslice",
+            Method::VisClust => "visclust",
+            Method::KmeansVis => "kmeans-vis",
+        }
+    }
+}
+
+/// What MRCS's automatic mode aims at instead of fixed rows and columns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Budget {
+    /// Wall seconds for the solve (rows, clustering and columns).
+    Time(f32),
+    /// Predicted relative error of the image sum (see [`cluster`]): clusters are split
+    /// until the reduced matrix's predicted error is below it.
+    Error(f32),
+}
+
+impl std::str::FromStr for Budget {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Budget, String> {
+        let (kind, v) = s
+            .split_once(':')
+            .ok_or_else(|| format!("budget '{s}': expected time:SECONDS or error:RELATIVE"))?;
+        let v: f32 = v
+            .trim()
+            .parse()
+            .map_err(|_| format!("budget '{s}': '{v}' is not a number"))?;
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(format!("budget '{s}': the value must be positive"));
+        }
+        match kind.trim() {
+            "time" => Ok(Budget::Time(v)),
+            "error" => Ok(Budget::Error(v)),
+            k => Err(format!("budget '{s}': unknown kind '{k}' (time or error)")),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Settings {
+    pub method: Method,
+    /// Sampled rows (for LightSlice: slices, one row each).
+    pub rows: usize,
+    /// Clusters: representative columns (MRCS, LightSlice) or visibility queries
+    /// (VisClust, KmeansVis) per gather point.
+    pub columns: usize,
+    pub budget: Option<Budget>,
+    /// Share of uniform choice mixed into representative selection (keeps lights the
+    /// rows did not see reachable: unbiased).
+    pub defensive: f32,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        // the paper's Temple: 300 rows, 900 columns
+        Settings {
+            method: Method::Mrcs,
+            rows: 300,
+            columns: 900,
+            budget: None,
+            defensive: 0.05,
+        }
+    }
+}
+
+/// What a solve did, for reports.
+#[derive(Clone, Debug, Default)]
+pub struct Report {
+    pub rows: usize,
+    /// Clusters (mean over slices for LightSlice).
+    pub columns: f64,
+    pub row_seconds: f64,
+    pub cluster_seconds: f64,
+    pub column_seconds: f64,
+    /// MRCS: predicted relative error of the reduced matrix's sum (√(Σ cost / 2) / ‖Σ ρ‖).
+    pub predicted_error: f64,
+}
+
+/// Per gather point values (weights applied) and shadow rays each cast.
+pub struct Solution {
+    pub values: Vec<Rgb>,
+    pub evaluated: Vec<u32>,
+    pub report: Report,
+    pub stats: RayStats,
+    pub cancelled: bool,
+}
+
+/// Runs a matrix method over every gather point; `progress(done, total)` over the column
+/// phase. Call from inside the thread pool that should do the work.
+pub fn solve(
+    ctx: &SolveCtx,
+    gset: &GatherSet,
+    s: &Settings,
+    seed: u64,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancel: &AtomicBool,
+) -> Solution {
+    let mut rng = Pcg32::new(seed, 0x3a7);
+    match s.method {
+        Method::Mrcs => mrcs::solve(ctx, gset, s, &mut rng, progress, cancel),
+        Method::LightSlice => lightslice::solve(ctx, gset, s, &mut rng, progress, cancel),
+        Method::VisClust | Method::KmeansVis => {
+            visclust::solve(ctx, gset, s, &mut rng, progress, cancel)
+        }
+    }
+}
+
+/// `count` rows stratified over the image: the image is cut into about `count` blocks and
+/// each block contributes one of its gather points at random. Blocks with no gather point
+/// (sky) contribute none.
+pub fn sample_rows(gset: &GatherSet, count: usize, rng: &mut Pcg32) -> Vec<usize> {
+    let (w, h) = (gset.width.max(1), gset.height.max(1));
+    let count = count.clamp(1, gset.points.len().max(1));
+    // blocks of about equal area
+    let bx = ((count as f64 * w as f64 / h as f64).sqrt().round() as usize).clamp(1, w);
+    let by = count.div_ceil(bx).clamp(1, h);
+    let mut buckets: Vec<Vec<u32>> = vec![Vec::new(); bx * by];
+    for (i, &p) in gset.pixel.iter().enumerate() {
+        let (x, y) = (p as usize % w, p as usize / w);
+        buckets[(y * by / h) * bx + x * bx / w].push(i as u32);
+    }
+    buckets
+        .iter()
+        .filter(|b| !b.is_empty())
+        .map(|b| b[(rng.next_u32() as usize) % b.len()] as usize)
+        .collect()
+}
+
+/// Reduced columns: `out[j * r + k]` = luminance of row `rows[k]`'s element for light j
+/// (visibility included, gather point weight applied); with `unoccluded`, the same
+/// without visibility goes to the second array. Lights are split across threads, so the
+/// column-major output needs no transpose.
+pub fn reduced_columns(
+    ctx: &SolveCtx,
+    gset: &GatherSet,
+    rows: &[usize],
+    unoccluded: bool,
+    stats: &mut RayStats,
+) -> (Vec<f32>, Vec<f32>) {
+    let r = rows.len();
+    let n = ctx.vls.len();
+    let mut shadowed = vec![0f32; n * r];
+    let mut open = if unoccluded {
+        vec![0f32; n * r]
+    } else {
+        Vec::new()
+    };
+    const CHUNK: usize = 256;
+    let rays: u64 = if unoccluded {
+        shadowed
+            .par_chunks_mut(CHUNK * r.max(1))
+            .zip(open.par_chunks_mut(CHUNK * r.max(1)))
+            .enumerate()
+            .map(|(c, (s, u))| fill_columns(ctx, gset, rows, c * CHUNK, s, Some(u)))
+            .sum()
+    } else {
+        shadowed
+            .par_chunks_mut(CHUNK * r.max(1))
+            .enumerate()
+            .map(|(c, s)| fill_columns(ctx, gset, rows, c * CHUNK, s, None))
+            .sum()
+    };
+    stats.shadow_rays += rays;
+    (shadowed, open)
+}
+
+fn fill_columns(
+    ctx: &SolveCtx,
+    gset: &GatherSet,
+    rows: &[usize],
+    j0: usize,
+    out: &mut [f32],
+    mut open: Option<&mut [f32]>,
+) -> u64 {
+    let r = rows.len();
+    let mut rng = Pcg32::new(j0 as u64, 11);
+    let mut rays = 0;
+    for (jj, col) in out.chunks_mut(r.max(1)).enumerate() {
+        let j = j0 + jj;
+        for (k, &i) in rows.iter().enumerate() {
+            let gp = &gset.points[i];
+            if let Some(e) = element(
+                ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, &mut rng,
+            ) {
+                let u = luminance(gp.weight * e.value);
+                if let Some(o) = open.as_deref_mut() {
+                    o[jj * r + k] = u;
+                }
+                rays += 1;
+                if !ctx.scene.occluded(&e.shadow) {
+                    col[k] = u;
+                }
+            }
+        }
+    }
+    rays
+}
+
+/// Σ over `reps` of weight × element, visibility included, for one gather point (its
+/// weight applied): a reduced brute force over representative columns.
+///
+/// With the context's relative clamp, each point light's own contribution is cut to its
+/// share bound of the point's total (estimated by the weighted sum), as brute force cuts
+/// it — else one representative close to the point, scaled up for its cluster, is a
+/// splotch.
+pub fn shade_reps(
+    ctx: &SolveCtx,
+    gp: &GatherPoint,
+    reps: &[(u32, f32)],
+    rng: &mut Pcg32,
+    rays: &mut u64,
+) -> Rgb {
+    thread_local! {
+        static CLAMPED: std::cell::RefCell<Vec<(Rgb, f32)>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    let mut sum = Rgb::ZERO;
+    CLAMPED.with_borrow_mut(|spiky| {
+        spiky.clear();
+        for &(j, wt) in reps {
+            if let Some(e) = element(
+                ctx.scene, ctx.vls, ctx.cache, gp, j as usize, ctx.clamp, ctx.vsl, rng,
+            ) {
+                *rays += 1;
+                if !ctx.scene.occluded(&e.shadow) {
+                    sum += e.value * wt;
+                    if ctx.relative_clamp.is_some() && is_point_vpl(ctx, j as usize) {
+                        spiky.push((e.value, wt));
+                    }
+                }
+            }
+        }
+        sum = share_clamp(ctx, sum, spiky);
+    });
+    gp.weight * sum
+}
+
+/// Applies the context's share clamp to a gather point's `sum`, given the (value, weight)
+/// of each point VPL in it (bound over all lights of the set).
+pub(crate) fn share_clamp(ctx: &SolveCtx, mut sum: Rgb, spiky: &[(Rgb, f32)]) -> Rgb {
+    if let Some(rc) = ctx.relative_clamp {
+        let cap = rc.bound(ctx.vls.len()) * luminance(sum);
+        for &(v, wt) in spiky {
+            let l = luminance(v);
+            if l > cap {
+                sum -= v * (wt * (1.0 - cap / l));
+            }
+        }
+    }
+    sum
+}
+
+/// The lights the share clamp applies to (as in brute force): point surface VPLs.
+#[inline]
+pub(crate) fn is_point_vpl(ctx: &SolveCtx, j: usize) -> bool {
+    let l = &ctx.vls.lights[j];
+    l.kind == crate::vpl::VlKind::Surface && l.radius == 0.0
+}
+
+/// Runs `f(gather point index, rng, rays) -> value` over all gather points in parallel,
+/// with progress and cancellation; returns values and shadow rays per point.
+pub(crate) fn for_each_point(
+    n: usize,
+    seed: u64,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancel: &AtomicBool,
+    f: &(dyn Fn(usize, &mut Pcg32, &mut u64) -> Rgb + Sync),
+) -> (Vec<Rgb>, Vec<u32>, bool) {
+    const CHUNK: usize = 64;
+    let chunks = n.div_ceil(CHUNK) as u64;
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let parts: Vec<(Vec<Rgb>, Vec<u32>, bool)> = (0..n.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let range = c * CHUNK..((c + 1) * CHUNK).min(n);
+            if cancel.load(Ordering::Relaxed) {
+                return (vec![Rgb::ZERO; range.len()], vec![0; range.len()], true);
+            }
+            let mut rng = Pcg32::new(crate::sampling::rng::hash3(seed, c as u64, 0x5e), 3);
+            let mut vals = Vec::with_capacity(range.len());
+            let mut evals = Vec::with_capacity(range.len());
+            for i in range {
+                let mut rays = 0u64;
+                let v = f(i, &mut rng, &mut rays);
+                vals.push(if v.is_finite() { v } else { Rgb::ZERO });
+                evals.push(rays as u32);
+            }
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, chunks);
+            (vals, evals, false)
+        })
+        .collect();
+    let mut values = Vec::with_capacity(n);
+    let mut evaluated = Vec::with_capacity(n);
+    let mut cancelled = false;
+    for (v, e, c) in parts {
+        values.extend(v);
+        evaluated.extend(e);
+        cancelled |= c;
+    }
+    (values, evaluated, cancelled)
+}
+
+/// Normalises reduced columns in place: returns the norms (the weights `w_j`) and leaves
+/// `x_j = ρ_j / ‖ρ_j‖` (zero columns stay zero).
+pub fn normalise_columns(x: &mut [f32], dim: usize) -> Vec<f32> {
+    x.par_chunks_mut(dim.max(1))
+        .map(|c| {
+            let n = c.iter().map(|v| v * v).sum::<f32>().sqrt();
+            if n > 0.0 {
+                c.iter_mut().for_each(|v| *v /= n);
+            }
+            n
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn budgets_parse_and_reject_nonsense() {
+        assert_eq!("time:2.5".parse::<Budget>(), Ok(Budget::Time(2.5)));
+        assert_eq!("error:0.01".parse::<Budget>(), Ok(Budget::Error(0.01)));
+        for bad in ["time", "time:-1", "speed:3", "error:nan", "error:x"] {
+            assert!(bad.parse::<Budget>().is_err(), "{bad}");
+        }
+    }
+}

@@ -1,0 +1,133 @@
+//! Matrix row-column sampling (Hašan, Pellacini & Bala 2007).
+//!
+//! 1. Evaluate `rows` full rows, stratified over the image: the reduced columns ρ_j.
+//! 2. Cluster the lights on (ρ_j / ‖ρ_j‖, weight ‖ρ_j‖) by top-down splitting of the
+//!    costliest cluster ([`super::cluster`]) into `columns` clusters.
+//! 3. Per cluster draw a representative k with probability ∝ ‖ρ_k‖ (plus a little uniform
+//!    choice) and add its full column scaled by 1 / p_k: an unbiased estimate of the sum of
+//!    all columns for every gather point.
+//!
+//! The automatic mode (an open problem in the paper) picks rows and columns from a budget:
+//! for time, a probe of a few rows measures the cost of one matrix element, then a quarter
+//! of the budget goes to rows and what is left (less clustering) to columns; for error,
+//! clusters are split until the predicted relative error of the reduced sum,
+//! √(Σ cost / 2) / ‖Σ ρ‖, is below the target.
+
+use super::cluster::{self, Points, Stop};
+use super::{
+    for_each_point, normalise_columns, reduced_columns, sample_rows, shade_reps, Budget, GatherSet,
+    Report, Settings, Solution,
+};
+use crate::render::RayStats;
+use crate::sampling::Pcg32;
+use crate::solve::SolveCtx;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+/// The clustering and representatives of MRCS for given reduced columns (normalised in
+/// place): `(light, weight)` per cluster and the predicted relative error.
+pub(super) fn clusters_and_reps(
+    x: &mut [f32],
+    dim: usize,
+    max_clusters: usize,
+    error: Option<f32>,
+    defensive: f32,
+    rng: &mut Pcg32,
+) -> (Vec<(u32, f32)>, f64) {
+    let w = normalise_columns(x, dim);
+    let points = Points { dim, x, w: &w };
+    let n = points.len();
+    let root = cluster::cluster(&points, (0..n as u32).collect());
+    // ‖Σ ρ‖ from the root's sums: cost = 2(W² − ‖S‖²) with unit x
+    let s2 = (root.weight * root.weight - root.cost / 2.0).max(0.0);
+    let total_cost = match error {
+        Some(e) => 2.0 * (e as f64).powi(2) * s2,
+        None => 0.0,
+    };
+    let clusters = cluster::refine(
+        &points,
+        vec![root],
+        Stop {
+            max_clusters: max_clusters.clamp(1, n.max(1)),
+            total_cost,
+        },
+        rng,
+    );
+    let predicted = if s2 > 0.0 {
+        (cluster::total_cost(&clusters) / 2.0 / s2).sqrt()
+    } else {
+        0.0
+    };
+    let reps = clusters
+        .iter()
+        .map(|c| cluster::pick_representative(&w, c, defensive as f64, rng))
+        .collect();
+    (reps, predicted)
+}
+
+pub(super) fn solve(
+    ctx: &SolveCtx,
+    gset: &GatherSet,
+    s: &Settings,
+    rng: &mut Pcg32,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancel: &AtomicBool,
+) -> Solution {
+    let t0 = Instant::now();
+    let mut stats = RayStats::default();
+    let n = ctx.vls.len();
+    let n_gp = gset.points.len();
+    let (mut rows, mut columns) = (s.rows, s.columns);
+    let mut error = None;
+    match s.budget {
+        Some(Budget::Time(t)) if n > 0 && n_gp > 0 => {
+            // probe: the cost of one matrix element (the element and its shadow ray)
+            let probe = sample_rows(gset, 8, rng);
+            let tp = Instant::now();
+            reduced_columns(ctx, gset, &probe, false, &mut stats);
+            let per_element = tp.elapsed().as_secs_f64() / (probe.len() * n).max(1) as f64;
+            let t = t as f64 - t0.elapsed().as_secs_f64();
+            rows = ((0.25 * t / (n as f64 * per_element)) as usize).clamp(16, 2000);
+            let rest = t - rows as f64 * n as f64 * per_element;
+            // clustering costs about as much as a few rows more; columns get the remainder
+            columns = ((0.85 * rest / (n_gp as f64 * per_element)) as usize).clamp(1, n);
+        }
+        Some(Budget::Error(e)) => {
+            error = Some(e);
+            columns = n;
+        }
+        _ => {}
+    }
+    let row_idx = sample_rows(gset, rows, rng);
+    let tr = Instant::now();
+    let (mut x, _) = reduced_columns(ctx, gset, &row_idx, false, &mut stats);
+    let row_seconds = tr.elapsed().as_secs_f64();
+    let tc = Instant::now();
+    let (reps, predicted) =
+        clusters_and_reps(&mut x, row_idx.len(), columns, error, s.defensive, rng);
+    drop(x);
+    let cluster_seconds = tc.elapsed().as_secs_f64();
+    let tcol = Instant::now();
+    let (values, evaluated, cancelled) = for_each_point(
+        n_gp,
+        rng.next_u32() as u64,
+        progress,
+        cancel,
+        &|i, rng, rays| shade_reps(ctx, &gset.points[i], &reps, rng, rays),
+    );
+    stats.shadow_rays += evaluated.iter().map(|&e| e as u64).sum::<u64>();
+    Solution {
+        values,
+        evaluated,
+        report: Report {
+            rows: row_idx.len(),
+            columns: reps.len() as f64,
+            row_seconds,
+            cluster_seconds,
+            column_seconds: tcol.elapsed().as_secs_f64(),
+            predicted_error: predicted,
+        },
+        stats,
+        cancelled,
+    }
+}

@@ -1,0 +1,272 @@
+//! Matrix methods (MRCS, LightSlice, visibility clustering, clustered visibility) against
+//! the brute-force oracle on the same virtual lights and gather points.
+
+mod common;
+use common::*;
+use glam::{DVec3, Vec3};
+use manylights::ir::{self, ClampSetting, IrSettings};
+use manylights::math::Rgb;
+use manylights::render::RayStats;
+use manylights::sampling::{Pcg32, Sampler, SamplerKind};
+use manylights::scene::Scene;
+use manylights::solve::matrix::{self, Budget, GatherSet, Method, Settings};
+use manylights::solve::{brute::Brute, SolveCtx, Solver, Subset};
+use manylights::vpl::{LightCache, VirtualLights};
+use std::sync::atomic::AtomicBool;
+
+fn scene(path: &str, w: usize, h: usize) -> Scene {
+    let mut d = manylights::scene::load_desc(&repo().join(path), &Default::default()).unwrap();
+    d.film.width = w;
+    d.film.height = h;
+    manylights::scene::build::build(d).unwrap()
+}
+
+fn gather_set(s: &Scene) -> GatherSet<'_> {
+    let mut sampler = Sampler::new(SamplerKind::Sobol);
+    let mut st = RayStats::default();
+    let (w, h) = (s.camera.width, s.camera.height);
+    let mut g = GatherSet {
+        points: Vec::new(),
+        pixel: Vec::new(),
+        width: w,
+        height: h,
+    };
+    for y in 0..h {
+        for x in 0..w {
+            let ray = manylights::render::camera_sample(s, x, y, 0, 0, &mut sampler);
+            for gp in manylights::gather::trace(s, &ray, &mut sampler, &mut st, false).points {
+                g.points.push(gp);
+                g.pixel.push((y * w + x) as u32);
+            }
+        }
+    }
+    g
+}
+
+fn lights(s: &Scene, n: usize) -> VirtualLights {
+    ir::pass_lights(
+        s,
+        &IrSettings {
+            vpls: n,
+            ..Default::default()
+        },
+        3,
+        0,
+    )
+}
+
+struct Case<'a> {
+    gset: GatherSet<'a>,
+    vls: VirtualLights,
+}
+
+fn with_ctx<R>(s: &Scene, case: &Case, f: impl FnOnce(&SolveCtx, &GatherSet) -> R) -> R {
+    let cache = LightCache::new(s, &case.vls);
+    let ctx = SolveCtx {
+        scene: s,
+        vls: &case.vls,
+        cache: &cache,
+        clamp: ir::make_clamp(ClampSetting::Auto, s, &case.vls),
+        relative_clamp: None,
+        vsl: Default::default(),
+    };
+    f(&ctx, &case.gset)
+}
+
+fn brute(ctx: &SolveCtx, g: &GatherSet) -> Vec<Rgb> {
+    let mut rng = Pcg32::new(1, 1);
+    let mut st = RayStats::default();
+    g.points
+        .iter()
+        .map(|gp| gp.weight * Brute.shade(ctx, gp, Subset::ALL, &mut rng, &mut st).value)
+        .collect()
+}
+
+fn run(ctx: &SolveCtx, g: &GatherSet, s: &Settings, seed: u64) -> Vec<Rgb> {
+    let sol = matrix::solve(ctx, g, s, seed, &|_, _| {}, &AtomicBool::new(false));
+    assert!(sol.values.iter().all(|v| v.is_finite()));
+    sol.values
+}
+
+/// relMSE per gather point (as `manylights compare` does per pixel) and the ratio of sums.
+fn rel_mse(a: &[Rgb], b: &[Rgb]) -> (f64, f64) {
+    let (mut e, mut n) = (0f64, 0usize);
+    let (mut sa, mut sb) = (0f64, 0f64);
+    for (x, y) in a.iter().zip(b) {
+        let (x, y) = (x.as_dvec3(), y.as_dvec3());
+        sa += x.element_sum();
+        sb += y.element_sum();
+        let d = (x - y) * (x - y) / (y * y + DVec3::splat(1e-2));
+        e += d.element_sum() / 3.0;
+        n += 1;
+    }
+    (e / n.max(1) as f64, sa / sb)
+}
+
+fn settings(method: Method, rows: usize, columns: usize) -> Settings {
+    Settings {
+        method,
+        rows,
+        columns,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn one_cluster_per_light_is_brute_force() {
+    let s = scene("scenes/cbox/cbox.xml", 24, 18);
+    let case = Case {
+        gset: gather_set(&s),
+        vls: lights(&s, 400),
+    };
+    with_ctx(&s, &case, |ctx, g| {
+        let b = brute(ctx, g);
+        let n = ctx.vls.len();
+        for m in [Method::Mrcs, Method::VisClust, Method::KmeansVis] {
+            let v = run(ctx, g, &settings(m, 16, n), 5);
+            for (x, y) in v.iter().zip(&b) {
+                assert!(
+                    (*x - *y).abs().max_element() <= 1e-4 * (1.0 + y.max_element()),
+                    "{m:?}: {x} vs {y}"
+                );
+            }
+        }
+    });
+}
+
+#[test]
+fn mrcs_mean_over_seeds_is_brute_force() {
+    let s = scene("scenes/cbox/cbox.xml", 32, 24);
+    let case = Case {
+        gset: gather_set(&s),
+        vls: lights(&s, 2000),
+    };
+    with_ctx(&s, &case, |ctx, g| {
+        let b = brute(ctx, g);
+        let total_b: f64 = b.iter().map(|v| v.as_dvec3().element_sum()).sum();
+        // few rows and columns: a strongly randomised estimate, so that a bias would show
+        let runs = 48;
+        let mut totals = Vec::new();
+        let mut mean = vec![DVec3::ZERO; b.len()];
+        for seed in 0..runs {
+            let v = run(ctx, g, &settings(Method::Mrcs, 12, 40), seed);
+            totals.push(v.iter().map(|v| v.as_dvec3().element_sum()).sum::<f64>());
+            for (m, x) in mean.iter_mut().zip(&v) {
+                *m += x.as_dvec3() / runs as f64;
+            }
+        }
+        let mu = totals.iter().sum::<f64>() / runs as f64;
+        let var = totals.iter().map(|t| (t - mu).powi(2)).sum::<f64>() / (runs - 1) as f64;
+        let se = (var / runs as f64).sqrt();
+        assert!(
+            (mu - total_b).abs() <= 4.0 * se + 1e-4 * total_b,
+            "MRCS mean {mu} vs brute {total_b} (standard error {se})"
+        );
+        // and per region: the left, middle and right thirds of the image
+        for third in 0..3 {
+            let (mut a, mut c) = (0f64, 0f64);
+            for (i, &p) in g.pixel.iter().enumerate() {
+                if (p as usize % g.width) * 3 / g.width == third {
+                    a += mean[i].element_sum();
+                    c += b[i].as_dvec3().element_sum();
+                }
+            }
+            assert!((a / c - 1.0).abs() < 0.05, "third {third}: {a} vs {c}");
+        }
+    });
+}
+
+#[test]
+fn mrcs_error_falls_as_columns_grow() {
+    let s = scene("scenes/cbox/cbox.xml", 32, 24);
+    let case = Case {
+        gset: gather_set(&s),
+        vls: lights(&s, 3000),
+    };
+    with_ctx(&s, &case, |ctx, g| {
+        let b = brute(ctx, g);
+        let mut last = f64::INFINITY;
+        for cols in [30, 120, 480] {
+            let e: f64 = (0..6)
+                .map(|seed| rel_mse(&run(ctx, g, &settings(Method::Mrcs, 64, cols), seed), &b).0)
+                .sum::<f64>()
+                / 6.0;
+            assert!(e < last, "relMSE {e} at {cols} columns, {last} with fewer");
+            last = e;
+        }
+    });
+}
+
+/// Every method against brute force. Shared visibility is the known weak point of the
+/// visibility-clustering methods in the interior, lit by sun and sky through a window: a
+/// representative's visibility stands for lights on the other side of the window frame
+/// (measured: VisClust relMSE 3e-2 and +14% on the sum, KmeansVis 6e-2 and −31%), so
+/// there they are held to looser limits; the data-driven clustering must still beat k-means.
+#[test]
+fn every_method_is_close_to_brute_force() {
+    let mut visclust_err = Vec::new();
+    for (path, n, vis_tol, vis_ratio) in [
+        ("scenes/cbox/cbox.xml", 4000, 1e-3, 0.01),
+        ("scenes/interior/interior.xml", 4000, 0.1, 0.4),
+    ] {
+        let s = scene(path, 40, 30);
+        let case = Case {
+            gset: gather_set(&s),
+            vls: lights(&s, n),
+        };
+        with_ctx(&s, &case, |ctx, g| {
+            let b = brute(ctx, g);
+            let mut failed = Vec::new();
+            for (m, tol, ratio_tol) in [
+                (Method::Mrcs, 1e-2, 0.03),
+                (Method::LightSlice, 1e-2, 0.03),
+                (Method::VisClust, vis_tol, vis_ratio),
+                (Method::KmeansVis, vis_tol, vis_ratio),
+            ] {
+                let v = run(ctx, g, &settings(m, 100, 600), 2);
+                let (e, ratio) = rel_mse(&v, &b);
+                eprintln!("{path} {m:?}: relMSE {e:.2e}, sum ratio {ratio:.4}");
+                if m == Method::VisClust || m == Method::KmeansVis {
+                    visclust_err.push(e);
+                }
+                if !(e < tol && (ratio - 1.0).abs() < ratio_tol) {
+                    failed.push(format!(
+                        "{m:?}: relMSE {e} (limit {tol}), sum ratio {ratio}"
+                    ));
+                }
+            }
+            assert!(failed.is_empty(), "{path}: {failed:?}");
+        });
+    }
+    // interior: visibility clustering on rows beats k-means on position alone
+    assert!(visclust_err[2] < visclust_err[3], "{visclust_err:?}");
+}
+
+#[test]
+fn error_budget_meets_its_prediction() {
+    let s = scene("scenes/cbox/cbox.xml", 32, 24);
+    let case = Case {
+        gset: gather_set(&s),
+        vls: lights(&s, 3000),
+    };
+    with_ctx(&s, &case, |ctx, g| {
+        let b = brute(ctx, g);
+        let total_b: Vec3 = b.iter().sum();
+        let mut errs = Vec::new();
+        for seed in 0..8 {
+            let mut st = Settings {
+                budget: Some(Budget::Error(0.01)),
+                ..settings(Method::Mrcs, 200, 0)
+            };
+            st.columns = 1;
+            let sol = matrix::solve(ctx, g, &st, seed, &|_, _| {}, &AtomicBool::new(false));
+            assert!(sol.report.predicted_error <= 0.01 + 1e-6);
+            let t: Vec3 = sol.values.iter().sum();
+            errs.push(((t - total_b).length() / total_b.length()) as f64);
+        }
+        // the image sum's relative error, rms over seeds, is of the predicted size
+        let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
+        eprintln!("error budget 0.01: rms relative error of the sum {rms:.4}");
+        assert!(rms < 0.03, "rms relative error {rms} for a 0.01 budget");
+    });
+}
