@@ -493,14 +493,18 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "ir" => crate::bench_many::bench_ir(&root, &args.out, args.quick, &mut report)?,
         "lightcuts" => crate::bench_many::bench_lightcuts(&root, args.quick, &mut report)?,
         "equal-time" => crate::bench_many::bench_equal_time(&root, args.quick, &mut report)?,
+        "matrix" => crate::bench_matrix::bench_matrix(&root, args.quick, &mut report)?,
         "all" => {
             bench_bvh(&args, &mut report)?;
             bench_pt(&args, &root, &mut report)?;
             crate::bench_many::bench_lightcuts(&root, args.quick, &mut report)?;
             crate::bench_many::bench_equal_time(&root, args.quick, &mut report)?;
             crate::bench_many::bench_ir(&root, &args.out, args.quick, &mut report)?;
+            crate::bench_matrix::bench_matrix(&root, args.quick, &mut report)?;
         }
-        other => bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, all)"),
+        other => {
+            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, all)")
+        }
     }
     let path = args.out.join(format!("bench-{}.md", args.which));
     manylights::image::atomic_write(&path, |p| {

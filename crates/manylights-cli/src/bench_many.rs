@@ -221,6 +221,59 @@ fn rel_mse(a: &[Rgb], b: &[Rgb], pick: &dyn Fn(usize) -> bool) -> f64 {
     e / n.max(1) as f64
 }
 
+/// MDLC: the cost of 16 gather points per pixel against one (target ≤ 3×), next to plain
+/// lightcuts with a cut per gather point. Whole renders (gather, trees, cuts) at 128×128.
+fn bench_mdlc(root: &Path, quick: bool) -> Result<String> {
+    let (w, h) = if quick { (48, 48) } else { (128, 128) };
+    let mut s = format!(
+        "\nMultidimensional lightcuts: whole renders at {w}×{h} (cbox, 10k lights, error 2%, max cut 1000), time at 16 gather \
+         points per pixel over time at 1 (target ≤ 3×), and lightcuts with one cut per gather point for comparison; median of 3.\n\n\
+         | solver | 1 gp/px s | 16 gp/px s | ratio | mean pairs or cut per pixel at 16 |\n|---|---|---|---|---|\n"
+    );
+    let sc = load_at(root, "scenes/cbox/cbox.xml", w, h)?;
+    for (name, solver) in [
+        (
+            "mdlc",
+            SolverChoice::Mdlc {
+                error: 0.02,
+                max_cut: 1000,
+            },
+        ),
+        (
+            "lightcuts",
+            SolverChoice::Lightcuts {
+                error: 0.02,
+                max_cut: 1000,
+            },
+        ),
+    ] {
+        let irs = IrSettings {
+            solver,
+            vpls: 10_000,
+            emission_spp: 1,
+            ..Default::default()
+        };
+        let time = |spp: u32| -> Result<(f64, f64)> {
+            let mut t = Vec::new();
+            let mut cut = 0.0;
+            for seed in 0..3 {
+                let (r, rep) = render_ir(&sc, &irs, spp, seed)?;
+                t.push(r.seconds);
+                cut = rep.mean_cut * if name == "lightcuts" { spp as f64 } else { 1.0 };
+            }
+            t.sort_by(f64::total_cmp);
+            Ok((t[1], cut))
+        };
+        let (t1, _) = time(1)?;
+        let (t16, c16) = time(16)?;
+        s += &format!(
+            "| {name} | {t1:.2} | {t16:.2} | {:.2}× | {c16:.0} |\n",
+            t16 / t1
+        );
+    }
+    Ok(s)
+}
+
 pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<()> {
     let counts: Vec<usize> = if quick {
         vec![1000, 10_000]
@@ -324,8 +377,7 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
           'SLC time at LC's error' extrapolates SLC's variance as 1/samples.\n\n\
           | scene | lights | SLC mean cut | SLC s | SLC relMSE | LC s | LC relMSE | SLC time at LC's error | ratio |\n|---|---|---|---|---|---|---|---|---|\n";
     s += &slc_rows;
-    s +=
-        "\nMultidimensional lightcuts (gather trees per pixel): not implemented yet — no figure.\n";
+    s += &bench_mdlc(root, quick)?;
     print!("{s}");
     report.push_str(&s);
     Ok(())
@@ -434,6 +486,40 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
             "| {} | manylights lightcuts | 10k lights × {} passes, 2 gather/pixel, error 8% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
             rel.rsplit('/').next().unwrap_or(rel),
             passes,
+            r.seconds,
+            e,
+            anchor,
+            anchor_err,
+            budget,
+            anchor_err / e
+        );
+        // MDLC: one light set, gather points per pixel fitted to the budget from two
+        // calibration renders (its cost grows slower than linearly in them)
+        let vpls = if rel.contains("manylights") {
+            10_000
+        } else {
+            100_000
+        };
+        let irs = IrSettings {
+            solver: SolverChoice::Mdlc {
+                error: 0.08,
+                max_cut: 1000,
+            },
+            vpls,
+            ..Default::default()
+        };
+        let (c2, _) = render_ir(&sc, &irs, 2, 1)?;
+        let (c8, _) = render_ir(&sc, &irs, 8, 1)?;
+        let b = ((c8.seconds - c2.seconds) / 6.0).max(1e-3);
+        let a = c2.seconds - 2.0 * b;
+        let spp = (((budget - a) / b) as u32).clamp(1, 256);
+        let (r, _) = render_ir(&sc, &irs, spp, 2)?;
+        let e = compare(&r.image, &reference)?.rel_mse;
+        s += &format!(
+            "| {} | manylights mdlc | {}k lights, {} gather/pixel, error 8% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
+            rel.rsplit('/').next().unwrap_or(rel),
+            vpls / 1000,
+            spp,
             r.seconds,
             e,
             anchor,

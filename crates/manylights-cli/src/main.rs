@@ -2,6 +2,7 @@
 
 mod bench;
 mod bench_many;
+mod bench_matrix;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
@@ -28,7 +29,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Cmd {
     /// Render a scene to EXR and PNG.
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
     /// Compare an image with a reference: relMSE, RMSE, mean absolute error.
     Compare {
         /// Image to judge (EXR, HDR, PNG…).
@@ -620,7 +621,7 @@ fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
 fn main() {
     let cli = Cli::parse();
     let r = match cli.cmd {
-        Cmd::Render(a) => cmd_render(a),
+        Cmd::Render(a) => cmd_render(*a),
         Cmd::Compare {
             image,
             reference,

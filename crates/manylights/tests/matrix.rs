@@ -186,11 +186,13 @@ fn mrcs_error_falls_as_columns_grow() {
     with_ctx(&s, &case, |ctx, g| {
         let b = brute(ctx, g);
         let mut last = f64::INFINITY;
-        for cols in [30, 120, 480] {
-            let e: f64 = (0..6)
+        // without a clamp the error is heavy-tailed: mean over seeds, columns 6× apart
+        for cols in [25, 150, 900] {
+            let e: f64 = (0..12)
                 .map(|seed| rel_mse(&run(ctx, g, &settings(Method::Mrcs, 64, cols), seed), &b).0)
                 .sum::<f64>()
-                / 6.0;
+                / 12.0;
+            eprintln!("MRCS {cols} columns: relMSE {e:.3e}");
             assert!(e < last, "relMSE {e} at {cols} columns, {last} with fewer");
             last = e;
         }

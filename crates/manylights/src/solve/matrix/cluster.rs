@@ -14,8 +14,8 @@
 //! clustering minimises the error of the reduced matrix's estimate.
 //!
 //! Clusters are refined top-down: the cluster of highest cost is split by projecting its
-//! points on a random line and cutting the sorted projections where the two halves' costs
-//! sum least (the cut is exact, not a median). A split never raises the total cost: the
+//! points on a random line and cutting the sorted projections where the two halves' costs,
+//! measured along the line, sum least (not at the median). A split never raises the total cost: the
 //! cross pairs it removes are non-negative.
 
 use crate::sampling::Pcg32;
@@ -51,27 +51,47 @@ pub struct Cluster {
 }
 
 #[inline]
-fn dot(a: &[f32], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(&x, &y)| x as f64 * y).sum()
+fn dot32(a: &[f32], b: &[f32]) -> f32 {
+    // eight lanes of partial sums: vectorises
+    let mut acc = [0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut t: f32 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    for v in acc {
+        t += v;
+    }
+    t
 }
 
 /// The cluster of `members` with its cost and weight.
 pub fn cluster(points: &Points, members: Vec<u32>) -> Cluster {
-    let mut s = vec![0f64; points.dim];
+    let dim = points.dim;
+    let mut s = vec![0f64; dim];
+    let mut block = vec![0f32; dim];
     let (mut w, mut q) = (0f64, 0f64);
-    for &j in &members {
-        let wj = points.w[j as usize] as f64;
-        if wj == 0.0 {
-            continue;
+    // S in f32 over blocks of members (vectorises), summed in f64 between blocks
+    for chunk in members.chunks(64) {
+        for &j in chunk {
+            let wj = points.w[j as usize];
+            if wj == 0.0 {
+                continue;
+            }
+            let x = points.point(j);
+            w += wj as f64;
+            q += wj as f64 * dot32(x, x) as f64;
+            for (b, &xk) in block.iter_mut().zip(x) {
+                *b += wj * xk;
+            }
         }
-        let x = points.point(j);
-        w += wj;
-        let mut n2 = 0f64;
-        for (sk, &xk) in s.iter_mut().zip(x) {
-            *sk += wj * xk as f64;
-            n2 += xk as f64 * xk as f64;
+        for (a, b) in s.iter_mut().zip(block.iter_mut()) {
+            *a += *b as f64;
+            *b = 0.0;
         }
-        q += wj * n2;
     }
     let s2: f64 = s.iter().map(|v| v * v).sum();
     Cluster {
@@ -82,15 +102,15 @@ pub fn cluster(points: &Points, members: Vec<u32>) -> Cluster {
 }
 
 /// Splits a cluster in two along a random line (see the module notes); None when it
-/// cannot be split (one member, or no cost to remove).
+/// cannot be split (one member). The cut minimises the summed cost of the two halves'
+/// projections on the line (O(1) per candidate from running sums); the halves' true costs
+/// are then computed in full.
 pub fn split(points: &Points, c: &Cluster, rng: &mut Pcg32) -> Option<(Cluster, Cluster)> {
     let m = c.members.len();
     if m < 2 {
         return None;
     }
     let dim = points.dim;
-    // members of zero weight never change a cost: they follow the side of the cut they
-    // project to, but do not take part in choosing it
     let mut dir = vec![0f32; dim];
     for d in dir.iter_mut() {
         // Box–Muller: a Gaussian direction is uniform on the sphere
@@ -98,59 +118,36 @@ pub fn split(points: &Points, c: &Cluster, rng: &mut Pcg32) -> Option<(Cluster, 
         let u2 = rng.next_f32();
         *d = (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos();
     }
-    let mut proj: Vec<(f32, u32)> = c
-        .members
-        .iter()
-        .map(|&j| {
-            let x = points.point(j);
-            (x.iter().zip(&dir).map(|(a, b)| a * b).sum::<f32>(), j)
-        })
-        .collect();
+    let project = |&j: &u32| (dot32(points.point(j), &dir), j);
+    let mut proj: Vec<(f32, u32)> = if m * dim > 1 << 16 {
+        use rayon::prelude::*;
+        c.members.par_iter().map(project).collect()
+    } else {
+        c.members.iter().map(project).collect()
+    };
     proj.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
-    // totals
-    let mut s = vec![0f64; dim];
-    let (mut wt, mut qt) = (0f64, 0f64);
-    let mut n2 = vec![0f64; m];
-    for (k, &(_, j)) in proj.iter().enumerate() {
+    // 1-D cost of a side: W Σ w p² − (Σ w p)²  (members of zero weight add nothing)
+    let (mut wt, mut pt, mut qt) = (0f64, 0f64, 0f64);
+    for &(p, j) in &proj {
         let wj = points.w[j as usize] as f64;
-        let x = points.point(j);
-        let nn: f64 = x.iter().map(|&v| v as f64 * v as f64).sum();
-        n2[k] = nn;
-        if wj == 0.0 {
-            continue;
-        }
         wt += wj;
-        qt += wj * nn;
-        for (sk, &xk) in s.iter_mut().zip(x) {
-            *sk += wj * xk as f64;
-        }
+        pt += wj * p as f64;
+        qt += wj * (p as f64) * (p as f64);
     }
-    let s2t: f64 = s.iter().map(|v| v * v).sum();
-    // sweep: left = proj[..=k]
-    let mut sl = vec![0f64; dim];
-    let (mut wl, mut ql, mut sl2, mut ssl) = (0f64, 0f64, 0f64, 0f64);
+    let (mut wl, mut pl, mut ql) = (0f64, 0f64, 0f64);
     let mut best = (f64::INFINITY, 0usize);
     for k in 0..m - 1 {
-        let j = proj[k].1;
+        let (p, j) = proj[k];
         let wj = points.w[j as usize] as f64;
-        if wj > 0.0 {
-            let x = points.point(j);
-            // ‖S_L + w x‖² = ‖S_L‖² + 2w x·S_L + w²‖x‖²;  S·(S_L + w x) = S·S_L + w x·S
-            sl2 += 2.0 * wj * dot(x, &sl) + wj * wj * n2[k];
-            ssl += wj * dot(x, &s);
-            for (a, &xk) in sl.iter_mut().zip(x) {
-                *a += wj * xk as f64;
-            }
-            wl += wj;
-            ql += wj * n2[k];
-        }
+        wl += wj;
+        pl += wj * p as f64;
+        ql += wj * (p as f64) * (p as f64);
         // never cut between equal projections: they could not be told apart
-        if proj[k].0 == proj[k + 1].0 {
+        if p == proj[k + 1].0 {
             continue;
         }
-        let (wr, qr) = (wt - wl, qt - ql);
-        let sr2 = s2t - 2.0 * ssl + sl2;
-        let cost = (wl * ql - sl2).max(0.0) + (wr * qr - sr2).max(0.0);
+        let (wr, pr, qr) = (wt - wl, pt - pl, qt - ql);
+        let cost = (wl * ql - pl * pl).max(0.0) + (wr * qr - pr * pr).max(0.0);
         if cost < best.0 {
             best = (cost, k);
         }

@@ -130,6 +130,17 @@ pub(super) fn solve(
         rng,
     );
     let seeds: Vec<u64> = (0..r).map(|_| rng.next_u32() as u64).collect();
+    // the reduced matrix row by row (ρ = x w), so that a slice reads its neighbours' rows
+    // as contiguous streams instead of ten floats from every column
+    let mut by_row = vec![0f32; n * r];
+    by_row
+        .par_chunks_mut(n.max(1))
+        .enumerate()
+        .for_each(|(k, row)| {
+            for (j, v) in row.iter_mut().enumerate() {
+                *v = x[j * r + k] * w[j];
+            }
+        });
     let local_reps: Vec<Vec<(u32, f32)>> = (0..r)
         .into_par_iter()
         .map(|k| {
@@ -150,10 +161,10 @@ pub(super) fn solve(
             let d = dims.len();
             // the local reduced columns, ρ_j restricted to the neighbour rows (x w = ρ)
             let mut lx = vec![0f32; n * d];
-            for j in 0..n {
-                let col = &x[j * r..(j + 1) * r];
-                for (m, &dk) in dims.iter().enumerate() {
-                    lx[j * d + m] = col[dk] * w[j];
+            for (m, &dk) in dims.iter().enumerate() {
+                let row = &by_row[dk * n..(dk + 1) * n];
+                for (j, &v) in row.iter().enumerate() {
+                    lx[j * d + m] = v;
                 }
             }
             let lw = normalise_columns(&mut lx, d);

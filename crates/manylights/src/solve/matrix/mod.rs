@@ -253,10 +253,11 @@ fn fill_columns(
 /// Σ over `reps` of weight × element, visibility included, for one gather point (its
 /// weight applied): a reduced brute force over representative columns.
 ///
-/// With the context's relative clamp, each point light's own contribution is cut to its
-/// share bound of the point's total (estimated by the weighted sum), as brute force cuts
-/// it — else one representative close to the point, scaled up for its cluster, is a
-/// splotch.
+/// With the context's relative clamp, each point-light representative's weighted
+/// contribution is cut to the share bound of the point's total (estimated by the weighted
+/// sum) for as many terms as there are representatives — as brute force cuts each light's
+/// share among all lights: else one representative close to the point, scaled up for its
+/// cluster, is a splotch. The bias vanishes as the columns grow.
 pub fn shade_reps(
     ctx: &SolveCtx,
     gp: &GatherPoint,
@@ -283,18 +284,18 @@ pub fn shade_reps(
                 }
             }
         }
-        sum = share_clamp(ctx, sum, spiky);
+        sum = share_clamp(ctx, sum, spiky, reps.len());
     });
     gp.weight * sum
 }
 
 /// Applies the context's share clamp to a gather point's `sum`, given the (value, weight)
 /// of each point VPL in it (bound over all lights of the set).
-pub(crate) fn share_clamp(ctx: &SolveCtx, mut sum: Rgb, spiky: &[(Rgb, f32)]) -> Rgb {
+pub(crate) fn share_clamp(ctx: &SolveCtx, mut sum: Rgb, spiky: &[(Rgb, f32)], terms: usize) -> Rgb {
     if let Some(rc) = ctx.relative_clamp {
-        let cap = rc.bound(ctx.vls.len()) * luminance(sum);
+        let cap = rc.bound(terms) * luminance(sum);
         for &(v, wt) in spiky {
-            let l = luminance(v);
+            let l = luminance(v) * wt;
             if l > cap {
                 sum -= v * (wt * (1.0 - cap / l));
             }

@@ -65,6 +65,44 @@ pub(super) fn clusters_and_reps(
     (reps, predicted)
 }
 
+/// Seconds per matrix element in the column phase: 256 random points, 64 lights drawn as
+/// representatives are (in proportion to what the probe rows saw of them, `seen`).
+fn column_probe(ctx: &SolveCtx, gset: &GatherSet, seen: &[f32], rng: &mut Pcg32) -> f64 {
+    let n = ctx.vls.len() as u32;
+    let total: f64 = seen.iter().map(|&v| v as f64).sum();
+    let reps: Vec<(u32, f32)> = (0..64)
+        .map(|k| {
+            if !(total > 0.0) {
+                return (rng.next_u32() % n, 1.0);
+            }
+            // stratified over the CDF of `seen`
+            let u = (k as f64 + rng.next_f32() as f64) / 64.0 * total;
+            let mut acc = 0f64;
+            let j = seen
+                .iter()
+                .position(|&v| {
+                    acc += v as f64;
+                    acc > u
+                })
+                .unwrap_or(seen.len() - 1);
+            (j as u32, 1.0)
+        })
+        .collect();
+    let pts: Vec<usize> = (0..256)
+        .map(|_| rng.next_u32() as usize % gset.points.len())
+        .collect();
+    let t = Instant::now();
+    let seed = rng.next_u32() as u64;
+    let (_, _, _) = for_each_point(
+        pts.len(),
+        seed,
+        &|_, _| {},
+        &AtomicBool::new(false),
+        &|i, r, rays| shade_reps(ctx, &gset.points[pts[i]], &reps, r, rays),
+    );
+    t.elapsed().as_secs_f64() / (pts.len() * reps.len()) as f64
+}
+
 pub(super) fn solve(
     ctx: &SolveCtx,
     gset: &GatherSet,
@@ -81,16 +119,21 @@ pub(super) fn solve(
     let mut error = None;
     match s.budget {
         Some(Budget::Time(t)) if n > 0 && n_gp > 0 => {
-            // probe: the cost of one matrix element (the element and its shadow ray)
+            // probes: the cost of one matrix element (the element and its shadow ray) in a
+            // row (one point, consecutive lights: coherent) and in the column phase (each
+            // point its representatives, scattered over the lights: about 2–3× dearer)
             let probe = sample_rows(gset, 8, rng);
             let tp = Instant::now();
-            reduced_columns(ctx, gset, &probe, false, &mut stats);
-            let per_element = tp.elapsed().as_secs_f64() / (probe.len() * n).max(1) as f64;
+            let (px, _) = reduced_columns(ctx, gset, &probe, false, &mut stats);
+            let per_row_element = tp.elapsed().as_secs_f64() / (probe.len() * n).max(1) as f64;
+            let r = probe.len().max(1);
+            let seen: Vec<f32> = px.chunks(r).map(|c| c.iter().sum()).collect();
+            let per_col_element = column_probe(ctx, gset, &seen, rng);
             let t = t as f64 - t0.elapsed().as_secs_f64();
-            rows = ((0.25 * t / (n as f64 * per_element)) as usize).clamp(16, 2000);
-            let rest = t - rows as f64 * n as f64 * per_element;
+            rows = ((0.25 * t / (n as f64 * per_row_element)) as usize).clamp(16, 2000);
+            let rest = t - rows as f64 * n as f64 * per_row_element;
             // clustering costs about as much as a few rows more; columns get the remainder
-            columns = ((0.85 * rest / (n_gp as f64 * per_element)) as usize).clamp(1, n);
+            columns = ((0.85 * rest / (n_gp as f64 * per_col_element)) as usize).clamp(1, n);
         }
         Some(Budget::Error(e)) => {
             error = Some(e);

@@ -305,7 +305,7 @@ pub(super) fn solve(
                     }
                 }
             }
-            gp.weight * share_clamp(ctx, sum, &spiky)
+            gp.weight * share_clamp(ctx, sum, &spiky, ctx.vls.len())
         },
     );
     stats.shadow_rays += evaluated.iter().map(|&e| e as u64).sum::<u64>();

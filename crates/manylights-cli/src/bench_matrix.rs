@@ -1,0 +1,325 @@
+//! Matrix-method benchmark (issue 6): MRCS, LightSlice, visibility clustering and clustered
+//! visibility side by side with lightcuts, on the same virtual lights and gather points,
+//! against brute force.
+
+use crate::bench_many::load_at;
+use anyhow::Result;
+use manylights::ir::{self, ClampSetting, IrSettings};
+use manylights::math::Rgb;
+use manylights::render::RayStats;
+use manylights::sampling::{Pcg32, Sampler, SamplerKind};
+use manylights::scene::Scene;
+use manylights::solve::lightcuts::Lightcuts;
+use manylights::solve::lighttree::build_trees;
+use manylights::solve::matrix::{self, Budget, GatherSet, Method, Settings};
+use manylights::solve::{brute::Brute, RelativeClamp, SolveCtx, Solver, Subset};
+use manylights::vpl::LightCache;
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+fn gather_set(s: &Scene) -> GatherSet<'_> {
+    let mut sampler = Sampler::new(SamplerKind::Sobol);
+    let mut st = RayStats::default();
+    let (w, h) = (s.camera.width, s.camera.height);
+    let mut g = GatherSet {
+        points: Vec::new(),
+        pixel: Vec::new(),
+        width: w,
+        height: h,
+    };
+    for y in 0..h {
+        for x in 0..w {
+            let ray = manylights::render::camera_sample(s, x, y, 0, 0, &mut sampler);
+            for gp in manylights::gather::trace(s, &ray, &mut sampler, &mut st, false).points {
+                g.points.push(gp);
+                g.pixel.push((y * w + x) as u32);
+            }
+        }
+    }
+    g
+}
+
+/// Per-pixel image of per-point values.
+fn to_image(g: &GatherSet, values: &[Rgb]) -> Vec<Rgb> {
+    let mut img = vec![Rgb::ZERO; g.width * g.height];
+    for (&p, v) in g.pixel.iter().zip(values) {
+        img[p as usize] += *v;
+    }
+    img
+}
+
+/// Per-solver brute force over the points of the pixels `pick` accepts.
+fn per_point(ctx: &SolveCtx, g: &GatherSet, solver: &dyn Solver, pick: &[bool]) -> (Vec<Rgb>, f64) {
+    use rayon::prelude::*;
+    let t = Instant::now();
+    let v = (0..g.points.len())
+        .into_par_iter()
+        .map(|i| {
+            if !pick[g.pixel[i] as usize] {
+                return Rgb::ZERO;
+            }
+            let gp = &g.points[i];
+            let mut st = RayStats::default();
+            gp.weight
+                * solver
+                    .shade(ctx, gp, Subset::ALL, &mut Pcg32::new(i as u64, 3), &mut st)
+                    .value
+        })
+        .collect();
+    (v, t.elapsed().as_secs_f64())
+}
+
+/// relMSE (as `manylights compare`) over the picked pixels, and the ratio of their sums.
+fn rel_mse(a: &[Rgb], b: &[Rgb], pick: &[bool]) -> (f64, f64) {
+    let (mut e, mut n, mut sa, mut sb) = (0f64, 0usize, 0f64, 0f64);
+    for i in 0..a.len() {
+        if !pick[i] {
+            continue;
+        }
+        for c in 0..3 {
+            let d = (a[i][c] - b[i][c]) as f64;
+            e += d * d / ((b[i][c] as f64).powi(2) + 0.01);
+            sa += a[i][c] as f64;
+            sb += b[i][c] as f64;
+        }
+        n += 3;
+    }
+    (e / n.max(1) as f64, if sb > 0.0 { sa / sb } else { 1.0 })
+}
+
+struct Row {
+    method: String,
+    seconds: f64,
+    rel_mse: f64,
+    ratio: f64,
+    per_point: f64,
+    note: String,
+}
+
+pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()> {
+    let (n, scenes): (usize, [(&str, usize, usize); 2]) = if quick {
+        (
+            10_000,
+            [
+                ("scenes/cbox/cbox.xml", 64, 64),
+                ("scenes/interior/interior.xml", 64, 48),
+            ],
+        )
+    } else {
+        (
+            100_000,
+            [
+                ("scenes/cbox/cbox.xml", 256, 256),
+                ("scenes/interior/interior.xml", 256, 192),
+            ],
+        )
+    };
+    let mut s = format!(
+        "## Matrix methods (issue 6)\n\n{n} virtual lights, one gather point per pixel, geometry clamp auto. \
+         Brute force runs on the same lights and gather points on 1 pixel in 64 (8×8 subsampling), its time scaled by 64; \
+         relMSE and the ratio of image sums are against it on those pixels. Two oracles: without the share clamp (for lightcuts \
+         and the paper-faithful MRCS) and with it (the `--clamp auto` default, for the matrix methods, which cut each \
+         representative's weighted share as brute force cuts each light's). One run each; wall times on a shared 2-core \
+         machine are noisy to ±15%.\n\n"
+    );
+    for (rel, w, h) in scenes {
+        let sc = load_at(root, rel, w, h)?;
+        let g = gather_set(&sc);
+        let npx = w * h;
+        let pick: Vec<bool> = (0..npx)
+            .map(|p| (p % w).is_multiple_of(8) && (p / w).is_multiple_of(8))
+            .collect();
+        let vls = ir::pass_lights(
+            &sc,
+            &IrSettings {
+                vpls: n,
+                ..Default::default()
+            },
+            1,
+            0,
+        );
+        let cache = LightCache::new(&sc, &vls);
+        let mk = |share: bool| SolveCtx {
+            scene: &sc,
+            vls: &vls,
+            cache: &cache,
+            clamp: ir::make_clamp(ClampSetting::Auto, &sc, &vls),
+            relative_clamp: share.then_some(RelativeClamp { scale: 4.0 }),
+            vsl: Default::default(),
+        };
+        let (plain, shared) = (mk(false), mk(true));
+        let (b0, tb0) = per_point(&plain, &g, &Brute, &pick);
+        let (b1, _) = per_point(&shared, &g, &Brute, &pick);
+        let (b0, b1) = (to_image(&g, &b0), to_image(&g, &b1));
+        let t_brute = tb0 * npx as f64 / pick.iter().filter(|&&p| p).count().max(1) as f64;
+        let mut rows = Vec::new();
+        // lightcuts at its defaults
+        let t = Instant::now();
+        let trees = build_trees(&vls, &cache, sc.geometry.bounds.diagonal().length(), 1);
+        let lc = Lightcuts {
+            trees,
+            error: 0.02,
+            max_cut: 1000,
+            stochastic: false,
+        };
+        let all = vec![true; npx];
+        let (vlc, _) = per_point(&plain, &g, &lc, &all);
+        let t_lc = t.elapsed().as_secs_f64();
+        let (e, r) = rel_mse(&to_image(&g, &vlc), &b0, &pick);
+        rows.push(Row {
+            method: "lightcuts (2%, max cut 1000)".into(),
+            seconds: t_lc,
+            rel_mse: e,
+            ratio: r,
+            per_point: 0.0,
+            note: "tree build included".into(),
+        });
+        // the visibility-clustering methods shade every light at every point (their cost is
+        // brute force's less the shadow rays): they run on the subsampled points, their
+        // column phase scaled like brute force's
+        let sub = GatherSet {
+            points: (0..g.points.len())
+                .filter(|&i| pick[g.pixel[i] as usize])
+                .map(|i| g.points[i])
+                .collect(),
+            pixel: g
+                .pixel
+                .iter()
+                .copied()
+                .filter(|&p| pick[p as usize])
+                .collect(),
+            width: w,
+            height: h,
+        };
+        let scale = g.points.len() as f64 / sub.points.len().max(1) as f64;
+        let mut run = |label: String, ctx: &SolveCtx, st: Settings, oracle: &[Rgb]| {
+            let full = !matches!(st.method, Method::VisClust | Method::KmeansVis);
+            let gs = if full { &g } else { &sub };
+            let t = Instant::now();
+            let sol = matrix::solve(ctx, gs, &st, 7, &|_, _| {}, &AtomicBool::new(false));
+            let mut secs = t.elapsed().as_secs_f64();
+            if !full {
+                secs += sol.report.column_seconds * (scale - 1.0);
+            }
+            let (e, r) = rel_mse(&to_image(gs, &sol.values), oracle, &pick);
+            let rp = &sol.report;
+            let per = sol.evaluated.iter().map(|&v| v as f64).sum::<f64>()
+                / gs.points.len().max(1) as f64;
+            rows.push(Row {
+                method: label,
+                seconds: secs,
+                rel_mse: e,
+                ratio: r,
+                per_point: per,
+                note: format!(
+                    "{}{} rows, {:.0} clusters; rows {:.2} s, clustering {:.2} s, columns {:.2} s{}",
+                    if full {
+                        ""
+                    } else {
+                        "on the subsampled points, column time scaled; "
+                    },
+                    rp.rows,
+                    rp.columns,
+                    rp.row_seconds,
+                    rp.cluster_seconds,
+                    rp.column_seconds,
+                    if rp.predicted_error > 0.0 {
+                        format!("; predicted error of the sum {:.2e}", rp.predicted_error)
+                    } else {
+                        String::new()
+                    }
+                ),
+            });
+            secs
+        };
+        let base = |m: Method| Settings {
+            method: m,
+            rows: 300,
+            columns: 900,
+            ..Default::default()
+        };
+        run(
+            "MRCS 300 + 900, no share clamp".into(),
+            &plain,
+            base(Method::Mrcs),
+            &b0,
+        );
+        let t_mrcs = run("MRCS 300 + 900".into(), &shared, base(Method::Mrcs), &b1);
+        let t_ls = run(
+            "LightSlice 300 slices, 450 → 900".into(),
+            &shared,
+            base(Method::LightSlice),
+            &b1,
+        );
+        run(
+            format!("MRCS auto, time budget {t_ls:.2} s (LightSlice's)"),
+            &shared,
+            Settings {
+                budget: Some(Budget::Time(t_ls as f32)),
+                ..base(Method::Mrcs)
+            },
+            &b1,
+        );
+        run(
+            format!("MRCS auto, time budget {t_mrcs:.2} s"),
+            &shared,
+            Settings {
+                budget: Some(Budget::Time(t_mrcs as f32)),
+                ..base(Method::Mrcs)
+            },
+            &b1,
+        );
+        run(
+            "MRCS auto, error budget 1%".into(),
+            &shared,
+            Settings {
+                budget: Some(Budget::Error(0.01)),
+                ..base(Method::Mrcs)
+            },
+            &b1,
+        );
+        run(
+            "VisClust 300 rows, 900 clusters".into(),
+            &shared,
+            base(Method::VisClust),
+            &b1,
+        );
+        run(
+            "KmeansVis 900 clusters".into(),
+            &shared,
+            base(Method::KmeansVis),
+            &b1,
+        );
+        s += &format!(
+            "### {} ({w}×{h}, {} gather points, {} lights)\n\nbrute force: {:.1} s (scaled)\n\n\
+             | method | s | speedup over brute | relMSE vs brute | sum ratio | shadow rays per point | notes |\n|---|---|---|---|---|---|---|\n",
+            rel.rsplit('/').next().unwrap_or(rel),
+            g.points.len(),
+            vls.len(),
+            t_brute
+        );
+        for r in &rows {
+            s += &format!(
+                "| {} | {:.2} | {:.0}× | {:.2e} | {:.4} | {} | {} |\n",
+                r.method,
+                r.seconds,
+                t_brute / r.seconds,
+                r.rel_mse,
+                r.ratio,
+                if r.per_point > 0.0 {
+                    format!("{:.0}", r.per_point)
+                } else {
+                    "–".into()
+                },
+                r.note
+            );
+        }
+        s += "\n";
+        eprint!(".");
+    }
+    eprintln!();
+    print!("{s}");
+    report.push_str(&s);
+    Ok(())
+}
