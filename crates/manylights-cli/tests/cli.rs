@@ -299,3 +299,58 @@ fn mitsuba_06_scene_loads_with_camel_case_names() {
         "{stdout}"
     );
 }
+
+#[test]
+fn every_many_light_integrator_renders_and_bad_options_are_refused() {
+    let d = tmpdir("many");
+    let scene = repo().join("scenes/cbox/cbox.xml");
+    let s = scene.to_str().unwrap();
+    for m in [
+        "ir",
+        "lightcuts",
+        "slc",
+        "mdlc",
+        "mrcs",
+        "lightslice",
+        "visclust",
+        "kmeans-vis",
+    ] {
+        let out = d.join(format!("{m}.exr"));
+        let (code, _, err) = run(&[
+            "render",
+            s,
+            "-o",
+            out.to_str().unwrap(),
+            "--integrator",
+            m,
+            "--vpls",
+            "600",
+            "--rows",
+            "40",
+            "--columns",
+            "80",
+            "--res",
+            "24x24",
+            "--spp",
+            "1",
+        ]);
+        assert_eq!(code, 0, "{m}: {err}");
+        let img = manylights::image::Image::read(&out, false).unwrap();
+        assert!(img.mean().x > 0.05 && img.mean().is_finite(), "{m}");
+    }
+    let o = d.join("x.exr");
+    let o = o.to_str().unwrap();
+    let base = ["render", s, "-o", o, "--res", "8x8", "--integrator"];
+    let with = |extra: &[&'static str]| -> Vec<&str> {
+        base.iter().copied().chain(extra.iter().copied()).collect()
+    };
+    expect_error(
+        &with(&["mrcs", "--budget", "speed:3"]),
+        &["--budget", "speed"],
+    );
+    expect_error(&with(&["mrcs", "--budget", "time:-1"]), &["positive"]);
+    expect_error(&with(&["lightslice", "--budget", "time:1"]), &["mrcs only"]);
+    expect_error(&with(&["mrcs", "--compensate"]), &["--compensate"]);
+    expect_error(&with(&["visclust", "--columns", "0"]), &["--columns"]);
+    assert!(leftovers(&d).is_empty());
+}
