@@ -249,18 +249,30 @@ pub fn total_cost(clusters: &[Cluster]) -> f64 {
 /// did not see can still be picked and the estimate stays unbiased). Returns the light and
 /// the weight `1 / p` its column is scaled by.
 pub fn pick_representative(w: &[f32], c: &Cluster, defensive: f64, rng: &mut Pcg32) -> (u32, f32) {
-    let m = c.members.len() as f64;
-    let delta = if c.weight > 0.0 { defensive } else { 1.0 };
+    pick_mixture(&[w], &c.members, defensive, rng)
+}
+
+/// As [`pick_representative`], with the probability an equal mixture of `w_j / W` over
+/// each weight array in `ws` that is not all zero on the cluster.
+pub fn pick_mixture(ws: &[&[f32]], members: &[u32], defensive: f64, rng: &mut Pcg32) -> (u32, f32) {
+    let m = members.len() as f64;
+    let sums: Vec<f64> = ws
+        .iter()
+        .map(|w| members.iter().map(|&j| w[j as usize] as f64).sum())
+        .collect();
+    let live = sums.iter().filter(|&&s| s > 0.0).count();
+    let delta = if live > 0 { defensive } else { 1.0 };
     let u = rng.next_f32() as f64;
     let mut acc = 0f64;
-    let mut chosen = *c.members.last().expect("clusters are never empty");
+    let mut chosen = *members.last().expect("clusters are never empty");
     let mut p_chosen = 0f64;
-    for &j in &c.members {
-        let p = if c.weight > 0.0 {
-            (1.0 - delta) * w[j as usize] as f64 / c.weight + delta / m
-        } else {
-            1.0 / m
-        };
+    for &j in members {
+        let mut p = delta / m;
+        for (w, &s) in ws.iter().zip(&sums) {
+            if s > 0.0 {
+                p += (1.0 - delta) * w[j as usize] as f64 / (s * live as f64);
+            }
+        }
         acc += p;
         chosen = j;
         p_chosen = p;

@@ -187,9 +187,13 @@ pub(super) fn solve(
                 },
                 &mut lrng,
             );
+            // the neighbourhood's few rows judge a light's importance noisily: draw from an
+            // equal mixture of the local and the global norms (unbiased either way)
             local
                 .iter()
-                .map(|c| cluster::pick_representative(&lw, c, s.defensive as f64, &mut lrng))
+                .map(|c| {
+                    cluster::pick_mixture(&[&lw, &w], &c.members, s.defensive as f64, &mut lrng)
+                })
                 .collect()
         })
         .collect();
