@@ -243,6 +243,35 @@ fn empty_scene_and_no_emitters_render_black_with_warnings() {
     );
     let img = manylights::image::Image::read(&out, false).unwrap();
     assert_eq!(img.mean().to_array(), [0.0; 3]);
+    // and every many-light method: no lights to sum is black, not a panic
+    let lit_nothing = write(
+        &d,
+        "dark.xml",
+        &scene_xml("<shape type=\"rectangle\"><bsdf type=\"diffuse\"/></shape>"),
+    );
+    for m in [
+        "ir",
+        "lightcuts",
+        "mdlc",
+        "mrcs",
+        "lightslice",
+        "visclust",
+        "kmeans-vis",
+    ] {
+        let (code, _, err) = run(&[
+            "render",
+            &lit_nothing,
+            "-o",
+            out.to_str().unwrap(),
+            "--integrator",
+            m,
+            "--res",
+            "8x8",
+        ]);
+        assert_eq!(code, 0, "{m}: {err}");
+        let img = manylights::image::Image::read(&out, false).unwrap();
+        assert!(img.mean().is_finite(), "{m}");
+    }
 }
 
 #[test]

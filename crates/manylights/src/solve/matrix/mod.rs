@@ -150,6 +150,16 @@ pub fn solve(
     cancel: &AtomicBool,
 ) -> Solution {
     let mut rng = Pcg32::new(seed, 0x3a7);
+    if ctx.vls.is_empty() || gset.points.is_empty() {
+        // nothing to sum (a scene without light, or nothing in view)
+        return Solution {
+            values: vec![Rgb::ZERO; gset.points.len()],
+            evaluated: vec![0; gset.points.len()],
+            report: Report::default(),
+            stats: RayStats::default(),
+            cancelled: false,
+        };
+    }
     match s.method {
         Method::Mrcs => mrcs::solve(ctx, gset, s, &mut rng, progress, cancel),
         Method::LightSlice => lightslice::solve(ctx, gset, s, &mut rng, progress, cancel),
