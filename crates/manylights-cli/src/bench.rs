@@ -18,8 +18,10 @@ use std::time::Instant;
 #[derive(clap::Args)]
 pub struct BenchArgs {
     /// Which benchmark: pt (path-tracing throughput vs Mitsuba 3), bvh (build, memory,
-    /// rays/s vs Embree), ir (instant radiosity table), lightcuts (scaling table), equal-time
-    /// (anchor scenes), all.
+    /// rays/s vs Embree), ir (instant radiosity table), lightcuts (scaling table, MDLC),
+    /// equal-time (anchor scenes), matrix (MRCS, LightSlice, visibility clustering vs brute
+    /// force and lightcuts), suite-scenes (write the report suite's generated scenes to
+    /// --out and print their paths), all.
     #[arg(default_value = "all")]
     pub which: String,
     /// Python with `mitsuba` (and `embreex`) for the side-by-side runs
@@ -494,6 +496,12 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "lightcuts" => crate::bench_many::bench_lightcuts(&root, args.quick, &mut report)?,
         "equal-time" => crate::bench_many::bench_equal_time(&root, args.quick, &mut report)?,
         "matrix" => crate::bench_matrix::bench_matrix(&root, args.quick, &mut report)?,
+        "suite-scenes" => {
+            // the generated scenes of the report's suite (too large to keep in the repo)
+            let p = highpoly_scene(&root, &args.out)?;
+            println!("{}", p.display());
+            return Ok(());
+        }
         "all" => {
             bench_bvh(&args, &mut report)?;
             bench_pt(&args, &root, &mut report)?;
@@ -503,7 +511,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             crate::bench_matrix::bench_matrix(&root, args.quick, &mut report)?;
         }
         other => {
-            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, all)")
+            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, suite-scenes, all)")
         }
     }
     let path = args.out.join(format!("bench-{}.md", args.which));

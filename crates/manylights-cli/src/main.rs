@@ -40,6 +40,17 @@ enum Cmd {
         #[arg(long, value_name = "PNG")]
         error_map: Option<PathBuf>,
     },
+    /// Convert an image (EXR, HDR, PNG…) to PNG (sRGB) or EXR, by the output's extension.
+    Convert {
+        input: PathBuf,
+        output: PathBuf,
+        /// Exposure of a PNG in stops.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        exposure: f32,
+        /// Average blocks of N×N pixels (box downsampling by an integer factor).
+        #[arg(long, value_name = "N", default_value_t = 1)]
+        downsample: usize,
+    },
     /// Show what a scene holds: counts, bounds, memory, warnings.
     Info {
         scene: PathBuf,
@@ -229,6 +240,29 @@ impl IrArgs {
             ..Default::default()
         })
     }
+}
+
+fn cmd_convert(input: &Path, output: &Path, exposure: f32, downsample: usize) -> Result<()> {
+    let mut img =
+        Image::read(input, false).with_context(|| format!("reading {}", input.display()))?;
+    if downsample > 1 {
+        if !(img.width.is_multiple_of(downsample) && img.height.is_multiple_of(downsample)) {
+            bail!(
+                "--downsample {downsample} does not divide {}x{}",
+                img.width,
+                img.height
+            );
+        }
+        img = img.downsample(downsample);
+    } else if downsample == 0 {
+        bail!("--downsample must be at least 1");
+    }
+    match output.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("png") => img.write_png(output, exposure)?,
+        Some(e) if e.eq_ignore_ascii_case("exr") => img.write_exr(output, &[], &[])?,
+        _ => bail!("{}: the output must end in .png or .exr", output.display()),
+    }
+    Ok(())
 }
 
 fn parse_defines(d: &[String]) -> Result<Vec<(String, String)>> {
@@ -627,6 +661,12 @@ fn main() {
             reference,
             error_map,
         } => cmd_compare(&image, &reference, error_map.as_deref()),
+        Cmd::Convert {
+            input,
+            output,
+            exposure,
+            downsample,
+        } => cmd_convert(&input, &output, exposure, downsample),
         Cmd::Info { scene, define } => cmd_info(&scene, &define),
         Cmd::Bench(a) => bench::run(a),
     };

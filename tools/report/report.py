@@ -1,0 +1,394 @@
+#!/usr/bin/env python3
+"""The benchmark report: every method against the reference, and against Mitsuba 3, on the
+scene suite, with plots — one command (see README.md, "Benchmark report").
+
+    python3 tools/report/report.py [--suite quick|full] [--out report] [--repeats N]
+
+Sets up what it needs by itself: builds `manylights` (cargo, release), makes a virtual
+environment `.venv-report` with matplotlib and Pillow (and Mitsuba 3 when pip can install it;
+the comparison is skipped, saying why, when it cannot), generates the suite's large scene and
+the references the repo does not bundle, renders every scene with every method at a ladder of
+budgets, and writes OUT/REPORT.md with log-log time-to-error plots, a scaling plot, image
+strips with false-colour error maps and a table of headline ratios.
+
+Every error figure is `manylights compare IMAGE REFERENCE` on the saved images (its relMSE:
+mean over pixels and channels of (x - ref)^2 / (ref^2 + 0.01)), so the report agrees with what
+the tool says. Times are wall seconds of the render itself (the renderer's own summary line for
+manylights, the render call for Mitsuba), medians of --repeats runs.
+"""
+import argparse
+import datetime
+import json
+import math
+import os
+import platform
+import re
+import shutil
+import statistics
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+VENV = os.path.join(ROOT, ".venv-report")
+BIN = os.path.join(ROOT, "target", "release", "manylights")
+
+
+def log(*a):
+    print(*a, file=sys.stderr, flush=True)
+
+
+def run(cmd, check=True, **kw):
+    p = subprocess.run(cmd, capture_output=True, text=True, **kw)
+    if check and p.returncode != 0:
+        raise SystemExit(f"error: {' '.join(cmd)} failed ({p.returncode}):\n{p.stderr.strip()[-2000:]}")
+    return p
+
+
+def ensure_environment():
+    """Re-runs this script inside .venv-report, creating it when needed."""
+    if os.environ.get("MANYLIGHTS_REPORT_VENV") == "1":
+        return
+    py = os.path.join(VENV, "bin", "python")
+    if not os.path.exists(py):
+        log(f"creating {VENV} ...")
+        run([sys.executable, "-m", "venv", VENV])
+        run([py, "-m", "pip", "install", "-q", "matplotlib", "pillow"])
+        # Mitsuba 3 is the anchor; its absence is reported, not fatal
+        r = run([py, "-m", "pip", "install", "-q", "mitsuba==3.9.1"], check=False)
+        if r.returncode != 0:
+            log("note: mitsuba could not be installed; its rows will be skipped")
+    env = dict(os.environ, MANYLIGHTS_REPORT_VENV="1")
+    os.execve(py, [py] + sys.argv, env)
+
+
+def build():
+    log("building manylights (release) ...")
+    run(["cargo", "build", "--release", "--bin", "manylights"], cwd=ROOT)
+
+
+# --------------------------------------------------------------------------- the suite
+
+def suite(quick, out):
+    gen = run([BIN, "bench", "suite-scenes", "--out", os.path.join(out, "scenes")]).stdout.split()
+    highpoly = gen[0]
+    res_small = (128, 128) if quick else (256, 256)
+    return [
+        # name, scene, bundled reference (Mitsuba 3, 256x256) or None, resolution, what it tests
+        ("cbox", "scenes/cbox/cbox.xml", "scenes/cbox/ref/cbox.exr", (256, 256), "diffuse Cornell box"),
+        ("cbox-glossy", "scenes/cbox/cbox-glossy.xml", "scenes/cbox/ref/cbox-glossy.exr", (256, 256),
+         "glossy floor and box"),
+        ("cbox-manylights", "scenes/cbox/cbox-manylights.xml", "scenes/cbox/ref/cbox-manylights.exr",
+         (256, 256), "1024 small emitters"),
+        ("interior", "scenes/interior/interior.xml", None, (res_small[0], res_small[1] * 3 // 4),
+         "textured interior, sun, sky and a lamp"),
+        ("highpoly", highpoly, None, res_small, "Cornell box with a 130k-triangle sphere"),
+    ]
+
+
+def methods(quick):
+    """(name, [(label, args)]) ladders of budgets, cheapest first."""
+    if quick:
+        pt = [4, 16, 64]
+        vl = [(1000, 1), (10000, 1)]
+    else:
+        pt = [4, 16, 64, 256, 1024]
+        vl = [(1000, 1), (10000, 1), (10000, 4), (100000, 4)]
+    m = [("path", [(f"{s} spp", ["--integrator", "path", "--spp", str(s)]) for s in pt])]
+    m.append(("lightcuts", [(f"{v // 1000}k x {s}", ["--integrator", "lightcuts", "--vpls", str(v), "--spp", str(s)])
+                            for v, s in vl]))
+    m.append(("slc", [(f"{v // 1000}k x {s}", ["--integrator", "slc", "--vpls", str(v), "--spp", str(s)])
+                      for v, s in vl]))
+    m.append(("mdlc", [(f"{v // 1000}k x {s * 4}", ["--integrator", "mdlc", "--vpls", str(v), "--spp", str(s * 4),
+                                                    "--error", "0.08"]) for v, s in vl]))
+    m.append(("mrcs", [(f"{v // 1000}k", ["--integrator", "mrcs", "--vpls", str(v), "--spp", "1"]) for v, _ in vl]))
+    m.append(("lightslice", [(f"{v // 1000}k", ["--integrator", "lightslice", "--vpls", str(v), "--spp", "1"])
+                             for v, _ in vl]))
+    m.append(("ir", [(f"1k x {p} passes", ["--integrator", "ir", "--vpls", "1000", "--passes", str(p), "--spp", "1"])
+                     for p in ([1, 4] if quick else [1, 4, 16])]))
+    return m
+
+
+# --------------------------------------------------------------------------- measuring
+
+TIME_RE = re.compile(r" in ([0-9.]+) s \(load")
+
+
+def render(scene, out_exr, res, args, seed):
+    cmd = [BIN, "render", scene, "-o", out_exr, "--res", f"{res[0]}x{res[1]}", "--seed", str(seed)] + args
+    p = run(cmd, cwd=ROOT)
+    m = TIME_RE.search(p.stderr)
+    if not m:
+        raise SystemExit(f"error: no timing in the output of {' '.join(cmd)}:\n{p.stderr[-1000:]}")
+    return float(m.group(1))
+
+
+def compare(img, ref, error_map=None):
+    cmd = [BIN, "compare", img, ref] + (["--error-map", error_map] if error_map else [])
+    out = run(cmd).stdout
+    m = re.search(r"relMSE\s+([0-9.eE+-]+)", out)
+    v = float(m.group(1))
+    if v != v:
+        raise SystemExit(f"error: NaN relMSE for {img}")
+    return v
+
+
+def measure(scene, tag, res, args, repeats, out):
+    times = []
+    exr = os.path.join(out, "renders", f"{tag}.exr")
+    for k in range(repeats):
+        times.append(render(scene, exr if k == 0 else exr.replace(".exr", ".rep.exr"), res, args, seed=k))
+    for f in (exr.replace(".exr", ".rep.exr"), exr.replace(".exr", ".rep.png")):
+        if os.path.exists(f):
+            os.remove(f)
+    return statistics.median(times), (max(times) / min(times) if min(times) > 0 else 1.0), exr
+
+
+def make_reference(name, scene, res, quick, out):
+    """Our path tracer at high spp (cached), and Mitsuba's render of the same for a check."""
+    spp = 1024 if quick else 8192
+    exr = os.path.join(out, "refs", f"{name}-{res[0]}x{res[1]}-{spp}spp.exr")
+    if not os.path.exists(exr):
+        log(f"  reference for {name}: path tracer, {spp} spp ...")
+        render(scene, exr, res, ["--integrator", "path", "--spp", str(spp)], seed=12345)
+    return exr, spp
+
+
+def mitsuba_available():
+    try:
+        import mitsuba  # noqa: F401
+        return True, ""
+    except Exception as e:  # noqa: BLE001 - any import failure means: skip, with the reason
+        return False, f"mitsuba not importable ({type(e).__name__}: {e})"
+
+
+def mitsuba_render(scene, res, spp, variant, out_exr, repeats):
+    """Median seconds of Mitsuba's render call (after a warm-up for JIT variants)."""
+    # Mitsuba reads the film size from the scene: a copy with the resolution substituted
+    src = open(os.path.join(ROOT, scene) if not os.path.isabs(scene) else scene).read()
+    src = re.sub(r'(<integer name="width" value=")[^"]*', rf'\g<1>{res[0]}', src)
+    src = re.sub(r'(<integer name="height" value=")[^"]*', rf'\g<1>{res[1]}', src)
+    d = os.path.dirname(os.path.join(ROOT, scene) if not os.path.isabs(scene) else scene)
+    tmp = os.path.join(d, f".report-{os.getpid()}.xml")
+    with open(tmp, "w") as f:
+        f.write(src)
+    try:
+        p = run([sys.executable, os.path.join(ROOT, "tools", "bench", "mitsuba_time.py"), tmp, variant, str(spp),
+                 str(repeats), out_exr], check=False)
+    finally:
+        os.remove(tmp)
+    if p.returncode != 0:
+        return None, p.stderr.strip().splitlines()[-1] if p.stderr.strip() else f"exit {p.returncode}"
+    j = json.loads(p.stdout.strip().splitlines()[-1])
+    return statistics.median(j["times"]), ""
+
+
+# --------------------------------------------------------------------------- pictures
+
+def plot_time_to_error(name, curves, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=110)
+    for label, pts in curves.items():
+        pts = sorted(pts)
+        ax.loglog([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=3.5, label=label,
+                  ls="--" if label.startswith("mitsuba") else "-")
+    ax.set_xlabel("wall seconds")
+    ax.set_ylabel("relMSE vs reference")
+    ax.set_title(name)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_scaling(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.8), dpi=110)
+    for solver, pts in rows.items():
+        pts = sorted(pts)
+        a.loglog([p[0] for p in pts], [p[1] for p in pts], marker="o", label=solver)
+        b.loglog([p[0] for p in pts], [p[2] for p in pts], marker="o", label=solver)
+    a.set_xlabel("virtual lights")
+    a.set_ylabel("seconds")
+    b.set_xlabel("virtual lights")
+    b.set_ylabel("lights or clusters per gather point")
+    for ax in (a, b):
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def strip(images, path, tile=160):
+    from PIL import Image, ImageDraw
+    ims = []
+    for label, png in images:
+        im = Image.open(png).convert("RGB")
+        im = im.resize((tile, int(tile * im.height / im.width)))
+        canvas = Image.new("RGB", (tile, im.height + 16), (255, 255, 255))
+        canvas.paste(im, (0, 16))
+        ImageDraw.Draw(canvas).text((3, 2), label[:28], fill=(0, 0, 0))
+        ims.append(canvas)
+    h = max(i.height for i in ims)
+    out = Image.new("RGB", (tile * len(ims), h), (255, 255, 255))
+    for k, i in enumerate(ims):
+        out.paste(i, (k * tile, 0))
+    out.save(path)
+
+
+def interp_log(pts, t):
+    """relMSE at time t by log-log interpolation (None outside the measured range)."""
+    pts = sorted(pts)
+    for (t0, e0), (t1, e1) in zip(pts, pts[1:]):
+        if t0 <= t <= t1 and t1 > t0:
+            f = (math.log(t) - math.log(t0)) / (math.log(t1) - math.log(t0))
+            return math.exp(math.log(e0) + f * (math.log(e1) - math.log(e0)))
+    return None
+
+
+# --------------------------------------------------------------------------- main
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--suite", choices=["quick", "full"], default="quick")
+    ap.add_argument("--out", default=os.path.join(ROOT, "report"))
+    ap.add_argument("--repeats", type=int, default=None, help="runs per measurement [quick 1, full 3]")
+    ap.add_argument("--no-mitsuba", action="store_true", help="skip the Mitsuba 3 rows")
+    a = ap.parse_args()
+    ensure_environment()
+    quick = a.suite == "quick"
+    repeats = a.repeats or (1 if quick else 3)
+    out = os.path.abspath(a.out)
+    for d in ("renders", "refs", "plots", "strips", "scenes"):
+        os.makedirs(os.path.join(out, d), exist_ok=True)
+    build()
+    mts_ok, mts_why = (False, "--no-mitsuba") if a.no_mitsuba else mitsuba_available()
+    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
+    md = [f"# manylights benchmark report ({a.suite} suite)\n",
+          f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC · {cpu} · {os.cpu_count()} cores · "
+          f"{platform.python_version()} · regenerate with `python3 tools/report/report.py --suite {a.suite}`\n",
+          f"Times are medians of {repeats} run(s); the spread (slowest ÷ fastest) is given per row. "
+          "Errors are `manylights compare` on the saved images.\n"]
+    headline = []
+    skipped = []
+    if not mts_ok:
+        skipped.append(f"Mitsuba 3: {mts_why}")
+    skipped.append("Blender Cycles: not run — it needs bpy 5.2.3 on Python 3.13 and a converter from these scenes "
+                   "to Blender's (not written yet); its recorded figures on the many-light box are in "
+                   "scenes/cbox/PROVENANCE.md")
+    for name, scene, ref, res, what in suite(quick, out):
+        log(f"scene {name} ...")
+        if ref is None:
+            ref, ref_spp = make_reference(name, scene, res, quick, out)
+            ref_note = f"our path tracer, {ref_spp} spp"
+        else:
+            ref = os.path.join(ROOT, ref)
+            ref_note = "Mitsuba 3.9.1 reference (bundled)"
+        curves, table = {}, []
+        for mname, ladder in methods(quick):
+            for label, args in ladder:
+                tag = f"{name}-{mname}-{re.sub('[^0-9a-z]+', '_', label)}"
+                t, spread, exr = measure(scene, tag, res, args, repeats, out)
+                e = compare(exr, ref)
+                curves.setdefault(mname, []).append((t, e))
+                table.append((mname, label, t, spread, e, exr))
+                log(f"  {mname:10s} {label:16s} {t:8.2f} s  relMSE {e:.3e}")
+        if mts_ok:
+            for variant in ("scalar_rgb", "llvm_ad_rgb"):
+                for spp in ([16, 64] if quick else [16, 64, 256, 1024]):
+                    exr = os.path.join(out, "renders", f"{name}-mitsuba-{variant}-{spp}.exr")
+                    t, why = mitsuba_render(scene, res, spp, variant, exr, repeats)
+                    if t is None:
+                        skipped.append(f"Mitsuba {variant} on {name}: {why}")
+                        break
+                    e = compare(exr, ref)
+                    curves.setdefault(f"mitsuba {variant}", []).append((t, e))
+                    table.append((f"mitsuba {variant}", f"{spp} spp", t, 1.0, e, exr))
+                    log(f"  mitsuba {variant} {spp} spp {t:8.2f} s  relMSE {e:.3e}")
+            # our reference checked against Mitsuba's at the highest spp it ran
+            if ref_note.startswith("our") and any(r[0] == "mitsuba llvm_ad_rgb" for r in table):
+                last = [r for r in table if r[0] == "mitsuba llvm_ad_rgb"][-1]
+                ref_note += f"; Mitsuba llvm at {last[1]} against it: relMSE {last[4]:.2e}"
+        plot = os.path.join(out, "plots", f"{name}.png")
+        plot_time_to_error(f"{name}: {what}", curves, plot)
+        # equal time: each method's run closest to the path tracer's median-budget time
+        pt_runs = sorted(r for r in table if r[0] == "path")
+        t_eq = pt_runs[len(pt_runs) // 2][2]
+        ref_png = os.path.join(out, "strips", f"{name}-reference.png")
+        run([BIN, "convert", ref, ref_png])
+        sel = []
+        for mname in dict.fromkeys(r[0] for r in table):
+            rows = [r for r in table if r[0] == mname]
+            sel.append(min(rows, key=lambda r: abs(math.log(r[2] / t_eq))))
+        strip_imgs = [("reference", ref_png)]
+        err_imgs = []
+        for r in sel:
+            png = r[5].replace(".exr", ".png")
+            if not os.path.exists(png):
+                run([BIN, "convert", r[5], png])
+            strip_imgs.append((f"{r[0]} {r[2]:.1f}s", png))
+            em = os.path.join(out, "strips", f"{os.path.basename(r[5])[:-4]}-err.png")
+            compare(r[5], ref, em)
+            err_imgs.append((f"{r[0]} {r[4]:.1e}", em))
+        strip(strip_imgs, os.path.join(out, "strips", f"{name}.png"))
+        strip(err_imgs, os.path.join(out, "strips", f"{name}-error.png"))
+        md.append(f"\n## {name} — {what}\n\n{res[0]}×{res[1]}; reference: {ref_note}.\n")
+        md.append(f"![time to error](plots/{name}.png)\n")
+        md.append(f"Each method near the path tracer's {t_eq:.1f} s (top), false-colour relative error (bottom):\n")
+        md.append(f"![images](strips/{name}.png)\n\n![errors](strips/{name}-error.png)\n")
+        md.append("| method | budget | seconds | spread | relMSE |\n|---|---|---|---|---|")
+        for mname, label, t, spread, e, _ in table:
+            md.append(f"| {mname} | {label} | {t:.2f} | {spread:.2f} | {e:.3e} |")
+        # headline: best manylights method vs Mitsuba llvm at Mitsuba's times
+        ours = {k: v for k, v in curves.items() if not k.startswith("mitsuba")}
+        for variant in ("mitsuba llvm_ad_rgb", "mitsuba scalar_rgb"):
+            if variant not in curves:
+                continue
+            for tm, em in curves[variant]:
+                best = None
+                for k, pts in ours.items():
+                    e = interp_log(pts, tm)
+                    if e is not None and (best is None or e < best[1]):
+                        best = (k, e)
+                if best:
+                    headline.append(f"| {name} | equal-time relMSE, {variant} ÷ best of ours ({best[0]}) at "
+                                    f"{tm:.1f} s | {em / best[1]:.2f}× |")
+    # scaling: time and clusters per gather point against the number of virtual lights
+    log("scaling ...")
+    counts = [1000, 10000, 100000] if quick else [1000, 10000, 100000, 1000000]
+    scaling = {}
+    for solver in ("lightcuts", "mrcs"):
+        for n in counts:
+            exr = os.path.join(out, "renders", f"scaling-{solver}-{n}.exr")
+            p = run([BIN, "render", "scenes/cbox/cbox.xml", "-o", exr, "--res", "128x128", "--spp", "1",
+                     "--integrator", solver, "--vpls", str(n)], cwd=ROOT)
+            t = float(TIME_RE.search(p.stderr).group(1))
+            m = re.search(r"mean cut ([0-9.]+)", p.stderr) or re.search(r"([0-9.]+) clusters", p.stderr)
+            scaling.setdefault(solver, []).append((n, t, float(m.group(1)) if m else float("nan")))
+    plot_scaling(scaling, os.path.join(out, "plots", "scaling.png"))
+    md.append("\n## Scaling with the number of virtual lights\n\ncbox, 128×128, 1 gather point per pixel; "
+              "lightcuts at 2% and max cut 1000, MRCS at 300 rows + 900 columns.\n\n![scaling](plots/scaling.png)\n")
+    md.append("| solver | lights | seconds | per gather point |\n|---|---|---|---|")
+    for solver, pts in scaling.items():
+        for n, t, c in pts:
+            md.append(f"| {solver} | {n} | {t:.2f} | {c:.0f} |")
+        if len(pts) >= 3:
+            t10 = [p[1] for p in pts if p[0] == 10000][0]
+            headline.append(f"| cbox | {solver}: time at {pts[-1][0] // 1000}k lights ÷ time at 10k | "
+                            f"{pts[-1][1] / t10:.2f}× |")
+    md.insert(3, "\n## Headline ratios\n\n| scene | ratio | value |\n|---|---|---|\n" + "\n".join(headline) + "\n")
+    md.insert(4, "\nNot compared: " + "; ".join(skipped) + ".\n")
+    path = os.path.join(out, "REPORT.md")
+    with open(path + ".tmp", "w") as f:
+        f.write("\n".join(md) + "\n")
+    os.replace(path + ".tmp", path)
+    log(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()
