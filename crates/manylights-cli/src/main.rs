@@ -52,8 +52,14 @@ enum Cmd {
 
 #[derive(clap::Args)]
 struct RenderArgs {
-    /// Scene file (.xml, .obj, .ply).
+    /// Scene file (.xml, .obj, .ply, .gltf/.glb, .pbrt).
     scene: PathBuf,
+    /// Do not light a scene without emitters with the default white sky (glTF).
+    #[arg(long)]
+    no_default_sky: bool,
+    /// Camera to render, by name (glTF) [default: the first].
+    #[arg(long)]
+    camera: Option<String>,
     /// Output image; both NAME.exr and NAME.png are written [default: SCENE-NAME.exr here].
     #[arg(short, long, value_name = "FILE")]
     output: Option<PathBuf>,
@@ -286,6 +292,8 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     let (exr_path, png_path) = outputs(&args)?;
     let opts = LoadOptions {
         params: parse_defines(&args.define)?,
+        no_default_sky: args.no_default_sky,
+        camera: args.camera.clone(),
     };
     let t0 = std::time::Instant::now();
     let mut desc: SceneDesc = scene::load_desc(&args.scene, &opts)?;
@@ -490,6 +498,7 @@ fn human_bytes(b: usize) -> String {
 fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
     let opts = LoadOptions {
         params: parse_defines(define)?,
+        ..Default::default()
     };
     let s = scene::load(path, &opts)?;
     let st = &s.stats;

@@ -104,14 +104,35 @@ impl Image {
             .map_err(|e| err(e.to_string()))?
             .with_guessed_format()
             .map_err(|e| err(e.to_string()))?;
-        let mut reader = reader;
+        Image::decode_with(reader, raw).map_err(err)
+    }
+
+    /// Decodes an encoded image (PNG, JPEG, HDR, …) held in memory, as [`Image::read`]
+    /// does a file; `name` says where the bytes came from, for the error.
+    pub fn decode(bytes: &[u8], raw: bool, name: &Path) -> Result<Image, ImageError> {
+        let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| ImageError::Read {
+                path: name.to_path_buf(),
+                reason: e.to_string(),
+            })?;
+        Image::decode_with(reader, raw).map_err(|reason| ImageError::Read {
+            path: name.to_path_buf(),
+            reason,
+        })
+    }
+
+    fn decode_with<R: std::io::BufRead + std::io::Seek>(
+        mut reader: image::ImageReader<R>,
+        raw: bool,
+    ) -> Result<Image, String> {
         let mut limits = image::Limits::default();
         limits.max_alloc = Some(8 << 30);
         reader.limits(limits);
-        let dynimg = reader.decode().map_err(|e| err(e.to_string()))?;
+        let dynimg = reader.decode().map_err(|e| e.to_string())?;
         let (w, h) = (dynimg.width() as usize, dynimg.height() as usize);
         if w * h > MAX_PIXELS || w == 0 || h == 0 {
-            return Err(err(format!("unsupported size {w}x{h}")));
+            return Err(format!("unsupported size {w}x{h}"));
         }
         let linear_source = matches!(
             dynimg,

@@ -135,16 +135,33 @@ impl SceneDesc {
     }
 }
 
-/// Gives a scene from a format without cameras or lights (OBJ, PLY, glTF without them) a
-/// camera that frames its geometry from the front (+z), slightly above, and — when nothing
-/// emits — a uniform white sky, as model viewers do, announced in a warning.
+/// Gives a scene from a format without cameras or lights (OBJ, PLY) a camera that frames
+/// its geometry and, when nothing emits, a uniform white sky ([`default_camera`],
+/// [`default_sky`]).
 pub fn frame_scene(desc: &mut SceneDesc) {
+    default_camera(desc);
+    default_sky(desc);
+}
+
+/// A camera that frames the scene's geometry from the front (+z), slightly above, as model
+/// viewers do (for files without a camera: OBJ, PLY, glTF without cameras).
+pub fn default_camera(desc: &mut SceneDesc) {
     let mut b = crate::math::Bounds3::EMPTY;
-    for s in &desc.shapes {
+    let mut add = |s: &ShapeDesc, outer: &Transform| {
         for p in &s.mesh.positions {
-            let q = s.to_world.point(*p);
+            let q = outer.point(s.to_world.point(*p));
             if q.is_finite() {
                 b.extend(q);
+            }
+        }
+    };
+    for s in &desc.shapes {
+        add(s, &Transform::IDENTITY);
+    }
+    for inst in &desc.instances {
+        if let Some(g) = desc.groups.get(inst.group) {
+            for s in &g.shapes {
+                add(s, &inst.to_world);
             }
         }
     }
@@ -173,14 +190,30 @@ pub fn frame_scene(desc: &mut SceneDesc) {
         height: 480,
         ..Default::default()
     };
-    let emits = desc.shapes.iter().any(|s| s.emission.is_some()) || !desc.lights.is_empty();
-    if !emits {
-        desc.lights.push(LightDesc::Constant {
-            radiance: Vec3::ONE,
-        });
-        desc.warn(
-            None,
-            "the scene has no emitters: lighting it with a uniform white sky (radiance 1)",
-        );
+}
+
+/// Whether anything in the description emits light.
+pub fn has_emitters(desc: &SceneDesc) -> bool {
+    desc.shapes.iter().any(|s| s.emission.is_some())
+        || desc
+            .groups
+            .iter()
+            .any(|g| g.shapes.iter().any(|s| s.emission.is_some()))
+        || !desc.lights.is_empty()
+}
+
+/// When nothing emits, lights the scene with a uniform white sky (radiance 1), announced in
+/// a warning. Returns whether it added one.
+pub fn default_sky(desc: &mut SceneDesc) -> bool {
+    if has_emitters(desc) {
+        return false;
     }
+    desc.lights.push(LightDesc::Constant {
+        radiance: Vec3::ONE,
+    });
+    desc.warn(
+        None,
+        "the scene has no emitters: lighting it with a uniform white sky (radiance 1)",
+    );
+    true
 }

@@ -1,7 +1,7 @@
 //! Scenes, loaded in three stages (after Mitsuba's parser and pbrt's scene entities):
 //!
 //! 1. **parse** a file into plain description structs that keep file:line ([`desc`];
-//!    one module per format: [`mitsuba`], [`obj`], [`ply`]);
+//!    one module per format: [`mitsuba`], [`obj`], [`ply`], [`gltf`], [`pbrt`]);
 //! 2. **validate** — resolve names, reject bad values, report unknown or unused
 //!    parameters as warnings with their location;
 //! 3. **instantiate** the immutable runtime [`Scene`] ([`build`]): world-space meshes, BVH,
@@ -11,8 +11,10 @@
 
 pub mod build;
 pub mod desc;
+pub mod gltf;
 pub mod mitsuba;
 pub mod obj;
+pub mod pbrt;
 pub mod ply;
 
 pub use desc::SceneDesc;
@@ -177,6 +179,11 @@ impl Scene {
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {
     pub params: Vec<(String, String)>,
+    /// Do not add the uniform white sky that lights files without emitters (glTF).
+    pub no_default_sky: bool,
+    /// Camera to use by name, for formats with several (glTF: the camera's or its node's
+    /// name); the first one when unset.
+    pub camera: Option<String>,
 }
 
 /// Loads a scene file of any supported format (by extension) into its description.
@@ -196,9 +203,14 @@ pub fn load_desc(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneErro
         "xml" => mitsuba::load(path, opts),
         "obj" => obj::load_scene(path),
         "ply" => ply::load_scene(path),
+        "gltf" | "glb" => gltf::load(path, opts),
+        "pbrt" => pbrt::load(path, opts),
         _ => Err(SceneError::io(
             path,
-            format!("unknown scene format '.{ext}' (supported: .xml (Mitsuba 0.6/3), .obj, .ply)"),
+            format!(
+                "unknown scene format '.{ext}' (supported: .xml (Mitsuba 0.6/3), .obj, .ply, \
+                 .gltf/.glb (glTF 2.0), .pbrt (pbrt-v4))"
+            ),
         )),
     }
 }

@@ -1,0 +1,960 @@
+//! glTF 2.0 (`.gltf` with external or embedded buffers and images, `.glb`), through the
+//! `gltf` crate for the JSON and its validation; every accessor and buffer view is range
+//! checked here before anything reads it, and every index against its vertex count, so that
+//! a broken file is a [`SceneError`] naming the file and the object, never a panic.
+//!
+//! | glTF | here |
+//! |---|---|
+//! | node hierarchy, TRS / matrix | world transforms; a mesh used by several nodes becomes an instanced group |
+//! | triangles, strips, fans; indices, POSITION, NORMAL, TEXCOORD_0 | [`Mesh`]; missing normals: flat shading (the spec's flat normals) |
+//! | metallic-roughness, metallic ≥ ½ | `roughconductor` (a perfect mirror's Fresnel tinted by base colour), α = roughness² (textured) |
+//! | metallic-roughness, metallic < ½ | `roughplastic` (IOR 1.5, white specular) over base colour, α = roughness² (scalar: mean of a roughness texture) |
+//! | baseColorTexture (sRGB), metallicRoughnessTexture (linear, G = roughness, B = metallic) | bitmap textures, KHR_texture_transform, sampler wrap/filter |
+//! | emissive factor × KHR_materials_emissive_strength × emissiveTexture | diffuse area light, radiance in W m⁻² sr⁻¹ (1:1) |
+//! | KHR_lights_punctual point / spot / directional | point / spot (outer cone = cutoff, inner = beam width) / directional |
+//! | first camera (or [`LoadOptions::camera`] by name), yfov, aspectRatio, znear/zfar | perspective camera |
+//!
+//! **Light units.** KHR_lights_punctual gives point and spot intensities in candela (lm/sr)
+//! and directional illuminance in lux (lm/m²). We take one photometric unit as one
+//! radiometric unit ([`PHOTOMETRIC_TO_RADIOMETRIC`] = 1: 1 cd → 1 W/sr, 1 lx → 1 W/m²), the
+//! convention of real-time glTF viewers (three.js, Filament, Babylon), so that punctual
+//! lights keep the balance against emissive materials (whose values glTF gives without
+//! units, which we read as radiance) that the file's author saw. Blender's importer
+//! instead divides by 683 lm/W (W = cd·4π/683 for points) — multiply by 1/683 to match it.
+//!
+//! Not supported (each a warning): normal maps (our meshes carry no tangents), occlusion
+//! maps (meaningless to a path tracer), alpha mask/blend (rendered opaque), texture
+//! coordinate sets other than 0, metallic values strictly between 0 and 1 (our materials
+//! cannot blend: the nearer of conductor/plastic is used), skins and morph targets (the
+//! bind pose is rendered), orthographic cameras, point/line primitives, light `range`.
+//! A file without a camera gets [`super::desc::default_camera`]; without emitters,
+//! [`super::desc::default_sky`] unless [`LoadOptions::no_default_sky`].
+
+use super::desc::{CameraDesc, FilmDesc, GroupDesc, InstanceDesc, LightDesc, SceneDesc, ShapeDesc};
+use super::{LoadOptions, Location, SceneError};
+use crate::camera::FovAxis;
+use crate::geometry::{MaterialId, Mesh};
+use crate::image::Image;
+use crate::light::AreaEmission;
+use crate::material::texture::{Filter, Wrap};
+use crate::material::{Material, MaterialKind, MicrofacetType, Texture};
+use crate::math::Transform;
+use glam::{Affine2, Mat2, Mat4, Vec2, Vec3};
+use gltf::accessor::{DataType, Dimensions};
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Radiometric units per photometric unit for KHR_lights_punctual (see the module notes).
+pub const PHOTOMETRIC_TO_RADIOMETRIC: f32 = 1.0;
+
+const MAX_FILE_BYTES: u64 = 4 << 30;
+const MAX_NODE_DEPTH: usize = 256;
+
+/// Extensions whose meaning we honour (others named in `extensionsUsed` are warned about).
+const SUPPORTED_EXTENSIONS: &[&str] = &[
+    "KHR_lights_punctual",
+    "KHR_materials_emissive_strength",
+    "KHR_texture_transform",
+];
+
+/// Loads a `.gltf` or `.glb` file.
+pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
+    let meta = std::fs::metadata(path).map_err(|e| SceneError::io(path, e))?;
+    if meta.len() > MAX_FILE_BYTES {
+        return Err(SceneError::io(path, "file too large"));
+    }
+    let bytes = std::fs::read(path).map_err(|e| SceneError::io(path, e))?;
+    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(&bytes)
+        .map_err(|e| SceneError::io(path, format!("not valid glTF 2.0: {e}")))?;
+    drop(bytes);
+    let base = path.parent().unwrap_or(Path::new("."));
+    let buffers = gltf::import_buffers(&document, Some(base), blob)
+        .map_err(|e| SceneError::io(path, format!("cannot read buffers: {e}")))?;
+    let mut l = Loader {
+        path,
+        base,
+        doc: &document,
+        buffers: &buffers,
+        desc: SceneDesc {
+            source: path.to_path_buf(),
+            spp: 64,
+            ..Default::default()
+        },
+        images: HashMap::new(),
+        alpha_images: HashMap::new(),
+        materials: HashMap::new(),
+        meshes: HashMap::new(),
+        mesh_users: HashMap::new(),
+        groups: HashMap::new(),
+        camera: None,
+        cameras_seen: 0,
+        want_camera: opts.camera.clone(),
+    };
+    l.check_views()?;
+    for ext in document.extensions_used() {
+        if !SUPPORTED_EXTENSIONS.contains(&ext) {
+            l.warn(format!("extension {ext} is not supported; ignored"));
+        }
+    }
+    if document.skins().next().is_some() {
+        l.warn("skins are not supported: rendering the bind pose");
+    }
+    let scene = document
+        .default_scene()
+        .or_else(|| document.scenes().next());
+    let Some(scene) = scene else {
+        return Err(SceneError::io(path, "the file has no scene"));
+    };
+    // meshes referenced by more than one node become instanced groups
+    let mut stack: Vec<(gltf::Node, usize)> = scene.nodes().map(|n| (n, 0)).collect();
+    while let Some((n, d)) = stack.pop() {
+        if d > MAX_NODE_DEPTH {
+            return Err(l.err(format!(
+                "node hierarchy deeper than {MAX_NODE_DEPTH} (a cycle?) at node {}",
+                n.index()
+            )));
+        }
+        if let Some(m) = n.mesh() {
+            *l.mesh_users.entry(m.index()).or_default() += 1;
+        }
+        stack.extend(n.children().map(|c| (c, d + 1)));
+    }
+    for n in scene.nodes() {
+        l.node(&n, Mat4::IDENTITY, 0)?;
+    }
+    if let Some(want) = &l.want_camera {
+        if l.camera.is_none() {
+            return Err(l.err(format!("no camera named '{want}'")));
+        }
+    }
+    let mut desc = l.desc;
+    match l.camera {
+        Some((cam, aspect)) => {
+            desc.camera = cam;
+            let width = 640;
+            let height = match aspect {
+                Some(a) if a.is_finite() && a > 0.0 => {
+                    ((width as f32 / a).round() as usize).clamp(1, 1 << 16)
+                }
+                _ => 480,
+            };
+            desc.film = FilmDesc {
+                width,
+                height,
+                ..Default::default()
+            };
+        }
+        None => super::desc::default_camera(&mut desc),
+    }
+    if !opts.no_default_sky {
+        super::desc::default_sky(&mut desc);
+    }
+    Ok(desc)
+}
+
+struct Loader<'a> {
+    path: &'a Path,
+    base: &'a Path,
+    doc: &'a gltf::Document,
+    buffers: &'a [gltf::buffer::Data],
+    desc: SceneDesc,
+    /// Decoded images by (index, raw).
+    images: HashMap<(usize, bool), Arc<Image>>,
+    /// Roughness → α images by (image index, roughness factor bits).
+    alpha_images: HashMap<(usize, u32), Arc<Image>>,
+    materials: HashMap<Option<usize>, (MaterialId, Option<AreaEmission>)>,
+    /// Primitives of each mesh, once read.
+    meshes: HashMap<usize, Arc<Vec<ShapeDesc>>>,
+    mesh_users: HashMap<usize, usize>,
+    groups: HashMap<usize, usize>,
+    camera: Option<(CameraDesc, Option<f32>)>,
+    cameras_seen: usize,
+    want_camera: Option<String>,
+}
+
+fn dims_name(d: Dimensions) -> &'static str {
+    match d {
+        Dimensions::Scalar => "SCALAR",
+        Dimensions::Vec2 => "VEC2",
+        Dimensions::Vec3 => "VEC3",
+        Dimensions::Vec4 => "VEC4",
+        Dimensions::Mat2 => "MAT2",
+        Dimensions::Mat3 => "MAT3",
+        Dimensions::Mat4 => "MAT4",
+    }
+}
+
+/// Checks that `count` elements of `elem` bytes at `offset` with `stride` lie inside `len`.
+fn range_ok(offset: usize, stride: usize, count: usize, elem: usize, len: usize) -> bool {
+    if count == 0 {
+        return true;
+    }
+    stride
+        .checked_mul(count - 1)
+        .and_then(|x| x.checked_add(offset))
+        .and_then(|x| x.checked_add(elem))
+        .is_some_and(|end| end <= len)
+}
+
+impl<'a> Loader<'a> {
+    fn loc(&self) -> Location {
+        Location::new(self.path, 0)
+    }
+
+    fn warn(&mut self, msg: impl Into<String>) {
+        let loc = self.loc();
+        self.desc.warn(Some(loc), msg);
+    }
+
+    fn err(&self, msg: impl Into<String>) -> SceneError {
+        SceneError::invalid(&self.loc(), msg)
+    }
+
+    /// Every buffer view lies inside its buffer.
+    fn check_views(&self) -> Result<(), SceneError> {
+        for v in self.doc.views() {
+            let len = self.buffers.get(v.buffer().index()).map_or(0, |b| b.len());
+            let end = v.offset().checked_add(v.length());
+            if end.is_none_or(|e| e > len) {
+                return Err(self.err(format!(
+                    "bufferView {}: bytes {}..{} lie outside buffer {} ({} bytes)",
+                    v.index(),
+                    v.offset(),
+                    v.offset().saturating_add(v.length()),
+                    v.buffer().index(),
+                    len
+                )));
+            }
+            if let Some(s) = v.stride() {
+                if !(4..=252).contains(&s) {
+                    return Err(self.err(format!(
+                        "bufferView {}: byteStride {s} is outside 4..252",
+                        v.index()
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Checks an accessor's type against `allowed` and its bytes against its view, so the
+    /// crate's reader can neither panic nor read short.
+    fn check_accessor(
+        &self,
+        a: &gltf::Accessor,
+        what: &str,
+        allowed: &[(Dimensions, DataType)],
+    ) -> Result<(), SceneError> {
+        let name = format!("accessor {} ({what})", a.index());
+        if !allowed.contains(&(a.dimensions(), a.data_type())) {
+            return Err(self.err(format!(
+                "{name}: type {} of {:?} is not allowed here",
+                dims_name(a.dimensions()),
+                a.data_type()
+            )));
+        }
+        if a.count() == 0 {
+            return Err(self.err(format!("{name}: count is 0")));
+        }
+        let elem = a.size();
+        let check_view = |view: &gltf::buffer::View,
+                          offset: usize,
+                          count: usize,
+                          elem: usize,
+                          part: &str| {
+            let stride = view.stride().unwrap_or(elem);
+            if stride < elem {
+                return Err(self.err(format!(
+                    "{name}{part}: byteStride {stride} is shorter than an element ({elem} bytes)"
+                )));
+            }
+            if !range_ok(offset, stride, count, elem, view.length()) {
+                return Err(self.err(format!(
+                    "{name}{part}: {count} elements from byte {offset} overrun bufferView {} ({} bytes)",
+                    view.index(),
+                    view.length()
+                )));
+            }
+            Ok(())
+        };
+        match a.view() {
+            Some(v) => check_view(&v, a.offset(), a.count(), elem, "")?,
+            None if a.sparse().is_none() => {
+                return Err(self.err(format!("{name}: has neither a bufferView nor sparse data")))
+            }
+            None => {}
+        }
+        if let Some(s) = a.sparse() {
+            if s.count() == 0 || s.count() > a.count() {
+                return Err(self.err(format!(
+                    "{name}: sparse count {} is out of range",
+                    s.count()
+                )));
+            }
+            let isz = s.indices().index_type().size();
+            check_view(
+                &s.indices().view(),
+                s.indices().offset(),
+                s.count(),
+                isz,
+                " sparse indices",
+            )?;
+            check_view(
+                &s.values().view(),
+                s.values().offset(),
+                s.count(),
+                elem,
+                " sparse values",
+            )?;
+        }
+        Ok(())
+    }
+
+    fn node(&mut self, n: &gltf::Node, parent: Mat4, depth: usize) -> Result<(), SceneError> {
+        if depth > MAX_NODE_DEPTH {
+            return Err(self.err(format!(
+                "node hierarchy deeper than {MAX_NODE_DEPTH} (a cycle?) at node {}",
+                n.index()
+            )));
+        }
+        let local = Mat4::from_cols_array_2d(&n.transform().matrix());
+        let world = parent * local;
+        if !world.is_finite() {
+            return Err(self.err(format!("node {}: transform is not finite", n.index())));
+        }
+        if let Some(m) = n.mesh() {
+            self.mesh_node(n, &m, world)?;
+        }
+        if let Some(c) = n.camera() {
+            self.camera_node(n, &c, world);
+        }
+        if let Some(light) = n.light() {
+            self.light_node(&light, world);
+        }
+        for c in n.children() {
+            self.node(&c, world, depth + 1)?;
+        }
+        Ok(())
+    }
+
+    fn camera_node(&mut self, n: &gltf::Node, c: &gltf::Camera, world: Mat4) {
+        self.cameras_seen += 1;
+        if self.camera.is_some() {
+            return;
+        }
+        if let Some(want) = &self.want_camera {
+            if c.name() != Some(want.as_str()) && n.name() != Some(want.as_str()) {
+                return;
+            }
+        }
+        let gltf::camera::Projection::Perspective(p) = c.projection() else {
+            self.warn(format!(
+                "camera {}: orthographic cameras are not supported; skipped",
+                c.index()
+            ));
+            return;
+        };
+        // glTF cameras look down −z with +x right; ours look down +z with +x left
+        let m = world * Mat4::from_scale(Vec3::new(-1.0, 1.0, -1.0));
+        // strip scale (the spec forbids it on camera nodes, exporters still write it)
+        let (_, rot, pos) = m.to_scale_rotation_translation();
+        let to_world = Transform::new(Mat4::from_rotation_translation(rot.normalize(), pos));
+        let fov = p.yfov().to_degrees();
+        if !(fov > 0.0 && fov < 180.0) || !to_world.is_valid() {
+            self.warn(format!(
+                "camera {}: yfov {} or its transform is unusable; skipped",
+                c.index(),
+                p.yfov()
+            ));
+            return;
+        }
+        let near = p.znear().max(1e-6);
+        let far = p.zfar().filter(|f| *f > near).unwrap_or(1e7);
+        self.camera = Some((
+            CameraDesc {
+                to_world,
+                fov_deg: fov,
+                fov_axis: FovAxis::Y,
+                near_clip: near,
+                far_clip: far,
+                ..Default::default()
+            },
+            p.aspect_ratio(),
+        ));
+    }
+
+    fn light_node(&mut self, light: &gltf::khr_lights_punctual::Light, world: Mat4) {
+        let colour = Vec3::from_array(light.color()).max(Vec3::ZERO);
+        let power = colour * light.intensity().max(0.0) * PHOTOMETRIC_TO_RADIOMETRIC;
+        if light.range().is_some() {
+            self.warn(format!(
+                "light {}: range is not supported (the light reaches everywhere, with 1/d² falloff)",
+                light.index()
+            ));
+        }
+        let pos = world.transform_point3(Vec3::ZERO);
+        let dir = world.transform_vector3(-Vec3::Z).normalize_or_zero();
+        if !pos.is_finite() || dir == Vec3::ZERO {
+            self.warn(format!(
+                "light {}: degenerate transform; skipped",
+                light.index()
+            ));
+            return;
+        }
+        use gltf::khr_lights_punctual::Kind;
+        let ld = match light.kind() {
+            Kind::Point => LightDesc::Point {
+                position: pos,
+                intensity: power,
+            },
+            Kind::Directional => LightDesc::Directional {
+                direction: dir,
+                irradiance: power,
+            },
+            Kind::Spot {
+                inner_cone_angle,
+                outer_cone_angle,
+            } => {
+                let outer = outer_cone_angle.to_degrees().clamp(1e-3, 90.0);
+                let inner = inner_cone_angle.to_degrees().clamp(0.0, outer);
+                let frame = crate::math::Frame::from_normal(dir);
+                let to_world = Transform::new(Mat4::from_cols(
+                    frame.s.extend(0.0),
+                    frame.t.extend(0.0),
+                    dir.extend(0.0),
+                    pos.extend(1.0),
+                ));
+                LightDesc::Spot {
+                    to_world,
+                    intensity: power,
+                    cutoff_deg: outer,
+                    beam_width_deg: inner,
+                }
+            }
+        };
+        self.desc.lights.push(ld);
+    }
+
+    fn mesh_node(&mut self, n: &gltf::Node, m: &gltf::Mesh, world: Mat4) -> Result<(), SceneError> {
+        let to_world = Transform::new(world);
+        if !to_world.is_valid() {
+            self.warn(format!(
+                "node {}: singular transform; mesh {} skipped",
+                n.index(),
+                m.index()
+            ));
+            return Ok(());
+        }
+        let prims = match self.meshes.get(&m.index()) {
+            Some(p) => p.clone(),
+            None => {
+                let p = Arc::new(self.read_mesh(m)?);
+                self.meshes.insert(m.index(), p.clone());
+                p
+            }
+        };
+        let shared = self.mesh_users.get(&m.index()).copied().unwrap_or(1) > 1;
+        if shared {
+            let g = match self.groups.get(&m.index()) {
+                Some(&g) => g,
+                None => {
+                    let g = self.desc.groups.len();
+                    self.desc.groups.push(GroupDesc {
+                        name: m.name().unwrap_or("mesh").to_string(),
+                        shapes: prims.as_ref().clone(),
+                    });
+                    self.groups.insert(m.index(), g);
+                    g
+                }
+            };
+            self.desc
+                .instances
+                .push(InstanceDesc { group: g, to_world });
+        } else {
+            for s in prims.iter() {
+                let mut s = s.clone();
+                s.to_world = to_world;
+                self.desc.shapes.push(s);
+            }
+        }
+        Ok(())
+    }
+
+    fn read_mesh(&mut self, m: &gltf::Mesh) -> Result<Vec<ShapeDesc>, SceneError> {
+        use gltf::mesh::{Mode, Semantic};
+        let mut out = Vec::new();
+        let mname = m
+            .name()
+            .map_or_else(|| format!("mesh {}", m.index()), |s| s.to_string());
+        for (pi, p) in m.primitives().enumerate() {
+            let what = format!("{mname}, primitive {pi}");
+            if p.morph_targets().next().is_some() {
+                self.warn(format!(
+                    "{what}: morph targets are not supported (base shape used)"
+                ));
+            }
+            let mode = p.mode();
+            if !matches!(
+                mode,
+                Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
+            ) {
+                self.warn(format!(
+                    "{what}: {mode:?} primitives are not supported; skipped"
+                ));
+                continue;
+            }
+            let pos = p
+                .get(&Semantic::Positions)
+                .ok_or_else(|| self.err(format!("{what}: no POSITION attribute")))?;
+            self.check_accessor(&pos, "POSITION", &[(Dimensions::Vec3, DataType::F32)])?;
+            let nrm = p.get(&Semantic::Normals);
+            if let Some(a) = &nrm {
+                self.check_accessor(a, "NORMAL", &[(Dimensions::Vec3, DataType::F32)])?;
+            }
+            let uv = p.get(&Semantic::TexCoords(0));
+            if let Some(a) = &uv {
+                self.check_accessor(
+                    a,
+                    "TEXCOORD_0",
+                    &[
+                        (Dimensions::Vec2, DataType::F32),
+                        (Dimensions::Vec2, DataType::U8),
+                        (Dimensions::Vec2, DataType::U16),
+                    ],
+                )?;
+            }
+            if let Some(a) = p.indices() {
+                self.check_accessor(
+                    &a,
+                    "indices",
+                    &[
+                        (Dimensions::Scalar, DataType::U8),
+                        (Dimensions::Scalar, DataType::U16),
+                        (Dimensions::Scalar, DataType::U32),
+                    ],
+                )?;
+            }
+            let buffers = self.buffers;
+            let reader = p.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+            let positions: Vec<Vec3> = reader
+                .read_positions()
+                .ok_or_else(|| self.err(format!("{what}: POSITION cannot be read")))?
+                .map(Vec3::from_array)
+                .collect();
+            let nv = positions.len();
+            if nv != pos.count() {
+                return Err(self.err(format!(
+                    "{what}: POSITION has {nv} of {} elements",
+                    pos.count()
+                )));
+            }
+            let normals: Vec<Vec3> = match reader.read_normals() {
+                Some(it) => it.map(Vec3::from_array).collect(),
+                None => Vec::new(),
+            };
+            let uvs: Vec<Vec2> = match reader.read_tex_coords(0) {
+                Some(it) => it.into_f32().map(Vec2::from_array).collect(),
+                None => Vec::new(),
+            };
+            for (name, len) in [("NORMAL", normals.len()), ("TEXCOORD_0", uvs.len())] {
+                if len != 0 && len != nv {
+                    return Err(
+                        self.err(format!("{what}: {name} has {len} elements, POSITION {nv}"))
+                    );
+                }
+            }
+            let flat: Vec<u32> = match reader.read_indices() {
+                Some(it) => it.into_u32().collect(),
+                None => (0..nv as u32).collect(),
+            };
+            if let Some((k, &i)) = flat.iter().enumerate().find(|(_, &i)| i as usize >= nv) {
+                return Err(self.err(format!(
+                    "{what}: index {i} (element {k}) is out of range ({nv} vertices)"
+                )));
+            }
+            let indices: Vec<[u32; 3]> = match mode {
+                Mode::Triangles => {
+                    if flat.len() % 3 != 0 {
+                        self.warn(format!(
+                            "{what}: {} indices is not a multiple of 3; the rest is dropped",
+                            flat.len()
+                        ));
+                    }
+                    flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+                }
+                Mode::TriangleStrip => (0..flat.len().saturating_sub(2))
+                    .map(|i| {
+                        if i % 2 == 0 {
+                            [flat[i], flat[i + 1], flat[i + 2]]
+                        } else {
+                            [flat[i + 1], flat[i], flat[i + 2]]
+                        }
+                    })
+                    .collect(),
+                _ => (1..flat.len().saturating_sub(1))
+                    .map(|i| [flat[0], flat[i], flat[i + 1]])
+                    .collect(),
+            };
+            let (material, emission) = self.material(&p.material())?;
+            out.push(ShapeDesc {
+                mesh: Mesh {
+                    name: what,
+                    positions,
+                    normals,
+                    uvs,
+                    indices,
+                    material,
+                },
+                to_world: Transform::IDENTITY,
+                material,
+                emission,
+                loc: Some(self.loc()),
+            });
+        }
+        Ok(out)
+    }
+
+    // ------------------------------------------------------------------ materials
+
+    fn material(
+        &mut self,
+        m: &gltf::Material,
+    ) -> Result<(MaterialId, Option<AreaEmission>), SceneError> {
+        if let Some(r) = self.materials.get(&m.index()) {
+            return Ok(r.clone());
+        }
+        let name = m.name().map_or_else(
+            || format!("material {}", m.index().map_or(-1, |i| i as i64)),
+            |s| s.to_string(),
+        );
+        let pbr = m.pbr_metallic_roughness();
+        let bc = Vec3::from_slice(&pbr.base_color_factor()[..3]).clamp(Vec3::ZERO, Vec3::ONE);
+        let base = match pbr.base_color_texture() {
+            Some(info) => self.texture(&info, false, &name)?.scaled(bc),
+            None => Texture::Constant(bc),
+        };
+        let mut metallic = pbr.metallic_factor().clamp(0.0, 1.0);
+        let rough = pbr.roughness_factor().clamp(0.0, 1.0);
+        let mr_tex = pbr.metallic_roughness_texture();
+        let mut alpha_tex = None;
+        let mut alpha = rough * rough;
+        if let Some(info) = &mr_tex {
+            let (img, tex) = self.texture_image(info, true, &name)?;
+            {
+                // B = metallic: our materials cannot vary it per texel
+                let (lo, hi, sum) = img
+                    .pixels
+                    .iter()
+                    .fold((f32::MAX, f32::MIN, 0.0f64), |(lo, hi, s), p| {
+                        (lo.min(p.z), hi.max(p.z), s + p.z as f64)
+                    });
+                let mean_b = (sum / img.pixels.len().max(1) as f64) as f32;
+                if metallic > 0.0 && hi - lo > 0.1 {
+                    self.warn(format!(
+                        "{name}: metallic varies over the texture ({lo:.2}..{hi:.2}); our materials cannot blend, using its mean {:.2}",
+                        metallic * mean_b
+                    ));
+                }
+                metallic *= mean_b;
+                let key = (info.texture().source().index(), rough.to_bits());
+                let a_img = match self.alpha_images.get(&key) {
+                    Some(a) => a.clone(),
+                    None => {
+                        let mut a = Image::new(img.width, img.height);
+                        for (o, p) in a.pixels.iter_mut().zip(&img.pixels) {
+                            *o = Vec3::splat((p.y * rough).powi(2));
+                        }
+                        let a = Arc::new(a);
+                        self.alpha_images.insert(key, a.clone());
+                        a
+                    }
+                };
+                alpha = crate::math::mean(a_img.mean());
+                alpha_tex = Some(with_image(tex, a_img));
+            }
+        }
+        if metallic > 0.0 && metallic < 1.0 && mr_tex.is_none() {
+            self.warn(format!(
+                "{name}: metallic {metallic:.2} is between 0 and 1; our materials cannot blend, using {}",
+                if metallic >= 0.5 { "a conductor" } else { "a plastic" }
+            ));
+        }
+        let kind = if metallic >= 0.5 {
+            let at = alpha_tex.unwrap_or(Texture::constant(alpha.max(1e-4)));
+            if at.is_constant() && alpha < 1e-4 {
+                MaterialKind::Conductor {
+                    eta: Vec3::ZERO,
+                    k: Vec3::ONE,
+                    specular: base,
+                }
+            } else {
+                MaterialKind::RoughConductor {
+                    distribution: MicrofacetType::Ggx,
+                    alpha_u: at.clone(),
+                    alpha_v: at,
+                    eta: Vec3::ZERO,
+                    k: Vec3::ONE,
+                    specular: base,
+                }
+            }
+        } else {
+            if alpha_tex.is_some() {
+                self.warn(format!(
+                    "{name}: our rough plastic takes one roughness: using the texture's mean α {alpha:.3}"
+                ));
+            }
+            if alpha < 1e-4 {
+                MaterialKind::Plastic {
+                    eta: 1.5,
+                    diffuse: base,
+                    specular: Texture::constant(1.0),
+                    nonlinear: false,
+                }
+            } else {
+                Material::rough_plastic(
+                    MicrofacetType::Ggx,
+                    alpha.min(1.0),
+                    1.5,
+                    base,
+                    Texture::constant(1.0),
+                    false,
+                )
+            }
+        };
+        if m.normal_texture().is_some() {
+            self.warn(format!(
+                "{name}: normal maps are not supported (meshes carry no tangents); ignored"
+            ));
+        }
+        match m.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => {}
+            mode => self.warn(format!(
+                "{name}: alpha mode {mode:?} is not supported; rendered opaque"
+            )),
+        }
+        // emission
+        let strength = m.emissive_strength().unwrap_or(1.0).max(0.0);
+        let ef = Vec3::from_array(m.emissive_factor()).max(Vec3::ZERO) * strength;
+        let emission = if ef.max_element() > 0.0 {
+            let radiance = match m.emissive_texture() {
+                Some(info) => self.texture(&info, false, &name)?.scaled(ef),
+                None => Texture::Constant(ef),
+            };
+            Some(AreaEmission {
+                radiance,
+                two_sided: m.double_sided(),
+            })
+        } else {
+            None
+        };
+        let id = self.desc.add_material(Material {
+            name,
+            kind,
+            // glTF meshes are often open or inconsistently wound: shade both faces alike
+            two_sided: true,
+        });
+        self.materials.insert(m.index(), (id, emission.clone()));
+        Ok((id, emission))
+    }
+
+    /// A texture of `info`'s image, sRGB-decoded unless `raw`.
+    fn texture(
+        &mut self,
+        info: &gltf::texture::Info,
+        raw: bool,
+        material: &str,
+    ) -> Result<Texture, SceneError> {
+        Ok(self.texture_image(info, raw, material)?.1)
+    }
+
+    /// The image of `info` (sRGB-decoded unless `raw`) and a texture (with its sampler and
+    /// uv transform) of it.
+    fn texture_image(
+        &mut self,
+        info: &gltf::texture::Info,
+        raw: bool,
+        material: &str,
+    ) -> Result<(Arc<Image>, Texture), SceneError> {
+        let t = info.texture();
+        let img = self.image(t.source().index(), raw)?;
+        let s = t.sampler();
+        let wrap = |m: gltf::texture::WrappingMode| match m {
+            gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
+            gltf::texture::WrappingMode::MirroredRepeat => Wrap::Mirror,
+            gltf::texture::WrappingMode::Repeat => Wrap::Repeat,
+        };
+        let (ws, wt) = (wrap(s.wrap_s()), wrap(s.wrap_t()));
+        if ws != wt {
+            self.warn(format!(
+                "{material}: different wrap modes for s and t are not supported; using the s mode"
+            ));
+        }
+        let filter = match s.mag_filter() {
+            Some(gltf::texture::MagFilter::Nearest) => Filter::Nearest,
+            _ => Filter::Bilinear,
+        };
+        let mut set = info.tex_coord();
+        let mut to_uv = Affine2::IDENTITY;
+        if let Some(x) = info.texture_transform() {
+            let (sn, cs) = x.rotation().sin_cos();
+            let [sx, sy] = x.scale();
+            let rs = Mat2::from_cols(Vec2::new(cs, -sn) * sx, Vec2::new(sn, cs) * sy);
+            to_uv = Affine2::from_mat2_translation(rs, Vec2::from_array(x.offset()));
+            if !to_uv.is_finite() {
+                to_uv = Affine2::IDENTITY;
+            }
+            if let Some(c) = x.tex_coord() {
+                set = c;
+            }
+        }
+        if set != 0 {
+            self.warn(format!(
+                "{material}: texture coordinate set {set} is not supported; using set 0"
+            ));
+        }
+        let tex = Texture::Bitmap {
+            mean: img.mean(),
+            image: img.clone(),
+            to_uv,
+            wrap: ws,
+            filter,
+            scale: Vec3::ONE,
+        };
+        Ok((img, tex))
+    }
+
+    /// Decodes image `index` (once per `raw`).
+    fn image(&mut self, index: usize, raw: bool) -> Result<Arc<Image>, SceneError> {
+        if let Some(i) = self.images.get(&(index, raw)) {
+            return Ok(i.clone());
+        }
+        let json = self
+            .doc
+            .as_json()
+            .images
+            .get(index)
+            .ok_or_else(|| self.err(format!("image {index} does not exist")))?;
+        let what = PathBuf::from(format!("{} (image {index})", self.path.display()));
+        let img = if let Some(v) = &json.buffer_view {
+            let view = self.doc.views().nth(v.value()).ok_or_else(|| {
+                self.err(format!(
+                    "image {index}: bufferView {} does not exist",
+                    v.value()
+                ))
+            })?;
+            let data = &self.buffers[view.buffer().index()].0;
+            // check_views made this range safe
+            let bytes = data
+                .get(view.offset()..view.offset() + view.length())
+                .ok_or_else(|| self.err(format!("image {index}: bufferView out of range")))?;
+            Image::decode(bytes, raw, &what)
+        } else if let Some(uri) = &json.uri {
+            if let Some(rest) = uri.strip_prefix("data:") {
+                let b64 = rest
+                    .split_once(";base64,")
+                    .map(|(_, d)| d)
+                    .ok_or_else(|| self.err(format!("image {index}: data URI is not base64")))?;
+                let bytes = base64_decode(b64)
+                    .ok_or_else(|| self.err(format!("image {index}: bad base64 in data URI")))?;
+                Image::decode(&bytes, raw, &what)
+            } else {
+                let file = self.base.join(percent_decode(uri));
+                Image::read(&file, raw)
+            }
+        } else {
+            return Err(self.err(format!("image {index} has neither a uri nor a bufferView")));
+        }
+        .map_err(|e| self.err(format!("image {index}: {e}")))?;
+        let img = Arc::new(img);
+        self.images.insert((index, raw), img.clone());
+        Ok(img)
+    }
+}
+
+/// `tex` (a bitmap) with its image replaced by `img`.
+fn with_image(tex: Texture, img: Arc<Image>) -> Texture {
+    match tex {
+        Texture::Bitmap {
+            to_uv,
+            wrap,
+            filter,
+            scale,
+            ..
+        } => Texture::Bitmap {
+            mean: img.mean(),
+            image: img,
+            to_uv,
+            wrap,
+            filter,
+            scale,
+        },
+        t => t,
+    }
+}
+
+fn percent_decode(s: &str) -> String {
+    let b = s.as_bytes();
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%' && i + 2 < b.len() {
+            let hex = |c: u8| (c as char).to_digit(16);
+            if let (Some(h), Some(l)) = (hex(b[i + 1]), hex(b[i + 2])) {
+                out.push((h * 16 + l) as u8);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(b[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// Standard base64 (with or without padding); `None` on a bad character.
+fn base64_decode(s: &str) -> Option<Vec<u8>> {
+    let mut out = Vec::with_capacity(s.len() * 3 / 4);
+    let (mut acc, mut bits) = (0u32, 0u32);
+    for c in s.bytes() {
+        let v = match c {
+            b'A'..=b'Z' => c - b'A',
+            b'a'..=b'z' => c - b'a' + 26,
+            b'0'..=b'9' => c - b'0' + 52,
+            b'+' | b'-' => 62,
+            b'/' | b'_' => 63,
+            b'=' => break,
+            b' ' | b'\n' | b'\r' | b'\t' => continue,
+            _ => return None,
+        } as u32;
+        acc = (acc << 6) | v;
+        bits += 6;
+        if bits >= 8 {
+            bits -= 8;
+            out.push((acc >> bits) as u8);
+            acc &= (1 << bits) - 1;
+        }
+    }
+    Some(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_and_percent() {
+        assert_eq!(base64_decode("aGVsbG8=").unwrap(), b"hello");
+        assert_eq!(base64_decode("aGVsbG8").unwrap(), b"hello");
+        assert!(base64_decode("a*").is_none());
+        assert_eq!(percent_decode("a%20b.png"), "a b.png");
+        assert_eq!(percent_decode("a%2"), "a%2");
+    }
+
+    #[test]
+    fn ranges() {
+        assert!(range_ok(0, 12, 2, 12, 24));
+        assert!(!range_ok(4, 12, 2, 12, 24));
+        assert!(!range_ok(usize::MAX, 12, 2, 12, 24));
+    }
+}
