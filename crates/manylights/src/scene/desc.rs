@@ -217,3 +217,15 @@ pub fn default_sky(desc: &mut SceneDesc) -> bool {
     );
     true
 }
+
+/// The frame of a spot light at `pos` shining along `dir` (its +z), as [`LightDesc::Spot`]
+/// takes it.
+pub fn spot_to_world(pos: Vec3, dir: Vec3) -> Transform {
+    let f = crate::math::Frame::from_normal(dir.normalize_or_zero());
+    Transform::new(glam::Mat4::from_cols(
+        f.s.extend(0.0),
+        f.t.extend(0.0),
+        f.n.extend(0.0),
+        pos.extend(1.0),
+    ))
+}

@@ -418,13 +418,7 @@ impl<'a> Loader<'a> {
             } => {
                 let outer = outer_cone_angle.to_degrees().clamp(1e-3, 90.0);
                 let inner = inner_cone_angle.to_degrees().clamp(0.0, outer);
-                let frame = crate::math::Frame::from_normal(dir);
-                let to_world = Transform::new(Mat4::from_cols(
-                    frame.s.extend(0.0),
-                    frame.t.extend(0.0),
-                    dir.extend(0.0),
-                    pos.extend(1.0),
-                ));
+                let to_world = super::desc::spot_to_world(pos, dir);
                 LightDesc::Spot {
                     to_world,
                     intensity: power,
