@@ -1,6 +1,8 @@
 //! Shared helpers of the integration tests.
 #![allow(dead_code)]
 
+pub mod pair;
+
 use manylights::image::Image;
 use manylights::reference::PathTracer;
 use manylights::render::{render, Integrator, RenderResult, RenderSettings};
