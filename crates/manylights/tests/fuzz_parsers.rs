@@ -1,6 +1,8 @@
 //! Property tests: parsers meet mangled input with an error, never a panic, a hang or
 //! unbounded memory. (Mutations of valid files reach deeper than random bytes.)
 
+mod common;
+
 use manylights::scene::{self, LoadOptions};
 use proptest::prelude::*;
 use std::path::PathBuf;
@@ -48,6 +50,20 @@ fn load_and_build(p: &std::path::Path) {
     }
 }
 
+const PBRT: &str = include_str!("../../../scenes/bitterli-cornell/scene-v4.pbrt");
+
+/// Seeds for the glTF and pbrt fuzzers: the self-made pair scene in each form.
+fn seeds() -> &'static (String, Vec<u8>, String) {
+    static S: std::sync::OnceLock<(String, Vec<u8>, String)> = std::sync::OnceLock::new();
+    S.get_or_init(|| {
+        (
+            common::pair::gltf_text(),
+            common::pair::glb(),
+            common::pair::pbrt_text(),
+        )
+    })
+}
+
 const CBOX_XML: &str = include_str!("../../../scenes/cbox/cbox-glossy.xml");
 const OBJ: &str = include_str!("../../../scenes/mcguire-cornell/CornellBox-Original.obj");
 const PLY: &[u8] = b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty float u\nproperty float v\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0 0 0\n1 0 0 1 0\n1 1 0 1 1\n0 1 0 0 1\n3 0 1 2\n4 0 2 3 1\n";
@@ -78,6 +94,46 @@ proptest! {
         let mut data = format!("ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\nelement face {n}\nproperty list uchar int vertex_indices\nend_header\n").into_bytes();
         data.extend(bytes);
         let p = tmp("b.ply", &data);
+        load_and_build(&p);
+    }
+
+    #[test]
+    fn gltf_never_panics(edits in prop::collection::vec((any::<usize>(), any::<u8>(), any::<u8>()), 1..8)) {
+        let p = tmp("f.gltf", &mutate(seeds().0.as_bytes(), &edits));
+        load_and_build(&p);
+    }
+
+    #[test]
+    fn glb_never_panics(edits in prop::collection::vec((any::<usize>(), any::<u8>(), any::<u8>()), 1..8)) {
+        let p = tmp("f.glb", &mutate(&seeds().1, &edits));
+        load_and_build(&p);
+    }
+
+    #[test]
+    fn glb_random_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..600)) {
+        let mut data = b"glTF\x02\0\0\0".to_vec();
+        data.extend(((bytes.len() + 12) as u32).to_le_bytes());
+        data.extend(bytes);
+        let p = tmp("r.glb", &data);
+        load_and_build(&p);
+    }
+
+    #[test]
+    fn pbrt_never_panics(edits in prop::collection::vec((any::<usize>(), any::<u8>(), any::<u8>()), 1..8), which in any::<bool>()) {
+        let base = if which { PBRT.as_bytes() } else { seeds().2.as_bytes() };
+        let p = tmp("f.pbrt", &mutate(base, &edits));
+        load_and_build(&p);
+    }
+
+    #[test]
+    fn pbrt_random_tokens_never_panic(toks in prop::collection::vec(prop::sample::select(vec![
+        "WorldBegin", "AttributeBegin", "AttributeEnd", "Shape", "\"trianglemesh\"", "\"sphere\"",
+        "\"point3 P\"", "\"integer indices\"", "[", "]", "0", "1", "-1", "1e30", "\"rgb L\"",
+        "AreaLightSource", "\"diffuse\"", "ObjectBegin", "ObjectEnd", "ObjectInstance", "\"o\"",
+        "Transform", "LookAt", "Camera", "\"perspective\"", "Texture", "\"float\"", "\"imagemap\"",
+        "LightSource", "\"spot\"", "\"infinite\"", "ReverseOrientation", "Scale", "\"bool x\"", "true",
+    ]), 0..60)) {
+        let p = tmp("t.pbrt", toks.join(" ").as_bytes());
         load_and_build(&p);
     }
 }
