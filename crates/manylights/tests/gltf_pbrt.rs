@@ -255,3 +255,21 @@ fn pbrt_transforms_instances_and_orientation() {
     let px = c.project(glam::Vec3::new(0.5, 0.0, 0.0)).unwrap();
     assert!(px.x < c.width as f32 * 0.5, "{px:?}");
 }
+
+/// Writes the load-time benchmark scenes (a wavy grid of 2n² triangles as .glb and as
+/// pbrt-v4 text) to `$ML_BENCH_DIR` (default: the temp dir); time them with
+/// `/usr/bin/time -v manylights info FILE`. `ML_BENCH_N` sets n (default 708: 1.0 M triangles).
+#[test]
+#[ignore]
+fn write_load_benchmark_scenes() {
+    let n: usize = std::env::var("ML_BENCH_N")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(708);
+    let dir = std::env::var("ML_BENCH_DIR").map_or(std::env::temp_dir(), PathBuf::from);
+    let g = dir.join(format!("grid-{n}.glb"));
+    std::fs::write(&g, pair::grid_glb(n)).unwrap();
+    let p = dir.join(format!("grid-{n}.pbrt"));
+    std::fs::write(&p, pair::grid_pbrt(n)).unwrap();
+    eprintln!("{} triangles: {} {}", 2 * n * n, g.display(), p.display());
+}

@@ -201,7 +201,12 @@ pub fn gltf_text() -> String {
 
 /// The scene as a `.glb`.
 pub fn glb() -> Vec<u8> {
-    let (json, mut bin) = gltf_parts(None);
+    let (json, bin) = gltf_parts(None);
+    glb_of(json, bin)
+}
+
+/// A `.glb` container of a JSON chunk and a binary chunk.
+pub fn glb_of(json: String, mut bin: Vec<u8>) -> Vec<u8> {
     let mut j = json.into_bytes();
     while j.len() % 4 != 0 {
         j.push(b' ');
@@ -294,5 +299,87 @@ pub fn pbrt_text() -> String {
             t[0], t[1], t[2]
         );
     }
+    s
+}
+
+/// A wavy n×n grid (2n² triangles) with normals and uvs: (positions, normals, uvs, indices).
+#[allow(clippy::type_complexity)]
+pub fn grid(n: usize) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<[f32; 2]>, Vec<u32>) {
+    let (mut p, mut nn, mut uv, mut idx) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for j in 0..=n {
+        for i in 0..=n {
+            let (u, v) = (i as f32 / n as f32, j as f32 / n as f32);
+            let h = 0.05 * (20.0 * u).sin() * (20.0 * v).cos();
+            p.push([u * 2.0 - 1.0, h, v * 2.0 - 1.0]);
+            nn.push([0.0, 1.0, 0.0]);
+            uv.push([u, v]);
+        }
+    }
+    let w = (n + 1) as u32;
+    for j in 0..n as u32 {
+        for i in 0..n as u32 {
+            let a = j * w + i;
+            idx.extend([a, a + w, a + 1, a + 1, a + w, a + w + 1]);
+        }
+    }
+    (p, nn, uv, idx)
+}
+
+/// The grid as a `.glb` (one mesh, default material, no camera: the loader frames it).
+pub fn grid_glb(n: usize) -> Vec<u8> {
+    let (p, nn, uv, idx) = grid(n);
+    let mut bin = Vec::with_capacity(p.len() * 32 + idx.len() * 4);
+    for x in p
+        .iter()
+        .flatten()
+        .chain(nn.iter().flatten())
+        .chain(uv.iter().flatten())
+    {
+        bin.extend(x.to_le_bytes());
+    }
+    for i in &idx {
+        bin.extend(i.to_le_bytes());
+    }
+    let nv = p.len();
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"NORMAL":1,"TEXCOORD_0":2}},"indices":3}}]}}],
+"buffers":[{{"byteLength":{}}}],
+"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":{}}},{{"buffer":0,"byteOffset":{},"byteLength":{}}},{{"buffer":0,"byteOffset":{},"byteLength":{}}},{{"buffer":0,"byteOffset":{},"byteLength":{}}}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":{nv},"type":"VEC3","min":[-1,-1,-1],"max":[1,1,1]}},{{"bufferView":1,"componentType":5126,"count":{nv},"type":"VEC3"}},{{"bufferView":2,"componentType":5126,"count":{nv},"type":"VEC2"}},{{"bufferView":3,"componentType":5125,"count":{},"type":"SCALAR"}}]}}"#,
+        bin.len(),
+        nv * 12,
+        nv * 12,
+        nv * 12,
+        nv * 24,
+        nv * 8,
+        nv * 32,
+        idx.len() * 4,
+        idx.len()
+    );
+    glb_of(json, bin)
+}
+
+/// The grid as a pbrt-v4 `trianglemesh` (text) with an area light above it.
+pub fn grid_pbrt(n: usize) -> String {
+    use std::fmt::Write;
+    let (p, nn, uv, idx) = grid(n);
+    let mut s = String::from("LookAt 0 3 3 0 0 0 0 1 0\nCamera \"perspective\" \"float fov\" 45\nWorldBegin\nAttributeBegin\nAreaLightSource \"diffuse\" \"rgb L\" [4 4 4]\nShape \"sphere\" \"float radius\" 0.2\nAttributeEnd\nShape \"trianglemesh\"\n\"point3 P\" [");
+    for x in p.iter().flatten() {
+        let _ = write!(s, " {x}");
+    }
+    s += " ]\n\"normal N\" [";
+    for x in nn.iter().flatten() {
+        let _ = write!(s, " {x}");
+    }
+    s += " ]\n\"point2 uv\" [";
+    for x in uv.iter().flatten() {
+        let _ = write!(s, " {x}");
+    }
+    s += " ]\n\"integer indices\" [";
+    for i in &idx {
+        let _ = write!(s, " {i}");
+    }
+    s += " ]\n";
     s
 }

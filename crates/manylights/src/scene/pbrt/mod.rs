@@ -185,13 +185,11 @@ impl Loader {
         }
         let bytes = std::fs::read(path).map_err(|e| SceneError::io(path, e))?;
         let text = String::from_utf8_lossy(&bytes);
-        let toks = parse::tokenize(&text, path)?;
-        drop(bytes);
         let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
-        let mut p = Parser::new(&toks, path);
+        let mut p = Parser::new(&text, path);
         while let Some(d) = p.next_directive()? {
             if !self.directive(&d, &dir, depth)? {
-                p.skip_to_directive();
+                p.skip_to_directive()?;
             }
         }
         Ok(())

@@ -29,88 +29,107 @@ fn syntax(path: &Path, line: u32, msg: impl Into<String>) -> SceneError {
     }
 }
 
-pub fn tokenize(src: &str, path: &Path) -> Result<Vec<Token>, SceneError> {
-    let b = src.as_bytes();
-    let mut out = Vec::new();
-    let (mut i, mut line) = (0usize, 1u32);
-    while i < b.len() {
-        let c = b[i];
-        match c {
-            b'\n' => {
-                line += 1;
-                i += 1;
-            }
-            b' ' | b'\t' | b'\r' => i += 1,
-            b'#' => {
-                while i < b.len() && b[i] != b'\n' {
-                    i += 1;
+/// Tokens on demand, so that a file of millions of numbers is never held as tokens.
+pub struct Lexer<'a> {
+    b: &'a [u8],
+    i: usize,
+    line: u32,
+    path: &'a Path,
+}
+
+impl<'a> Lexer<'a> {
+    pub fn new(src: &'a str, path: &'a Path) -> Lexer<'a> {
+        Lexer {
+            b: src.as_bytes(),
+            i: 0,
+            line: 1,
+            path,
+        }
+    }
+
+    /// The next token, or `None` at the end.
+    pub fn next_token(&mut self) -> R<Option<Token>> {
+        let b = self.b;
+        while self.i < b.len() {
+            let c = b[self.i];
+            let line = self.line;
+            match c {
+                b'\n' => {
+                    self.line += 1;
+                    self.i += 1;
                 }
-            }
-            b'[' => {
-                out.push(Token {
-                    tok: Tok::Open,
-                    line,
-                });
-                i += 1;
-            }
-            b']' => {
-                out.push(Token {
-                    tok: Tok::Close,
-                    line,
-                });
-                i += 1;
-            }
-            b'"' => {
-                let start_line = line;
-                i += 1;
-                let mut s = Vec::new();
-                loop {
-                    let Some(&c) = b.get(i) else {
-                        return Err(syntax(path, start_line, "unterminated string"));
-                    };
-                    i += 1;
-                    match c {
-                        b'"' => break,
-                        b'\n' => return Err(syntax(path, start_line, "newline inside a string")),
-                        b'\\' => {
-                            let e = b
-                                .get(i)
-                                .copied()
-                                .ok_or_else(|| syntax(path, start_line, "unterminated string"))?;
-                            i += 1;
-                            s.push(match e {
-                                b'n' => b'\n',
-                                b't' => b'\t',
-                                b'b' => 8,
-                                b'f' => 12,
-                                b'r' => b'\r',
-                                other => other,
-                            });
-                        }
-                        c => s.push(c),
+                b' ' | b'\t' | b'\r' => self.i += 1,
+                b'#' => {
+                    while self.i < b.len() && b[self.i] != b'\n' {
+                        self.i += 1;
                     }
                 }
-                out.push(Token {
-                    tok: Tok::Str(String::from_utf8_lossy(&s).into_owned()),
-                    line: start_line,
-                });
-            }
-            _ => {
-                let start = i;
-                while i < b.len()
-                    && !matches!(
-                        b[i],
-                        b' ' | b'\t' | b'\r' | b'\n' | b'"' | b'[' | b']' | b'#'
-                    )
-                {
-                    i += 1;
+                b'[' | b']' => {
+                    self.i += 1;
+                    let tok = if c == b'[' { Tok::Open } else { Tok::Close };
+                    return Ok(Some(Token { tok, line }));
                 }
-                out.push(Token {
-                    tok: Tok::Word(String::from_utf8_lossy(&b[start..i]).into_owned()),
-                    line,
-                });
+                b'"' => {
+                    self.i += 1;
+                    let mut s = Vec::new();
+                    loop {
+                        let Some(&c) = b.get(self.i) else {
+                            return Err(syntax(self.path, line, "unterminated string"));
+                        };
+                        self.i += 1;
+                        match c {
+                            b'"' => break,
+                            b'\n' => {
+                                return Err(syntax(self.path, line, "newline inside a string"))
+                            }
+                            b'\\' => {
+                                let e = b.get(self.i).copied().ok_or_else(|| {
+                                    syntax(self.path, line, "unterminated string")
+                                })?;
+                                self.i += 1;
+                                s.push(match e {
+                                    b'n' => b'\n',
+                                    b't' => b'\t',
+                                    b'b' => 8,
+                                    b'f' => 12,
+                                    b'r' => b'\r',
+                                    other => other,
+                                });
+                            }
+                            c => s.push(c),
+                        }
+                    }
+                    let tok = Tok::Str(String::from_utf8_lossy(&s).into_owned());
+                    return Ok(Some(Token { tok, line }));
+                }
+                _ => {
+                    let start = self.i;
+                    while self.i < b.len()
+                        && !matches!(
+                            b[self.i],
+                            b' ' | b'\t' | b'\r' | b'\n' | b'"' | b'[' | b']' | b'#'
+                        )
+                    {
+                        self.i += 1;
+                    }
+                    let w = String::from_utf8_lossy(&b[start..self.i]).into_owned();
+                    return Ok(Some(Token {
+                        tok: Tok::Word(w),
+                        line,
+                    }));
+                }
             }
         }
+        Ok(None)
+    }
+}
+
+/// All tokens of `src` (for tests and tools; the loader streams them).
+pub fn tokenize(src: &str, path: &Path) -> Result<Vec<Token>, SceneError> {
+    let mut l = Lexer::new(src, path);
+    let mut out = Vec::new();
+    while let Some(t) = l.next_token()? {
+        out.push(t);
     }
     Ok(out)
 }
@@ -323,20 +342,48 @@ fn shape_of(name: &str) -> (usize, bool) {
     }
 }
 
-/// Cursor over a token list that yields directives.
+/// Reads directives from a token stream.
 pub struct Parser<'a> {
-    toks: &'a [Token],
-    pos: usize,
+    lex: Lexer<'a>,
+    /// Tokens looked at but not consumed.
+    ahead: std::collections::VecDeque<Token>,
     path: &'a Path,
 }
 
+/// What a parameter's values are read as.
+enum Want {
+    Num,
+    Str,
+    Bool,
+}
+
 impl<'a> Parser<'a> {
-    pub fn new(toks: &'a [Token], path: &'a Path) -> Parser<'a> {
-        Parser { toks, pos: 0, path }
+    pub fn new(src: &'a str, path: &'a Path) -> Parser<'a> {
+        Parser {
+            lex: Lexer::new(src, path),
+            ahead: Default::default(),
+            path,
+        }
     }
 
     fn loc(&self, line: u32) -> Location {
         Location::new(self.path, line)
+    }
+
+    /// The `k`-th token ahead, without consuming it.
+    fn peek(&mut self, k: usize) -> R<Option<&Token>> {
+        while self.ahead.len() <= k {
+            match self.lex.next_token()? {
+                Some(t) => self.ahead.push_back(t),
+                None => return Ok(None),
+            }
+        }
+        Ok(self.ahead.get(k))
+    }
+
+    fn bump(&mut self) -> R<Option<Token>> {
+        self.peek(0)?;
+        Ok(self.ahead.pop_front())
     }
 
     fn num(&self, s: &str, line: u32) -> R<f64> {
@@ -348,18 +395,17 @@ impl<'a> Parser<'a> {
 
     /// The next directive, or `None` at the end.
     pub fn next_directive(&mut self) -> R<Option<Directive>> {
-        let Some(t) = self.toks.get(self.pos) else {
+        let Some(t) = self.bump()? else {
             return Ok(None);
         };
-        self.pos += 1;
         let line = t.line;
-        let name = match &t.tok {
-            Tok::Word(w) => w.clone(),
+        let name = match t.tok {
+            Tok::Word(w) => w,
             other => {
                 return Err(syntax(
                     self.path,
                     line,
-                    format!("expected a directive, found {}", describe(other)),
+                    format!("expected a directive, found {}", describe(&other)),
                 ))
             }
         };
@@ -371,172 +417,170 @@ impl<'a> Parser<'a> {
             params: Params::default(),
         };
         let (nstr, has_params) = shape_of(&d.name);
+        let medium = d.name == "MediumInterface";
         for k in 0..nstr {
-            match self.toks.get(self.pos).map(|t| &t.tok) {
-                Some(Tok::Str(s)) => {
-                    // MediumInterface takes one or two names
-                    if d.name == "MediumInterface"
-                        && k == 1
-                        && matches!(self.toks.get(self.pos + 1).map(|t| &t.tok), Some(Tok::Open))
-                    {
-                        break;
-                    }
-                    d.strs.push(s.clone());
-                    self.pos += 1;
-                }
-                _ if d.name == "MediumInterface" && k == 1 => break,
-                _ => {
-                    return Err(syntax(
-                        self.path,
-                        line,
-                        format!("{} needs {nstr} quoted name(s)", d.name),
-                    ))
-                }
+            let is_str = matches!(self.peek(0)?.map(|t| &t.tok), Some(Tok::Str(_)));
+            if medium && k == 1 && !is_str {
+                break;
+            }
+            if !is_str {
+                return Err(syntax(
+                    self.path,
+                    line,
+                    format!("{} needs {nstr} quoted name(s)", d.name),
+                ));
+            }
+            if let Some(Token {
+                tok: Tok::Str(s), ..
+            }) = self.bump()?
+            {
+                d.strs.push(s);
             }
         }
-        // bare numbers, possibly in brackets (Translate 1 2 3, Transform [ … ])
-        let mut bracket = false;
-        while let Some(t) = self.toks.get(self.pos) {
-            match &t.tok {
-                Tok::Open if !bracket && d.nums.is_empty() && !has_params => bracket = true,
-                Tok::Close if bracket => {
-                    self.pos += 1;
+        if !has_params {
+            // bare numbers, possibly in brackets (Translate 1 2 3, Transform [ … ])
+            let mut bracket = false;
+            loop {
+                let (is_open, is_close, word, tline) = match self.peek(0)? {
+                    None => break,
+                    Some(t) => (
+                        t.tok == Tok::Open,
+                        t.tok == Tok::Close,
+                        match &t.tok {
+                            Tok::Word(w) => Some(w.parse::<f64>().is_ok()),
+                            _ => None,
+                        },
+                        t.line,
+                    ),
+                };
+                if is_open && !bracket && d.nums.is_empty() {
+                    bracket = true;
+                } else if is_close && bracket {
+                    self.bump()?;
+                    break;
+                } else if word == Some(true) || (bracket && word.is_some()) {
+                    if let Some(Token {
+                        tok: Tok::Word(w),
+                        line,
+                    }) = self.bump()?
+                    {
+                        d.nums.push(self.num(&w, line)?);
+                    }
+                    continue;
+                } else if bracket {
+                    return Err(syntax(self.path, tline, "expected a number or ']'"));
+                } else {
                     break;
                 }
-                Tok::Word(w) if w.parse::<f64>().is_ok() || bracket => {
-                    d.nums.push(self.num(w, t.line)?);
-                }
-                _ if bracket => {
-                    return Err(syntax(self.path, t.line, "expected a number or ']'"));
-                }
-                _ => break,
+                self.bump()?;
             }
-            self.pos += 1;
+            return Ok(Some(d));
         }
-        if has_params {
-            while let Some(Token {
+        while matches!(self.peek(0)?.map(|t| &t.tok), Some(Tok::Str(_))) {
+            let Some(Token {
                 tok: Tok::Str(decl),
-                line,
-            }) = self.toks.get(self.pos)
-            {
-                let (decl, pline) = (decl.clone(), *line);
-                self.pos += 1;
-                let mut it = decl.split_whitespace();
-                let (Some(ty), Some(pname), None) = (it.next(), it.next(), it.next()) else {
-                    return Err(syntax(
-                        self.path,
-                        pline,
-                        format!("parameter \"{decl}\" is not of the form \"type name\""),
-                    ));
-                };
-                let vals = self.values(ty, pline)?;
-                if vals.len() == 0 {
-                    return Err(syntax(
-                        self.path,
-                        pline,
-                        format!("parameter \"{decl}\" has no values"),
-                    ));
-                }
-                d.params.list.push(Param {
-                    ty: ty.to_string(),
-                    name: pname.to_string(),
-                    vals,
-                    loc: self.loc(pline),
-                    used: Cell::new(false),
-                });
+                line: pline,
+            }) = self.bump()?
+            else {
+                break;
+            };
+            let mut it = decl.split_whitespace();
+            let (Some(ty), Some(pname), None) = (it.next(), it.next(), it.next()) else {
+                return Err(syntax(
+                    self.path,
+                    pline,
+                    format!("parameter \"{decl}\" is not of the form \"type name\""),
+                ));
+            };
+            let vals = self.values(ty, pline)?;
+            if vals.len() == 0 {
+                return Err(syntax(
+                    self.path,
+                    pline,
+                    format!("parameter \"{decl}\" has no values"),
+                ));
             }
+            d.params.list.push(Param {
+                ty: ty.to_string(),
+                name: pname.to_string(),
+                vals,
+                loc: self.loc(pline),
+                used: Cell::new(false),
+            });
         }
         Ok(Some(d))
     }
 
     /// A parameter's value: one token, or several in brackets.
     fn values(&mut self, ty: &str, line: u32) -> R<Values> {
-        let mut raw: Vec<&Token> = Vec::new();
-        match self.toks.get(self.pos) {
-            Some(Token { tok: Tok::Open, .. }) => {
-                self.pos += 1;
-                loop {
-                    match self.toks.get(self.pos) {
-                        None => return Err(syntax(self.path, line, "unterminated '['")),
-                        Some(Token {
-                            tok: Tok::Close, ..
-                        }) => {
-                            self.pos += 1;
-                            break;
-                        }
-                        Some(Token {
-                            tok: Tok::Open,
-                            line,
-                        }) => return Err(syntax(self.path, *line, "nested '['")),
-                        Some(t) => {
-                            raw.push(t);
-                            self.pos += 1;
-                        }
-                    }
+        let bracket = match self.peek(0)?.map(|t| &t.tok) {
+            Some(Tok::Open) => {
+                self.bump()?;
+                true
+            }
+            Some(Tok::Word(_)) | Some(Tok::Str(_)) => false,
+            _ => return Err(syntax(self.path, line, "parameter without a value")),
+        };
+        let first_is_str = matches!(self.peek(0)?.map(|t| &t.tok), Some(Tok::Str(_)));
+        let want = match ty {
+            "bool" => Want::Bool,
+            "string" | "texture" => Want::Str,
+            "spectrum" if first_is_str => Want::Str,
+            _ => Want::Num,
+        };
+        let (mut nums, mut strs, mut bools) = (Vec::new(), Vec::new(), Vec::new());
+        loop {
+            let Some(t) = self.bump()? else {
+                return Err(syntax(self.path, line, "unterminated '['"));
+            };
+            match (t.tok, &want) {
+                (Tok::Close, _) if bracket => break,
+                (Tok::Open, _) => return Err(syntax(self.path, t.line, "nested '['")),
+                (Tok::Close, _) => return Err(syntax(self.path, t.line, "unexpected ']'")),
+                (Tok::Str(s) | Tok::Word(s), Want::Bool) => match s.as_str() {
+                    "true" => bools.push(true),
+                    "false" => bools.push(false),
+                    _ => return Err(syntax(self.path, t.line, "expected true or false")),
+                },
+                (Tok::Str(s), Want::Str) => strs.push(s),
+                (Tok::Word(w), Want::Num) => nums.push(self.num(&w, t.line)?),
+                (other, Want::Str) => {
+                    return Err(syntax(
+                        self.path,
+                        t.line,
+                        format!("expected a quoted string, found {}", describe(&other)),
+                    ))
+                }
+                (other, Want::Num) => {
+                    return Err(syntax(
+                        self.path,
+                        t.line,
+                        format!("expected a number, found {}", describe(&other)),
+                    ))
                 }
             }
-            Some(
-                t @ Token {
-                    tok: Tok::Word(_), ..
-                },
-            )
-            | Some(
-                t @ Token {
-                    tok: Tok::Str(_), ..
-                },
-            ) => {
-                raw.push(t);
-                self.pos += 1;
+            if !bracket {
+                break;
             }
-            _ => return Err(syntax(self.path, line, "parameter without a value")),
         }
-        let is_str = matches!(ty, "string" | "texture" | "spectrum")
-            && raw.first().is_some_and(|t| matches!(t.tok, Tok::Str(_)));
-        if ty == "bool" {
-            let v = raw
-                .iter()
-                .map(|t| match &t.tok {
-                    Tok::Str(s) | Tok::Word(s) if s == "true" => Ok(true),
-                    Tok::Str(s) | Tok::Word(s) if s == "false" => Ok(false),
-                    _ => Err(syntax(self.path, t.line, "expected true or false")),
-                })
-                .collect::<R<Vec<bool>>>()?;
-            return Ok(Values::Bool(v));
-        }
-        if is_str || matches!(ty, "string" | "texture") {
-            let v = raw
-                .iter()
-                .map(|t| match &t.tok {
-                    Tok::Str(s) => Ok(s.clone()),
-                    _ => Err(syntax(self.path, t.line, "expected a quoted string")),
-                })
-                .collect::<R<Vec<String>>>()?;
-            return Ok(Values::Str(v));
-        }
-        let v = raw
-            .iter()
-            .map(|t| match &t.tok {
-                Tok::Word(s) => self.num(s, t.line),
-                other => Err(syntax(
-                    self.path,
-                    t.line,
-                    format!("expected a number, found {}", describe(other)),
-                )),
-            })
-            .collect::<R<Vec<f64>>>()?;
-        Ok(Values::Num(v))
+        Ok(match want {
+            Want::Num => Values::Num(nums),
+            Want::Str => Values::Str(strs),
+            Want::Bool => Values::Bool(bools),
+        })
     }
 
     /// Skips to the next bare word (after an unknown directive).
-    pub fn skip_to_directive(&mut self) {
-        while let Some(t) = self.toks.get(self.pos) {
+    pub fn skip_to_directive(&mut self) -> R<()> {
+        while let Some(t) = self.peek(0)? {
             if let Tok::Word(w) = &t.tok {
                 if w.parse::<f64>().is_err() && w != "true" && w != "false" {
-                    return;
+                    return Ok(());
                 }
             }
-            self.pos += 1;
+            self.bump()?;
         }
+        Ok(())
     }
 }
 
@@ -556,13 +600,10 @@ mod tests {
     #[test]
     fn tokens_keep_lines_and_params_parse() {
         let p = Path::new("t.pbrt");
-        let toks = tokenize(
-            "# c\nShape \"trianglemesh\"\n \"point3 P\" [ 0 0 0 1 0 0\n 0 1 0 ]\n \"integer indices\" 0 \"bool x\" true\nTranslate 1 2 3\n",
-            p,
-        )
-        .unwrap();
+        let src = "# c\nShape \"trianglemesh\"\n \"point3 P\" [ 0 0 0 1 0 0\n 0 1 0 ]\n \"integer indices\" 0 \"bool x\" true\nTranslate 1 2 3\n";
+        let toks = tokenize(src, p).unwrap();
         assert_eq!(toks[0].line, 2);
-        let mut ps = Parser::new(&toks, p);
+        let mut ps = Parser::new(src, p);
         let d = ps.next_directive().unwrap().unwrap();
         assert_eq!(d.name, "Shape");
         assert_eq!(d.strs, vec!["trianglemesh"]);
