@@ -129,6 +129,53 @@ impl Material {
         }
     }
 
+    /// A white dielectric coat over `diffuse`: smooth [`MaterialKind::Plastic`] below
+    /// α = 10⁻⁴, else GGX [`MaterialKind::RoughPlastic`] (α clamped to 1) — what glTF's
+    /// dielectric metallic-roughness and pbrt's `coateddiffuse` map onto.
+    pub fn coated_diffuse(alpha: f32, eta: f32, diffuse: Texture) -> MaterialKind {
+        if alpha < 1e-4 {
+            MaterialKind::Plastic {
+                eta,
+                diffuse,
+                specular: Texture::constant(1.0),
+                nonlinear: false,
+            }
+        } else {
+            Material::rough_plastic(
+                MicrofacetType::Ggx,
+                alpha.min(1.0),
+                eta,
+                diffuse,
+                Texture::constant(1.0),
+                false,
+            )
+        }
+    }
+
+    /// A metal: smooth [`MaterialKind::Conductor`] when both roughnesses are constants
+    /// below α = 10⁻⁴, else GGX [`MaterialKind::RoughConductor`].
+    pub fn metal(
+        alpha_u: Texture,
+        alpha_v: Texture,
+        eta: Rgb,
+        k: Rgb,
+        specular: Texture,
+    ) -> MaterialKind {
+        let smooth = |t: &Texture| t.is_constant() && t.mean().x < 1e-4;
+        if smooth(&alpha_u) && smooth(&alpha_v) {
+            MaterialKind::Conductor { eta, k, specular }
+        } else {
+            MaterialKind::RoughConductor {
+                distribution: MicrofacetType::Ggx,
+                alpha_u,
+                alpha_v,
+                eta,
+                k,
+                specular,
+            }
+        }
+    }
+
     /// Short type name, for `info` and warnings.
     pub fn type_name(&self) -> &'static str {
         match self.kind {

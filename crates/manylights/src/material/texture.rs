@@ -184,6 +184,40 @@ impl Texture {
         }
     }
 
+    /// The texture with `f` applied to every value it can return (a bitmap is baked into
+    /// a new image, its scale included).
+    pub fn mapped(&self, f: impl Fn(Rgb) -> Rgb) -> Texture {
+        match self {
+            Texture::Constant(c) => Texture::Constant(f(*c)),
+            Texture::Bitmap {
+                image,
+                to_uv,
+                wrap,
+                filter,
+                scale,
+                ..
+            } => {
+                let mut img = (**image).clone();
+                for px in &mut img.pixels {
+                    *px = f(*px * *scale);
+                }
+                Texture::Bitmap {
+                    mean: img.mean(),
+                    image: Arc::new(img),
+                    to_uv: *to_uv,
+                    wrap: *wrap,
+                    filter: *filter,
+                    scale: Vec3::ONE,
+                }
+            }
+            Texture::Checkerboard { a, b, to_uv } => Texture::Checkerboard {
+                a: f(*a),
+                b: f(*b),
+                to_uv: *to_uv,
+            },
+        }
+    }
+
     pub fn memory_bytes(&self) -> usize {
         match self {
             Texture::Bitmap { image, .. } => image.pixels.len() * 12,

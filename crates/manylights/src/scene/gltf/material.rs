@@ -6,7 +6,7 @@ use crate::geometry::MaterialId;
 use crate::image::Image;
 use crate::light::AreaEmission;
 use crate::material::texture::{Filter, Wrap};
-use crate::material::{Material, MaterialKind, MicrofacetType, Texture};
+use crate::material::{Material, Texture};
 use crate::scene::SceneError;
 use glam::{Affine2, Mat2, Vec2, Vec3};
 use std::path::PathBuf;
@@ -79,46 +79,16 @@ impl Loader<'_> {
             ));
         }
         let kind = if metallic >= 0.5 {
-            let at = alpha_tex.unwrap_or(Texture::constant(alpha.max(1e-4)));
-            if at.is_constant() && alpha < 1e-4 {
-                MaterialKind::Conductor {
-                    eta: Vec3::ZERO,
-                    k: Vec3::ONE,
-                    specular: base,
-                }
-            } else {
-                MaterialKind::RoughConductor {
-                    distribution: MicrofacetType::Ggx,
-                    alpha_u: at.clone(),
-                    alpha_v: at,
-                    eta: Vec3::ZERO,
-                    k: Vec3::ONE,
-                    specular: base,
-                }
-            }
+            // a perfect mirror's Fresnel (eta 0, k 1) tinted by the base colour
+            let at = alpha_tex.unwrap_or(Texture::constant(alpha));
+            Material::metal(at.clone(), at, Vec3::ZERO, Vec3::ONE, base)
         } else {
             if alpha_tex.is_some() {
                 self.warn(format!(
                     "{name}: our rough plastic takes one roughness: using the texture's mean α {alpha:.3}"
                 ));
             }
-            if alpha < 1e-4 {
-                MaterialKind::Plastic {
-                    eta: 1.5,
-                    diffuse: base,
-                    specular: Texture::constant(1.0),
-                    nonlinear: false,
-                }
-            } else {
-                Material::rough_plastic(
-                    MicrofacetType::Ggx,
-                    alpha.min(1.0),
-                    1.5,
-                    base,
-                    Texture::constant(1.0),
-                    false,
-                )
-            }
+            Material::coated_diffuse(alpha, 1.5, base)
         };
         if m.normal_texture().is_some() {
             self.warn(format!(

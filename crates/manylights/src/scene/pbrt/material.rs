@@ -253,7 +253,7 @@ impl Loader {
                     &d.loc,
                     format!("texture class \"{other}\" is not supported; using 0.5"),
                 );
-                p.ignore(&p.list.iter().map(|x| x.name.as_str()).collect::<Vec<_>>());
+                p.ignore_all();
                 Texture::constant(0.5)
             }
         };
@@ -283,33 +283,10 @@ impl Loader {
         let remap = p.bool("remaproughness", true)?;
         // pbrt-v4's TrowbridgeReitzDistribution::RoughnessToAlpha is √roughness
         let to_alpha = |t: Texture| -> Texture {
-            if !remap {
-                return t;
-            }
-            match t {
-                Texture::Constant(c) => Texture::Constant(c.max(Vec3::ZERO).powf(0.5)),
-                Texture::Bitmap {
-                    image,
-                    to_uv,
-                    wrap,
-                    filter,
-                    scale,
-                    ..
-                } => {
-                    let mut img = (*image).clone();
-                    for px in &mut img.pixels {
-                        *px = (*px * scale).max(Vec3::ZERO).powf(0.5);
-                    }
-                    Texture::Bitmap {
-                        mean: img.mean(),
-                        image: Arc::new(img),
-                        to_uv,
-                        wrap,
-                        filter,
-                        scale: Vec3::ONE,
-                    }
-                }
-                t => t,
+            if remap {
+                t.mapped(|c| c.max(Vec3::ZERO).powf(0.5))
+            } else {
+                t
             }
         };
         Ok((to_alpha(u), to_alpha(v)))
@@ -458,19 +435,7 @@ impl Loader {
                     None => Texture::constant(1.0),
                 };
                 let (au, av) = self.alphas(p, prefix)?;
-                if au.is_constant() && av.is_constant() && au.mean().x < 1e-4 && av.mean().x < 1e-4
-                {
-                    MaterialKind::Conductor { eta, k, specular }
-                } else {
-                    MaterialKind::RoughConductor {
-                        distribution: MicrofacetType::Ggx,
-                        alpha_u: au,
-                        alpha_v: av,
-                        eta,
-                        k,
-                        specular,
-                    }
-                }
+                Material::metal(au, av, eta, k, specular)
             }
             "dielectric" | "thindielectric" => {
                 two_sided = false;
@@ -515,23 +480,7 @@ impl Loader {
                 }
                 let alpha = 0.5 * (au.mean().x + av.mean().x);
                 p.ignore(&["thickness", "albedo", "g", "maxdepth", "nsamples"]);
-                if alpha < 1e-4 {
-                    MaterialKind::Plastic {
-                        eta,
-                        diffuse,
-                        specular: Texture::constant(1.0),
-                        nonlinear: false,
-                    }
-                } else {
-                    Material::rough_plastic(
-                        MicrofacetType::Ggx,
-                        alpha.min(1.0),
-                        eta,
-                        diffuse,
-                        Texture::constant(1.0),
-                        false,
-                    )
-                }
+                Material::coated_diffuse(alpha, eta, diffuse)
             }
             "diffusetransmission" => {
                 self.warn(loc, format!("{what}: diffusetransmission approximated by a diffuse reflector (no transmission)"));
@@ -552,7 +501,7 @@ impl Loader {
                         "{what}: material type \"{other}\" is not supported; using grey diffuse"
                     ),
                 );
-                p.ignore(&p.list.iter().map(|x| x.name.as_str()).collect::<Vec<_>>());
+                p.ignore_all();
                 MaterialKind::Diffuse {
                     reflectance: Texture::constant(0.5),
                 }

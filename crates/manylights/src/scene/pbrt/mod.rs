@@ -303,38 +303,20 @@ impl Loader {
                 self.finish(&d.params, &format!("Integrator \"{ty}\""));
             }
             "Accelerator" | "ColorSpace" | "Option" => {
-                d.params.ignore(
-                    &d.params
-                        .list
-                        .iter()
-                        .map(|p| p.name.as_str())
-                        .collect::<Vec<_>>(),
-                );
+                d.params.ignore_all();
                 if name != "Accelerator" {
                     self.warn(&d.loc, format!("{name} is not supported; ignored"));
                 }
             }
             "MakeNamedMedium" | "MediumInterface" => {
-                d.params.ignore(
-                    &d.params
-                        .list
-                        .iter()
-                        .map(|p| p.name.as_str())
-                        .collect::<Vec<_>>(),
-                );
+                d.params.ignore_all();
                 self.warn(
                     &d.loc,
                     format!("{name}: participating media are not supported; ignored"),
                 );
             }
             "Attribute" => {
-                d.params.ignore(
-                    &d.params
-                        .list
-                        .iter()
-                        .map(|p| p.name.as_str())
-                        .collect::<Vec<_>>(),
-                );
+                d.params.ignore_all();
                 self.warn(
                     &d.loc,
                     "Attribute (default parameter values) is not supported; ignored",

@@ -187,6 +187,13 @@ impl Params {
         }
     }
 
+    /// Marks every parameter used (for a feature that is skipped with one warning).
+    pub fn ignore_all(&self) {
+        for p in &self.list {
+            p.used.set(true);
+        }
+    }
+
     fn nums(&self, name: &str) -> R<Option<(&[f64], &Param)>> {
         match self.get(name) {
             None => Ok(None),

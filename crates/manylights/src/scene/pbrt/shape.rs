@@ -103,7 +103,7 @@ impl Loader {
                     &d.loc,
                     format!("LightSource \"{other}\" is not supported; skipped"),
                 );
-                p.ignore(&p.list.iter().map(|x| x.name.as_str()).collect::<Vec<_>>());
+                p.ignore_all();
                 return Ok(());
             }
         };
@@ -290,7 +290,7 @@ impl Loader {
                     &d.loc,
                     format!("Shape \"{other}\" is not supported; skipped"),
                 );
-                p.ignore(&p.list.iter().map(|x| x.name.as_str()).collect::<Vec<_>>());
+                p.ignore_all();
                 return Ok(());
             }
         };
