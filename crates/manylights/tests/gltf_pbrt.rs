@@ -273,3 +273,152 @@ fn write_load_benchmark_scenes() {
     std::fs::write(&p, pair::grid_pbrt(n)).unwrap();
     eprintln!("{} triangles: {} {}", 2 * n * n, g.display(), p.display());
 }
+
+/// A 2×2 PNG (linear values, sRGB-encoded in the file): red, 0.5 grey / green, blue.
+fn tiny_png() -> Vec<u8> {
+    let mut img = manylights::image::Image::new(2, 2);
+    img.pixels = vec![
+        glam::Vec3::new(1.0, 0.0, 0.0),
+        glam::Vec3::splat(0.5),
+        glam::Vec3::new(0.0, 1.0, 0.0),
+        glam::Vec3::new(0.0, 0.0, 1.0),
+    ];
+    let p = std::env::temp_dir().join(format!("ml-tiny-{}.png", std::process::id()));
+    img.write_png(&p, 0.0).unwrap();
+    std::fs::read(&p).unwrap()
+}
+
+#[test]
+fn gltf_textures_transforms_lights_and_strips() {
+    use manylights::material::MaterialKind;
+    use manylights::scene::desc::LightDesc;
+    let mut bin = Vec::new();
+    for x in [0f32, 0., 0., 1., 0., 0., 0., 1., 0., 1., 1., 0.] {
+        bin.extend(x.to_le_bytes());
+    }
+    for x in [0f32, 0., 1., 0., 0., 1., 1., 1.] {
+        bin.extend(x.to_le_bytes());
+    }
+    let png = pair::b64(&tiny_png());
+    let buf = pair::b64(&bin);
+    // the spot's node turns −90° about x: its −z axis becomes −y (shining down)
+    let s = std::f32::consts::FRAC_1_SQRT_2;
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"extensionsUsed":["KHR_texture_transform","KHR_lights_punctual"],
+"extensions":{{"KHR_lights_punctual":{{"lights":[{{"type":"spot","intensity":10,"color":[1,0.5,0.25],"spot":{{"innerConeAngle":0.2,"outerConeAngle":0.5}}}},{{"type":"directional","intensity":2}}]}}}},
+"scenes":[{{"nodes":[0,1,2]}}],
+"nodes":[{{"mesh":0}},{{"rotation":[-{s},0,0,{s}],"translation":[0,3,0],"extensions":{{"KHR_lights_punctual":{{"light":0}}}}}},{{"extensions":{{"KHR_lights_punctual":{{"light":1}}}}}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}},"mode":5,"material":0}}]}}],
+"materials":[{{"pbrMetallicRoughness":{{"baseColorTexture":{{"index":0,"extensions":{{"KHR_texture_transform":{{"offset":[0.5,0],"scale":[0.5,1]}}}}}},"metallicFactor":0,"roughnessFactor":0.5}}}}],
+"textures":[{{"source":0,"sampler":0}}],"samplers":[{{"magFilter":9728,"wrapS":33071,"wrapT":33071}}],
+"images":[{{"uri":"data:image/png;base64,{png}"}}],
+"buffers":[{{"byteLength":80,"uri":"data:application/octet-stream;base64,{buf}"}}],
+"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":48}},{{"buffer":0,"byteOffset":48,"byteLength":32}}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},{{"bufferView":1,"componentType":5126,"count":4,"type":"VEC2"}}]}}"#
+    );
+    let d = desc(&tmp("tex.gltf", json.as_bytes()));
+    assert_eq!(d.shapes.len(), 1);
+    assert_eq!(d.shapes[0].mesh.indices.len(), 2); // a 4-vertex strip
+    let MaterialKind::RoughPlastic { alpha, diffuse, .. } = &d.materials[0].kind else {
+        panic!("{:?}", d.materials[0].kind);
+    };
+    assert!((alpha - 0.25).abs() < 1e-6); // roughness²
+                                          // uv (0, 0) → (0.5, 0): texel (1, 0), 0.5 grey after sRGB decoding; nearest, clamped
+    let c = diffuse.eval(glam::Vec2::new(0.0, 0.0));
+    assert!(
+        (c - glam::Vec3::splat(0.5)).abs().max_element() < 0.01,
+        "{c:?}"
+    );
+    let c = diffuse.eval(glam::Vec2::new(0.9, 0.9)); // → (0.95, 0.9): texel (1, 1), blue
+    assert!((c - glam::Vec3::Z).abs().max_element() < 0.01, "{c:?}");
+    let (mut spot, mut dir) = (false, false);
+    for l in &d.lights {
+        match l {
+            LightDesc::Spot {
+                to_world,
+                intensity,
+                cutoff_deg,
+                beam_width_deg,
+            } => {
+                spot = true;
+                assert!((cutoff_deg - 0.5f32.to_degrees()).abs() < 1e-3);
+                assert!((beam_width_deg - 0.2f32.to_degrees()).abs() < 1e-3);
+                assert!((*intensity - glam::Vec3::new(10.0, 5.0, 2.5)).length() < 1e-4);
+                let axis = to_world.vector(glam::Vec3::Z);
+                assert!((axis - -glam::Vec3::Y).length() < 1e-5, "{axis:?}");
+                assert!(
+                    (to_world.point(glam::Vec3::ZERO) - glam::Vec3::new(0.0, 3.0, 0.0)).length()
+                        < 1e-5
+                );
+            }
+            LightDesc::Directional {
+                direction,
+                irradiance,
+            } => {
+                dir = true;
+                assert!((*direction - -glam::Vec3::Z).length() < 1e-6);
+                assert_eq!(*irradiance, glam::Vec3::splat(2.0));
+            }
+            other => panic!("unexpected light {other:?}"),
+        }
+    }
+    assert!(spot && dir);
+    // no emitter besides the punctual lights: no sky added
+    assert!(!d.warnings.iter().any(|w| w.message.contains("sky")));
+}
+
+#[test]
+fn pbrt_textures_lights_and_includes() {
+    use manylights::material::{MaterialKind, Texture};
+    use manylights::scene::desc::LightDesc;
+    tmp("tiny.png", &tiny_png());
+    tmp(
+        "inc.pbrt",
+        b"Texture \"checks\" \"spectrum\" \"checkerboard\" \"rgb tex1\" [1 0 0] \"rgb tex2\" [0 0 1] \"float uscale\" 4 \"float vscale\" 4\n",
+    );
+    let src = b"LookAt 0 0 -5 0 0 0 0 1 0\nCamera \"perspective\" \"float fov\" 40\nFilm \"rgb\" \"integer xresolution\" 32 \"integer yresolution\" 16\nWorldBegin\nInclude \"inc.pbrt\"\nTexture \"img\" \"spectrum\" \"imagemap\" \"string filename\" \"tiny.png\" \"string filter\" \"point\"\nMaterial \"diffuse\" \"texture reflectance\" \"img\"\nShape \"bilinearmesh\" \"point3 P\" [0 0 0 1 0 0 0 1 0 1 1 0] \"point2 uv\" [0 0 1 0 0 1 1 1]\nMaterial \"conductor\" \"spectrum eta\" \"metal-Au-eta\" \"spectrum k\" \"metal-Au-k\" \"float roughness\" 0.04\nShape \"disk\" \"float radius\" 2\nMaterial \"coateddiffuse\" \"texture reflectance\" \"checks\"\nShape \"sphere\"\nLightSource \"spot\" \"point3 from\" [0 4 0] \"point3 to\" [0 0 0] \"float coneangle\" 40 \"float conedelta\" 10 \"rgb I\" [2 2 2] \"float scale\" 3\nLightSource \"distant\" \"point3 from\" [0 0 0] \"point3 to\" [0 -1 0] \"rgb L\" [1 1 1]\nLightSource \"infinite\" \"rgb L\" [0.1 0.2 0.3]\n";
+    let d = desc(&tmp("tex.pbrt", src));
+    assert!(d.warnings.is_empty(), "{:?}", d.warnings);
+    assert_eq!((d.film.width, d.film.height), (32, 16));
+    assert_eq!(d.shapes.len(), 3);
+    assert_eq!(d.shapes[0].mesh.indices.len(), 2);
+    // imagemap: pbrt looks t up flipped, so uv (0, 0) is the image's bottom-left texel (green)
+    let MaterialKind::Diffuse { reflectance } = &d.materials[0].kind else {
+        panic!()
+    };
+    let uv = d.shapes[0].mesh.uvs[0]; // our flipped v
+    let c = reflectance.eval(uv + glam::Vec2::new(0.01, -0.01));
+    assert!((c - glam::Vec3::Y).abs().max_element() < 0.01, "{c:?}");
+    let MaterialKind::RoughConductor { alpha_u, eta, .. } = &d.materials[1].kind else {
+        panic!("{:?}", d.materials[1].kind)
+    };
+    assert!((alpha_u.mean().x - 0.2).abs() < 1e-6); // √0.04
+    assert_eq!(*eta, manylights::material::ior::conductor("Au").unwrap().0);
+    // coateddiffuse with pbrt's default roughness 0: a smooth plastic
+    let MaterialKind::Plastic { diffuse, .. } = &d.materials[2].kind else {
+        panic!("{:?}", d.materials[2].kind)
+    };
+    assert!(matches!(diffuse, Texture::Checkerboard { .. }));
+    assert_eq!(diffuse.mean(), glam::Vec3::new(0.5, 0.0, 0.5));
+    assert_eq!(d.lights.len(), 3);
+    let LightDesc::Spot {
+        intensity,
+        cutoff_deg,
+        beam_width_deg,
+        to_world,
+    } = &d.lights[0]
+    else {
+        panic!()
+    };
+    assert_eq!(
+        (*intensity, *cutoff_deg, *beam_width_deg),
+        (glam::Vec3::splat(6.0), 40.0, 30.0)
+    );
+    assert!((to_world.vector(glam::Vec3::Z) - -glam::Vec3::Y).length() < 1e-5);
+    assert!(
+        matches!(d.lights[1], LightDesc::Directional { direction, .. } if (direction - -glam::Vec3::Y).length() < 1e-6)
+    );
+    assert!(
+        matches!(d.lights[2], LightDesc::Constant { radiance } if radiance == glam::Vec3::new(0.1, 0.2, 0.3))
+    );
+}

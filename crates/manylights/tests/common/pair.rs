@@ -68,7 +68,7 @@ pub const POINT_RGB: [f32; 3] = [1.0, 0.8, 0.6];
 pub const POINT_CD: f32 = 3.0;
 pub const EMISSION: f32 = 5.0;
 
-fn b64(data: &[u8]) -> String {
+pub fn b64(data: &[u8]) -> String {
     const T: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut s = String::new();
     for c in data.chunks(3) {

@@ -71,6 +71,7 @@ pub fn load(path: &Path, _opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         object: None,
         default_material: None,
         in_world: false,
+        search_dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(),
         camera_seen: false,
         images: HashMap::new(),
     };
@@ -130,6 +131,8 @@ struct Loader {
     object: Option<(usize, Location)>,
     default_material: Option<MaterialId>,
     in_world: bool,
+    /// The first file's directory, against which names are resolved.
+    search_dir: PathBuf,
     camera_seen: bool,
     images: HashMap<(PathBuf, bool), Arc<Image>>,
 }
@@ -185,7 +188,9 @@ impl Loader {
         }
         let bytes = std::fs::read(path).map_err(|e| SceneError::io(path, e))?;
         let text = String::from_utf8_lossy(&bytes);
-        let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+        // pbrt-v4 resolves every relative name (Include, textures, PLY files) against the
+        // directory of the first file, not of the including one
+        let dir = self.search_dir.clone();
         let mut p = Parser::new(&text, path);
         while let Some(d) = p.next_directive()? {
             if !self.directive(&d, &dir, depth)? {
