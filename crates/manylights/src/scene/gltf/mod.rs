@@ -25,7 +25,7 @@
 //! Not supported (each a warning): normal maps (our meshes carry no tangents), occlusion
 //! maps (meaningless to a path tracer), alpha mask/blend (rendered opaque), texture
 //! coordinate sets other than 0, metallic values strictly between 0 and 1 (our materials
-//! cannot blend: the nearer of conductor/plastic is used), skins and morph targets (the
+//! cannot blend: the nearer of conductor/plastic is used), vertex colours, skins and morph targets (the
 //! bind pose is rendered), orthographic cameras, point/line primitives, light `range`.
 //! A file without a camera gets [`super::desc::default_camera`]; without emitters,
 //! [`super::desc::default_sky`] unless [`LoadOptions::no_default_sky`].
@@ -486,6 +486,11 @@ impl<'a> Loader<'a> {
             if p.morph_targets().next().is_some() {
                 self.warn(format!(
                     "{what}: morph targets are not supported (base shape used)"
+                ));
+            }
+            if p.get(&Semantic::Colors(0)).is_some() {
+                self.warn(format!(
+                    "{what}: vertex colours (COLOR_0) are not supported; ignored"
                 ));
             }
             let mode = p.mode();
