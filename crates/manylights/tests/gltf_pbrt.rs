@@ -258,7 +258,9 @@ fn pbrt_transforms_instances_and_orientation() {
 
 /// Writes the load-time benchmark scenes (a wavy grid of 2n² triangles as .glb and as
 /// pbrt-v4 text) to `$ML_BENCH_DIR` (default: the temp dir); time them with
-/// `/usr/bin/time -v manylights info FILE`. `ML_BENCH_N` sets n (default 708: 1.0 M triangles).
+/// `/usr/bin/time -v manylights info FILE`, or read this test's own figures (time and peak
+/// RSS of loading and of building; run it twice, the first run writes the files).
+/// `ML_BENCH_N` sets n (default 708: 1.0 M triangles).
 #[test]
 #[ignore]
 fn write_load_benchmark_scenes() {
@@ -267,11 +269,43 @@ fn write_load_benchmark_scenes() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(708);
     let dir = std::env::var("ML_BENCH_DIR").map_or(std::env::temp_dir(), PathBuf::from);
+    // written once: measure on a second run, in a process whose heap is still clean
     let g = dir.join(format!("grid-{n}.glb"));
-    std::fs::write(&g, pair::grid_glb(n)).unwrap();
+    if !g.exists() {
+        std::fs::write(&g, pair::grid_glb(n)).unwrap();
+    }
     let p = dir.join(format!("grid-{n}.pbrt"));
-    std::fs::write(&p, pair::grid_pbrt(n)).unwrap();
+    if !p.exists() {
+        std::fs::write(&p, pair::grid_pbrt(n)).unwrap();
+    }
     eprintln!("{} triangles: {} {}", 2 * n * n, g.display(), p.display());
+    // time and peak memory of each stage (peak RSS reset between them via clear_refs)
+    let peak_mib = || -> f64 {
+        let s = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+        s.lines()
+            .find(|l| l.starts_with("VmHWM:"))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|k| k.parse::<f64>().ok())
+            .map_or(f64::NAN, |k| k / 1024.0)
+    };
+    let reset = || {
+        let _ = std::fs::write("/proc/self/clear_refs", "5");
+    };
+    for f in [&g, &p] {
+        reset();
+        let base = peak_mib();
+        let t0 = std::time::Instant::now();
+        let d = desc(f);
+        let (t_load, m_load) = (t0.elapsed().as_secs_f64(), peak_mib());
+        let t1 = std::time::Instant::now();
+        let s = build::build(d).unwrap();
+        let (t_build, m_build) = (t1.elapsed().as_secs_f64(), peak_mib());
+        let mt = s.stats.triangles as f64 / 1e6;
+        eprintln!(
+            "{}: {:.2} M triangles; load {:.3} s ({:.3} s/M), peak {:.0} MiB ({:.0} MiB/M above the {:.0} MiB before); build {:.3} s, peak {:.0} MiB ({:.0} MiB/M)",
+            f.display(), mt, t_load, t_load / mt, m_load, (m_load - base) / mt, base, t_build, m_build, (m_build - base) / mt
+        );
+    }
 }
 
 /// A 2×2 PNG (linear values, sRGB-encoded in the file): red, 0.5 grey / green, blue.

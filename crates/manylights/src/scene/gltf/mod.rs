@@ -84,7 +84,6 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         images: HashMap::new(),
         alpha_images: HashMap::new(),
         materials: HashMap::new(),
-        meshes: HashMap::new(),
         mesh_users: HashMap::new(),
         groups: HashMap::new(),
         camera: None,
@@ -164,8 +163,6 @@ struct Loader<'a> {
     /// Roughness → α images by (image index, roughness factor bits).
     alpha_images: HashMap<(usize, u32), Arc<Image>>,
     materials: HashMap<Option<usize>, (MaterialId, Option<AreaEmission>)>,
-    /// Primitives of each mesh, once read.
-    meshes: HashMap<usize, Arc<Vec<ShapeDesc>>>,
     mesh_users: HashMap<usize, usize>,
     groups: HashMap<usize, usize>,
     camera: Option<(CameraDesc, Option<f32>)>,
@@ -440,23 +437,18 @@ impl<'a> Loader<'a> {
             ));
             return Ok(());
         }
-        let prims = match self.meshes.get(&m.index()) {
-            Some(p) => p.clone(),
-            None => {
-                let p = Arc::new(self.read_mesh(m)?);
-                self.meshes.insert(m.index(), p.clone());
-                p
-            }
-        };
+        // a mesh under one node is read straight into world shapes; one under several
+        // becomes a group, read once, placed by instances
         let shared = self.mesh_users.get(&m.index()).copied().unwrap_or(1) > 1;
         if shared {
             let g = match self.groups.get(&m.index()) {
                 Some(&g) => g,
                 None => {
+                    let shapes = self.read_mesh(m)?;
                     let g = self.desc.groups.len();
                     self.desc.groups.push(GroupDesc {
                         name: m.name().unwrap_or("mesh").to_string(),
-                        shapes: prims.as_ref().clone(),
+                        shapes,
                     });
                     self.groups.insert(m.index(), g);
                     g
@@ -466,8 +458,7 @@ impl<'a> Loader<'a> {
                 .instances
                 .push(InstanceDesc { group: g, to_world });
         } else {
-            for s in prims.iter() {
-                let mut s = s.clone();
+            for mut s in self.read_mesh(m)? {
                 s.to_world = to_world;
                 self.desc.shapes.push(s);
             }
