@@ -208,10 +208,10 @@ pub fn glb() -> Vec<u8> {
 /// A `.glb` container of a JSON chunk and a binary chunk.
 pub fn glb_of(json: String, mut bin: Vec<u8>) -> Vec<u8> {
     let mut j = json.into_bytes();
-    while j.len() % 4 != 0 {
+    while !j.len().is_multiple_of(4) {
         j.push(b' ');
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + j.len() + 8 + bin.len();

@@ -158,8 +158,12 @@ impl Loader {
                     SceneError::invalid(&d.loc, format!("{what} needs a filename"))
                 })?;
                 let enc = p.string("encoding")?.map(|s| s.0);
+                // pbrt-v4: 8-bit PNGs default to sRGB, everything else to linear
+                let png = Path::new(&file)
+                    .extension()
+                    .is_some_and(|e| e.eq_ignore_ascii_case("png"));
                 let raw = match enc.as_deref() {
-                    None => float,
+                    None => !png,
                     Some("sRGB") => false,
                     Some("linear") => true,
                     Some(e) => {
@@ -187,11 +191,9 @@ impl Loader {
                     _ => Filter::Bilinear,
                 };
                 let scale = p.float("scale", 1.0)?;
-                if p.bool("invert", false)? {
-                    self.warn(&floc, format!("{what}: invert is not supported; ignored"));
-                }
+                let invert = p.bool("invert", false)?;
                 p.ignore(&["maxanisotropy"]);
-                Texture::Bitmap {
+                let t = Texture::Bitmap {
                     mean: img.mean(),
                     image: img,
                     to_uv: Affine2::from_scale_angle_translation(
@@ -202,6 +204,11 @@ impl Loader {
                     wrap,
                     filter,
                     scale: Vec3::splat(scale),
+                };
+                if invert {
+                    t.mapped(|c| (Vec3::ONE - c).max(Vec3::ZERO))
+                } else {
+                    t
                 }
             }
             "checkerboard" => {
