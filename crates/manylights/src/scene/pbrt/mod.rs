@@ -19,7 +19,8 @@
 //! image textures with t flipped; we flip v at load (as Mitsuba's `flip_tex_coords`) and
 //! texture lookups stay unflipped. An emitter's front is pbrt's surface normal: the
 //! shading normal's side where a mesh has `N`, otherwise the winding's, turned over by
-//! `ReverseOrientation` and by transforms that swap handedness. RGB light values are taken
+//! `ReverseOrientation` and by transforms that swap handedness (quadrics: outward, turned
+//! over by `ReverseOrientation`, and inward under a mirroring transform, as in pbrt-v4). RGB light values are taken
 //! as radiance (pbrt-v4 normalises its RGB illuminants so that this holds in sRGB).
 //!
 //! Everything else — media, other shapes, materials and lights, spectral data given as

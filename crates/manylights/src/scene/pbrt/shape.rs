@@ -308,12 +308,12 @@ impl Loader {
             self.warn(&d.loc, format!("{what}: singular transform; skipped"));
             return Ok(());
         }
-        orient(
-            &mut mesh,
-            oriented_by_normals,
-            self.gs.reverse,
-            to_world.swaps_handedness(),
-        );
+        // pbrt's quadrics take their normal in object space (flipped by ReverseOrientation
+        // and by handedness) and transform it as a normal, so under a mirror it turns
+        // inwards — as a world-space winding does by itself: only `reverse` is left to apply
+        let quadric = matches!(ty.as_str(), "sphere" | "disk" | "cylinder");
+        let swaps = to_world.swaps_handedness() && !quadric;
+        orient(&mut mesh, oriented_by_normals, self.gs.reverse, swaps);
         let material = self.current_material();
         let emission = self.gs.area.as_ref().map(|a| AreaEmission {
             radiance: a.radiance.clone(),
