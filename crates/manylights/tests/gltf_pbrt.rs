@@ -333,72 +333,108 @@ fn gltf_textures_transforms_lights_and_strips() {
     for x in [0f32, 0., 1., 0., 0., 1., 1., 1.] {
         bin.extend(x.to_le_bytes());
     }
-    let png = pair::b64(&tiny_png());
+    let png_bytes = tiny_png();
+    let png = pair::b64(&png_bytes);
     let buf = pair::b64(&bin);
     // the spot's node turns −90° about x: its −z axis becomes −y (shining down)
     let s = std::f32::consts::FRAC_1_SQRT_2;
-    let json = format!(
-        r#"{{"asset":{{"version":"2.0"}},"extensionsUsed":["KHR_texture_transform","KHR_lights_punctual"],
+    // as .gltf (buffer and image in data URIs) or as .glb (both in the binary chunk)
+    let make = |glb: bool| -> Vec<u8> {
+        let (image, buffer, extra_view) = if glb {
+            (
+                r#"{"bufferView":2,"mimeType":"image/png"}"#.to_string(),
+                format!(r#"{{"byteLength":{}}}"#, 80 + png_bytes.len()),
+                format!(
+                    r#",{{"buffer":0,"byteOffset":80,"byteLength":{}}}"#,
+                    png_bytes.len()
+                ),
+            )
+        } else {
+            (
+                format!(r#"{{"uri":"data:image/png;base64,{png}"}}"#),
+                format!(
+                    r#"{{"byteLength":80,"uri":"data:application/octet-stream;base64,{buf}"}}"#
+                ),
+                String::new(),
+            )
+        };
+        let json = format!(
+            r#"{{"asset":{{"version":"2.0"}},"extensionsUsed":["KHR_texture_transform","KHR_lights_punctual"],
 "extensions":{{"KHR_lights_punctual":{{"lights":[{{"type":"spot","intensity":10,"color":[1,0.5,0.25],"spot":{{"innerConeAngle":0.2,"outerConeAngle":0.5}}}},{{"type":"directional","intensity":2}}]}}}},
 "scenes":[{{"nodes":[0,1,2]}}],
 "nodes":[{{"mesh":0}},{{"rotation":[-{s},0,0,{s}],"translation":[0,3,0],"extensions":{{"KHR_lights_punctual":{{"light":0}}}}}},{{"extensions":{{"KHR_lights_punctual":{{"light":1}}}}}}],
 "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}},"mode":5,"material":0}}]}}],
 "materials":[{{"pbrMetallicRoughness":{{"baseColorTexture":{{"index":0,"extensions":{{"KHR_texture_transform":{{"offset":[0.5,0],"scale":[0.5,1]}}}}}},"metallicFactor":0,"roughnessFactor":0.5}}}}],
 "textures":[{{"source":0,"sampler":0}}],"samplers":[{{"magFilter":9728,"wrapS":33071,"wrapT":33071}}],
-"images":[{{"uri":"data:image/png;base64,{png}"}}],
-"buffers":[{{"byteLength":80,"uri":"data:application/octet-stream;base64,{buf}"}}],
-"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":48}},{{"buffer":0,"byteOffset":48,"byteLength":32}}],
+"images":[{image}],
+"buffers":[{buffer}],
+"bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":48}},{{"buffer":0,"byteOffset":48,"byteLength":32}}{extra_view}],
 "accessors":[{{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},{{"bufferView":1,"componentType":5126,"count":4,"type":"VEC2"}}]}}"#
-    );
-    let d = desc(&tmp("tex.gltf", json.as_bytes()));
-    assert_eq!(d.shapes.len(), 1);
-    assert_eq!(d.shapes[0].mesh.indices.len(), 2); // a 4-vertex strip
-    let MaterialKind::RoughPlastic { alpha, diffuse, .. } = &d.materials[0].kind else {
-        panic!("{:?}", d.materials[0].kind);
-    };
-    assert!((alpha - 0.25).abs() < 1e-6); // roughness²
-                                          // uv (0, 0) → (0.5, 0): texel (1, 0), 0.5 grey after sRGB decoding; nearest, clamped
-    let c = diffuse.eval(glam::Vec2::new(0.0, 0.0));
-    assert!(
-        (c - glam::Vec3::splat(0.5)).abs().max_element() < 0.01,
-        "{c:?}"
-    );
-    let c = diffuse.eval(glam::Vec2::new(0.9, 0.9)); // → (0.95, 0.9): texel (1, 1), blue
-    assert!((c - glam::Vec3::Z).abs().max_element() < 0.01, "{c:?}");
-    let (mut spot, mut dir) = (false, false);
-    for l in &d.lights {
-        match l {
-            LightDesc::Spot {
-                to_world,
-                intensity,
-                cutoff_deg,
-                beam_width_deg,
-            } => {
-                spot = true;
-                assert!((cutoff_deg - 0.5f32.to_degrees()).abs() < 1e-3);
-                assert!((beam_width_deg - 0.2f32.to_degrees()).abs() < 1e-3);
-                assert!((*intensity - glam::Vec3::new(10.0, 5.0, 2.5)).length() < 1e-4);
-                let axis = to_world.vector(glam::Vec3::Z);
-                assert!((axis - -glam::Vec3::Y).length() < 1e-5, "{axis:?}");
-                assert!(
-                    (to_world.point(glam::Vec3::ZERO) - glam::Vec3::new(0.0, 3.0, 0.0)).length()
-                        < 1e-5
-                );
-            }
-            LightDesc::Directional {
-                direction,
-                irradiance,
-            } => {
-                dir = true;
-                assert!((*direction - -glam::Vec3::Z).length() < 1e-6);
-                assert_eq!(*irradiance, glam::Vec3::splat(2.0));
-            }
-            other => panic!("unexpected light {other:?}"),
+        );
+        if glb {
+            let mut b = bin.clone();
+            b.extend(&png_bytes);
+            pair::glb_of(json, b)
+        } else {
+            json.into_bytes()
         }
+    };
+    for glb in [false, true] {
+        let d = if glb {
+            desc(&tmp("tex.glb", &make(true)))
+        } else {
+            desc(&tmp("tex.gltf", &make(false)))
+        };
+        assert_eq!(d.shapes.len(), 1);
+        assert_eq!(d.shapes[0].mesh.indices.len(), 2); // a 4-vertex strip
+        let MaterialKind::RoughPlastic { alpha, diffuse, .. } = &d.materials[0].kind else {
+            panic!("{:?}", d.materials[0].kind);
+        };
+        assert!((alpha - 0.25).abs() < 1e-6); // roughness²
+                                              // uv (0, 0) → (0.5, 0): texel (1, 0), 0.5 grey after sRGB decoding; nearest, clamped
+        let c = diffuse.eval(glam::Vec2::new(0.0, 0.0));
+        assert!(
+            (c - glam::Vec3::splat(0.5)).abs().max_element() < 0.01,
+            "{c:?}"
+        );
+        let c = diffuse.eval(glam::Vec2::new(0.9, 0.9)); // → (0.95, 0.9): texel (1, 1), blue
+        assert!((c - glam::Vec3::Z).abs().max_element() < 0.01, "{c:?}");
+        let (mut spot, mut dir) = (false, false);
+        for l in &d.lights {
+            match l {
+                LightDesc::Spot {
+                    to_world,
+                    intensity,
+                    cutoff_deg,
+                    beam_width_deg,
+                } => {
+                    spot = true;
+                    assert!((cutoff_deg - 0.5f32.to_degrees()).abs() < 1e-3);
+                    assert!((beam_width_deg - 0.2f32.to_degrees()).abs() < 1e-3);
+                    assert!((*intensity - glam::Vec3::new(10.0, 5.0, 2.5)).length() < 1e-4);
+                    let axis = to_world.vector(glam::Vec3::Z);
+                    assert!((axis - -glam::Vec3::Y).length() < 1e-5, "{axis:?}");
+                    assert!(
+                        (to_world.point(glam::Vec3::ZERO) - glam::Vec3::new(0.0, 3.0, 0.0))
+                            .length()
+                            < 1e-5
+                    );
+                }
+                LightDesc::Directional {
+                    direction,
+                    irradiance,
+                } => {
+                    dir = true;
+                    assert!((*direction - -glam::Vec3::Z).length() < 1e-6);
+                    assert_eq!(*irradiance, glam::Vec3::splat(2.0));
+                }
+                other => panic!("unexpected light {other:?}"),
+            }
+        }
+        assert!(spot && dir);
+        // no emitter besides the punctual lights: no sky added
+        assert!(!d.warnings.iter().any(|w| w.message.contains("sky")));
     }
-    assert!(spot && dir);
-    // no emitter besides the punctual lights: no sky added
-    assert!(!d.warnings.iter().any(|w| w.message.contains("sky")));
 }
 
 #[test]

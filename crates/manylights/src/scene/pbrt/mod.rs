@@ -207,6 +207,18 @@ impl Loader {
         let ctm = |l: &mut Loader, m: Mat4| {
             l.gs.ctm *= m;
         };
+        if self.in_world
+            && matches!(
+                name,
+                "Camera" | "Film" | "Sampler" | "PixelFilter" | "Integrator"
+            )
+        {
+            // pbrt-v4 refuses these inside the world block; we take them, with a warning
+            self.warn(
+                &d.loc,
+                format!("{name} after WorldBegin (pbrt-v4 would refuse it)"),
+            );
+        }
         match name {
             "Identity" => self.gs.ctm = Mat4::IDENTITY,
             "Translate" => ctm(
