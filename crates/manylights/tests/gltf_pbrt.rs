@@ -191,6 +191,17 @@ fn broken_gltf_is_an_error_naming_the_fault() {
         e.contains("index.gltf") && e.contains("index 99") && e.contains("out of range"),
         "{e}"
     );
+    // node graphs that are not trees (shared children, cycles) are refused, not walked
+    for (name, nodes) in [
+        ("dag.gltf", r#"[{"children":[1,2]},{"children":[2]},{}]"#),
+        ("cycle.gltf", r#"[{"children":[1]},{"children":[0]}]"#),
+    ] {
+        let j = format!(
+            r#"{{"asset":{{"version":"2.0"}},"scenes":[{{"nodes":[0]}}],"nodes":{nodes}}}"#
+        );
+        let e = load_err(name, j.as_bytes());
+        assert!(e.contains(name) && e.contains("child"), "{e}");
+    }
     // truncated .glb
     let glb = pair::glb();
     for cut in [5, 20, glb.len() / 2, glb.len() - 3] {

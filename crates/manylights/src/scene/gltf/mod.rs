@@ -105,6 +105,28 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
     let Some(scene) = scene else {
         return Err(SceneError::io(path, "the file has no scene"));
     };
+    // glTF nodes form trees: a node with two parents (or a root with one) could make the
+    // walk below exponential or endless, so such files are refused
+    let mut parent: Vec<Option<usize>> = vec![None; document.nodes().len()];
+    for n in document.nodes() {
+        for c in n.children() {
+            if let Some(p) = parent[c.index()].replace(n.index()) {
+                return Err(l.err(format!(
+                    "node {} is a child of both node {p} and node {} (glTF nodes form trees)",
+                    c.index(),
+                    n.index()
+                )));
+            }
+        }
+    }
+    for n in scene.nodes() {
+        if let Some(p) = parent[n.index()] {
+            return Err(l.err(format!(
+                "scene root node {} is also a child of node {p}",
+                n.index()
+            )));
+        }
+    }
     // meshes referenced by more than one node become instanced groups
     let mut stack: Vec<(gltf::Node, usize)> = scene.nodes().map(|n| (n, 0)).collect();
     while let Some((n, d)) = stack.pop() {
