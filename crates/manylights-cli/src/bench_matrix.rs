@@ -7,7 +7,7 @@ use anyhow::Result;
 use manylights::ir::{self, ClampSetting, IrSettings};
 use manylights::math::Rgb;
 use manylights::render::RayStats;
-use manylights::sampling::{Pcg32, Sampler, SamplerKind};
+use manylights::sampling::Pcg32;
 use manylights::scene::Scene;
 use manylights::solve::lightcuts::Lightcuts;
 use manylights::solve::lighttree::build_trees;
@@ -19,25 +19,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 fn gather_set(s: &Scene) -> GatherSet<'_> {
-    let mut sampler = Sampler::new(SamplerKind::Sobol);
-    let mut st = RayStats::default();
-    let (w, h) = (s.camera.width, s.camera.height);
-    let mut g = GatherSet {
-        points: Vec::new(),
-        pixel: Vec::new(),
-        width: w,
-        height: h,
-    };
-    for y in 0..h {
-        for x in 0..w {
-            let ray = manylights::render::camera_sample(s, x, y, 0, 0, &mut sampler);
-            for gp in manylights::gather::trace(s, &ray, &mut sampler, &mut st, false).points {
-                g.points.push(gp);
-                g.pixel.push((y * w + x) as u32);
-            }
-        }
-    }
-    g
+    GatherSet::one_per_pixel(s)
 }
 
 /// Per-pixel image of per-point values.

@@ -7,7 +7,7 @@ use glam::{DVec3, Vec3};
 use manylights::ir::{self, ClampSetting, IrSettings};
 use manylights::math::Rgb;
 use manylights::render::RayStats;
-use manylights::sampling::{Pcg32, Sampler, SamplerKind};
+use manylights::sampling::Pcg32;
 use manylights::scene::Scene;
 use manylights::solve::matrix::{self, Budget, GatherSet, Method, Settings};
 use manylights::solve::{brute::Brute, SolveCtx, Solver, Subset};
@@ -22,25 +22,7 @@ fn scene(path: &str, w: usize, h: usize) -> Scene {
 }
 
 fn gather_set(s: &Scene) -> GatherSet<'_> {
-    let mut sampler = Sampler::new(SamplerKind::Sobol);
-    let mut st = RayStats::default();
-    let (w, h) = (s.camera.width, s.camera.height);
-    let mut g = GatherSet {
-        points: Vec::new(),
-        pixel: Vec::new(),
-        width: w,
-        height: h,
-    };
-    for y in 0..h {
-        for x in 0..w {
-            let ray = manylights::render::camera_sample(s, x, y, 0, 0, &mut sampler);
-            for gp in manylights::gather::trace(s, &ray, &mut sampler, &mut st, false).points {
-                g.points.push(gp);
-                g.pixel.push((y * w + x) as u32);
-            }
-        }
-    }
-    g
+    GatherSet::one_per_pixel(s)
 }
 
 fn lights(s: &Scene, n: usize) -> VirtualLights {

@@ -200,7 +200,7 @@ pub(super) fn solve(
     drop(x);
     let cluster_seconds = tc.elapsed().as_secs_f64();
     let tcol = Instant::now();
-    let (values, evaluated, cancelled) = for_each_point(
+    let columns_out = for_each_point(
         n_gp,
         rng.next_u32() as u64,
         progress,
@@ -210,13 +210,12 @@ pub(super) fn solve(
             shade_reps(ctx, &gset.points[i], reps, rng, rays)
         },
     );
-    stats.shadow_rays += evaluated.iter().map(|&e| e as u64).sum::<u64>();
     let mean_cols =
         local_reps.iter().map(|v| v.len() as f64).sum::<f64>() / local_reps.len().max(1) as f64;
-    Solution {
-        values,
-        evaluated,
-        report: Report {
+    Solution::new(
+        columns_out,
+        stats,
+        Report {
             rows: r,
             columns: mean_cols,
             row_seconds,
@@ -224,9 +223,7 @@ pub(super) fn solve(
             column_seconds: tcol.elapsed().as_secs_f64(),
             predicted_error: 0.0,
         },
-        stats,
-        cancelled,
-    }
+    )
 }
 
 #[cfg(test)]

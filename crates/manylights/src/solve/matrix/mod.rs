@@ -40,6 +40,32 @@ pub struct GatherSet<'a> {
     pub height: usize,
 }
 
+impl<'a> GatherSet<'a> {
+    /// The gather points of one camera sample per pixel (sample 0, seed 0), for tests and
+    /// benchmarks on fixed points.
+    pub fn one_per_pixel(scene: &'a crate::scene::Scene) -> GatherSet<'a> {
+        let mut sampler = crate::sampling::Sampler::new(crate::sampling::SamplerKind::Sobol);
+        let mut st = RayStats::default();
+        let (w, h) = (scene.camera.width, scene.camera.height);
+        let mut g = GatherSet {
+            points: Vec::new(),
+            pixel: Vec::new(),
+            width: w,
+            height: h,
+        };
+        for y in 0..h {
+            for x in 0..w {
+                let ray = crate::render::camera_sample(scene, x, y, 0, 0, &mut sampler);
+                for gp in crate::gather::trace(scene, &ray, &mut sampler, &mut st, false).points {
+                    g.points.push(gp);
+                    g.pixel.push((y * w + x) as u32);
+                }
+            }
+        }
+        g
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
     Mrcs,
@@ -137,6 +163,24 @@ pub struct Solution {
     pub report: Report,
     pub stats: RayStats,
     pub cancelled: bool,
+}
+
+impl Solution {
+    /// A column phase's output with its report; its shadow rays are added to `stats`.
+    fn new(
+        (values, evaluated, cancelled): (Vec<Rgb>, Vec<u32>, bool),
+        mut stats: RayStats,
+        report: Report,
+    ) -> Solution {
+        stats.shadow_rays += evaluated.iter().map(|&e| e as u64).sum::<u64>();
+        Solution {
+            values,
+            evaluated,
+            report,
+            stats,
+            cancelled,
+        }
+    }
 }
 
 /// Runs a matrix method over every gather point; `progress(done, total)` over the column

@@ -151,18 +151,17 @@ pub(super) fn solve(
     drop(x);
     let cluster_seconds = tc.elapsed().as_secs_f64();
     let tcol = Instant::now();
-    let (values, evaluated, cancelled) = for_each_point(
+    let columns_out = for_each_point(
         n_gp,
         rng.next_u32() as u64,
         progress,
         cancel,
         &|i, rng, rays| shade_reps(ctx, &gset.points[i], &reps, rng, rays),
     );
-    stats.shadow_rays += evaluated.iter().map(|&e| e as u64).sum::<u64>();
-    Solution {
-        values,
-        evaluated,
-        report: Report {
+    Solution::new(
+        columns_out,
+        stats,
+        Report {
             rows: row_idx.len(),
             columns: reps.len() as f64,
             row_seconds,
@@ -170,7 +169,5 @@ pub(super) fn solve(
             column_seconds: tcol.elapsed().as_secs_f64(),
             predicted_error: predicted,
         },
-        stats,
-        cancelled,
-    }
+    )
 }

@@ -277,7 +277,7 @@ pub(super) fn solve(
     };
     let cluster_seconds = tc.elapsed().as_secs_f64() - row_seconds;
     let tcol = Instant::now();
-    let (values, evaluated, cancelled) = for_each_point(
+    let columns_out = for_each_point(
         gset.points.len(),
         rng.next_u32() as u64,
         progress,
@@ -308,11 +308,10 @@ pub(super) fn solve(
             gp.weight * share_clamp(ctx, sum, &spiky, ctx.vls.len())
         },
     );
-    stats.shadow_rays += evaluated.iter().map(|&e| e as u64).sum::<u64>();
-    Solution {
-        values,
-        evaluated,
-        report: Report {
+    Solution::new(
+        columns_out,
+        stats,
+        Report {
             rows,
             columns: clusters.len() as f64,
             row_seconds,
@@ -320,9 +319,7 @@ pub(super) fn solve(
             column_seconds: tcol.elapsed().as_secs_f64(),
             predicted_error: 0.0,
         },
-        stats,
-        cancelled,
-    }
+    )
 }
 
 #[cfg(test)]
