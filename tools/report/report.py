@@ -319,7 +319,7 @@ def main():
         # equal time: each method's run closest to the path tracer's median-budget time
         pt_runs = sorted(r for r in table if r[0] == "path")
         t_eq = pt_runs[len(pt_runs) // 2][2]
-        ref_png = os.path.join(out, "strips", f"{name}-reference.png")
+        ref_png = os.path.join(out, "renders", f"{name}-reference.png")
         run([BIN, "convert", ref, ref_png])
         sel = []
         for mname in dict.fromkeys(r[0] for r in table):
@@ -332,7 +332,7 @@ def main():
             if not os.path.exists(png):
                 run([BIN, "convert", r[5], png])
             strip_imgs.append((f"{r[0]} {r[2]:.1f}s", png))
-            em = os.path.join(out, "strips", f"{os.path.basename(r[5])[:-4]}-err.png")
+            em = os.path.join(out, "renders", f"{os.path.basename(r[5])[:-4]}-err.png")
             compare(r[5], ref, em)
             err_imgs.append((f"{r[0]} {r[4]:.1e}", em))
         strip(strip_imgs, os.path.join(out, "strips", f"{name}.png"))
