@@ -55,6 +55,23 @@ fn with_ctx<R>(s: &Scene, case: &Case, f: impl FnOnce(&SolveCtx, &GatherSet) -> 
     f(&ctx, &case.gset)
 }
 
+/// Loads `path` at w×h, traces `n` virtual lights and one gather point per pixel, and
+/// calls `f` with the context, the points and brute force's value at each point.
+fn on_brute(
+    path: &str,
+    w: usize,
+    h: usize,
+    n: usize,
+    f: impl FnOnce(&SolveCtx, &GatherSet, Vec<Rgb>),
+) {
+    let s = scene(path, w, h);
+    let case = Case {
+        gset: gather_set(&s),
+        vls: lights(&s, n),
+    };
+    with_ctx(&s, &case, |ctx, g| f(ctx, g, brute(ctx, g)));
+}
+
 fn brute(ctx: &SolveCtx, g: &GatherSet) -> Vec<Rgb> {
     let mut rng = Pcg32::new(1, 1);
     let mut st = RayStats::default();
@@ -96,13 +113,7 @@ fn settings(method: Method, rows: usize, columns: usize) -> Settings {
 
 #[test]
 fn one_cluster_per_light_is_brute_force() {
-    let s = scene("scenes/cbox/cbox.xml", 24, 18);
-    let case = Case {
-        gset: gather_set(&s),
-        vls: lights(&s, 400),
-    };
-    with_ctx(&s, &case, |ctx, g| {
-        let b = brute(ctx, g);
+    on_brute("scenes/cbox/cbox.xml", 24, 18, 400, |ctx, g, b| {
         let n = ctx.vls.len();
         for m in [Method::Mrcs, Method::VisClust, Method::KmeansVis] {
             let v = run(ctx, g, &settings(m, 16, n), 5);
@@ -118,13 +129,7 @@ fn one_cluster_per_light_is_brute_force() {
 
 #[test]
 fn mrcs_mean_over_seeds_is_brute_force() {
-    let s = scene("scenes/cbox/cbox.xml", 32, 24);
-    let case = Case {
-        gset: gather_set(&s),
-        vls: lights(&s, 2000),
-    };
-    with_ctx(&s, &case, |ctx, g| {
-        let b = brute(ctx, g);
+    on_brute("scenes/cbox/cbox.xml", 32, 24, 2000, |ctx, g, b| {
         let total_b: f64 = b.iter().map(|v| v.as_dvec3().element_sum()).sum();
         // few rows and columns: a strongly randomised estimate, so that a bias would show
         let runs = 48;
@@ -160,13 +165,7 @@ fn mrcs_mean_over_seeds_is_brute_force() {
 
 #[test]
 fn mrcs_error_falls_as_columns_grow() {
-    let s = scene("scenes/cbox/cbox.xml", 32, 24);
-    let case = Case {
-        gset: gather_set(&s),
-        vls: lights(&s, 3000),
-    };
-    with_ctx(&s, &case, |ctx, g| {
-        let b = brute(ctx, g);
+    on_brute("scenes/cbox/cbox.xml", 32, 24, 3000, |ctx, g, b| {
         let mut last = f64::INFINITY;
         // without a clamp the error is heavy-tailed: mean over seeds, columns 6× apart
         for cols in [25, 150, 900] {
@@ -193,13 +192,7 @@ fn every_method_is_close_to_brute_force() {
         ("scenes/cbox/cbox.xml", 4000, 1e-3, 0.01),
         ("scenes/interior/interior.xml", 4000, 0.1, 0.4),
     ] {
-        let s = scene(path, 40, 30);
-        let case = Case {
-            gset: gather_set(&s),
-            vls: lights(&s, n),
-        };
-        with_ctx(&s, &case, |ctx, g| {
-            let b = brute(ctx, g);
+        on_brute(path, 40, 30, n, |ctx, g, b| {
             let mut failed = Vec::new();
             for (m, tol, ratio_tol) in [
                 (Method::Mrcs, 1e-2, 0.03),
@@ -228,13 +221,7 @@ fn every_method_is_close_to_brute_force() {
 
 #[test]
 fn error_budget_meets_its_prediction() {
-    let s = scene("scenes/cbox/cbox.xml", 32, 24);
-    let case = Case {
-        gset: gather_set(&s),
-        vls: lights(&s, 3000),
-    };
-    with_ctx(&s, &case, |ctx, g| {
-        let b = brute(ctx, g);
+    on_brute("scenes/cbox/cbox.xml", 32, 24, 3000, |ctx, g, b| {
         let total_b: Vec3 = b.iter().sum();
         let mut errs = Vec::new();
         for seed in 0..8 {
