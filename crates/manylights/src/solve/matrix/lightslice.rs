@@ -167,7 +167,17 @@ pub(super) fn solve(
                     lx[j * d + m] = v;
                 }
             }
-            let lw = normalise_columns(&mut lx, d);
+            // sequential: this already runs on every thread, one slice each
+            let lw: Vec<f32> = lx
+                .chunks_mut(d.max(1))
+                .map(|c| {
+                    let n = c.iter().map(|v| v * v).sum::<f32>().sqrt();
+                    if n > 0.0 {
+                        c.iter_mut().for_each(|v| *v /= n);
+                    }
+                    n
+                })
+                .collect();
             let lp = Points {
                 dim: d,
                 x: &lx,
