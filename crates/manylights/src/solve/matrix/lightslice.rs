@@ -130,14 +130,27 @@ pub(super) fn solve(
         rng,
     );
     let seeds: Vec<u64> = (0..r).map(|_| rng.next_u32() as u64).collect();
-    // the reduced matrix row by row (ρ = x w), so that a slice reads its neighbours' rows
-    // as contiguous streams instead of ten floats from every column
+    // the lights renumbered so that each global cluster is a contiguous range (position
+    // q holds light perm[q]), and the reduced matrix row by row in that order (ρ = x w):
+    // a slice then reads its neighbours' rows as streams and its clusters' members in order
+    let perm: Vec<u32> = global
+        .iter()
+        .flat_map(|c| c.members.iter().copied())
+        .collect();
+    let mut ranges = Vec::with_capacity(global.len());
+    let mut at = 0u32;
+    for c in &global {
+        ranges.push(at..at + c.members.len() as u32);
+        at += c.members.len() as u32;
+    }
+    let w_perm: Vec<f32> = perm.iter().map(|&j| w[j as usize]).collect();
     let mut by_row = vec![0f32; n * r];
     by_row
         .par_chunks_mut(n.max(1))
         .enumerate()
         .for_each(|(k, row)| {
-            for (j, v) in row.iter_mut().enumerate() {
+            for (q, v) in row.iter_mut().enumerate() {
+                let j = perm[q] as usize;
                 *v = x[j * r + k] * w[j];
             }
         });
@@ -184,9 +197,9 @@ pub(super) fn solve(
                 w: &lw,
             };
             let mut lrng = Pcg32::new(seeds[k], 0x51);
-            let start = global
+            let start = ranges
                 .iter()
-                .map(|c| cluster::cluster(&lp, c.members.clone()))
+                .map(|range| cluster::cluster(&lp, range.clone().collect()))
                 .collect();
             let local = cluster::refine(
                 &lp,
@@ -202,7 +215,13 @@ pub(super) fn solve(
             local
                 .iter()
                 .map(|c| {
-                    cluster::pick_mixture(&[&lw, &w], &c.members, s.defensive as f64, &mut lrng)
+                    let (q, wt) = cluster::pick_mixture(
+                        &[&lw, &w_perm],
+                        &c.members,
+                        s.defensive as f64,
+                        &mut lrng,
+                    );
+                    (perm[q as usize], wt)
                 })
                 .collect()
         })
