@@ -24,7 +24,6 @@ use crate::render::RayStats;
 use crate::sampling::Pcg32;
 use crate::vpl::{element_response, GatherPoint};
 use glam::Vec3;
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 /// Share of the pixel error target each cluster's bound may take. Walter et al. stop when
@@ -51,22 +50,7 @@ struct Entry {
     estimate: Rgb,
 }
 
-impl PartialEq for Entry {
-    fn eq(&self, o: &Self) -> bool {
-        self.bound == o.bound
-    }
-}
-impl Eq for Entry {}
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for Entry {
-    fn cmp(&self, o: &Self) -> Ordering {
-        self.bound.total_cmp(&o.bound)
-    }
-}
+super::order_by_bound!(Entry);
 
 /// Per-channel ratio a/b with a luminance fallback where b has no energy.
 #[inline]

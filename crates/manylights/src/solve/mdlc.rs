@@ -21,7 +21,6 @@ use crate::sampling::rng::hash3;
 use crate::sampling::Pcg32;
 use crate::vpl::GatherPoint;
 use glam::Vec3;
-use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 /// A node of a pixel's gather tree.
@@ -141,22 +140,7 @@ struct Pair {
     estimate: Rgb,
 }
 
-impl PartialEq for Pair {
-    fn eq(&self, o: &Self) -> bool {
-        self.bound == o.bound
-    }
-}
-impl Eq for Pair {}
-impl PartialOrd for Pair {
-    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for Pair {
-    fn cmp(&self, o: &Self) -> Ordering {
-        self.bound.total_cmp(&o.bound)
-    }
-}
+super::order_by_bound!(Pair);
 
 /// Share of the pixel error target each pair's bound may take. Pairs are many more per pixel
 /// than a single point's clusters and share gather representatives, so their errors add up

@@ -14,6 +14,30 @@ use crate::sampling::Pcg32;
 use crate::scene::Scene;
 use crate::vpl::{Clamp, GatherPoint, LightCache, VirtualLights, VslSamples};
 
+/// Orders a priority-queue entry by its `bound` field alone (a max-heap pops the
+/// largest bound first), for the cut refinements of lightcuts and MDLC.
+macro_rules! order_by_bound {
+    ($t:ty) => {
+        impl PartialEq for $t {
+            fn eq(&self, o: &Self) -> bool {
+                self.bound == o.bound
+            }
+        }
+        impl Eq for $t {}
+        impl PartialOrd for $t {
+            fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+                Some(self.cmp(o))
+            }
+        }
+        impl Ord for $t {
+            fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+                self.bound.total_cmp(&o.bound)
+            }
+        }
+    };
+}
+pub(crate) use order_by_bound;
+
 /// What every solver needs besides the gather point.
 pub struct SolveCtx<'a> {
     pub scene: &'a Scene,

@@ -304,19 +304,30 @@ fn shadow_to(gp: &GatherPoint, target: Vec3) -> Ray {
 pub fn visibility_ray(scene: &Scene, vls: &VirtualLights, gp: &GatherPoint, j: usize) -> Ray {
     let l = &vls.lights[j];
     if l.kind == VlKind::Directional {
-        let wi = -l.position();
-        let far =
-            2.0 * scene.lights.scene_radius.max(1e-3) + (gp.p - scene.lights.scene_center).length();
-        return Ray::new(gp.spawn_origin(wi), wi, far);
+        return directional_shadow(scene, gp, -l.position());
     }
     let pl = l.position();
     let target = if l.kind == VlKind::Surface {
-        let w = (pl - gp.p).normalize_or_zero();
-        pl - w * (1e-5 * (1.0 + pl.abs().max_element()))
+        surface_target(pl, (pl - gp.p).normalize_or_zero())
     } else {
         pl
     };
     shadow_to(gp, target)
+}
+
+/// The shadow ray of a directional light arriving from `wi`: out past the scene's bounds.
+#[inline]
+fn directional_shadow(scene: &Scene, gp: &GatherPoint, wi: Vec3) -> Ray {
+    let far =
+        2.0 * scene.lights.scene_radius.max(1e-3) + (gp.p - scene.lights.scene_center).length();
+    Ray::new(gp.spawn_origin(wi), wi, far)
+}
+
+/// A surface light's end of a shadow ray arriving along `w` (gather point → light),
+/// pushed off its surface.
+#[inline]
+fn surface_target(pl: Vec3, w: Vec3) -> Vec3 {
+    pl - w * (1e-5 * (1.0 + pl.abs().max_element()))
 }
 
 /// Evaluates light `j` at `gp` (unshadowed). `rng` drives the VSL cone integral.
@@ -380,13 +391,10 @@ fn element_scaled(
         if f == Rgb::ZERO {
             return None;
         }
-        let far =
-            2.0 * scene.lights.scene_radius.max(1e-3) + (gp.p - scene.lights.scene_center).length();
-        let o = gp.spawn_origin(wi);
         return Some(Element {
             value: power * f,
             clamped_away: Rgb::ZERO,
-            shadow: Ray::new(o, wi, far),
+            shadow: directional_shadow(scene, gp, wi),
         });
     }
     let pl = l.position();
@@ -402,7 +410,7 @@ fn element_scaled(
         VlKind::Surface => {
             let n = l.normal();
             // push the light's end of the shadow ray off its surface
-            target = pl - w * (1e-5 * (1.0 + pl.abs().max_element()));
+            target = surface_target(pl, w);
             let lb = cache.bsdfs[j].as_ref()?;
             if l.radius > 0.0 {
                 // the cone integral's random numbers depend only on (gather point, light), so
