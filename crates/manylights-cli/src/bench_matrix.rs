@@ -70,6 +70,70 @@ fn rel_mse(a: &[Rgb], b: &[Rgb], pick: &[bool]) -> (f64, f64) {
     (e / n.max(1) as f64, if sb > 0.0 { sa / sb } else { 1.0 })
 }
 
+/// One rung of a ladder: columns, median seconds, mean relMSE over the seeds, shadow rays
+/// per point.
+struct Rung {
+    columns: usize,
+    seconds: f64,
+    rel_mse: f64,
+    rays: f64,
+}
+
+/// Seeds per rung of the equal-time ladders (one seed's relMSE swings ±50% with a splotch).
+const LADDER_SEEDS: u64 = 3;
+
+/// `method` at each of `columns` (300 rows), [`LADDER_SEEDS`] seeds each.
+fn ladder(
+    ctx: &SolveCtx,
+    g: &GatherSet,
+    oracle: &[Rgb],
+    pick: &[bool],
+    method: Method,
+    columns: &[usize],
+) -> Vec<Rung> {
+    columns
+        .iter()
+        .map(|&c| {
+            let (mut ts, mut e, mut rays) = (Vec::new(), 0.0, 0.0);
+            for seed in 0..LADDER_SEEDS {
+                let st = Settings {
+                    method,
+                    rows: 300,
+                    columns: c,
+                    ..Default::default()
+                };
+                let t = Instant::now();
+                let sol =
+                    matrix::solve(ctx, g, &st, 100 + seed, &|_, _| {}, &AtomicBool::new(false));
+                ts.push(t.elapsed().as_secs_f64());
+                e += rel_mse(&to_image(g, &sol.values), oracle, pick).0 / LADDER_SEEDS as f64;
+                rays += sol.evaluated.iter().map(|&v| v as f64).sum::<f64>()
+                    / (g.points.len().max(1) as u64 * LADDER_SEEDS) as f64;
+            }
+            Rung {
+                columns: c,
+                seconds: crate::bench::median(ts),
+                rel_mse: e,
+                rays,
+            }
+        })
+        .collect()
+}
+
+/// relMSE on `curve` at `seconds`, interpolated log-log between its rungs (None outside).
+fn error_at(curve: &[Rung], seconds: f64) -> Option<f64> {
+    let mut pts: Vec<(f64, f64)> = curve
+        .iter()
+        .map(|r| (r.seconds.ln(), r.rel_mse.ln()))
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let x = seconds.ln();
+    pts.windows(2).find_map(|w| {
+        let ((x0, y0), (x1, y1)) = (w[0], w[1]);
+        (x0 <= x && x <= x1 && x1 > x0).then(|| (y0 + (y1 - y0) * (x - x0) / (x1 - x0)).exp())
+    })
+}
+
 struct Row {
     method: String,
     seconds: f64,
@@ -295,6 +359,35 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
                     "–".into()
                 },
                 r.note
+            );
+        }
+        // equal time: both methods at a ladder of columns; LightSlice's error against
+        // MRCS's at the same seconds, interpolated on MRCS's curve
+        let (mrcs_cols, ls_cols): (&[usize], &[usize]) = if quick {
+            (&[150, 300, 600], &[150, 300])
+        } else {
+            (&[450, 900, 1350, 1800, 2700], &[600, 900, 1350])
+        };
+        let mc = ladder(&shared, &g, &b1, &pick, Method::Mrcs, mrcs_cols);
+        let lsc = ladder(&shared, &g, &b1, &pick, Method::LightSlice, ls_cols);
+        s += &format!(
+            "\n**Equal time, MRCS vs LightSlice** (300 rows; median seconds and mean relMSE vs brute over {LADDER_SEEDS} seeds per rung)\n\n\
+             | method | columns | s | relMSE | shadow rays per point | MRCS relMSE at the same time | LightSlice's error / MRCS's |\n|---|---|---|---|---|---|---|\n"
+        );
+        for r in &mc {
+            s += &format!(
+                "| MRCS | {} | {:.2} | {:.2e} | {:.0} | | |\n",
+                r.columns, r.seconds, r.rel_mse, r.rays
+            );
+        }
+        for r in &lsc {
+            let (at, ratio) = match error_at(&mc, r.seconds) {
+                Some(e) => (format!("{e:.2e}"), format!("{:.2}", r.rel_mse / e)),
+                None => ("outside MRCS's ladder".into(), "–".into()),
+            };
+            s += &format!(
+                "| LightSlice | {} | {:.2} | {:.2e} | {:.0} | {at} | {ratio} |\n",
+                r.columns, r.seconds, r.rel_mse, r.rays
             );
         }
         s += "\n";

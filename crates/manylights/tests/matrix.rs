@@ -241,3 +241,42 @@ fn error_budget_meets_its_prediction() {
         assert!(rms < 0.03, "rms relative error {rms} for a 0.01 budget");
     });
 }
+
+/// With the share clamp (the `--clamp auto` default), the representatives' estimate must
+/// converge to brute force's clamped sum, not to the unclamped one: the cluster-space
+/// clamp applies brute force's per-light cut before its own.
+#[test]
+fn share_clamped_estimate_matches_clamped_brute_force() {
+    let s = scene("scenes/interior/interior.xml", 48, 36);
+    let case = Case {
+        gset: gather_set(&s),
+        vls: lights(&s, 20_000),
+    };
+    let cache = LightCache::new(&s, &case.vls);
+    let mk = |share: bool| SolveCtx {
+        scene: &s,
+        vls: &case.vls,
+        cache: &cache,
+        clamp: ir::make_clamp(ClampSetting::Auto, &s, &case.vls),
+        relative_clamp: share.then_some(manylights::solve::RelativeClamp { scale: 4.0 }),
+        vsl: Default::default(),
+    };
+    let (plain, shared) = (mk(false), mk(true));
+    let g = &case.gset;
+    let sum = |v: &[Rgb]| v.iter().map(|x| x.as_dvec3().element_sum()).sum::<f64>();
+    let clamped = sum(&brute(&shared, g));
+    let unclamped = sum(&brute(&plain, g));
+    for m in [Method::Mrcs, Method::LightSlice] {
+        let runs = 6;
+        let mean: f64 = (0..runs)
+            .map(|seed| sum(&run(&shared, g, &settings(m, 300, 600), seed)))
+            .sum::<f64>()
+            / runs as f64;
+        // brute force's clamp removes 2.8% here; cutting only each weighted term (the
+        // clamp of cluster space alone) left 1.7% of it
+        assert!(
+            (mean / clamped - 1.0).abs() < 0.012,
+            "{m:?}: mean {mean} vs clamped brute force {clamped} (unclamped {unclamped})"
+        );
+    }
+}

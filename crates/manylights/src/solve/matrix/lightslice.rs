@@ -229,16 +229,26 @@ pub(super) fn solve(
     drop(x);
     let cluster_seconds = tc.elapsed().as_secs_f64();
     let tcol = Instant::now();
-    let columns_out = for_each_point(
+    // slice by slice: the points of a task share their representatives (coherent)
+    let order: Vec<u32> = sl.concat();
+    let (v, e, c) = for_each_point(
         n_gp,
         rng.next_u32() as u64,
         progress,
         cancel,
-        &|i, rng, rays| {
+        &|k, rng, rays| {
+            let i = order[k] as usize;
             let reps = &local_reps[slice_of[i] as usize];
             shade_reps(ctx, &gset.points[i], reps, rng, rays)
         },
     );
+    let mut values = vec![crate::math::Rgb::ZERO; n_gp];
+    let mut evaluated = vec![0u32; n_gp];
+    for (k, &i) in order.iter().enumerate() {
+        values[i as usize] = v[k];
+        evaluated[i as usize] = e[k];
+    }
+    let columns_out = (values, evaluated, c);
     let mean_cols =
         local_reps.iter().map(|v| v.len() as f64).sum::<f64>() / local_reps.len().max(1) as f64;
     Solution::new(

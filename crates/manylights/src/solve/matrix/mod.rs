@@ -325,11 +325,15 @@ pub fn shade_reps(
     let mut sum = Rgb::ZERO;
     CLAMPED.with_borrow_mut(|spiky| {
         spiky.clear();
+        // Σ 1/p over the representatives that face the point: an unbiased estimate of the
+        // number of lights brute force would sum here (its share bound's n)
+        let mut count = 0f64;
         for &(j, wt) in reps {
             if let Some(e) = element(
                 ctx.scene, ctx.vls, ctx.cache, gp, j as usize, ctx.clamp, ctx.vsl, rng,
             ) {
                 *rays += 1;
+                count += wt as f64;
                 if !ctx.scene.occluded(&e.shadow) {
                     sum += e.value * wt;
                     if ctx.relative_clamp.is_some() && is_point_vpl(ctx, j as usize) {
@@ -338,22 +342,46 @@ pub fn shade_reps(
                 }
             }
         }
-        sum = share_clamp(ctx, sum, spiky, reps.len());
+        sum = share_clamp(ctx, sum, spiky, count, reps.len());
     });
     gp.weight * sum
 }
 
-/// Applies the context's share clamp to a gather point's `sum`, given the (value, weight)
-/// of each point VPL in it (bound over all lights of the set).
-pub(crate) fn share_clamp(ctx: &SolveCtx, mut sum: Rgb, spiky: &[(Rgb, f32)], terms: usize) -> Rgb {
-    if let Some(rc) = ctx.relative_clamp {
-        let cap = rc.bound(terms) * luminance(sum);
-        for &(v, wt) in spiky {
-            let l = luminance(v) * wt;
-            if l > cap {
-                sum -= v * (wt * (1.0 - cap / l));
-            }
+/// Applies the context's share clamp to a gather point's estimated `sum` of `terms` terms,
+/// given the (value, weight) of each visible point-VPL term in it and an estimate `count`
+/// of the lights brute force would sum at the point.
+///
+/// Two cuts, in this order: brute force's own (each light's value to `bound(count)` of the
+/// point VPLs' total — so the estimate's expectation is brute force's clamped sum, not
+/// the unclamped one), then the cut of each weighted term to `bound(terms)` of the whole
+/// sum (one representative close to the point, scaled up for its cluster, is a splotch).
+pub(crate) fn share_clamp(
+    ctx: &SolveCtx,
+    mut sum: Rgb,
+    spiky: &[(Rgb, f32)],
+    count: f64,
+    terms: usize,
+) -> Rgb {
+    let Some(rc) = ctx.relative_clamp else {
+        return sum;
+    };
+    let total: f32 = spiky.iter().map(|&(v, wt)| luminance(v) * wt).sum();
+    if !(total > 0.0) {
+        return sum;
+    }
+    let per_light = rc.bound(count.round() as usize) * total;
+    let per_term = rc.bound(terms) * luminance(sum);
+    for &(v, wt) in spiky {
+        let l = luminance(v);
+        if !(l > 0.0) {
+            continue;
         }
+        let mut keep = (per_light / l).min(1.0);
+        let lw = l * keep * wt;
+        if lw > per_term {
+            keep *= per_term / lw;
+        }
+        sum -= v * (wt * (1.0 - keep));
     }
     sum
 }

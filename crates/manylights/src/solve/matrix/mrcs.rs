@@ -8,8 +8,9 @@
 //!    all columns for every gather point.
 //!
 //! The automatic mode (an open problem in the paper) picks rows and columns from a budget:
-//! for time, a probe of a few rows measures the cost of one matrix element, then a quarter
-//! of the budget goes to rows and what is left (less clustering) to columns; for error,
+//! for time, a probe of a few rows measures the cost of one matrix element and a quarter of
+//! the budget goes to rows; what the rows really cost then sizes the columns to what is
+//! left (less clustering); for error,
 //! clusters are split until the predicted relative error of the reduced sum,
 //! √(Σ cost / 2) / ‖Σ ρ‖, is below the target.
 
@@ -65,8 +66,9 @@ pub(super) fn clusters_and_reps(
     (reps, predicted)
 }
 
-/// Seconds per matrix element in the column phase: 256 random points, 64 lights drawn as
-/// representatives are (in proportion to what the probe rows saw of them, `seen`).
+/// Seconds per matrix element in the column phase: 32 runs of 64 consecutive points (the
+/// column phase's tasks, coherent as they are), 64 lights drawn as representatives are (in
+/// proportion to what the probe rows saw of them, `seen`).
 fn column_probe(ctx: &SolveCtx, gset: &GatherSet, seen: &[f32], rng: &mut Pcg32) -> f64 {
     let n = ctx.vls.len() as u32;
     let total: f64 = seen.iter().map(|&v| v as f64).sum();
@@ -88,8 +90,12 @@ fn column_probe(ctx: &SolveCtx, gset: &GatherSet, seen: &[f32], rng: &mut Pcg32)
             (j as u32, 1.0)
         })
         .collect();
-    let pts: Vec<usize> = (0..256)
-        .map(|_| rng.next_u32() as usize % gset.points.len())
+    let n_gp = gset.points.len();
+    let pts: Vec<usize> = (0..32)
+        .flat_map(|_| {
+            let start = rng.next_u32() as usize % n_gp;
+            (start..start + 64).map(move |i| i % n_gp)
+        })
         .collect();
     let t = Instant::now();
     let seed = rng.next_u32() as u64;
@@ -117,34 +123,40 @@ pub(super) fn solve(
     let n_gp = gset.points.len();
     let (mut rows, mut columns) = (s.rows, s.columns);
     let mut error = None;
-    match s.budget {
-        Some(Budget::Time(t)) if n > 0 && n_gp > 0 => {
-            // probes: the cost of one matrix element (the element and its shadow ray) in a
-            // row (one point, consecutive lights: coherent) and in the column phase (each
-            // point its representatives, scattered over the lights: about 2–3× dearer)
-            let probe = sample_rows(gset, 8, rng);
-            let tp = Instant::now();
-            let (px, _) = reduced_columns(ctx, gset, &probe, false, &mut stats);
-            let per_row_element = tp.elapsed().as_secs_f64() / (probe.len() * n).max(1) as f64;
-            let r = probe.len().max(1);
-            let seen: Vec<f32> = px.chunks(r).map(|c| c.iter().sum()).collect();
-            let per_col_element = column_probe(ctx, gset, &seen, rng);
-            let t = t as f64 - t0.elapsed().as_secs_f64();
-            rows = ((0.25 * t / (n as f64 * per_row_element)) as usize).clamp(16, 2000);
-            let rest = t - rows as f64 * n as f64 * per_row_element;
-            // clustering costs about as much as a few rows more; columns get the remainder
-            columns = ((0.85 * rest / (n_gp as f64 * per_col_element)) as usize).clamp(1, n);
-        }
+    let time = match s.budget {
+        Some(Budget::Time(t)) if n > 0 && n_gp > 0 => Some(t as f64),
         Some(Budget::Error(e)) => {
             error = Some(e);
             columns = n;
+            None
         }
-        _ => {}
+        _ => None,
+    };
+    if let Some(t) = time {
+        // a probe of 8 rows sizes the rows to a quarter of the budget
+        let probe = sample_rows(gset, 8, rng);
+        let tp = Instant::now();
+        reduced_columns(ctx, gset, &probe, false, &mut stats);
+        let per_row_element = tp.elapsed().as_secs_f64() / (probe.len() * n).max(1) as f64;
+        rows = ((0.25 * t / (n as f64 * per_row_element)) as usize).clamp(16, 2000);
     }
     let row_idx = sample_rows(gset, rows, rng);
     let tr = Instant::now();
     let (mut x, _) = reduced_columns(ctx, gset, &row_idx, false, &mut stats);
     let row_seconds = tr.elapsed().as_secs_f64();
+    if let Some(t) = time {
+        // the columns get what is left, sized on what a row element really cost; a column
+        // element costs about as much (its shadow ray dominates), and the short column
+        // probe's ratio to a row element is trusted only within [0.5, 3]
+        let r = row_idx.len().max(1);
+        let per_row_element = row_seconds / (r * n).max(1) as f64;
+        let seen: Vec<f32> = x.chunks(r).map(|c| c.iter().sum()).collect();
+        let per_col_element =
+            column_probe(ctx, gset, &seen, rng).clamp(0.5 * per_row_element, 3.0 * per_row_element);
+        let rest = t - t0.elapsed().as_secs_f64();
+        // clustering costs a few percent; the columns get the remainder
+        columns = ((0.85 * rest / (n_gp as f64 * per_col_element)).max(1.0) as usize).clamp(1, n);
+    }
     let tc = Instant::now();
     let (reps, predicted) =
         clusters_and_reps(&mut x, row_idx.len(), columns, error, s.defensive, rng);

@@ -286,18 +286,23 @@ pub(super) fn solve(
             let gp = &gset.points[i];
             let mut sum = Rgb::ZERO;
             let mut spiky = Vec::new();
+            // the lights brute force's share bound counts: those facing the point (the
+            // members of hidden clusters, not evaluated, are counted as if they did)
+            let mut count = 0usize;
             for (rep, members) in &clusters {
                 *rays += 1;
                 if ctx
                     .scene
                     .occluded(&visibility_ray(ctx.scene, ctx.vls, gp, *rep as usize))
                 {
+                    count += members.len();
                     continue;
                 }
                 for &j in members {
                     if let Some(e) = element(
                         ctx.scene, ctx.vls, ctx.cache, gp, j as usize, ctx.clamp, ctx.vsl, rng,
                     ) {
+                        count += 1;
                         sum += e.value;
                         if ctx.relative_clamp.is_some() && is_point_vpl(ctx, j as usize) {
                             spiky.push((e.value, 1.0));
@@ -305,7 +310,7 @@ pub(super) fn solve(
                     }
                 }
             }
-            gp.weight * share_clamp(ctx, sum, &spiky, ctx.vls.len())
+            gp.weight * share_clamp(ctx, sum, &spiky, count as f64, count)
         },
     );
     Solution::new(
