@@ -3,6 +3,7 @@
 mod bench;
 mod bench_many;
 mod bench_matrix;
+mod export;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
@@ -60,6 +61,30 @@ enum Cmd {
     },
     /// Run the benchmarks the issues ask for and print their figures.
     Bench(bench::BenchArgs),
+    /// Write the loaded scene in a neutral form for other renderers: DIR/scene.json
+    /// (camera, film, materials, emitters, depth) and world-space binary PLY meshes.
+    Export(ExportArgs),
+}
+
+#[derive(clap::Args)]
+struct ExportArgs {
+    /// Scene file (.xml, .obj, .ply, .gltf/.glb, .pbrt).
+    scene: PathBuf,
+    /// Directory to write into (created if missing).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Image size WIDTHxHEIGHT [default: the scene's]; the field of view is resolved for it.
+    #[arg(long, value_name = "WxH")]
+    res: Option<String>,
+    /// Samples per pixel recorded in the export [default: the scene's].
+    #[arg(long)]
+    spp: Option<u32>,
+    /// Longest path in segments (-1: unlimited) [default: the scene's].
+    #[arg(long, allow_hyphen_values = true)]
+    max_depth: Option<i32>,
+    /// Set a scene parameter ($name in Mitsuba files), e.g. -D spp=64.
+    #[arg(short = 'D', value_name = "NAME=VALUE")]
+    define: Vec<String>,
 }
 
 #[derive(clap::Args)]
@@ -371,6 +396,41 @@ fn outputs(args: &RenderArgs) -> Result<(PathBuf, PathBuf)> {
     Ok((exr, png))
 }
 
+fn cmd_export(args: &ExportArgs) -> Result<()> {
+    if args.out.exists() && !args.out.is_dir() {
+        bail!("--out {} exists and is not a directory", args.out.display());
+    }
+    let opts = LoadOptions {
+        params: parse_defines(&args.define)?,
+        ..Default::default()
+    };
+    let mut desc: SceneDesc = scene::load_desc(&args.scene, &opts)?;
+    if let Some(r) = &args.res {
+        let (w, h) = parse_res(r)?;
+        desc.film.width = w;
+        desc.film.height = h;
+    }
+    if let Some(s) = args.spp {
+        if s == 0 {
+            bail!("--spp must be at least 1");
+        }
+        desc.spp = s;
+    }
+    if let Some(d) = args.max_depth {
+        desc.integrator.max_depth = d;
+    }
+    print_warnings(&desc.warnings, false);
+    let s = export::export(&desc, &args.out)?;
+    eprintln!(
+        "exported {} triangles in {} meshes ({} bitmaps) to {}",
+        s.triangles,
+        s.meshes,
+        s.textures,
+        args.out.join("scene.json").display()
+    );
+    Ok(())
+}
+
 fn cmd_render(args: RenderArgs) -> Result<()> {
     let (exr_path, png_path) = outputs(&args)?;
     let opts = LoadOptions {
@@ -678,6 +738,7 @@ fn main() {
         } => cmd_convert(&input, &output, exposure, downsample),
         Cmd::Info { scene, define } => cmd_info(&scene, &define),
         Cmd::Bench(a) => bench::run(a),
+        Cmd::Export(a) => cmd_export(&a),
     };
     if let Err(e) = r {
         // one line: the chain of causes joined
