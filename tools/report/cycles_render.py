@@ -283,21 +283,28 @@ def make_material(name, m, emission, images):
         N.link(black.outputs[0], mix.inputs[2])
         surf = mix.outputs[0]
     if emission is not None:
-        # Emission of strength 1 and colour c has radiance c: the exported radiance as is
+        # Emission of strength 1 and colour c has radiance c: the exported radiance as is.
+        # One-sided: mix(backfacing) of (emission + surface) and the surface alone, which keeps
+        # the strength a constant Cycles can read for the light tree's emission estimate,
+        # and light sampling on the front only
         e = N.new("ShaderNodeEmission")
         N.set_input(e.inputs["Color"], emission["radiance"], images)
-        if emission["two_sided"]:
-            e.inputs["Strength"].default_value = 1.0
-            mat.cycles.emission_sampling = "FRONT_BACK"
-        else:
-            if back is None:
-                back = N.new("ShaderNodeNewGeometry").outputs["Backfacing"]
-            N.link(N.math("SUBTRACT", 1.0, back), e.inputs["Strength"])
-            mat.cycles.emission_sampling = "FRONT"
+        e.inputs["Strength"].default_value = 1.0
         add = N.new("ShaderNodeAddShader")
         N.link(e.outputs[0], add.inputs[0])
         N.link(surf, add.inputs[1])
-        surf = add.outputs[0]
+        if emission["two_sided"]:
+            mat.cycles.emission_sampling = "FRONT_BACK"
+            surf = add.outputs[0]
+        else:
+            mat.cycles.emission_sampling = "FRONT"
+            if back is None:
+                back = N.new("ShaderNodeNewGeometry").outputs["Backfacing"]
+            mix = N.new("ShaderNodeMixShader")
+            N.link(back, mix.inputs[0])
+            N.link(add.outputs[0], mix.inputs[1])
+            N.link(surf, mix.inputs[2])
+            surf = mix.outputs[0]
     N.link(surf, out.inputs["Surface"])
     return mat
 

@@ -3,10 +3,13 @@
 scene suite, with plots — one command (see README.md, "Benchmark report").
 
     python3 tools/report/report.py [--suite quick|full] [--out report] [--repeats N]
+                                   [--scenes NAME,...] [--no-mitsuba] [--no-cycles]
 
 Sets up what it needs by itself: builds `manylights` (cargo, release), makes a virtual
 environment `.venv-report` with matplotlib and Pillow (and Mitsuba 3 when pip can install it;
-the comparison is skipped, saying why, when it cannot), generates the suite's large scene and
+the comparison is skipped, saying why, when it cannot), a second one, `.venv-cycles`, with
+Blender's `bpy` on Python 3.13 for Cycles (light tree on and off; skipped, saying why, when
+there is no Python 3.13 or pip cannot install bpy), generates the suite's large scene and
 the references the repo does not bundle, renders every scene with every method at a ladder of
 budgets, and writes OUT/REPORT.md with log-log time-to-error plots, a scaling plot, image
 strips with false-colour error maps and a table of headline ratios.
@@ -14,10 +17,13 @@ strips with false-colour error maps and a table of headline ratios.
 Every error figure is `manylights compare IMAGE REFERENCE` on the saved images (its relMSE:
 mean over pixels and channels of (x - ref)^2 / (ref^2 + 0.01)), so the report agrees with what
 the tool says. Times are wall seconds of the render itself (the renderer's own summary line for
-manylights, the render call for Mitsuba), medians of --repeats runs.
+manylights, the render call for Mitsuba, path tracing after scene sync for Cycles), medians
+of --repeats runs. Cycles renders the scene as `manylights export` writes it
+(tools/report/cycles_render.py; how each material and light maps: docs/cycles.md).
 """
 import argparse
 import datetime
+import glob
 import json
 import math
 import os
@@ -30,6 +36,8 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 VENV = os.path.join(ROOT, ".venv-report")
+CYCLES_VENV = os.path.join(ROOT, ".venv-cycles")
+BPY_VERSION = "5.2.3"  # needs Python 3.13: bpy wheels exist for one Python version each
 BIN = os.path.join(ROOT, "target", "release", "manylights")
 
 
@@ -122,13 +130,17 @@ def render(scene, out_exr, res, args, seed):
     return float(m.group(1))
 
 
-def compare(img, ref, error_map=None):
+def compare(img, ref, error_map=None, mean=False):
+    """relMSE of img against ref (and, with mean=True, the image ÷ reference mean per channel)."""
     cmd = [BIN, "compare", img, ref] + (["--error-map", error_map] if error_map else [])
     out = run(cmd).stdout
     m = re.search(r"relMSE\s+([0-9.eE+-]+)", out)
     v = float(m.group(1))
     if v != v:
         raise SystemExit(f"error: NaN relMSE for {img}")
+    if mean:
+        r = re.search(r"R ([0-9.]+) G ([0-9.]+) B ([0-9.]+)", out)
+        return v, tuple(float(x) for x in r.groups()) if r else (float("nan"),) * 3
     return v
 
 
@@ -182,6 +194,61 @@ def mitsuba_render(scene, res, spp, variant, out_exr, repeats):
     return statistics.median(j["times"]), ""
 
 
+def find_python313():
+    """A working Python 3.13 interpreter: on PATH, or under pyenv (whose shims refuse versions
+    that are installed but not selected)."""
+    cands = [shutil.which("python3.13")]
+    root = os.environ.get("PYENV_ROOT", os.path.expanduser("~/.pyenv"))
+    cands += sorted(glob.glob(os.path.join(root, "versions", "3.13*", "bin", "python3.13")), reverse=True)
+    for c in cands:
+        if c and run([c, "-c", "import sys; assert sys.version_info[:2] == (3, 13)"], check=False).returncode == 0:
+            return c
+    return None
+
+
+def cycles_environment():
+    """(python of .venv-cycles with bpy, "") or (None, why not), creating the venv when needed."""
+    py = os.path.join(CYCLES_VENV, "bin", "python")
+    probe = ["-c", "import bpy, sys; print(bpy.app.version_string)"]
+    if not os.path.exists(py):
+        py313 = find_python313()
+        if py313 is None:
+            return None, f"bpy {BPY_VERSION} needs Python 3.13, which was not found (PATH or pyenv)"
+        log(f"creating {CYCLES_VENV} with {py313} and bpy {BPY_VERSION} (a ~400 MB download) ...")
+        r = run([py313, "-m", "venv", CYCLES_VENV], check=False)
+        if r.returncode != 0:
+            return None, f"python3.13 -m venv failed: {r.stderr.strip().splitlines()[-1:]}"
+    r = run([py] + probe, check=False)
+    if r.returncode != 0:
+        r = run([py, "-m", "pip", "install", "-q", f"bpy=={BPY_VERSION}"], check=False)
+        if r.returncode != 0:
+            tail = r.stderr.strip().splitlines()[-1] if r.stderr.strip() else f"exit {r.returncode}"
+            return None, f"pip install bpy=={BPY_VERSION} failed ({tail})"
+        r = run([py] + probe, check=False)
+        if r.returncode != 0:
+            tail = r.stderr.strip().splitlines()[-1] if r.stderr.strip() else f"exit {r.returncode}"
+            return None, f"bpy installed but not importable ({tail})"
+    return py, ""
+
+
+def cycles_export(scene, res, out, name):
+    d = os.path.join(out, "cycles", name)
+    run([BIN, "export", scene, "--out", d, "--res", f"{res[0]}x{res[1]}"], cwd=ROOT)
+    return d
+
+
+def cycles_render(py, export_dir, spp, light_tree, out_exr, repeats):
+    """(median seconds of Cycles' path tracing, notes, "") or (None, [], why)."""
+    p = run([py, os.path.join(ROOT, "tools", "report", "cycles_render.py"), export_dir, out_exr, "--spp", str(spp),
+             "--light-tree", "on" if light_tree else "off", "--repeats", str(repeats)], check=False)
+    line = next((l for l in p.stdout.splitlines()[::-1] if l.startswith("CYCLES-RESULT ")), None)
+    if p.returncode != 0 or line is None:
+        err = (p.stderr.strip() or p.stdout.strip()).splitlines()
+        return None, [], err[-1] if err else f"exit {p.returncode}"
+    j = json.loads(line[len("CYCLES-RESULT "):])
+    return statistics.median(j["times"]), j["notes"], ""
+
+
 # --------------------------------------------------------------------------- pictures
 
 def plot_time_to_error(name, curves, path):
@@ -192,7 +259,7 @@ def plot_time_to_error(name, curves, path):
     for label, pts in curves.items():
         pts = sorted(pts)
         ax.loglog([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=3.5, label=label,
-                  ls="--" if label.startswith("mitsuba") else "-")
+                  ls="--" if label.startswith("mitsuba") else ":" if label.startswith("cycles") else "-")
     ax.set_xlabel("wall seconds")
     ax.set_ylabel("relMSE vs reference")
     ax.set_title(name)
@@ -259,6 +326,10 @@ def main():
     ap.add_argument("--out", default=os.path.join(ROOT, "report"))
     ap.add_argument("--repeats", type=int, default=None, help="runs per measurement [quick 1, full 3]")
     ap.add_argument("--no-mitsuba", action="store_true", help="skip the Mitsuba 3 rows")
+    ap.add_argument("--no-cycles", action="store_true", help="skip the Blender Cycles rows")
+    ap.add_argument("--scenes", default=None,
+                    help="comma-separated scene names to render (e.g. cbox,interior) [default: all]; "
+                         "the light-count scaling section runs only with all scenes or with 'scaling' named")
     a = ap.parse_args()
     ensure_environment()
     quick = a.suite == "quick"
@@ -268,6 +339,9 @@ def main():
         os.makedirs(os.path.join(out, d), exist_ok=True)
     build()
     mts_ok, mts_why = (False, "--no-mitsuba") if a.no_mitsuba else mitsuba_available()
+    cy_py, cy_why = (None, "--no-cycles") if a.no_cycles else cycles_environment()
+    if cy_py is None:
+        log(f"note: Blender Cycles skipped: {cy_why}")
     cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), "?")
     md = [f"# manylights benchmark report ({a.suite} suite)\n",
           f"{datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC · {cpu} · {os.cpu_count()} cores · "
@@ -278,10 +352,17 @@ def main():
     skipped = []
     if not mts_ok:
         skipped.append(f"Mitsuba 3: {mts_why}")
-    skipped.append("Blender Cycles: not run — it needs bpy 5.2.3 on Python 3.13 and a converter from these scenes "
-                   "to Blender's (not written yet); its recorded figures on the many-light box are in "
-                   "scenes/cbox/PROVENANCE.md")
-    for name, scene, ref, res, what in suite(quick, out):
+    if cy_py is None:
+        skipped.append(f"Blender Cycles: {cy_why}")
+    scenes = suite(quick, out)
+    wanted = None if a.scenes is None else [x.strip() for x in a.scenes.split(",") if x.strip()]
+    if wanted is not None:
+        unknown = [w for w in wanted if w != "scaling" and w not in [x[0] for x in scenes]]
+        if unknown:
+            raise SystemExit(f"error: unknown scene(s) {', '.join(unknown)} "
+                             f"(the suite has {', '.join(x[0] for x in scenes)}, and 'scaling')")
+        scenes = [x for x in scenes if x[0] in wanted]
+    for name, scene, ref, res, what in scenes:
         log(f"scene {name} ...")
         if ref is None:
             ref, ref_spp = make_reference(name, scene, res, quick, out)
@@ -314,6 +395,26 @@ def main():
             if ref_note.startswith("our") and any(r[0] == "mitsuba llvm_ad_rgb" for r in table):
                 last = [r for r in table if r[0] == "mitsuba llvm_ad_rgb"][-1]
                 ref_note += f"; Mitsuba llvm at {last[1]} against it: relMSE {last[4]:.2e}"
+        cy_notes = []
+        if cy_py is not None:
+            export_dir = cycles_export(scene, res, out, name)
+            for lt in (True, False):
+                label = "cycles lighttree" if lt else "cycles no-lighttree"
+                for spp in ([16, 64] if quick else [16, 64, 256, 1024]):
+                    exr = os.path.join(out, "renders", f"{name}-cycles-{'lt' if lt else 'nolt'}-{spp}.exr")
+                    t, notes, why = cycles_render(cy_py, export_dir, spp, lt, exr, repeats)
+                    if t is None:
+                        skipped.append(f"{label} on {name}: {why}")
+                        break
+                    cy_notes += [n for n in notes if n not in cy_notes]
+                    e, mean = compare(exr, ref, mean=True)
+                    curves.setdefault(label, []).append((t, e))
+                    table.append((label, f"{spp} spp", t, 1.0, e, exr))
+                    log(f"  {label} {spp} spp {t:8.2f} s  relMSE {e:.3e}  mean ratio {mean[0]:.4f} {mean[1]:.4f} "
+                        f"{mean[2]:.4f}")
+                    if lt and spp == (64 if quick else 1024):
+                        ref_note += (f"; Cycles (light tree) at {spp} spp against it: relMSE {e:.2e}, mean ratio "
+                                     f"R {mean[0]:.4f} G {mean[1]:.4f} B {mean[2]:.4f}")
         plot = os.path.join(out, "plots", f"{name}.png")
         plot_time_to_error(f"{name}: {what}", curves, plot)
         # equal time: each method's run closest to the path tracer's median-budget time
@@ -339,14 +440,16 @@ def main():
         strip(err_imgs, os.path.join(out, "strips", f"{name}-error.png"))
         md.append(f"\n## {name} — {what}\n\n{res[0]}×{res[1]}; reference: {ref_note}.\n")
         md.append(f"![time to error](plots/{name}.png)\n")
+        if cy_notes:
+            md.append("Cycles approximations on this scene: " + "; ".join(cy_notes) + ".\n")
         md.append(f"Each method near the path tracer's {t_eq:.1f} s (top), false-colour relative error (bottom):\n")
         md.append(f"![images](strips/{name}.png)\n\n![errors](strips/{name}-error.png)\n")
         md.append("| method | budget | seconds | spread | relMSE |\n|---|---|---|---|---|")
         for mname, label, t, spread, e, _ in table:
             md.append(f"| {mname} | {label} | {t:.2f} | {spread:.2f} | {e:.3e} |")
-        # headline: best manylights method vs Mitsuba llvm at Mitsuba's times
-        ours = {k: v for k, v in curves.items() if not k.startswith("mitsuba")}
-        for variant in ("mitsuba llvm_ad_rgb", "mitsuba scalar_rgb"):
+        # headline: best manylights method vs each anchor at the anchor's times
+        ours = {k: v for k, v in curves.items() if not k.startswith(("mitsuba", "cycles"))}
+        for variant in ("mitsuba llvm_ad_rgb", "mitsuba scalar_rgb", "cycles lighttree", "cycles no-lighttree"):
             if variant not in curves:
                 continue
             for tm, em in curves[variant]:
@@ -359,6 +462,18 @@ def main():
                     headline.append(f"| {name} | equal-time relMSE, {variant} ÷ best of ours ({best[0]}) at "
                                     f"{tm:.1f} s | {em / best[1]:.2f}× |")
     # scaling: time and clusters per gather point against the number of virtual lights
+    if wanted is None or "scaling" in wanted:
+        scaling_section(quick, out, md, headline)
+    md.insert(3, "\n## Headline ratios\n\n| scene | ratio | value |\n|---|---|---|\n" + "\n".join(headline) + "\n")
+    md.insert(4, "\nNot compared: " + ("; ".join(skipped) if skipped else "—") + ".\n")
+    path = os.path.join(out, "REPORT.md")
+    with open(path + ".tmp", "w") as f:
+        f.write("\n".join(md) + "\n")
+    os.replace(path + ".tmp", path)
+    log(f"wrote {path}")
+
+
+def scaling_section(quick, out, md, headline):
     log("scaling ...")
     counts = [1000, 10000, 100000] if quick else [1000, 10000, 100000, 1000000]
     scaling = {}
@@ -381,13 +496,6 @@ def main():
             t10 = [p[1] for p in pts if p[0] == 10000][0]
             headline.append(f"| cbox | {solver}: time at {pts[-1][0] // 1000}k lights ÷ time at 10k | "
                             f"{pts[-1][1] / t10:.2f}× |")
-    md.insert(3, "\n## Headline ratios\n\n| scene | ratio | value |\n|---|---|---|\n" + "\n".join(headline) + "\n")
-    md.insert(4, "\nNot compared: " + "; ".join(skipped) + ".\n")
-    path = os.path.join(out, "REPORT.md")
-    with open(path + ".tmp", "w") as f:
-        f.write("\n".join(md) + "\n")
-    os.replace(path + ".tmp", path)
-    log(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -5,8 +5,8 @@
 //! parameters as the loader resolved them), emitters and a list of meshes; each mesh is a
 //! little-endian binary PLY of **world-space** triangles (`mesh-NNNN.ply`: `x y z`, then
 //! `nx ny nz` when the mesh has shading normals, then `u v` when it has texture
-//! coordinates; faces as `uchar 3, uint` indices). Shapes that share a material, an
-//! emission and the same attributes are merged into one mesh. Bitmaps (textures, environment
+//! coordinates; faces as `uchar 3, uint` indices). Shapes without emission that share a
+//! material and the same attributes are merged into one mesh; every emitting shape has its own. Bitmaps (textures, environment
 //! maps) are written as linear float EXRs beside them.
 //!
 //! Conventions are the renderer's (Mitsuba's): the camera looks down its +z with +y up and
@@ -109,18 +109,11 @@ pub fn export(desc: &SceneDesc, dir: &Path) -> Result<ExportSummary> {
         if mesh.indices.is_empty() {
             return;
         }
-        // textured emissions are not compared: such shapes keep a mesh of their own
-        let key = match emission {
-            None => Some("-".to_string()),
-            Some(AreaEmission {
-                radiance: Texture::Constant(c),
-                two_sided,
-            }) => Some(format!("{:?} {two_sided}", c.to_array())),
-            Some(_) => None,
-        }
-        .map(|e| {
+        // emitters keep a mesh each, as the scene has them: Cycles' light tree bounds a mesh
+        // as a whole before it looks inside, and merged small emitters sample worse
+        let key = emission.is_none().then(|| {
             format!(
-                "{} {e} {} {}",
+                "{} {} {}",
                 mesh.material.0,
                 !mesh.normals.is_empty(),
                 !mesh.uvs.is_empty()

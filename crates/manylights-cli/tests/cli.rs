@@ -383,3 +383,72 @@ fn every_many_light_integrator_renders_and_bad_options_are_refused() {
     expect_error(&with(&["visclust", "--columns", "0"]), &["--columns"]);
     assert!(leftovers(&d).is_empty());
 }
+
+#[test]
+fn export_writes_the_loaded_scene_as_json_and_ply() {
+    let d = tmpdir("export");
+    let out = d.join("cbox");
+    let scene = repo().join("scenes/cbox/cbox.xml");
+    let (code, _, err) = run(&[
+        "export",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--res",
+        "64x48",
+        "--spp",
+        "8",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("exported 36 triangles"), "{err}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("scene.json")).unwrap()).unwrap();
+    assert_eq!(j["format"], "manylights-export 1");
+    assert_eq!(j["resolution"], serde_json::json!([64, 48]));
+    assert_eq!(j["spp"], 8);
+    assert_eq!(j["integrator"]["max_depth"], 8);
+    assert_eq!(j["triangles"], 36);
+    // camera at z = 3.9 looking down -z; fov_axis "smaller" is y for a wide image
+    let cam = &j["camera"];
+    let f = |v: &serde_json::Value| v.as_f64().unwrap();
+    assert!((f(&cam["origin"][2]) - 3.9).abs() < 1e-5);
+    assert!((f(&cam["forward"][2]) + 1.0).abs() < 1e-6);
+    assert!((f(&cam["fov_y_deg"]) - 39.3077).abs() < 1e-3, "{cam}");
+    assert!((f(&cam["tan_half"][0]) / f(&cam["tan_half"][1]) - 64.0 / 48.0).abs() < 1e-5);
+    assert_eq!(j["filter"]["type"], "box");
+    // every mesh file is a binary PLY with the triangles the JSON lists; one emits
+    let meshes = j["meshes"].as_array().unwrap();
+    let mut tris = 0;
+    let mut emitters = 0;
+    for m in meshes {
+        let bytes = std::fs::read(out.join(m["file"].as_str().unwrap())).unwrap();
+        let head = String::from_utf8_lossy(&bytes[..bytes.len().min(512)]).to_string();
+        assert!(head.starts_with("ply\nformat binary_little_endian 1.0\n"));
+        let n = m["triangles"].as_u64().unwrap();
+        assert!(head.contains(&format!("element face {n}\n")), "{head}");
+        tris += n;
+        if !m["emission"].is_null() {
+            emitters += 1;
+            assert_eq!(n, 2);
+            assert!((f(&m["emission"]["radiance"]["rgb"][0]) - 18.387).abs() < 1e-3);
+            assert_eq!(m["emission"]["two_sided"], false);
+        }
+    }
+    assert_eq!(tris, 36);
+    assert_eq!(emitters, 1);
+    let mats = j["materials"].as_array().unwrap();
+    assert!(mats.iter().all(|m| m["type"] == "diffuse"));
+
+    // bad arguments: one clear line each
+    let o = out.to_str().unwrap();
+    let s = scene.to_str().unwrap();
+    expect_error(
+        &["export", "nope.xml", "--out", o],
+        &["nope.xml", "not found"],
+    );
+    expect_error(&["export", s, "--out", o, "--res", "64"], &["--res"]);
+    expect_error(&["export", s, "--out", o, "--spp", "0"], &["--spp"]);
+    let file = write(&d, "file.txt", "x");
+    expect_error(&["export", s, "--out", &file], &["not a directory"]);
+    let _ = std::fs::remove_dir_all(&d);
+}
