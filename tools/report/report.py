@@ -258,8 +258,12 @@ def plot_time_to_error(name, curves, path):
     fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=110)
     for label, pts in curves.items():
         pts = sorted(pts)
-        ax.loglog([p[0] for p in pts], [p[1] for p in pts], marker="o", ms=3.5, label=label,
-                  ls="--" if label.startswith("mitsuba") else ":" if label.startswith("cycles") else "-")
+        # anchors dashed (Mitsuba) or dotted with squares in greys (Cycles: past the 10 colours
+        # of the default cycle, which would repeat ours)
+        style = {"ls": "--"} if label.startswith("mitsuba") else {"ls": "-"}
+        if label.startswith("cycles"):
+            style = {"ls": ":", "marker": "s", "color": "black" if label == "cycles lighttree" else "0.55"}
+        ax.loglog([p[0] for p in pts], [p[1] for p in pts], **{"marker": "o", **style}, ms=3.5, label=label)
     ax.set_xlabel("wall seconds")
     ax.set_ylabel("relMSE vs reference")
     ax.set_title(name)
