@@ -191,6 +191,84 @@ def distribution(name):
     return {"ggx": "GGX", "beckmann": "BECKMANN"}[name]
 
 
+def plastic_node(N, m, images):
+    """Mitsuba's (rough)plastic, f = specular + ρ' / (π η²) · T(cos_i) · T(cos_o) · cos_i with
+    ρ' = ρ / (1 − R_int) (ρ / (1 − ρ R_int) when nonlinear) and T its transmittance table:
+    the specular lobe is a Principled BSDF with a black base (GGX dielectric reflection, the
+    same microfacet model), the base a Lambertian whose colour follows T(cos_o) through a
+    curve of the exported table. Cycles' shaders see the view direction only, so T(cos_i)
+    becomes its cosine-weighted mean — the one approximation (a few percent where light
+    arrives at grazing angles)."""
+    rough = m["type"] == "roughplastic"
+    eta, rint, table = m["eta"], m["internal_reflectance"], m["external_transmittance"]
+    mus = np.linspace(0.0, 1.0, len(table))
+    t = np.array(table, dtype=float)
+    tbar = float(np.sum(0.5 * (t[1:] * mus[1:] + t[:-1] * mus[:-1]) * np.diff(mus)) * 2.0)
+    note("(rough)plastic: Mitsuba's model rebuilt from its tables, with the incident-side "
+         f"transmittance replaced by its mean ({tbar:.3f})")
+    spec = N.new("ShaderNodeBsdfPrincipled")
+    spec.distribution = "GGX"
+    if rough and m["distribution"] != "ggx":
+        note("beckmann roughplastic approximated with GGX")
+    spec.inputs["Base Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    spec.inputs["Metallic"].default_value = 0.0
+    spec.inputs["Roughness"].default_value = roughness(m["alpha"]) if rough else 0.0
+    spec.inputs["IOR"].default_value = eta
+    if "Specular IOR Level" in spec.inputs:
+        spec.inputs["Specular IOR Level"].default_value = 0.5  # F0 from the IOR, unscaled
+    if m["specular_reflectance"].get("rgb") != [1.0, 1.0, 1.0]:
+        note("plastic specular_reflectance ≠ 1 ignored")
+    # T(cos_o): cos_o = N · I (I points to the viewer)
+    geo = N.new("ShaderNodeNewGeometry")
+    dot = N.new("ShaderNodeVectorMath", operation="DOT_PRODUCT")
+    N.link(geo.outputs["Normal"], dot.inputs[0])
+    N.link(geo.outputs["Incoming"], dot.inputs[1])
+    fc = N.new("ShaderNodeFloatCurve")
+    curve = fc.mapping.curves[0]
+    while len(curve.points) < len(table):
+        curve.points.new(0.5, 0.5)
+    for pt, x, y in zip(curve.points, mus, table):
+        pt.location = (float(x), float(y))
+        pt.handle_type = "VECTOR"
+    fc.mapping.update()
+    fc.inputs["Factor"].default_value = 1.0
+    N.link(dot.outputs["Value"], fc.inputs["Value"])
+    k = tbar / (eta * eta)
+    kind, rho = N.texture(m["diffuse_reflectance"], images)
+    if kind == "value":
+        r = np.array(rho, dtype=float)
+        r = r / (1.0 - r * rint) if m["nonlinear"] else r / (1.0 - rint)
+        base = tuple(float(x) for x in r * k)
+        scale = N.new("ShaderNodeVectorMath", operation="SCALE")
+        scale.inputs[0].default_value = base
+    else:
+        if m["nonlinear"]:
+            den = N.new("ShaderNodeVectorMath", operation="MULTIPLY_ADD")
+            N.link(rho, den.inputs[0])
+            den.inputs[1].default_value = (-rint,) * 3
+            den.inputs[2].default_value = (1.0,) * 3
+            div = N.new("ShaderNodeVectorMath", operation="DIVIDE")
+            N.link(rho, div.inputs[0])
+            N.link(den.outputs["Vector"], div.inputs[1])
+            rho = div.outputs["Vector"]
+            kk = k
+        else:
+            kk = k / (1.0 - rint)
+        mul = N.new("ShaderNodeVectorMath", operation="SCALE")
+        N.link(rho, mul.inputs[0])
+        mul.inputs["Scale"].default_value = kk
+        scale = N.new("ShaderNodeVectorMath", operation="SCALE")
+        N.link(mul.outputs["Vector"], scale.inputs[0])
+    N.link(fc.outputs["Value"], scale.inputs["Scale"])
+    diff = N.new("ShaderNodeBsdfDiffuse")
+    diff.inputs["Roughness"].default_value = 0.0
+    N.link(scale.outputs["Vector"], diff.inputs["Color"])
+    add = N.new("ShaderNodeAddShader")
+    N.link(spec.outputs[0], add.inputs[0])
+    N.link(diff.outputs[0], add.inputs[1])
+    return add.outputs[0]
+
+
 def bsdf_node(N, m, images):
     """The surface closure of one exported material (without emission)."""
     ty = m["type"]
@@ -216,22 +294,7 @@ def bsdf_node(N, m, images):
             note("conductor specular_reflectance ≠ 1 ignored (Cycles' physical conductor has no tint)")
         return b.outputs[0]
     if ty in ("plastic", "roughplastic"):
-        # Mitsuba's (rough)plastic — a diffuse base under a dielectric coat with internal
-        # reflections — as Principled (dielectric specular over diffuse, energy-conserving):
-        # close but not the same model
-        note("(rough)plastic mapped to Principled BSDF (same α, IOR and base colour; "
-             "Mitsuba's internal-scattering model differs slightly)")
-        b = N.new("ShaderNodeBsdfPrincipled")
-        b.distribution = "GGX" if ty == "plastic" or m["distribution"] == "ggx" else "MULTI_GGX"
-        if ty == "roughplastic" and m["distribution"] != "ggx":
-            note("beckmann roughplastic approximated with GGX")
-        b.inputs["Metallic"].default_value = 0.0
-        b.inputs["Roughness"].default_value = roughness(m["alpha"]) if ty == "roughplastic" else 0.0
-        b.inputs["IOR"].default_value = m["eta"]
-        N.set_input(b.inputs["Base Color"], m["diffuse_reflectance"], images)
-        if "Specular IOR Level" in b.inputs:
-            b.inputs["Specular IOR Level"].default_value = 0.5  # F0 from the IOR, unscaled
-        return b.outputs[0]
+        return plastic_node(N, m, images)
     if ty in ("dielectric", "roughdielectric"):
         b = N.new("ShaderNodeBsdfGlass")
         b.distribution = "GGX" if ty == "dielectric" else distribution(m["distribution"])

@@ -19,6 +19,8 @@ use manylights::camera::{Camera, FovAxis, PixelFilter};
 use manylights::geometry::Mesh;
 use manylights::image::Image;
 use manylights::light::AreaEmission;
+use manylights::material::bsdf::ROUGH_TRANSMITTANCE_RES;
+use manylights::material::microfacet::{fresnel_dielectric, fresnel_diffuse_reflectance};
 use manylights::material::{MaterialKind, MicrofacetType, Texture};
 use manylights::math::Transform;
 use manylights::scene::desc::{LightDesc, SceneDesc};
@@ -313,6 +315,14 @@ fn material_json(mat: &manylights::material::Material, tex: &mut Textures) -> Re
             "diffuse_reflectance": tex.json(diffuse)?,
             "specular_reflectance": tex.json(specular)?,
             "nonlinear": nonlinear,
+            // as for roughplastic: 1 − Fresnel at cosines 0..1, internal diffuse reflectance
+            "external_transmittance": (0..ROUGH_TRANSMITTANCE_RES)
+                .map(|i| {
+                    let mu = (i as f32 / (ROUGH_TRANSMITTANCE_RES - 1) as f32).max(1e-6);
+                    1.0 - fresnel_dielectric(mu, *eta).0
+                })
+                .collect::<Vec<f32>>(),
+            "internal_reflectance": fresnel_diffuse_reflectance(1.0 / *eta),
         }),
         MaterialKind::RoughPlastic {
             distribution: d,
@@ -321,7 +331,7 @@ fn material_json(mat: &manylights::material::Material, tex: &mut Textures) -> Re
             diffuse,
             specular,
             nonlinear,
-            ..
+            tables,
         } => json!({
             "type": "roughplastic",
             "distribution": distribution(*d),
@@ -330,6 +340,10 @@ fn material_json(mat: &manylights::material::Material, tex: &mut Textures) -> Re
             "diffuse_reflectance": tex.json(diffuse)?,
             "specular_reflectance": tex.json(specular)?,
             "nonlinear": nonlinear,
+            // Mitsuba's tables, as our BSDF uses them: transmittance into the coating at
+            // cosines 0..1 (evenly spaced) and the internal diffuse reflectance
+            "external_transmittance": tables.external_transmittance,
+            "internal_reflectance": tables.internal_reflectance,
         }),
         MaterialKind::Dielectric {
             eta,
