@@ -553,13 +553,14 @@ def configure(doc, spp, light_tree, threads):
         cy.pixel_filter_type = "BOX"
         cy.filter_width = 2.0 * f["radius"]
     elif f["type"] == "gaussian":
-        # Cycles' Gaussian of width w is exp(-2 (6x/w)²), i.e. σ = w / 12
+        # Cycles tabulates its Gaussian of width w as exp(-2 (6x/3w)²) over |x| < 1.5 w
+        # (scene/film.cpp, filter_table): σ = w / 4 (ours stops at 4σ, Cycles at 6σ)
         cy.pixel_filter_type = "GAUSSIAN"
-        cy.filter_width = 12.0 * f["stddev"]
+        cy.filter_width = 4.0 * f["stddev"]
         note("Gaussian pixel filter: Cycles' width set for the same σ")
     else:
         cy.pixel_filter_type = "BLACKMAN_HARRIS"
-        cy.filter_width = 2.0 * f["radius"]
+        cy.filter_width = f["radius"]  # Cycles doubles it: support |x| < width
         note("tent pixel filter approximated by Blackman-Harris of the same support")
     if doc["integrator"].get("hide_emitters"):
         note("hide_emitters not reproduced")
