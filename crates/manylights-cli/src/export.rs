@@ -6,8 +6,9 @@
 //! little-endian binary PLY of **world-space** triangles (`mesh-NNNN.ply`: `x y z`, then
 //! `nx ny nz` when the mesh has shading normals, then `u v` when it has texture
 //! coordinates; faces as `uchar 3, uint` indices). Shapes without emission that share a
-//! material and the same attributes are merged into one mesh; every emitting shape has its own. Bitmaps (textures, environment
-//! maps) are written as linear float EXRs beside them.
+//! material and the same attributes are merged into one mesh; every emitting shape has its
+//! own. Bitmaps (textures, environment maps) are written as linear float EXRs beside them.
+//! Instanced groups are flattened, placed as `scene::build` places them.
 //!
 //! Conventions are the renderer's (Mitsuba's): the camera looks down its +z with +y up and
 //! +x to the image's **left**; an emitter's front is its triangles' winding normal; texture
