@@ -392,6 +392,9 @@ pub struct Accel {
     pub blas: Vec<Blas>,
     pub instances: Vec<InstanceRecord>,
     tlas: Option<CwBvh>,
+    /// The instances with any triangle (TLAS primitive k is instance `live[k]`); an
+    /// empty object's box is empty, which a BVH build cannot take.
+    live: Vec<u32>,
 }
 
 struct InstanceBox(Aabb);
@@ -403,10 +406,14 @@ impl obvhs::Boundable for InstanceBox {
 
 impl Accel {
     pub fn new(blas: Vec<Blas>, instances: Vec<InstanceRecord>) -> Accel {
-        let tlas = if instances.len() > 1 {
-            let boxes: Vec<InstanceBox> = instances
+        let live: Vec<u32> = (0..instances.len() as u32)
+            .filter(|&i| !blas[instances[i as usize].blas as usize].tris.is_empty())
+            .collect();
+        let tlas = if live.len() > 1 {
+            let boxes: Vec<InstanceBox> = live
                 .iter()
-                .map(|i| {
+                .map(|&k| {
+                    let i = &instances[k as usize];
                     let b = blas[i.blas as usize].bounds.transformed(&i.to_world);
                     InstanceBox(Aabb::new(b.min.into(), b.max.into()))
                 })
@@ -423,6 +430,7 @@ impl Accel {
             blas,
             instances,
             tlas,
+            live,
         }
     }
 
@@ -449,9 +457,10 @@ impl Accel {
         };
         match &self.tlas {
             None => {
-                let inst = self.instances.first()?;
+                let &idx = self.live.first()?;
+                let inst = &self.instances[idx as usize];
                 let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                self.blas[inst.blas as usize].intersect(o, d, &mut hit, 0);
+                self.blas[inst.blas as usize].intersect(o, d, &mut hit, idx);
             }
             Some(tlas) => {
                 let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
@@ -463,7 +472,8 @@ impl Accel {
                     state,
                     intersect_node(node, r.origin, r.inv_direction, hit.t, state.oct_inv4),
                     {
-                        let idx = tlas.primitive_indices[state.primitive_id as usize];
+                        let idx =
+                            self.live[tlas.primitive_indices[state.primitive_id as usize] as usize];
                         let inst = &self.instances[idx as usize];
                         let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
                         self.blas[inst.blas as usize].intersect(o, d, &mut hit, idx);
@@ -476,9 +486,10 @@ impl Accel {
 
     pub fn occluded(&self, ray: &Ray) -> bool {
         match &self.tlas {
-            None => match self.instances.first() {
+            None => match self.live.first() {
                 None => false,
-                Some(inst) => {
+                Some(&idx) => {
+                    let inst = &self.instances[idx as usize];
                     let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
                     self.blas[inst.blas as usize].occluded(o, d, ray.tmax)
                 }
@@ -495,7 +506,8 @@ impl Accel {
                         state,
                         intersect_node(node, r.origin, r.inv_direction, ray.tmax, state.oct_inv4),
                         {
-                            let idx = tlas.primitive_indices[state.primitive_id as usize];
+                            let idx = self.live
+                                [tlas.primitive_indices[state.primitive_id as usize] as usize];
                             let inst = &self.instances[idx as usize];
                             let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
                             if self.blas[inst.blas as usize].occluded(o, d, ray.tmax) {

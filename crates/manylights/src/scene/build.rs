@@ -10,11 +10,7 @@ use crate::math::{Frame, Transform};
 use std::collections::BTreeMap;
 
 /// Mesh, emission and sanitising report for one shape.
-fn prepare(
-    shape: ShapeDesc,
-    world: bool,
-    warnings: &mut Vec<Warning>,
-) -> (Mesh, Option<AreaEmission>) {
+fn prepare(shape: ShapeDesc, warnings: &mut Vec<Warning>) -> (Mesh, Option<AreaEmission>) {
     let ShapeDesc {
         mut mesh,
         to_world,
@@ -22,7 +18,9 @@ fn prepare(
         emission,
         loc,
     } = shape;
-    if world && to_world != Transform::IDENTITY {
+    // into the world, or for a shape of a group into the group's space (Mitsuba lets a
+    // shapegroup's shapes have their own to_world)
+    if to_world != Transform::IDENTITY {
         mesh.transform(&to_world);
     }
     mesh.material = material;
@@ -103,7 +101,7 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
     let mut emissions: Vec<Option<AreaEmission>> = Vec::new();
     let mut world = Vec::new();
     for s in shapes {
-        let (m, e) = prepare(s, true, &mut warnings);
+        let (m, e) = prepare(s, &mut warnings);
         if m.indices.is_empty() {
             continue;
         }
@@ -119,7 +117,7 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             meshes: Vec::new(),
         };
         for s in g.shapes {
-            let (m, e) = prepare(s, false, &mut warnings);
+            let (m, e) = prepare(s, &mut warnings);
             if m.indices.is_empty() {
                 continue;
             }
