@@ -201,6 +201,15 @@ pub fn refine(
     stop: Stop,
     rng: &mut Pcg32,
 ) -> Vec<Cluster> {
+    refine_with(clusters, stop, |c| split(points, c, rng))
+}
+
+/// [`refine`] with the split supplied (for points that are not stored as [`Points`]).
+pub fn refine_with(
+    clusters: Vec<Cluster>,
+    stop: Stop,
+    mut split: impl FnMut(&Cluster) -> Option<(Cluster, Cluster)>,
+) -> Vec<Cluster> {
     let mut heap = BinaryHeap::new();
     let mut all: Vec<Option<Cluster>> = Vec::with_capacity(stop.max_clusters.max(clusters.len()));
     let mut total = 0f64;
@@ -223,7 +232,7 @@ pub fn refine(
             break;
         }
         let c = all[i].take().expect("a cluster is split once");
-        match split(points, &c, rng) {
+        match split(&c) {
             None => done.push(c),
             Some((a, b)) => {
                 total += a.cost + b.cost - c.cost;

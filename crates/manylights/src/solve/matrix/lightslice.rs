@@ -144,14 +144,21 @@ pub(super) fn solve(
         at += c.members.len() as u32;
     }
     let w_perm: Vec<f32> = perm.iter().map(|&j| w[j as usize]).collect();
+    // (a transpose in bands of 8 rows: each light's 8 values are one read)
+    const BAND: usize = 8;
     let mut by_row = vec![0f32; n * r];
     by_row
-        .par_chunks_mut(n.max(1))
+        .par_chunks_mut((n * BAND).max(1))
         .enumerate()
-        .for_each(|(k, row)| {
-            for (q, v) in row.iter_mut().enumerate() {
-                let j = perm[q] as usize;
-                *v = x[j * r + k] * w[j];
+        .for_each(|(b, band)| {
+            let k0 = b * BAND;
+            let rows_here = band.len() / n.max(1);
+            for (q, &j) in perm.iter().enumerate() {
+                let j = j as usize;
+                let src = &x[j * r + k0..j * r + k0 + rows_here];
+                for (m, &v) in src.iter().enumerate() {
+                    band[m * n + q] = v * w[j];
+                }
             }
         });
     let local_reps: Vec<Vec<(u32, f32)>> = (0..r)
@@ -172,43 +179,76 @@ pub(super) fn solve(
             near.sort_unstable_by(|a, b| a.0.total_cmp(&b.0));
             let dims: Vec<usize> = near.iter().take(NEIGHBOURS).map(|p| p.1).collect();
             let d = dims.len();
-            // the local reduced columns, ρ_j restricted to the neighbour rows (x w = ρ)
-            let mut lx = vec![0f32; n * d];
-            for (m, &dk) in dims.iter().enumerate() {
-                let row = &by_row[dk * n..(dk + 1) * n];
-                for (j, &v) in row.iter().enumerate() {
-                    lx[j * d + m] = v;
+            let rows_of = |m: usize| &by_row[dims[m] * n..(dims[m] + 1) * n];
+            // the local reduced columns are ρ_j restricted to the neighbour rows; they are
+            // never stored whole: the local norms and the start clusters' sums come from
+            // passes along the rows, and a cluster's points are gathered when it is split
+            let mut lw = vec![0f32; n];
+            for m in 0..d {
+                for (a, &v) in lw.iter_mut().zip(rows_of(m)) {
+                    *a += v * v;
                 }
             }
-            // sequential: this already runs on every thread, one slice each
-            let lw: Vec<f32> = lx
-                .chunks_mut(d.max(1))
-                .map(|c| {
-                    let n = c.iter().map(|v| v * v).sum::<f32>().sqrt();
-                    if n > 0.0 {
-                        c.iter_mut().for_each(|v| *v /= n);
+            lw.iter_mut().for_each(|a| *a = a.sqrt());
+            // with x = ρ / ‖ρ‖ and w = ‖ρ‖: W = Q = Σ w and S = Σ ρ
+            let start: Vec<cluster::Cluster> = ranges
+                .iter()
+                .map(|range| {
+                    let (a, b) = (range.start as usize, range.end as usize);
+                    let weight: f64 = lw[a..b].iter().map(|&v| v as f64).sum();
+                    let s2: f64 = (0..d)
+                        .map(|m| {
+                            rows_of(m)[a..b]
+                                .iter()
+                                .map(|&v| v as f64)
+                                .sum::<f64>()
+                                .powi(2)
+                        })
+                        .sum();
+                    cluster::Cluster {
+                        members: range.clone().collect(),
+                        cost: (2.0 * (weight * weight - s2)).max(0.0),
+                        weight,
                     }
-                    n
                 })
                 .collect();
-            let lp = Points {
-                dim: d,
-                x: &lx,
-                w: &lw,
-            };
             let mut lrng = Pcg32::new(seeds[k], 0x51);
-            let start = ranges
-                .iter()
-                .map(|range| cluster::cluster(&lp, range.clone().collect()))
-                .collect();
-            let local = cluster::refine(
-                &lp,
+            let (mut px, mut pw) = (Vec::new(), Vec::new());
+            let local = cluster::refine_with(
                 start,
                 Stop {
                     max_clusters: s.columns.clamp(1, n.max(1)),
                     total_cost: 0.0,
                 },
-                &mut lrng,
+                |c| {
+                    // the cluster's points, numbered 0.. in member order
+                    px.clear();
+                    pw.clear();
+                    for &q in &c.members {
+                        let q = q as usize;
+                        let wq = lw[q];
+                        let inv = if wq > 0.0 { 1.0 / wq } else { 0.0 };
+                        px.extend((0..d).map(|m| rows_of(m)[q] * inv));
+                        pw.push(wq);
+                    }
+                    let pts = Points {
+                        dim: d,
+                        x: &px,
+                        w: &pw,
+                    };
+                    let own = cluster::Cluster {
+                        members: (0..c.members.len() as u32).collect(),
+                        cost: c.cost,
+                        weight: c.weight,
+                    };
+                    let (mut a, mut b) = cluster::split(&pts, &own, &mut lrng)?;
+                    for part in [&mut a, &mut b] {
+                        part.members
+                            .iter_mut()
+                            .for_each(|i| *i = c.members[*i as usize]);
+                    }
+                    Some((a, b))
+                },
             );
             // the neighbourhood's few rows judge a light's importance noisily: draw from an
             // equal mixture of the local and the global norms (unbiased either way)
