@@ -126,20 +126,13 @@ fn classify(vls: &VirtualLights, cache: &LightCache, j: usize) -> (TreeKind, Rgb
             let wi = l.incident();
             match sb.bsdf {
                 crate::material::Bsdf::Diffuse { reflectance } if l.radius == 0.0 => {
-                    // emission Φ·ρ/π·cos towards the side the light came from
+                    // emission Φ·ρ/π·cos towards the side the light came from — two-sided
+                    // too: a two-sided BSDF mirrors both directions together, so it never
+                    // sends light through to the other side
                     let n = l.normal();
                     let n = if n.dot(wi) < 0.0 { -n } else { n };
-                    let two = sb.two_sided;
                     let i = l.power() * reflectance * crate::math::FRAC_1_PI;
-                    (
-                        if two {
-                            TreeKind::Omni
-                        } else {
-                            TreeKind::Oriented
-                        },
-                        i,
-                        n,
-                    )
+                    (TreeKind::Oriented, i, n)
                 }
                 _ => {
                     let lo = sb.frame.to_local(wi);
