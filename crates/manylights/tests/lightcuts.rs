@@ -410,3 +410,55 @@ fn mdlc_matches_brute_force_over_all_pairs() {
         assert!(frac >= 0.99, "{path}: {:.2}%", frac * 100.0);
     }
 }
+
+/// Stochastic lightcuts on a glossy receiver: clusters whose box holds the point have an
+/// infinite bound there (no geometry-clamp cap for glossy BSDFs); they must be split, not
+/// sampled once in proportion to intensity — that made fireflies of 1000× the pixel.
+#[test]
+fn stochastic_lightcuts_has_no_fireflies_on_glossy_receivers() {
+    let s = scene("scenes/cbox/cbox-glossy.xml", 48, 36);
+    let vls = lights(&s, 1000, false);
+    let cache = LightCache::new(&s, &vls);
+    let ctx = SolveCtx {
+        scene: &s,
+        vls: &vls,
+        cache: &cache,
+        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
+        relative_clamp: Some(manylights::solve::RelativeClamp { scale: 4.0 }),
+        vsl: Default::default(),
+    };
+    let slc = Lightcuts {
+        trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
+        error: 0.02,
+        max_cut: 1000,
+        stochastic: true,
+    };
+    let mut st = RayStats::default();
+    let (mut worst, mut e, mut n) = (0f64, 0f64, 0usize);
+    for (px, gp) in &gather_points(&s) {
+        let b = luminance(
+            gp.weight
+                * Brute
+                    .shade(&ctx, gp, Subset::ALL, &mut Pcg32::new(0, 0), &mut st)
+                    .value,
+        ) as f64;
+        let v = luminance(
+            gp.weight
+                * slc
+                    .shade(
+                        &ctx,
+                        gp,
+                        Subset::ALL,
+                        &mut Pcg32::new(*px as u64, 1),
+                        &mut st,
+                    )
+                    .value,
+        ) as f64;
+        worst = worst.max(v / (b + 0.05));
+        e += (v - b).powi(2) / (b * b + 0.01);
+        n += 1;
+    }
+    let rel_mse = e / n as f64;
+    assert!(worst < 20.0, "brightest pixel {worst}× brute force's");
+    assert!(rel_mse < 0.05, "relMSE {rel_mse} against brute force");
+}

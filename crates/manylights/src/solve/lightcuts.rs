@@ -162,20 +162,35 @@ impl Lightcuts {
         rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> (Rgb, Rgb) {
+        let (v, c, _) = self.eval_facing(ctx, gp, j, rng, stats);
+        (v, c)
+    }
+
+    /// [`Self::eval`], and whether the light faces the point at all (visible or not: what
+    /// brute force's share bound counts).
+    #[inline]
+    fn eval_facing(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        j: usize,
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+    ) -> (Rgb, Rgb, bool) {
         match element_response(
             ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
         ) {
-            None => (Rgb::ZERO, Rgb::ZERO),
+            None => (Rgb::ZERO, Rgb::ZERO, false),
             Some(e) => {
                 stats.shadow_rays += 1;
                 if ctx.scene.occluded(&e.shadow) {
-                    (Rgb::ZERO, Rgb::ZERO)
+                    (Rgb::ZERO, Rgb::ZERO, true)
                 } else if ctx.vls.lights[j].kind == crate::vpl::VlKind::Surface {
                     // a surface light's colour is in its flux and lobe: divide its intensity out
                     let r = ratio(Rgb::ONE, self.trees.intensity[j]);
-                    (e.value * r, e.clamped_away * r)
+                    (e.value * r, e.clamped_away * r, true)
                 } else {
-                    (e.value, e.clamped_away)
+                    (e.value, e.clamped_away, true)
                 }
             }
         }
@@ -257,13 +272,17 @@ impl Lightcuts {
         rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> Shade {
-        // cut from the bounds alone
+        // cut from the bounds alone; a cluster whose bound is infinite (its box holds the
+        // point, at a receiver the geometry clamp cannot cap) is always split, and the
+        // threshold comes from the finite bounds — else an infinite total would stop the
+        // cut at once and leave huge clusters to one sample each (fireflies)
         let mut heap = BinaryHeap::new();
         let mut cut: Vec<(u16, u32)> = Vec::new();
         let mut total_bound = 0.0f32;
+        let finite = |b: f32| if b.is_finite() { b } else { 0.0 };
         for (ti, t) in self.trees.trees.iter().enumerate() {
             let b = self.bound(gp, t.kind, &t.nodes[0], ctx.clamp.bound());
-            total_bound += b;
+            total_bound += finite(b);
             heap.push(Entry {
                 bound: b,
                 tree: ti as u16,
@@ -275,7 +294,7 @@ impl Lightcuts {
         while let Some(top) = heap.peek() {
             let leaf = self.trees.trees[top.tree as usize].nodes[top.node as usize].is_leaf();
             if leaf
-                || top.bound <= self.error * CLUSTER_SHARE * total_bound
+                || (top.bound.is_finite() && top.bound <= self.error * CLUSTER_SHARE * total_bound)
                 || cut.len() + heap.len() >= self.max_cut
             {
                 let e = heap.pop().unwrap();
@@ -285,10 +304,10 @@ impl Lightcuts {
             let e = heap.pop().unwrap();
             let t = &self.trees.trees[e.tree as usize];
             let n = &t.nodes[e.node as usize];
-            total_bound -= e.bound;
+            total_bound -= finite(e.bound);
             for ci in [e.node as usize + 1, n.right as usize] {
                 let b = self.bound(gp, t.kind, &t.nodes[ci], ctx.clamp.bound());
-                total_bound += b;
+                total_bound += finite(b);
                 heap.push(Entry {
                     bound: b,
                     tree: e.tree,
@@ -300,6 +319,10 @@ impl Lightcuts {
         }
         let mut total = Rgb::ZERO;
         let mut clamped = Rgb::ZERO;
+        // for the share clamp: the point VPLs drawn, (value, 1/p), and Σ 1/p over the lights
+        // drawn that face the point (an unbiased count of those brute force sums)
+        let mut spiky = Vec::new();
+        let mut count = 0f64;
         for &(ti, ni) in &cut {
             let t = &self.trees.trees[ti as usize];
             let mut i = ni as usize;
@@ -328,12 +351,23 @@ impl Lightcuts {
             }
             if p > 0.0 {
                 let j = t.nodes[i].rep as usize;
-                let (v, c) = self.eval(ctx, gp, j, rng, stats);
+                let (v, c, facing) = self.eval_facing(ctx, gp, j, rng, stats);
                 let int = self.trees.intensity[j];
                 total += v * int / p;
                 clamped += c * int / p;
+                if facing {
+                    count += 1.0 / p as f64;
+                }
+                if ctx.relative_clamp.is_some() && super::is_point_vpl(ctx, j) && v != Rgb::ZERO {
+                    spiky.push((v * int, 1.0 / p));
+                }
             }
         }
+        // as brute force cuts each light's share and the matrix methods each
+        // representative's: a glossy VPL drawn with a small probability is a firefly
+        let before = total;
+        total = super::share_clamp(ctx, total, &spiky, count, cut.len());
+        clamped += before - total;
         Shade {
             value: total,
             clamped_away: clamped,

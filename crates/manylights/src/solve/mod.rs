@@ -115,3 +115,52 @@ pub trait Solver: Sync + Send {
         stats: &mut RayStats,
     ) -> Shade;
 }
+
+/// Applies the context's share clamp to a gather point's estimated `sum` of `terms` terms,
+/// given the (value, weight) of each visible point-VPL term in it and an estimate `count`
+/// of the lights brute force would sum at the point.
+///
+/// Two cuts, in this order: brute force's own (each light's value to `bound(count)` of the
+/// point VPLs' total — so the estimate's expectation is brute force's clamped sum, not
+/// the unclamped one), then the cut of each weighted term to `bound(terms)` of the whole
+/// sum (one representative close to the point, scaled up for its cluster, is a splotch).
+pub(crate) fn share_clamp(
+    ctx: &SolveCtx,
+    mut sum: crate::math::Rgb,
+    spiky: &[(crate::math::Rgb, f32)],
+    count: f64,
+    terms: usize,
+) -> crate::math::Rgb {
+    let Some(rc) = ctx.relative_clamp else {
+        return sum;
+    };
+    let total: f32 = spiky
+        .iter()
+        .map(|&(v, wt)| crate::math::luminance(v) * wt)
+        .sum();
+    if !(total > 0.0) {
+        return sum;
+    }
+    let per_light = rc.bound(count.round() as usize) * total;
+    let per_term = rc.bound(terms) * crate::math::luminance(sum);
+    for &(v, wt) in spiky {
+        let l = crate::math::luminance(v);
+        if !(l > 0.0) {
+            continue;
+        }
+        let mut keep = (per_light / l).min(1.0);
+        let lw = l * keep * wt;
+        if lw > per_term {
+            keep *= per_term / lw;
+        }
+        sum -= v * (wt * (1.0 - keep));
+    }
+    sum
+}
+
+/// The lights the share clamp applies to (as in brute force): point surface VPLs.
+#[inline]
+pub(crate) fn is_point_vpl(ctx: &SolveCtx, j: usize) -> bool {
+    let l = &ctx.vls.lights[j];
+    l.kind == crate::vpl::VlKind::Surface && l.radius == 0.0
+}
