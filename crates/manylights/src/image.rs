@@ -122,6 +122,61 @@ impl Image {
         })
     }
 
+    /// The alpha channel of an encoded 8/16-bit or float image (PNG, …), linear, in all
+    /// three channels; `None` when the image has no alpha channel.
+    pub fn decode_alpha(bytes: &[u8], name: &Path) -> Result<Option<Image>, ImageError> {
+        let err = |reason: String| ImageError::Read {
+            path: name.to_path_buf(),
+            reason,
+        };
+        let reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+            .with_guessed_format()
+            .map_err(|e| err(e.to_string()))?;
+        Image::alpha_with(reader).map_err(err)
+    }
+
+    /// [`Image::decode_alpha`] of a file (EXR: `None`, its alpha is not read).
+    pub fn read_alpha(path: &Path) -> Result<Option<Image>, ImageError> {
+        let err = |reason: String| ImageError::Read {
+            path: path.to_path_buf(),
+            reason,
+        };
+        if !path.exists() {
+            return Err(err("file not found".into()));
+        }
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+        if ext.eq_ignore_ascii_case("exr") {
+            return Ok(None);
+        }
+        let reader = image::ImageReader::open(path)
+            .map_err(|e| err(e.to_string()))?
+            .with_guessed_format()
+            .map_err(|e| err(e.to_string()))?;
+        Image::alpha_with(reader).map_err(err)
+    }
+
+    fn alpha_with<R: std::io::BufRead + std::io::Seek>(
+        mut reader: image::ImageReader<R>,
+    ) -> Result<Option<Image>, String> {
+        let mut limits = image::Limits::default();
+        limits.max_alloc = Some(8 << 30);
+        reader.limits(limits);
+        let dynimg = reader.decode().map_err(|e| e.to_string())?;
+        let (w, h) = (dynimg.width() as usize, dynimg.height() as usize);
+        if w * h > MAX_PIXELS || w == 0 || h == 0 {
+            return Err(format!("unsupported size {w}x{h}"));
+        }
+        if !dynimg.color().has_alpha() {
+            return Ok(None);
+        }
+        let rgba = dynimg.to_rgba32f();
+        let mut out = Image::new(w, h);
+        for (o, p) in out.pixels.iter_mut().zip(rgba.pixels()) {
+            *o = Vec3::splat(p[3]);
+        }
+        Ok(Some(out))
+    }
+
     fn decode_with<R: std::io::BufRead + std::io::Seek>(
         mut reader: image::ImageReader<R>,
         raw: bool,

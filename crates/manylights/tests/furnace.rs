@@ -47,6 +47,8 @@ fn closed_emitting_sphere_gives_e_over_one_minus_albedo() {
                 reflectance: Texture::constant(albedo),
             },
             two_sided: false,
+            normal_map: None,
+            alpha: None,
         });
         let mut m = shapes::sphere(Vec3::ZERO, 2.0, 24);
         m.flip(); // face inwards
@@ -121,6 +123,8 @@ fn white_furnace_for_lossless_materials() {
             name: name.into(),
             kind,
             two_sided,
+            normal_map: None,
+            alpha: None,
         });
         for (c, r) in [(Vec3::ZERO, 1.0), (Vec3::new(1.2, -0.3, 0.5), 0.4)] {
             desc.shapes.push(ShapeDesc {

@@ -72,6 +72,8 @@ fn closed_sphere_furnace() {
             reflectance: Texture::constant(albedo),
         },
         two_sided: false,
+        normal_map: None,
+        alpha: None,
     });
     let mut sph = shapes::sphere(Vec3::ZERO, 2.0, 16);
     sph.flip();

@@ -237,6 +237,9 @@ pub struct Blas {
     /// (global mesh index, triangle index) per BVH-ordered triangle
     prims: Vec<UVec2>,
     pub bounds: Bounds3,
+    /// Some of its meshes are cut out (alpha-tested): traversal asks the filter about
+    /// each triangle hit. Off for every other BLAS, whose loop stays the plain one.
+    pub alpha_tested: bool,
 }
 
 impl Blas {
@@ -291,6 +294,7 @@ impl Blas {
             tris: records,
             prims,
             bounds,
+            alpha_tested: false,
         }
     }
 
@@ -312,6 +316,37 @@ impl Blas {
     /// Closest hit along `ray` closer than `hit.t`; updates `hit` and returns whether it did.
     #[inline]
     pub fn intersect(&self, o: Vec3A, d: Vec3A, hit: &mut Hit, instance: u32) -> bool {
+        self.intersect_filtered(o, d, hit, instance, &|_, _| true)
+    }
+
+    /// [`Blas::intersect`] where, if this BLAS holds alpha-tested meshes, a triangle hit
+    /// counts only when `filter((mesh, triangle), barycentrics)` says the surface is there.
+    /// A BLAS without them never calls `filter` (its loop is the plain one).
+    #[inline]
+    pub fn intersect_filtered<F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        hit: &mut Hit,
+        instance: u32,
+        filter: &F,
+    ) -> bool {
+        if self.alpha_tested {
+            self.intersect_impl::<true, F>(o, d, hit, instance, filter)
+        } else {
+            self.intersect_impl::<false, F>(o, d, hit, instance, filter)
+        }
+    }
+
+    #[inline(always)]
+    fn intersect_impl<const ALPHA: bool, F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        hit: &mut Hit,
+        instance: u32,
+        filter: &F,
+    ) -> bool {
         if self.tris.is_empty() {
             return false;
         }
@@ -329,9 +364,11 @@ impl Blas {
             {
                 let i = state.primitive_id as usize;
                 if let Some((t, u, v)) = intersect_tri(&self.tris[i], o, d, tray.tmax) {
-                    tray.tmax = t;
-                    best = i as u32;
-                    bary = Vec2::new(u, v);
+                    if !ALPHA || filter(self.prims[i], Vec2::new(u, v)) {
+                        tray.tmax = t;
+                        best = i as u32;
+                        bary = Vec2::new(u, v);
+                    }
                 }
             }
         );
@@ -352,6 +389,33 @@ impl Blas {
     /// Whether anything lies along `ray` before `tmax`.
     #[inline]
     pub fn occluded(&self, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
+        self.occluded_filtered(o, d, tmax, &|_, _| true)
+    }
+
+    /// [`Blas::occluded`] with the alpha filter of [`Blas::intersect_filtered`].
+    #[inline]
+    pub fn occluded_filtered<F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmax: f32,
+        filter: &F,
+    ) -> bool {
+        if self.alpha_tested {
+            self.occluded_impl::<true, F>(o, d, tmax, filter)
+        } else {
+            self.occluded_impl::<false, F>(o, d, tmax, filter)
+        }
+    }
+
+    #[inline(always)]
+    fn occluded_impl<const ALPHA: bool, F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmax: f32,
+        filter: &F,
+    ) -> bool {
         if self.tris.is_empty() {
             return false;
         }
@@ -366,10 +430,12 @@ impl Blas {
                 state,
                 intersect_node(node, o, ray.inv_direction, tmax, state.oct_inv4),
                 {
-                    if intersect_tri(&self.tris[state.primitive_id as usize], o, d, tmax).is_some()
-                    {
-                        hit = true;
-                        break 'outer;
+                    let i = state.primitive_id as usize;
+                    if let Some((_, u, v)) = intersect_tri(&self.tris[i], o, d, tmax) {
+                        if !ALPHA || filter(self.prims[i], Vec2::new(u, v)) {
+                            hit = true;
+                            break 'outer;
+                        }
                     }
                 }
             );
@@ -440,6 +506,16 @@ impl Accel {
     }
 
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.intersect_filtered(ray, &|_, _| true)
+    }
+
+    /// Closest hit, skipping triangles of alpha-tested BLASes that `filter` rejects (see
+    /// [`Blas::intersect_filtered`]).
+    pub fn intersect_filtered<F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        ray: &Ray,
+        filter: &F,
+    ) -> Option<Hit> {
         let mut hit = Hit {
             t: ray.tmax,
             instance: u32::MAX,
@@ -451,7 +527,7 @@ impl Accel {
             None => {
                 let inst = self.instances.first()?;
                 let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                self.blas[inst.blas as usize].intersect(o, d, &mut hit, 0);
+                self.blas[inst.blas as usize].intersect_filtered(o, d, &mut hit, 0, filter);
             }
             Some(tlas) => {
                 let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
@@ -466,7 +542,8 @@ impl Accel {
                         let idx = tlas.primitive_indices[state.primitive_id as usize];
                         let inst = &self.instances[idx as usize];
                         let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                        self.blas[inst.blas as usize].intersect(o, d, &mut hit, idx);
+                        self.blas[inst.blas as usize]
+                            .intersect_filtered(o, d, &mut hit, idx, filter);
                     }
                 );
             }
@@ -475,12 +552,17 @@ impl Accel {
     }
 
     pub fn occluded(&self, ray: &Ray) -> bool {
+        self.occluded_filtered(ray, &|_, _| true)
+    }
+
+    /// Occlusion with the alpha filter of [`Accel::intersect_filtered`].
+    pub fn occluded_filtered<F: Fn(UVec2, Vec2) -> bool>(&self, ray: &Ray, filter: &F) -> bool {
         match &self.tlas {
             None => match self.instances.first() {
                 None => false,
                 Some(inst) => {
                     let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                    self.blas[inst.blas as usize].occluded(o, d, ray.tmax)
+                    self.blas[inst.blas as usize].occluded_filtered(o, d, ray.tmax, filter)
                 }
             },
             Some(tlas) => {
@@ -498,7 +580,9 @@ impl Accel {
                             let idx = tlas.primitive_indices[state.primitive_id as usize];
                             let inst = &self.instances[idx as usize];
                             let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                            if self.blas[inst.blas as usize].occluded(o, d, ray.tmax) {
+                            if self.blas[inst.blas as usize]
+                                .occluded_filtered(o, d, ray.tmax, filter)
+                            {
                                 blocked = true;
                                 break 'outer;
                             }

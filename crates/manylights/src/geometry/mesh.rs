@@ -2,7 +2,7 @@
 //! (rectangles, cubes, spheres, disks) are tessellated into meshes by [`super::shapes`].
 
 use crate::math::{Bounds3, Transform};
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 
 /// Index of a mesh in [`super::Geometry::meshes`].
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -21,6 +21,10 @@ pub struct Mesh {
     pub normals: Vec<Vec3>,
     /// Per-vertex texture coordinates; empty when the mesh has none.
     pub uvs: Vec<Vec2>,
+    /// Per-vertex tangents for normal mapping (xyz: unit tangent along +u; w = ±1, the
+    /// handedness: bitangent = w · normal × tangent, pointing towards −v, glTF's
+    /// convention). Empty unless the mesh's material has a normal map.
+    pub tangents: Vec<Vec4>,
     pub indices: Vec<[u32; 3]>,
     pub material: MaterialId,
 }
@@ -76,6 +80,11 @@ impl Mesh {
         for n in &mut self.normals {
             *n = t.normal(*n).normalize_or_zero();
         }
+        let flip = if t.swaps_handedness() { -1.0 } else { 1.0 };
+        for tg in &mut self.tangents {
+            let v = t.vector(tg.truncate()).normalize_or_zero();
+            *tg = v.extend(tg.w * flip);
+        }
     }
 
     /// Reverses the winding of every triangle (flips geometric normals) and negates shading normals.
@@ -85,6 +94,10 @@ impl Mesh {
         }
         for n in &mut self.normals {
             *n = -*n;
+        }
+        // the normal is negated, so w flips to keep the bitangent where it was
+        for tg in &mut self.tangents {
+            tg.w = -tg.w;
         }
     }
 
@@ -102,6 +115,17 @@ impl Mesh {
         }
         if !self.uvs.is_empty() && self.uvs.len() != n {
             self.uvs.clear();
+        }
+        if !self.tangents.is_empty() && (self.tangents.len() != n || self.uvs.is_empty()) {
+            self.tangents.clear();
+        }
+        for tg in &mut self.tangents {
+            let v = tg.truncate();
+            if !tg.is_finite() || v.length_squared() < 1e-20 {
+                *tg = Vec4::ZERO; // zero tangent: the hit falls back to the uv derivative
+            } else {
+                *tg = v.normalize().extend(if tg.w < 0.0 { -1.0 } else { 1.0 });
+            }
         }
         for nn in &mut self.normals {
             if !nn.is_finite() || nn.length_squared() < 1e-20 {
@@ -161,11 +185,73 @@ impl Mesh {
         self.normals = normals;
     }
 
+    /// Per-vertex tangents from the texture coordinates, for a normal map when the file
+    /// gives none: each triangle's ∂p/∂u and ∂p/∂v summed at its vertices, ∂p/∂u made
+    /// orthogonal to the vertex normal (Gram–Schmidt), and the handedness chosen so that
+    /// the bitangent n × t · w points along −∂p/∂v (image up: glTF's v runs down the image).
+    /// This is what MikkTSpace approximates, without its splitting of vertices at seams.
+    /// Does nothing without texture coordinates.
+    pub fn compute_tangents(&mut self) {
+        let nv = self.positions.len();
+        if self.uvs.len() != nv || nv == 0 {
+            return;
+        }
+        let mut tu = vec![Vec3::ZERO; nv];
+        let mut tv = vec![Vec3::ZERO; nv];
+        let mut face_n = vec![Vec3::ZERO; nv];
+        for t in &self.indices {
+            if t.iter().any(|&i| i as usize >= nv) {
+                continue;
+            }
+            let p = t.map(|i| self.positions[i as usize]);
+            let w = t.map(|i| self.uvs[i as usize]);
+            let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
+            let (d1, d2) = (w[1] - w[0], w[2] - w[0]);
+            let det = d1.x * d2.y - d1.y * d2.x;
+            if !(det.abs() > 1e-20) {
+                continue;
+            }
+            // ∂p/∂u and ∂p/∂v, weighted by the triangle's area (|e1 × e2| = |det|·|∂p/∂u × ∂p/∂v|)
+            let r = 1.0 / det;
+            let dpdu = (e1 * d2.y - e2 * d1.y) * r;
+            let dpdv = (e2 * d1.x - e1 * d2.x) * r;
+            let area = e1.cross(e2).length();
+            if !(dpdu.is_finite() && dpdv.is_finite()) {
+                continue;
+            }
+            let (su, sv) = (dpdu.normalize_or_zero(), dpdv.normalize_or_zero());
+            for &i in t {
+                tu[i as usize] += su * area;
+                tv[i as usize] += sv * area;
+                face_n[i as usize] += e1.cross(e2);
+            }
+        }
+        self.tangents = (0..nv)
+            .map(|i| {
+                let n = match self.normals.get(i) {
+                    Some(n) if n.length_squared() > 0.5 => *n,
+                    _ => face_n[i].normalize_or_zero(),
+                };
+                let t = (tu[i] - n * n.dot(tu[i])).normalize_or_zero();
+                if t == Vec3::ZERO || !t.is_finite() {
+                    return Vec4::ZERO;
+                }
+                let w = if n.cross(t).dot(tv[i]) > 0.0 {
+                    -1.0
+                } else {
+                    1.0
+                };
+                t.extend(w)
+            })
+            .collect();
+    }
+
     /// Approximate heap memory in bytes.
     pub fn memory_bytes(&self) -> usize {
         self.positions.len() * 12
             + self.normals.len() * 12
             + self.uvs.len() * 8
+            + self.tangents.len() * 16
             + self.indices.len() * 12
     }
 }

@@ -11,8 +11,9 @@ pub mod shapes;
 pub use bvh::{Hit, Ray};
 pub use mesh::{MaterialId, Mesh, MeshId, SanitizeReport};
 
+use crate::material::{AlphaCutout, NormalMap};
 use crate::math::{Bounds3, Frame, Transform};
-use glam::{Vec2, Vec3};
+use glam::{UVec2, Vec2, Vec3};
 
 /// Index of a light in the scene's light list.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -51,6 +52,8 @@ pub struct Geometry {
     pub instances: Vec<Instance>,
     pub accel: bvh::Accel,
     pub bounds: Bounds3,
+    /// Cut-outs by global mesh index; empty when no mesh has one (see [`Geometry::set_alpha`]).
+    pub alpha: Vec<Option<AlphaCutout>>,
 }
 
 /// Relative rounding error bound γ(n) = nε/(1−nε) with ε = 2⁻²⁴ (pbrt's error analysis).
@@ -112,6 +115,26 @@ impl SurfaceInteraction {
     }
 }
 
+/// A number in [0, 1) from a ray and the triangle it meets, for stochastic alpha: the same
+/// for the same ray, independent between layers along it (a hash of the bits, after
+/// pbrt-v4's `HashFloat(ray.o, ray.d)`, with the triangle added).
+#[inline]
+fn alpha_hash(ray: &Ray, p: UVec2) -> f32 {
+    #[inline]
+    fn mix(mut h: u64, x: u64) -> u64 {
+        h ^= x.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        h ^ (h >> 31)
+    }
+    let mut h = 0x243f_6a88_85a3_08d3u64;
+    for x in [ray.o.x, ray.o.y, ray.o.z, ray.d.x, ray.d.y, ray.d.z] {
+        h = mix(h, x.to_bits() as u64);
+    }
+    h = mix(h, ((p.x as u64) << 32) | p.y as u64);
+    (h >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
+}
+
 /// Offset of a sampled surface point (on a light) towards the side of `ng` facing `towards`.
 #[inline]
 pub fn offset_point(p: Vec3, ng: Vec3, offset: f32, towards: Vec3) -> Vec3 {
@@ -151,12 +174,87 @@ impl Geometry {
 
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        self.accel.intersect(ray)
+        if self.alpha.is_empty() {
+            self.accel.intersect(ray)
+        } else {
+            self.accel
+                .intersect_filtered(ray, &|p, b| self.alpha_present(ray, p, b))
+        }
     }
 
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        self.accel.occluded(ray)
+        if self.alpha.is_empty() {
+            self.accel.occluded(ray)
+        } else {
+            self.accel
+                .occluded_filtered(ray, &|p, b| self.alpha_present(ray, p, b))
+        }
+    }
+
+    /// Gives meshes cut-outs (`alpha[m]` for global mesh m) and marks the BLASes that hold
+    /// them, so that only their traversal tests alpha.
+    pub fn set_alpha(&mut self, alpha: Vec<Option<AlphaCutout>>) {
+        if alpha.iter().all(|a| a.is_none()) {
+            self.alpha.clear();
+            for b in &mut self.accel.blas {
+                b.alpha_tested = false;
+            }
+            return;
+        }
+        for (o, b) in self.objects.iter().zip(&mut self.accel.blas) {
+            b.alpha_tested = o
+                .meshes
+                .iter()
+                .any(|&m| alpha.get(m as usize).is_some_and(|a| a.is_some()));
+        }
+        self.alpha = alpha;
+    }
+
+    /// Whether the surface of triangle `p = (mesh, tri)` is there at barycentrics `b` for
+    /// `ray` (always, for meshes without a cut-out).
+    #[inline]
+    fn alpha_present(&self, ray: &Ray, p: UVec2, b: Vec2) -> bool {
+        let Some(Some(a)) = self.alpha.get(p.x as usize) else {
+            return true;
+        };
+        let m = &self.meshes[p.x as usize];
+        let uv = if m.uvs.is_empty() {
+            b
+        } else {
+            let t = m.indices[p.y as usize].map(|i| m.uvs[i as usize]);
+            t[0] * (1.0 - b.x - b.y) + t[1] * b.x + t[2] * b.y
+        };
+        a.present(uv, alpha_hash(ray, p))
+    }
+
+    /// Applies a normal map to the shading frame of `si`: the mesh's interpolated tangent
+    /// (or, without tangents, the frame's ∂p/∂u) and handedness, in world space.
+    pub fn apply_normal_map(&self, si: &mut SurfaceInteraction, nm: &NormalMap) {
+        let m = &self.meshes[si.mesh as usize];
+        let n = si.sh.n;
+        let (t, w) = if m.tangents.is_empty() {
+            (si.sh.s, 1.0)
+        } else {
+            let idx = m.indices[si.tri as usize];
+            let b = [1.0 - si.b.x - si.b.y, si.b.x, si.b.y];
+            let tg = idx.map(|i| m.tangents[i as usize]);
+            let t = tg[0].truncate() * b[0] + tg[1].truncate() * b[1] + tg[2].truncate() * b[2];
+            let w = tg[0].w * b[0] + tg[1].w * b[1] + tg[2].w * b[2];
+            let xf = &self.instances[si.instance as usize].to_world;
+            if *xf == Transform::IDENTITY {
+                (t, w)
+            } else {
+                let flip = if xf.swaps_handedness() { -1.0 } else { 1.0 };
+                (xf.vector(t), w * flip)
+            }
+        };
+        if t.length_squared() < 1e-12 || !t.is_finite() {
+            return;
+        }
+        let w = if w < 0.0 { -1.0 } else { 1.0 };
+        let p = nm.perturb(si.uv, n, t, w);
+        si.sh = Frame::from_normal_tangent(p, t);
     }
 
     /// The area light of triangle `tri` of mesh `mesh` in `instance`, if it emits.
@@ -321,6 +419,7 @@ pub fn build_geometry(
         instances,
         accel,
         bounds,
+        alpha: Vec::new(),
     }
 }
 

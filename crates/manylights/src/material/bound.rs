@@ -163,6 +163,13 @@ impl Bsdf<'_> {
                 };
                 base * (FRAC_1_PI / (eta * eta) * c)
             }
+            Bsdf::MetallicRoughness { .. } => match self.mix_parts() {
+                Some((metal, plastic, m)) => {
+                    metal.bound_over_cone_cos(wo, a, cos_half, cos_max) * m
+                        + plastic.bound_over_cone_cos(wo, a, cos_half, cos_max) * (1.0 - m)
+                }
+                None => Rgb::ZERO,
+            },
             Bsdf::Conductor { .. }
             | Bsdf::Dielectric { .. }
             | Bsdf::ThinDielectric { .. }
@@ -311,6 +318,8 @@ mod tests {
                 name: "m".into(),
                 kind,
                 two_sided: false,
+                normal_map: None,
+                alpha: None,
             };
             let b = m.bsdf_at(Vec2::ZERO);
             for _ in 0..3000 {

@@ -217,8 +217,58 @@ pub enum Bsdf<'a> {
         reflect: Rgb,
         transmit: Rgb,
     },
+    /// glTF metallic-roughness with metallic strictly between 0 and 1: `metallic` × a GGX
+    /// conductor (a mirror's Fresnel tinted by `base`) + (1 − `metallic`) × a GGX rough
+    /// plastic (IOR `eta`, white coat) over `base`. eval and pdf are the weighted sums;
+    /// sampling picks a lobe with probability equal to its weight (one-sample MIS).
+    MetallicRoughness {
+        metal_mf: Microfacet,
+        plastic_mf: Microfacet,
+        base: Rgb,
+        metallic: f32,
+        eta: f32,
+        tables: &'a RoughPlasticTables,
+        specular_weight: f32,
+    },
     /// Lets light pass unchanged (Mitsuba `null`).
     Null,
+}
+
+impl<'a> Bsdf<'a> {
+    /// The two lobes of [`Bsdf::MetallicRoughness`] and the metal's weight; `None` for
+    /// every other BSDF.
+    #[inline]
+    pub fn mix_parts(&self) -> Option<(Bsdf<'a>, Bsdf<'a>, f32)> {
+        match *self {
+            Bsdf::MetallicRoughness {
+                metal_mf,
+                plastic_mf,
+                base,
+                metallic,
+                eta,
+                tables,
+                specular_weight,
+            } => Some((
+                Bsdf::RoughConductor {
+                    mf: metal_mf,
+                    eta: Vec3::ZERO,
+                    k: Vec3::ONE,
+                    specular: base,
+                },
+                Bsdf::RoughPlastic {
+                    mf: plastic_mf,
+                    eta,
+                    diffuse: base,
+                    specular: Vec3::ONE,
+                    tables,
+                    nonlinear: false,
+                    specular_weight,
+                },
+                metallic,
+            )),
+            _ => None,
+        }
+    }
 }
 
 impl Bsdf<'_> {
@@ -255,6 +305,7 @@ impl Bsdf<'_> {
             Bsdf::Diffuse { reflectance } => reflectance,
             Bsdf::Conductor { specular, .. } | Bsdf::RoughConductor { specular, .. } => specular,
             Bsdf::Plastic { diffuse, .. } | Bsdf::RoughPlastic { diffuse, .. } => diffuse,
+            Bsdf::MetallicRoughness { base, .. } => base,
             Bsdf::Dielectric { transmit, .. }
             | Bsdf::ThinDielectric { transmit, .. }
             | Bsdf::RoughDielectric { transmit, .. } => transmit,
@@ -333,6 +384,12 @@ impl Bsdf<'_> {
                 reflect: kr,
                 transmit: kt,
             } => rough_dielectric_eval(&mf, eta, kr, kt, wo, wi, mode),
+            Bsdf::MetallicRoughness { .. } => {
+                let Some((metal, plastic, m)) = self.mix_parts() else {
+                    return Vec3::ZERO;
+                };
+                metal.eval(wo, wi, mode) * m + plastic.eval(wo, wi, mode) * (1.0 - m)
+            }
             Bsdf::Conductor { .. }
             | Bsdf::Dielectric { .. }
             | Bsdf::ThinDielectric { .. }
@@ -386,6 +443,12 @@ impl Bsdf<'_> {
                 ps * spec + (1.0 - ps) * warp::cosine_hemisphere_pdf(wi)
             }
             Bsdf::RoughDielectric { mf, eta, .. } => rough_dielectric_pdf(&mf, eta, wo, wi),
+            Bsdf::MetallicRoughness { .. } => {
+                let Some((metal, plastic, m)) = self.mix_parts() else {
+                    return 0.0;
+                };
+                metal.pdf(wo, wi) * m + plastic.pdf(wo, wi) * (1.0 - m)
+            }
             Bsdf::Conductor { .. }
             | Bsdf::Dielectric { .. }
             | Bsdf::ThinDielectric { .. }
@@ -575,6 +638,16 @@ impl Bsdf<'_> {
                     s.eta = eta_it;
                 }
                 Some(s)
+            }
+            Bsdf::MetallicRoughness { .. } => {
+                let (metal, plastic, m) = self.mix_parts()?;
+                // pick a lobe by uc, reuse what is left of uc inside the lobe
+                let s = if uc < m {
+                    metal.sample(wo, uc / m, u, mode)?
+                } else {
+                    plastic.sample(wo, ((uc - m) / (1.0 - m)).min(1.0 - f32::EPSILON), u, mode)?
+                };
+                from_eval(s.wi, self)
             }
             Bsdf::Null => Some(BsdfSample {
                 wi: -wo,

@@ -12,6 +12,7 @@
 //! | `Dielectric` | `dielectric` | int_ior/ext_ior |
 //! | `ThinDielectric` | `thindielectric` | int_ior/ext_ior |
 //! | `RoughDielectric` | `roughdielectric` | distribution, alpha_u/alpha_v, int_ior/ext_ior |
+//! | `MetallicRoughness` | — (glTF) | base colour, metallic weight (texture), metal α (texture), coat α, IOR 1.5 |
 
 pub mod bound;
 pub mod bsdf;
@@ -80,6 +81,18 @@ pub enum MaterialKind {
         reflect: Texture,
         transmit: Texture,
     },
+    /// glTF metallic-roughness where metallic is neither 0 nor 1 (or varies over a
+    /// texture): metallic × GGX conductor + (1 − metallic) × GGX rough plastic, both over
+    /// `base` ([`Bsdf::MetallicRoughness`]). The metal's α may vary per texel; the plastic
+    /// takes one α (`plastic_alpha`, for Mitsuba's precomputed tables).
+    MetallicRoughness {
+        base: Texture,
+        metallic: Texture,
+        alpha: Texture,
+        plastic_alpha: f32,
+        eta: f32,
+        tables: Arc<RoughPlasticTables>,
+    },
     Null,
 }
 
@@ -89,6 +102,74 @@ pub struct Material {
     pub kind: MaterialKind,
     /// Mirror back-side hits to the front (Mitsuba's `twosided`; glTF/OBJ materials).
     pub two_sided: bool,
+    /// Tangent-space normal map, applied to the shading frame of every hit
+    /// ([`crate::scene::Scene::intersect`]); meshes with it carry tangents.
+    pub normal_map: Option<NormalMap>,
+    /// Cut-out: where the surface is absent, rays pass through it (tested during
+    /// traversal, for meshes with such a material only).
+    pub alpha: Option<AlphaCutout>,
+}
+
+/// A tangent-space normal map (glTF `normalTexture`): a linear (not sRGB) RGB texture whose
+/// value c gives the normal 2c − 1 in the frame (tangent, bitangent, normal), its x and y
+/// multiplied by `scale` — glTF's `normalize((2c − 1) · (scale, scale, 1))`.
+#[derive(Clone, Debug)]
+pub struct NormalMap {
+    pub texture: Texture,
+    pub scale: f32,
+}
+
+impl NormalMap {
+    /// The perturbed unit shading normal at `uv` for the unit normal `n`, a tangent `t`
+    /// (made orthogonal to `n` here) and the handedness `w` (bitangent = w · n × t).
+    /// Returns `n` where the map or the tangent is unusable.
+    #[inline]
+    pub fn perturb(&self, uv: Vec2, n: Vec3, t: Vec3, w: f32) -> Vec3 {
+        let c = self.texture.eval(uv) * 2.0 - Vec3::ONE;
+        let local = Vec3::new(c.x * self.scale, c.y * self.scale, c.z);
+        let t = (t - n * n.dot(t)).normalize_or_zero();
+        if t == Vec3::ZERO {
+            return n;
+        }
+        let b = n.cross(t) * w.signum();
+        let p = (t * local.x + b * local.y + n * local.z).normalize_or_zero();
+        if p == Vec3::ZERO || !p.is_finite() {
+            n
+        } else {
+            p
+        }
+    }
+}
+
+/// How a cut-out decides where its surface is.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AlphaMode {
+    /// Present where alpha ≥ `cutoff` (glTF `MASK`, default cutoff ½).
+    Mask { cutoff: f32 },
+    /// Present with probability alpha, decided per ray and triangle by a hash of the ray
+    /// (glTF `BLEND` read as stochastic transparency, pbrt-v4's treatment of `alpha`):
+    /// deterministic for a given ray, and in expectation the blend's transmittance.
+    Stochastic,
+}
+
+/// A cut-out: alpha (first channel of `alpha`) tested against [`AlphaMode`].
+#[derive(Clone, Debug)]
+pub struct AlphaCutout {
+    pub alpha: Texture,
+    pub mode: AlphaMode,
+}
+
+impl AlphaCutout {
+    /// Whether the surface is there at `uv`; `u` in [0, 1) is the ray's hash (only
+    /// [`AlphaMode::Stochastic`] reads it).
+    #[inline]
+    pub fn present(&self, uv: Vec2, u: f32) -> bool {
+        let a = self.alpha.eval_f(uv);
+        match self.mode {
+            AlphaMode::Mask { cutoff } => a >= cutoff,
+            AlphaMode::Stochastic => u < a,
+        }
+    }
 }
 
 impl Default for Material {
@@ -105,6 +186,8 @@ impl Material {
                 reflectance: Texture::Constant(c),
             },
             two_sided: false,
+            normal_map: None,
+            alpha: None,
         }
     }
 
@@ -176,6 +259,28 @@ impl Material {
         }
     }
 
+    /// The glTF blend of metal and plastic with weight `metallic` (see
+    /// [`MaterialKind::MetallicRoughness`]); α below 10⁻³ is raised to it, since the
+    /// blend has no smooth (delta) lobes.
+    pub fn metallic_roughness(
+        base: Texture,
+        metallic: Texture,
+        alpha: Texture,
+        plastic_alpha: f32,
+    ) -> MaterialKind {
+        let plastic_alpha = plastic_alpha.clamp(1e-3, 1.0);
+        let eta = 1.5;
+        let mf = Microfacet::new(MicrofacetType::Ggx, plastic_alpha, plastic_alpha);
+        MaterialKind::MetallicRoughness {
+            base,
+            metallic,
+            alpha,
+            plastic_alpha,
+            eta,
+            tables: Arc::new(RoughPlasticTables::compute(&mf, eta)),
+        }
+    }
+
     /// Short type name, for `info` and warnings.
     pub fn type_name(&self) -> &'static str {
         match self.kind {
@@ -187,6 +292,7 @@ impl Material {
             MaterialKind::Dielectric { .. } => "dielectric",
             MaterialKind::ThinDielectric { .. } => "thindielectric",
             MaterialKind::RoughDielectric { .. } => "roughdielectric",
+            MaterialKind::MetallicRoughness { .. } => "metallicroughness",
             MaterialKind::Null => "null",
         }
     }
@@ -282,6 +388,30 @@ impl Material {
                 reflect: reflect.eval(uv),
                 transmit: transmit.eval(uv),
             },
+            MaterialKind::MetallicRoughness {
+                base,
+                metallic,
+                alpha,
+                plastic_alpha,
+                eta,
+                tables,
+            } => {
+                let a = alpha.eval_f(uv).clamp(1e-3, 1.0);
+                let b = base.eval(uv).clamp(Vec3::ZERO, Vec3::ONE);
+                Bsdf::MetallicRoughness {
+                    metal_mf: Microfacet::new(MicrofacetType::Ggx, a, a),
+                    plastic_mf: Microfacet::new(
+                        MicrofacetType::Ggx,
+                        *plastic_alpha,
+                        *plastic_alpha,
+                    ),
+                    base: b,
+                    metallic: metallic.eval_f(uv).clamp(0.0, 1.0),
+                    eta: *eta,
+                    tables,
+                    specular_weight: specular_weight(base, &Texture::constant(1.0)),
+                }
+            }
             MaterialKind::Null => Bsdf::Null,
         }
     }
@@ -315,8 +445,19 @@ impl Material {
                 transmit,
                 ..
             } => vec![alpha_u, alpha_v, reflect, transmit],
+            MaterialKind::MetallicRoughness {
+                base,
+                metallic,
+                alpha,
+                ..
+            } => vec![base, metallic, alpha],
             MaterialKind::Null => vec![],
         };
+        let ts: Vec<&Texture> = ts
+            .into_iter()
+            .chain(self.normal_map.as_ref().map(|n| &n.texture))
+            .chain(self.alpha.as_ref().map(|a| &a.alpha))
+            .collect();
         ts.iter().map(|t| t.memory_bytes()).sum()
     }
 }

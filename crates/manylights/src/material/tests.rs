@@ -14,6 +14,8 @@ fn all_materials() -> Vec<(&'static str, Material)> {
                 name: name.into(),
                 kind,
                 two_sided: false,
+                normal_map: None,
+                alpha: None,
             },
         )
     };
@@ -88,6 +90,24 @@ fn all_materials() -> Vec<(&'static str, Material)> {
                 Texture::Constant(Vec3::new(0.6, 0.6, 0.6)),
                 c(1.0),
                 true,
+            ),
+        ),
+        mk(
+            "metallicroughness",
+            Material::metallic_roughness(
+                Texture::Constant(Vec3::new(0.9, 0.6, 0.3)),
+                c(0.4),
+                c(0.25),
+                0.3,
+            ),
+        ),
+        mk(
+            "metallicroughness-shiny-metal",
+            Material::metallic_roughness(
+                Texture::Constant(Vec3::new(0.7, 0.8, 0.9)),
+                c(0.85),
+                c(0.05),
+                0.05,
             ),
         ),
         mk(
@@ -333,6 +353,8 @@ fn two_sided_mirrors_back_hits() {
             reflectance: Texture::constant(0.5),
         },
         two_sided: true,
+        normal_map: None,
+        alpha: None,
     };
     let frame = crate::math::Frame::from_normal(Vec3::Z);
     let sb = SurfaceBsdf::new(frame, m.bsdf_at(Vec2::ZERO), true);
@@ -392,6 +414,8 @@ fn models_match_mitsuba() {
             false,
         ),
         two_sided: false,
+        normal_map: None,
+        alpha: None,
     };
     check_against_mitsuba(
         "roughplastic",
@@ -411,6 +435,8 @@ fn models_match_mitsuba() {
             true,
         ),
         two_sided: false,
+        normal_map: None,
+        alpha: None,
     };
     // Beckmann: we sample D·cos rather than visible normals, so only eval is compared, and
     // Mitsuba's tables carry the error of its approximate (3 Newton steps) visible-normal
@@ -438,6 +464,8 @@ fn models_match_mitsuba() {
             nonlinear: false,
         },
         two_sided: false,
+        normal_map: None,
+        alpha: None,
     };
     check_against_mitsuba("plastic", pl.bsdf_at(Vec2::ZERO), mv::PLASTIC, true, 1e-3);
     let rd = Bsdf::RoughDielectric {

@@ -147,7 +147,32 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
         }));
     }
     let emissive: Vec<bool> = mesh_emission_index.iter().map(|e| e.is_some()).collect();
-    let geometry = build_geometry(meshes, &emissive, world, group_objects);
+    // tangents only where a normal map needs them (from the file, else from the uvs)
+    let mut normal_mapped = 0usize;
+    for m in &mut meshes {
+        let nm = materials
+            .get(m.material.0 as usize)
+            .is_some_and(|mat| mat.normal_map.is_some());
+        if !nm {
+            m.tangents = Vec::new();
+            continue;
+        }
+        normal_mapped += 1;
+        if m.tangents.is_empty() {
+            m.compute_tangents();
+        }
+    }
+    let alpha: Vec<_> = meshes
+        .iter()
+        .map(|m| {
+            materials
+                .get(m.material.0 as usize)
+                .and_then(|mat| mat.alpha.clone())
+        })
+        .collect();
+    let alpha_tested = alpha.iter().filter(|a| a.is_some()).count();
+    let mut geometry = build_geometry(meshes, &emissive, world, group_objects);
+    geometry.set_alpha(alpha);
 
     // one light per emissive triangle, in the id order build_geometry assigned
     let mut lights: Vec<Light> = Vec::new();
@@ -275,6 +300,8 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
         triangles: geometry.triangle_count(),
         instanced_triangles: geometry.instanced_triangle_count(),
         meshes: geometry.meshes.len(),
+        normal_mapped_meshes: normal_mapped,
+        alpha_tested_meshes: alpha_tested,
         instances: geometry.instances.len(),
         geometry_bytes: geometry.memory_bytes(),
         ..Default::default()

@@ -129,6 +129,10 @@ pub struct SceneStats {
     pub triangles: usize,
     pub instanced_triangles: usize,
     pub meshes: usize,
+    /// Meshes whose material has a normal map (they carry tangents).
+    pub normal_mapped_meshes: usize,
+    /// Meshes whose material cuts them out (alpha-tested during traversal).
+    pub alpha_tested_meshes: usize,
     pub instances: usize,
     pub materials_by_type: Vec<(String, usize)>,
     pub lights_by_type: Vec<(String, usize)>,
@@ -153,7 +157,12 @@ impl Scene {
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<SurfaceInteraction> {
         let hit = self.geometry.intersect(ray)?;
-        Some(self.geometry.interaction(ray, &hit))
+        let mut si = self.geometry.interaction(ray, &hit);
+        // normal maps change the shading frame here, where every integrator's hits pass
+        if let Some(nm) = &self.materials[si.material.0 as usize].normal_map {
+            self.geometry.apply_normal_map(&mut si, nm);
+        }
+        Some(si)
     }
 
     #[inline]

@@ -411,6 +411,8 @@ pub fn load_mtl(
                     name,
                     kind,
                     two_sided: true,
+                    normal_map: None,
+                    alpha: None,
                 },
                 emission: r.ke.filter(|e| e.max_element() > 0.0),
             },

@@ -1,24 +1,62 @@
-//! glTF materials and textures: metallic-roughness onto our conductor / plastic, images
-//! (buffer views, data URIs, files) and their samplers and KHR_texture_transform.
+//! glTF materials and textures: metallic-roughness onto our conductor / plastic / their
+//! blend, normal maps, alpha cut-outs, images (buffer views, data URIs, files) and their
+//! samplers, coordinate sets and KHR_texture_transform.
 
 use super::Loader;
 use crate::geometry::MaterialId;
 use crate::image::Image;
 use crate::light::AreaEmission;
 use crate::material::texture::{Filter, Wrap};
-use crate::material::{Material, Texture};
+use crate::material::{AlphaCutout, AlphaMode, Material, NormalMap, Texture};
 use crate::scene::SceneError;
 use glam::{Affine2, Mat2, Vec2, Vec3};
 use std::path::PathBuf;
 use std::sync::Arc;
 
+/// What a primitive needs to know about its material.
+#[derive(Clone, Debug)]
+pub(super) struct MaterialInfo {
+    pub id: MaterialId,
+    pub emission: Option<AreaEmission>,
+    /// The TEXCOORD_n set the material's textures read (one per material).
+    pub uv_set: u32,
+    /// The material has a normal map: read TANGENT (else they are generated from the uvs).
+    pub tangents: bool,
+}
+
+/// A reference to a texture: which texture, through which coordinate set and uv transform.
+struct TexRef<'b> {
+    texture: gltf::texture::Texture<'b>,
+    set: u32,
+    transform: Option<gltf::texture::TextureTransform<'b>>,
+}
+
+impl<'b> TexRef<'b> {
+    fn of(info: &gltf::texture::Info<'b>) -> TexRef<'b> {
+        let transform = info.texture_transform();
+        TexRef {
+            texture: info.texture(),
+            set: transform
+                .as_ref()
+                .and_then(|x| x.tex_coord())
+                .unwrap_or(info.tex_coord()),
+            transform,
+        }
+    }
+}
+
+/// How an image is decoded: colour (sRGB), raw (linear data), or its alpha channel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub(super) enum ImageKind {
+    Colour,
+    Raw,
+    Alpha,
+}
+
 impl Loader<'_> {
     // ------------------------------------------------------------------ materials
 
-    pub(super) fn material(
-        &mut self,
-        m: &gltf::Material,
-    ) -> Result<(MaterialId, Option<AreaEmission>), SceneError> {
+    pub(super) fn material(&mut self, m: &gltf::Material) -> Result<MaterialInfo, SceneError> {
         if let Some(r) = self.materials.get(&m.index()) {
             return Ok(r.clone());
         }
@@ -26,89 +64,162 @@ impl Loader<'_> {
             || format!("material {}", m.index().map_or(-1, |i| i as i64)),
             |s| s.to_string(),
         );
+        // the coordinate set each texture reads: one per material (our meshes carry one)
+        let mut sets: Vec<(&str, u32)> = Vec::new();
         let pbr = m.pbr_metallic_roughness();
-        let bc = Vec3::from_slice(&pbr.base_color_factor()[..3]).clamp(Vec3::ZERO, Vec3::ONE);
-        let base = match pbr.base_color_texture() {
-            Some(info) => self.texture(&info, false, &name)?.scaled(bc),
+        let bcf = pbr.base_color_factor();
+        let bc = Vec3::from_slice(&bcf[..3]).clamp(Vec3::ZERO, Vec3::ONE);
+        let base_ref = pbr.base_color_texture().map(|i| TexRef::of(&i));
+        let base = match &base_ref {
+            Some(r) => {
+                sets.push(("baseColorTexture", r.set));
+                self.texture(r, ImageKind::Colour, &name)?.scaled(bc)
+            }
             None => Texture::Constant(bc),
         };
-        let mut metallic = pbr.metallic_factor().clamp(0.0, 1.0);
+        let metallic_f = pbr.metallic_factor().clamp(0.0, 1.0);
         let rough = pbr.roughness_factor().clamp(0.0, 1.0);
-        let mr_tex = pbr.metallic_roughness_texture();
+        let mr_ref = pbr.metallic_roughness_texture().map(|i| TexRef::of(&i));
         let mut alpha_tex = None;
         let mut alpha = rough * rough;
-        if let Some(info) = &mr_tex {
-            let (img, tex) = self.texture_image(info, true, &name)?;
-            {
-                // B = metallic: our materials cannot vary it per texel
-                let (lo, hi, sum) = img
-                    .pixels
-                    .iter()
-                    .fold((f32::MAX, f32::MIN, 0.0f64), |(lo, hi, s), p| {
-                        (lo.min(p.z), hi.max(p.z), s + p.z as f64)
-                    });
-                let mean_b = (sum / img.pixels.len().max(1) as f64) as f32;
-                if metallic > 0.0 && hi - lo > 0.1 {
-                    self.warn(format!(
-                        "{name}: metallic varies over the texture ({lo:.2}..{hi:.2}); our materials cannot blend, using its mean {:.2}",
-                        metallic * mean_b
-                    ));
-                }
-                metallic *= mean_b;
-                let key = (info.texture().source().index(), rough.to_bits());
-                let a_img = match self.alpha_images.get(&key) {
-                    Some(a) => a.clone(),
+        // metallic: the factor, times the B channel of the texture when there is one
+        let mut metallic = Texture::constant(metallic_f);
+        if let Some(r) = &mr_ref {
+            sets.push(("metallicRoughnessTexture", r.set));
+            let (img, tex) = self.texture_image(r, ImageKind::Raw, &name)?;
+            let (lo, hi, sum) = img
+                .pixels
+                .iter()
+                .fold((f32::MAX, f32::MIN, 0.0f64), |(lo, hi, s), p| {
+                    (lo.min(p.z), hi.max(p.z), s + p.z as f64)
+                });
+            let mean_b = (sum / img.pixels.len().max(1) as f64) as f32;
+            metallic = if metallic_f > 0.0 && hi - lo > 1e-3 {
+                let idx = r.texture.source().index();
+                let b_img = match self.metal_images.get(&idx) {
+                    Some(b) => b.clone(),
                     None => {
-                        let mut a = Image::new(img.width, img.height);
-                        for (o, p) in a.pixels.iter_mut().zip(&img.pixels) {
-                            *o = Vec3::splat((p.y * rough).powi(2));
+                        let mut b = Image::new(img.width, img.height);
+                        for (o, p) in b.pixels.iter_mut().zip(&img.pixels) {
+                            *o = Vec3::splat(p.z);
                         }
-                        let a = Arc::new(a);
-                        self.alpha_images.insert(key, a.clone());
-                        a
+                        let b = Arc::new(b);
+                        self.metal_images.insert(idx, b.clone());
+                        b
                     }
                 };
-                alpha = crate::math::mean(a_img.mean());
-                alpha_tex = Some(with_image(tex, a_img));
-            }
+                with_image(tex.clone(), b_img).scaled(Vec3::splat(metallic_f))
+            } else {
+                Texture::constant(metallic_f * mean_b)
+            };
+            let key = (r.texture.source().index(), rough.to_bits());
+            let a_img = match self.alpha_images.get(&key) {
+                Some(a) => a.clone(),
+                None => {
+                    let mut a = Image::new(img.width, img.height);
+                    for (o, p) in a.pixels.iter_mut().zip(&img.pixels) {
+                        *o = Vec3::splat((p.y * rough).powi(2));
+                    }
+                    let a = Arc::new(a);
+                    self.alpha_images.insert(key, a.clone());
+                    a
+                }
+            };
+            alpha = crate::math::mean(a_img.mean());
+            alpha_tex = Some(with_image(tex, a_img));
         }
-        if metallic > 0.0 && metallic < 1.0 && mr_tex.is_none() {
-            self.warn(format!(
-                "{name}: metallic {metallic:.2} is between 0 and 1; our materials cannot blend, using {}",
-                if metallic >= 0.5 { "a conductor" } else { "a plastic" }
-            ));
-        }
-        let kind = if metallic >= 0.5 {
-            // a perfect mirror's Fresnel (eta 0, k 1) tinted by the base colour
-            let at = alpha_tex.unwrap_or(Texture::constant(alpha));
-            Material::metal(at.clone(), at, Vec3::ZERO, Vec3::ONE, base)
-        } else {
-            if alpha_tex.is_some() {
-                self.warn(format!(
-                    "{name}: our rough plastic takes one roughness: using the texture's mean α {alpha:.3}"
-                ));
+        let at = alpha_tex.clone().unwrap_or(Texture::constant(alpha));
+        let kind = match &metallic {
+            Texture::Constant(c) if c.x >= 1.0 - 1e-3 => {
+                // a perfect mirror's Fresnel (eta 0, k 1) tinted by the base colour
+                Material::metal(at.clone(), at, Vec3::ZERO, Vec3::ONE, base)
             }
-            Material::coated_diffuse(alpha, 1.5, base)
+            Texture::Constant(c) if c.x <= 1e-3 => {
+                if alpha_tex.is_some() {
+                    self.warn(format!(
+                        "{name}: our rough plastic takes one roughness: using the texture's mean α {alpha:.3}"
+                    ));
+                }
+                Material::coated_diffuse(alpha, 1.5, base)
+            }
+            _ => {
+                if alpha_tex.is_some() {
+                    self.warn(format!(
+                        "{name}: the plastic part of the metal/plastic blend takes one roughness: using the texture's mean α {alpha:.3} (the metal part follows the texture)"
+                    ));
+                }
+                Material::metallic_roughness(base.clone(), metallic, at, alpha)
+            }
         };
-        if m.normal_texture().is_some() {
-            self.warn(format!(
-                "{name}: normal maps are not supported (meshes carry no tangents); ignored"
-            ));
-        }
-        match m.alpha_mode() {
-            gltf::material::AlphaMode::Opaque => {}
-            mode => self.warn(format!(
-                "{name}: alpha mode {mode:?} is not supported; rendered opaque"
-            )),
-        }
+        // normal map (linear), in the tangent frame of TANGENT or of generated tangents
+        let normal_map = match m.normal_texture() {
+            Some(nt) => {
+                let r = TexRef {
+                    texture: nt.texture(),
+                    set: nt.tex_coord(),
+                    transform: None,
+                };
+                sets.push(("normalTexture", r.set));
+                let scale = nt.scale();
+                let scale = if scale.is_finite() { scale } else { 1.0 };
+                Some(NormalMap {
+                    texture: self.texture(&r, ImageKind::Raw, &name)?,
+                    scale,
+                })
+            }
+            None => None,
+        };
+        // cut-outs: base-colour alpha × the texture's alpha channel
+        let cutout = match m.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => None,
+            mode => {
+                let factor = if bcf[3].is_finite() {
+                    bcf[3].clamp(0.0, 1.0)
+                } else {
+                    1.0
+                };
+                let tex_alpha = match &base_ref {
+                    Some(r) => self.alpha_texture(r, &name)?,
+                    None => None,
+                };
+                let a = match tex_alpha {
+                    Some(t) => t.scaled(Vec3::splat(factor)),
+                    None => Texture::constant(factor),
+                };
+                let am = if mode == gltf::material::AlphaMode::Mask {
+                    let c = m.alpha_cutoff().unwrap_or(0.5);
+                    AlphaMode::Mask {
+                        cutoff: if c.is_finite() { c } else { 0.5 },
+                    }
+                } else {
+                    AlphaMode::Stochastic
+                };
+                // a constant alpha that always passes needs no test
+                let always = match (&a, am) {
+                    (Texture::Constant(c), AlphaMode::Mask { cutoff }) => c.x >= cutoff,
+                    (Texture::Constant(c), AlphaMode::Stochastic) => c.x >= 1.0,
+                    _ => false,
+                };
+                (!always).then_some(AlphaCutout { alpha: a, mode: am })
+            }
+        };
         // emission
         let strength = m.emissive_strength().unwrap_or(1.0).max(0.0);
         let ef = Vec3::from_array(m.emissive_factor()).max(Vec3::ZERO) * strength;
         let emission = if ef.max_element() > 0.0 {
             let radiance = match m.emissive_texture() {
-                Some(info) => self.texture(&info, false, &name)?.scaled(ef),
+                Some(info) => {
+                    let r = TexRef::of(&info);
+                    sets.push(("emissiveTexture", r.set));
+                    self.texture(&r, ImageKind::Colour, &name)?.scaled(ef)
+                }
                 None => Texture::Constant(ef),
             };
+            if cutout.is_some() {
+                self.warn(format!(
+                    "{name}: an emissive cut-out emits over its whole surface (light sampling ignores the alpha)"
+                ));
+            }
             Some(AreaEmission {
                 radiance,
                 two_sided: m.double_sided(),
@@ -116,36 +227,68 @@ impl Loader<'_> {
         } else {
             None
         };
+        let uv_set = sets.first().map_or(0, |s| s.1);
+        if let Some((which, set)) = sets.iter().find(|s| s.1 != uv_set) {
+            self.warn(format!(
+                "{name}: {which} reads TEXCOORD_{set} but {} reads TEXCOORD_{uv_set}; one set per material is supported: all read TEXCOORD_{uv_set}",
+                sets[0].0
+            ));
+        }
         let id = self.desc.add_material(Material {
             name,
             kind,
             // glTF meshes are often open or inconsistently wound: shade both faces alike
             two_sided: true,
+            normal_map,
+            alpha: cutout,
         });
-        self.materials.insert(m.index(), (id, emission.clone()));
-        Ok((id, emission))
+        let info = MaterialInfo {
+            id,
+            emission,
+            uv_set,
+            tangents: m.normal_texture().is_some(),
+        };
+        self.materials.insert(m.index(), info.clone());
+        Ok(info)
     }
 
-    /// A texture of `info`'s image, sRGB-decoded unless `raw`.
-    pub(super) fn texture(
+    /// A texture of `r`'s image decoded as `kind`.
+    fn texture(
         &mut self,
-        info: &gltf::texture::Info,
-        raw: bool,
+        r: &TexRef,
+        kind: ImageKind,
         material: &str,
     ) -> Result<Texture, SceneError> {
-        Ok(self.texture_image(info, raw, material)?.1)
+        Ok(self.texture_image(r, kind, material)?.1)
     }
 
-    /// The image of `info` (sRGB-decoded unless `raw`) and a texture (with its sampler and
-    /// uv transform) of it.
-    pub(super) fn texture_image(
+    /// The alpha channel of `r`'s image as a texture (with `r`'s sampler and transform),
+    /// `None` when the image has no alpha channel.
+    fn alpha_texture(&mut self, r: &TexRef, material: &str) -> Result<Option<Texture>, SceneError> {
+        let idx = r.texture.source().index();
+        let img = match self.alpha_channel.get(&idx) {
+            Some(a) => a.clone(),
+            None => {
+                let a = self.decode(idx, ImageKind::Alpha)?;
+                self.alpha_channel.insert(idx, a.clone());
+                a
+            }
+        };
+        let Some(img) = img else { return Ok(None) };
+        let (_, tex) = self.texture_image(r, ImageKind::Raw, material)?;
+        Ok(Some(with_image(tex, img)))
+    }
+
+    /// The image of `r` (decoded as `kind`) and a texture (with its sampler and uv
+    /// transform) of it.
+    fn texture_image(
         &mut self,
-        info: &gltf::texture::Info,
-        raw: bool,
+        r: &TexRef,
+        kind: ImageKind,
         material: &str,
     ) -> Result<(Arc<Image>, Texture), SceneError> {
-        let t = info.texture();
-        let img = self.image(t.source().index(), raw)?;
+        let t = &r.texture;
+        let img = self.image(t.source().index(), kind)?;
         let s = t.sampler();
         let wrap = |m: gltf::texture::WrappingMode| match m {
             gltf::texture::WrappingMode::ClampToEdge => Wrap::Clamp,
@@ -162,9 +305,8 @@ impl Loader<'_> {
             Some(gltf::texture::MagFilter::Nearest) => Filter::Nearest,
             _ => Filter::Bilinear,
         };
-        let mut set = info.tex_coord();
         let mut to_uv = Affine2::IDENTITY;
-        if let Some(x) = info.texture_transform() {
+        if let Some(x) = &r.transform {
             let (sn, cs) = x.rotation().sin_cos();
             let [sx, sy] = x.scale();
             let rs = Mat2::from_cols(Vec2::new(cs, -sn) * sx, Vec2::new(sn, cs) * sy);
@@ -172,14 +314,6 @@ impl Loader<'_> {
             if !to_uv.is_finite() {
                 to_uv = Affine2::IDENTITY;
             }
-            if let Some(c) = x.tex_coord() {
-                set = c;
-            }
-        }
-        if set != 0 {
-            self.warn(format!(
-                "{material}: texture coordinate set {set} is not supported; using set 0"
-            ));
         }
         let tex = Texture::Bitmap {
             mean: img.mean(),
@@ -192,11 +326,20 @@ impl Loader<'_> {
         Ok((img, tex))
     }
 
-    /// Decodes image `index` (once per `raw`).
-    pub(super) fn image(&mut self, index: usize, raw: bool) -> Result<Arc<Image>, SceneError> {
-        if let Some(i) = self.images.get(&(index, raw)) {
+    /// Decodes image `index` as colour or raw data (once per kind).
+    fn image(&mut self, index: usize, kind: ImageKind) -> Result<Arc<Image>, SceneError> {
+        if let Some(i) = self.images.get(&(index, kind)) {
             return Ok(i.clone());
         }
+        let img = self
+            .decode(index, kind)?
+            .ok_or_else(|| self.err(format!("image {index}: cannot be decoded")))?;
+        self.images.insert((index, kind), img.clone());
+        Ok(img)
+    }
+
+    /// Decodes image `index` as `kind` (`None`: an alpha channel the image lacks).
+    fn decode(&self, index: usize, kind: ImageKind) -> Result<Option<Arc<Image>>, SceneError> {
         let json = self
             .doc
             .as_json()
@@ -204,6 +347,14 @@ impl Loader<'_> {
             .get(index)
             .ok_or_else(|| self.err(format!("image {index} does not exist")))?;
         let what = PathBuf::from(format!("{} (image {index})", self.path.display()));
+        let raw = kind != ImageKind::Colour;
+        let dec = |bytes: &[u8]| -> Result<Option<Image>, crate::image::ImageError> {
+            if kind == ImageKind::Alpha {
+                Image::decode_alpha(bytes, &what)
+            } else {
+                Image::decode(bytes, raw, &what).map(Some)
+            }
+        };
         let img = if let Some(v) = &json.buffer_view {
             let view = self.doc.views().nth(v.value()).ok_or_else(|| {
                 self.err(format!(
@@ -216,7 +367,7 @@ impl Loader<'_> {
             let bytes = data
                 .get(view.offset()..view.offset() + view.length())
                 .ok_or_else(|| self.err(format!("image {index}: bufferView out of range")))?;
-            Image::decode(bytes, raw, &what)
+            dec(bytes)
         } else if let Some(uri) = &json.uri {
             if let Some(rest) = uri.strip_prefix("data:") {
                 let b64 = rest
@@ -225,18 +376,20 @@ impl Loader<'_> {
                     .ok_or_else(|| self.err(format!("image {index}: data URI is not base64")))?;
                 let bytes = base64_decode(b64)
                     .ok_or_else(|| self.err(format!("image {index}: bad base64 in data URI")))?;
-                Image::decode(&bytes, raw, &what)
+                dec(&bytes)
             } else {
                 let file = self.base.join(percent_decode(uri));
-                Image::read(&file, raw)
+                if kind == ImageKind::Alpha {
+                    Image::read_alpha(&file)
+                } else {
+                    Image::read(&file, raw).map(Some)
+                }
             }
         } else {
             return Err(self.err(format!("image {index} has neither a uri nor a bufferView")));
         }
         .map_err(|e| self.err(format!("image {index}: {e}")))?;
-        let img = Arc::new(img);
-        self.images.insert((index, raw), img.clone());
-        Ok(img)
+        Ok(img.map(Arc::new))
     }
 }
 

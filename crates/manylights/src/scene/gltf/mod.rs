@@ -35,11 +35,10 @@ mod material;
 use super::desc::{CameraDesc, FilmDesc, GroupDesc, InstanceDesc, LightDesc, SceneDesc, ShapeDesc};
 use super::{LoadOptions, Location, SceneError};
 use crate::camera::FovAxis;
-use crate::geometry::{MaterialId, Mesh};
+use crate::geometry::Mesh;
 use crate::image::Image;
-use crate::light::AreaEmission;
 use crate::math::Transform;
-use glam::{Mat4, Vec2, Vec3};
+use glam::{Mat4, Vec2, Vec3, Vec4};
 use gltf::accessor::{DataType, Dimensions};
 use std::collections::HashMap;
 use std::path::Path;
@@ -83,6 +82,8 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         },
         images: HashMap::new(),
         alpha_images: HashMap::new(),
+        metal_images: HashMap::new(),
+        alpha_channel: HashMap::new(),
         materials: HashMap::new(),
         mesh_users: HashMap::new(),
         groups: HashMap::new(),
@@ -181,10 +182,14 @@ struct Loader<'a> {
     buffers: &'a [gltf::buffer::Data],
     desc: SceneDesc,
     /// Decoded images by (index, raw).
-    images: HashMap<(usize, bool), Arc<Image>>,
+    images: HashMap<(usize, material::ImageKind), Arc<Image>>,
     /// Roughness → α images by (image index, roughness factor bits).
     alpha_images: HashMap<(usize, u32), Arc<Image>>,
-    materials: HashMap<Option<usize>, (MaterialId, Option<AreaEmission>)>,
+    /// Metallic (B channel) images by image index.
+    metal_images: HashMap<usize, Arc<Image>>,
+    /// Alpha channels by image index (`None`: the image has none).
+    alpha_channel: HashMap<usize, Option<Arc<Image>>>,
+    materials: HashMap<Option<usize>, material::MaterialInfo>,
     mesh_users: HashMap<usize, usize>,
     groups: HashMap<usize, usize>,
     camera: Option<(CameraDesc, Option<f32>)>,
@@ -524,17 +529,34 @@ impl<'a> Loader<'a> {
             if let Some(a) = &nrm {
                 self.check_accessor(a, "NORMAL", &[(Dimensions::Vec3, DataType::F32)])?;
             }
-            let uv = p.get(&Semantic::TexCoords(0));
+            let mat = self.material(&p.material())?;
+            let mut uv_set = mat.uv_set;
+            if uv_set != 0 && p.get(&Semantic::TexCoords(uv_set)).is_none() {
+                self.warn(format!(
+                    "{what}: its material reads TEXCOORD_{uv_set}, which the primitive lacks; the textures read TEXCOORD_0"
+                ));
+                uv_set = 0;
+            }
+            let uv = p.get(&Semantic::TexCoords(uv_set));
+            let uv_name = format!("TEXCOORD_{uv_set}");
             if let Some(a) = &uv {
                 self.check_accessor(
                     a,
-                    "TEXCOORD_0",
+                    &uv_name,
                     &[
                         (Dimensions::Vec2, DataType::F32),
                         (Dimensions::Vec2, DataType::U8),
                         (Dimensions::Vec2, DataType::U16),
                     ],
                 )?;
+            }
+            let tan = if mat.tangents {
+                p.get(&Semantic::Tangents)
+            } else {
+                None
+            };
+            if let Some(a) = &tan {
+                self.check_accessor(a, "TANGENT", &[(Dimensions::Vec4, DataType::F32)])?;
             }
             if let Some(a) = p.indices() {
                 self.check_accessor(
@@ -565,11 +587,19 @@ impl<'a> Loader<'a> {
                 Some(it) => it.map(Vec3::from_array).collect(),
                 None => Vec::new(),
             };
-            let uvs: Vec<Vec2> = match reader.read_tex_coords(0) {
+            let uvs: Vec<Vec2> = match reader.read_tex_coords(uv_set) {
                 Some(it) => it.into_f32().map(Vec2::from_array).collect(),
                 None => Vec::new(),
             };
-            for (name, len) in [("NORMAL", normals.len()), ("TEXCOORD_0", uvs.len())] {
+            let tangents: Vec<Vec4> = match (&tan, reader.read_tangents()) {
+                (Some(_), Some(it)) => it.map(Vec4::from_array).collect(),
+                _ => Vec::new(),
+            };
+            for (name, len) in [
+                ("NORMAL", normals.len()),
+                (uv_name.as_str(), uvs.len()),
+                ("TANGENT", tangents.len()),
+            ] {
                 if len != 0 && len != nv {
                     return Err(
                         self.err(format!("{what}: {name} has {len} elements, POSITION {nv}"))
@@ -608,13 +638,14 @@ impl<'a> Loader<'a> {
                     .map(|i| [flat[0], flat[i], flat[i + 1]])
                     .collect(),
             };
-            let (material, emission) = self.material(&p.material())?;
+            let (material, emission) = (mat.id, mat.emission);
             out.push(ShapeDesc {
                 mesh: Mesh {
                     name: what,
                     positions,
                     normals,
                     uvs,
+                    tangents,
                     indices,
                     material,
                 },

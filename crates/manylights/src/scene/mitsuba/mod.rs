@@ -778,6 +778,8 @@ impl<'a> Loader<'a> {
             name,
             kind,
             two_sided: false,
+            normal_map: None,
+            alpha: None,
         })
     }
 

@@ -526,6 +526,8 @@ impl Loader {
             name: ty.to_string(),
             kind,
             two_sided,
+            normal_map: None,
+            alpha: None,
         }))
     }
 

@@ -204,6 +204,7 @@ impl Loader {
                     uvs,
                     indices,
                     material: MaterialId(0),
+                    tangents: Vec::new(),
                 }
             }
             "plymesh" => {
