@@ -311,6 +311,12 @@ mod tests {
                 specular: Texture::constant(1.0),
                 nonlinear: true,
             },
+            Material::metallic_roughness(
+                Texture::constant(0.8),
+                Texture::constant(0.6),
+                Texture::constant(0.1),
+                0.2,
+            ),
         ];
         let mut rng = Pcg32::new(4, 2);
         for kind in mats {

@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod pair;
+pub mod quad;
 
 use manylights::image::Image;
 use manylights::reference::PathTracer;

@@ -275,7 +275,8 @@ impl Loader<'_> {
             }
         };
         let Some(img) = img else { return Ok(None) };
-        let (_, tex) = self.texture_image(r, ImageKind::Raw, material)?;
+        // the colour decode is cached from the base colour: only its sampler is taken
+        let (_, tex) = self.texture_image(r, ImageKind::Colour, material)?;
         Ok(Some(with_image(tex, img)))
     }
 
