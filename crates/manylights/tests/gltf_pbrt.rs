@@ -38,9 +38,10 @@ fn suzanne_counts_and_default_sky() {
     let p = repo().join("scenes/gltf/Suzanne/glTF/Suzanne.gltf");
     let s = scene::load(&p, &LoadOptions::default()).unwrap();
     assert_eq!(s.stats.triangles, 3936);
+    // metallic (B of the metallic-roughness texture) varies 0.35–1: the metal/plastic blend
     assert_eq!(
         s.stats.materials_by_type,
-        vec![("roughconductor".to_string(), 1)]
+        vec![("metallicroughness".to_string(), 1)]
     );
     assert_eq!(s.stats.lights_by_type, vec![("constant".to_string(), 1)]);
     assert!(s.stats.texture_bytes > 0);
@@ -64,7 +65,18 @@ fn water_bottle_counts() {
     // emissive texture: every triangle of the bottle is an area light, no sky
     assert_eq!(count(&s.stats.lights_by_type, "area"), 4510);
     assert_eq!(count(&s.stats.lights_by_type, "constant"), 0);
-    assert!(s.warnings.iter().any(|w| w.message.contains("normal maps")));
+    // the normal map (downsampled to 512², see PROVENANCE.md) in the file's TANGENT frame
+    assert_eq!(s.stats.normal_mapped_meshes, 1);
+    assert_eq!(
+        s.geometry.meshes[0].tangents.len(),
+        s.geometry.meshes[0].positions.len()
+    );
+    assert!(s.materials[0].normal_map.is_some());
+    assert!(
+        s.warnings.iter().all(|w| !w.message.contains("normal")),
+        "{:?}",
+        s.warnings
+    );
 }
 
 #[test]
