@@ -46,7 +46,32 @@ fn load_and_build(p: &std::path::Path) {
         // keep any render the fuzzer produces tiny
         d.film.width = d.film.width.min(8);
         d.film.height = d.film.height.min(8);
-        let _ = scene::build::build(d);
+        if let Ok(s) = scene::build::build(d) {
+            probe(&s);
+        }
+    }
+}
+
+/// Traces a few rays through the built scene (cut-outs, normal maps and BSDFs run on them).
+fn probe(s: &scene::Scene) {
+    use manylights::geometry::Ray;
+    let (c, r) = s.geometry.bounds.bounding_sphere();
+    if !c.is_finite() || !r.is_finite() {
+        return;
+    }
+    for i in 0..16 {
+        let d = glam::Vec3::new((i % 4) as f32 - 1.5, (i / 4) as f32 - 1.5, -3.0).normalize();
+        let ray = Ray::new(c - d * (2.0 * r + 1.0), d, f32::INFINITY);
+        if let Some(si) = s.intersect(&ray) {
+            let b = s.bsdf(&si);
+            let _ = b.sample(
+                si.wo,
+                0.3,
+                glam::Vec2::new(0.2, 0.7),
+                manylights::material::TransportMode::Radiance,
+            );
+        }
+        let _ = s.occluded(&ray);
     }
 }
 
@@ -61,6 +86,25 @@ fn seeds() -> &'static (String, Vec<u8>, String) {
             common::pair::glb(),
             common::pair::pbrt_text(),
         )
+    })
+}
+
+/// A seed reaching the material features: normal map on TEXCOORD_1 with TANGENT, an
+/// alpha-masked base-colour texture, a metallic-roughness texture with varying metallic.
+fn feature_seed() -> &'static str {
+    static S: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    S.get_or_init(|| {
+        use common::quad::{gltf, png, png_rgb, Quad};
+        gltf(&Quad {
+            material: r#"{"pbrMetallicRoughness":{"baseColorTexture":{"index":0,"texCoord":1},"metallicRoughnessTexture":{"index":2,"texCoord":1},"metallicFactor":0.7},"normalTexture":{"index":1,"texCoord":1,"scale":0.8},"alphaMode":"MASK","alphaCutoff":0.4}"#.into(),
+            images: vec![
+                png(2, 2, |x, y| [100, 150, 200, (60 * (x + 2 * y)) as u8]),
+                png_rgb(1, 1, |_, _| [150, 128, 230]),
+                png_rgb(2, 1, |x, _| [0, 100, 255 * x as u8]),
+            ],
+            uv1: true,
+            tangent: Some([1.0, 0.0, 0.0, -1.0]),
+        })
     })
 }
 
@@ -100,6 +144,12 @@ proptest! {
     #[test]
     fn gltf_never_panics(edits in prop::collection::vec((any::<usize>(), any::<u8>(), any::<u8>()), 1..8)) {
         let p = tmp("f.gltf", &mutate(seeds().0.as_bytes(), &edits));
+        load_and_build(&p);
+    }
+
+    #[test]
+    fn gltf_material_features_never_panic(edits in prop::collection::vec((any::<usize>(), any::<u8>(), any::<u8>()), 1..8)) {
+        let p = tmp("m.gltf", &mutate(feature_seed().as_bytes(), &edits));
         load_and_build(&p);
     }
 

@@ -324,4 +324,17 @@ fn broken_tangents_and_normal_textures_are_errors_naming_the_file() {
         .expect("loads")
         .to_string();
     assert!(e.contains("badnt.gltf"), "{e}");
+    // POSITION naming an accessor that does not exist (the gltf crate's own validation
+    // indexed it unchecked and panicked; found by the fuzzer)
+    let p = d.join("nopos.gltf");
+    std::fs::write(
+        &p,
+        r#"{"asset":{"version":"2.0"},"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],"meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}]}"#,
+    )
+    .unwrap();
+    let e = scene::load(&p, &LoadOptions::default())
+        .err()
+        .expect("loads")
+        .to_string();
+    assert!(e.contains("nopos.gltf") && e.contains("accessor 0"), "{e}");
 }

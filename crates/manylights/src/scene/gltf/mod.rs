@@ -64,9 +64,28 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         return Err(SceneError::io(path, "file too large"));
     }
     let bytes = std::fs::read(path).map_err(|e| SceneError::io(path, e))?;
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(&bytes)
-        .map_err(|e| SceneError::io(path, format!("not valid glTF 2.0: {e}")))?;
+    let invalid =
+        |e: &dyn std::fmt::Display| SceneError::io(path, format!("not valid glTF 2.0: {e}"));
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| invalid(&e))?;
     drop(bytes);
+    // the crate's validation indexes the accessors by POSITION unchecked (a panic on a
+    // file whose POSITION names a missing accessor): checked here first
+    let json = document.into_json();
+    for (mi, m) in json.meshes.iter().enumerate() {
+        for (pi, p) in m.primitives.iter().enumerate() {
+            for (sem, a) in &p.attributes {
+                if a.value() >= json.accessors.len() {
+                    return Err(invalid(&format!(
+                        "meshes[{mi}].primitives[{pi}].attributes[{sem:?}]: accessor {} does not exist ({} accessors)",
+                        a.value(),
+                        json.accessors.len()
+                    )));
+                }
+            }
+        }
+    }
+    let document = gltf::Document::from_json(json).map_err(|e| invalid(&e))?;
     let base = path.parent().unwrap_or(Path::new("."));
     let buffers = gltf::import_buffers(&document, Some(base), blob)
         .map_err(|e| SceneError::io(path, format!("cannot read buffers: {e}")))?;
