@@ -7,6 +7,7 @@
 pub mod bvh;
 pub mod mesh;
 pub mod shapes;
+pub mod subdiv;
 
 pub use bvh::{Hit, Ray};
 pub use mesh::{MaterialId, Mesh, MeshId, SanitizeReport};

@@ -97,6 +97,8 @@ pub fn load(path: &Path, _opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
 struct AreaLight {
     radiance: Texture,
     two_sided: bool,
+    /// pbrt-v4's `power` (W per shape pbrt creates; see `Loader::power_pieces`).
+    power: Option<f32>,
 }
 
 #[derive(Clone)]
@@ -402,17 +404,13 @@ impl Loader {
                     );
                     d.params.ignore(&["filename"]);
                 }
-                if d.params.has("power") {
-                    self.warn(
-                        &d.loc,
-                        "AreaLightSource: power normalisation is not supported; using L × scale",
-                    );
-                    d.params.ignore(&["power"]);
-                }
+                let power = d.params.float("power", -1.0)?;
+                let power = (power > 0.0 && power.is_finite()).then_some(power);
                 self.finish(&d.params, "AreaLightSource \"diffuse\"");
                 self.gs.area = Some(AreaLight {
                     radiance: l.scaled(Vec3::splat(scale)),
                     two_sided,
+                    power,
                 });
             }
             "Shape" => self.shape(d, dir)?,

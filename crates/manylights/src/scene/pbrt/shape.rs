@@ -19,21 +19,43 @@ impl Loader {
         let ty = d.strs[0].clone();
         let p = &d.params;
         let what = format!("LightSource \"{ty}\"");
-        let scale = p.float("scale", 1.0)?;
-        if p.has("power") || p.has("illuminance") {
-            self.warn(&d.loc, format!("{what}: power/illuminance normalisation is not supported; using the given radiometric values × scale"));
-            p.ignore(&["power", "illuminance"]);
+        let mut scale = p.float("scale", 1.0)?;
+        // pbrt-v4's `power` (point, spot) and `illuminance` (distant): the scale that makes
+        // the light emit that much, the RGB value's own magnitude kept (pbrt divides by the
+        // photometric value of the colour space's illuminant only, which our RGB = radiance
+        // reading leaves out: see the module notes)
+        let power = match ty.as_str() {
+            "point" | "spot" => positive(p.float("power", -1.0)?),
+            _ => None,
+        };
+        let illuminance = match ty.as_str() {
+            "distant" => positive(p.float("illuminance", -1.0)?),
+            _ => None,
+        };
+        for name in ["power", "illuminance"] {
+            if p.has(name)
+                && !matches!(
+                    (name, ty.as_str()),
+                    ("power", "point" | "spot") | ("illuminance", "distant")
+                )
+            {
+                self.warn(&d.loc, format!("{what}: \"{name}\" normalisation is not supported for this light; using the given values × scale"));
+                p.ignore(&[name]);
+            }
         }
         let m = self.gs.ctm;
-        let colour = |l: &mut Loader, name: &str| -> R<Rgb> {
+        let colour = |l: &mut Loader, name: &str, scale: f32| -> R<Rgb> {
             Ok(l.spectrum(p, name, &d.loc)?.map_or(Vec3::ONE, |t| t.mean()) * scale)
         };
         let light = match ty.as_str() {
             "point" => {
                 let from = v3(p.floats("from")?, Vec3::ZERO);
+                if let Some(phi) = power {
+                    scale *= phi / (4.0 * std::f32::consts::PI);
+                }
                 LightDesc::Point {
                     position: m.transform_point3(from),
-                    intensity: colour(self, "I")?,
+                    intensity: colour(self, "I", scale)?,
                 }
             }
             "spot" => {
@@ -52,9 +74,19 @@ impl Loader {
                 if dirw.length_squared() == 0.0 || !dirw.is_finite() {
                     return Err(SceneError::invalid(&d.loc, "spot light: from equals to"));
                 }
+                if let Some(phi) = power {
+                    // pbrt-v4: k_e = 2π((1 − cos start) + (cos start − cos end)/2)
+                    let c_end = cone.to_radians().cos();
+                    let c_start = (cone - delta).clamp(0.0, cone).to_radians().cos();
+                    let k_e =
+                        2.0 * std::f32::consts::PI * ((1.0 - c_start) + 0.5 * (c_start - c_end));
+                    if k_e > 0.0 {
+                        scale *= phi / k_e;
+                    }
+                }
                 LightDesc::Spot {
                     to_world: spot_to_world(pos, dirw),
-                    intensity: colour(self, "I")?,
+                    intensity: colour(self, "I", scale)?,
                     cutoff_deg: cone,
                     beam_width_deg: (cone - delta).clamp(0.0, cone),
                 }
@@ -66,9 +98,13 @@ impl Loader {
                 if dirw.length_squared() == 0.0 || !dirw.is_finite() {
                     return Err(SceneError::invalid(&d.loc, "distant light: from equals to"));
                 }
+                if let Some(e) = illuminance {
+                    // illuminance on a patch facing the light (see the module notes)
+                    scale *= e;
+                }
                 LightDesc::Directional {
                     direction: dirw.normalize(),
-                    irradiance: colour(self, "L")?,
+                    irradiance: colour(self, "L", scale)?,
                 }
             }
             "infinite" => match p.string("filename")? {
@@ -94,7 +130,7 @@ impl Loader {
                     }
                 }
                 None => LightDesc::Constant {
-                    radiance: colour(self, "L")?,
+                    radiance: colour(self, "L", scale)?,
                 },
             },
             other => {
@@ -120,6 +156,8 @@ impl Loader {
         let what = format!("Shape \"{ty}\"");
         // whether the mesh's own normals say which side is the front
         let mut oriented_by_normals = false;
+        // pbrt's Area() of a quadric (object space, analytic), for area-light `power`
+        let mut quadric_area = None;
         let mut mesh = match ty.as_str() {
             "trianglemesh" | "bilinearmesh" | "loopsubdiv" => {
                 let pos: Vec<Vec3> = p
@@ -241,6 +279,7 @@ impl Loader {
                 if zmin > -r || zmax < r || phimax < 360.0 {
                     self.warn(&d.loc, "partial spheres (zmin/zmax/phimax) are not supported; using the whole sphere");
                 }
+                quadric_area = Some(4.0 * std::f32::consts::PI * r * r);
                 shapes::sphere(Vec3::ZERO, r, 48)
             }
             "disk" => {
@@ -255,6 +294,7 @@ impl Loader {
                         "disk innerradius/phimax are not supported; using the full disk",
                     );
                 }
+                quadric_area = Some(std::f32::consts::PI * r * r);
                 let mut m = shapes::disk(64);
                 m.transform(&Transform::new(
                     Mat4::from_translation(Vec3::new(0.0, 0.0, h))
@@ -279,6 +319,7 @@ impl Loader {
                 }
                 let mut m = shapes::cylinder(r, 64);
                 let (lo, hi) = (z0.min(z1), z0.max(z1));
+                quadric_area = Some(2.0 * std::f32::consts::PI * r * (hi - lo));
                 m.transform(&Transform::new(
                     Mat4::from_translation(Vec3::new(0.0, 0.0, lo))
                         * Mat4::from_scale(Vec3::new(1.0, 1.0, hi - lo)),
@@ -316,36 +357,152 @@ impl Loader {
         let swaps = to_world.swaps_handedness() && !quadric;
         orient(&mut mesh, oriented_by_normals, self.gs.reverse, swaps);
         let material = self.current_material();
-        let emission = self.gs.area.as_ref().map(|a| AreaEmission {
-            radiance: a.radiance.clone(),
-            two_sided: a.two_sided,
-        });
         if mesh.name.is_empty() {
             mesh.name = ty.clone();
         }
-        match &self.object {
-            Some((g, _)) => {
-                // group shapes live in object space: bake the transform in
-                mesh.transform(&to_world);
-                let g = *g;
-                self.desc.groups[g].shapes.push(ShapeDesc {
+        let pieces: Vec<(Mesh, Option<AreaEmission>)> = match self.gs.area.clone() {
+            None => vec![(mesh, None)],
+            Some(a) => match a.power {
+                None => vec![(
                     mesh,
-                    to_world: Transform::IDENTITY,
+                    Some(AreaEmission {
+                        radiance: a.radiance,
+                        two_sided: a.two_sided,
+                    }),
+                )],
+                Some(phi) => {
+                    let per = if ty == "bilinearmesh" { 2 } else { 1 };
+                    self.power_pieces(mesh, &to_world, quadric_area, per, &a, phi, &d.loc)
+                }
+            },
+        };
+        for (mut mesh, emission) in pieces {
+            match &self.object {
+                Some((g, _)) => {
+                    // group shapes live in object space: bake the transform in
+                    mesh.transform(&to_world);
+                    let g = *g;
+                    self.desc.groups[g].shapes.push(ShapeDesc {
+                        mesh,
+                        to_world: Transform::IDENTITY,
+                        material,
+                        emission,
+                        loc: Some(d.loc.clone()),
+                    });
+                }
+                None => self.desc.shapes.push(ShapeDesc {
+                    mesh,
+                    to_world,
                     material,
                     emission,
                     loc: Some(d.loc.clone()),
-                });
+                }),
             }
-            None => self.desc.shapes.push(ShapeDesc {
-                mesh,
-                to_world,
-                material,
-                emission,
-                loc: Some(d.loc.clone()),
-            }),
         }
         Ok(())
     }
+}
+
+impl Loader {
+    /// An emitting shape with pbrt-v4's area-light `power`: pbrt makes one light per shape
+    /// it creates — per triangle of a triangle mesh (per patch, `per` = 2 triangles, of a
+    /// bilinear mesh), one for a quadric — and scales each one's radiance by
+    /// power / (π · area · (2 if two-sided)), area in world space for triangles and pbrt's
+    /// analytic object-space area for quadrics. Pieces of equal area stay one mesh; otherwise
+    /// the mesh is split into one mesh per piece.
+    #[allow(clippy::too_many_arguments)]
+    fn power_pieces(
+        &mut self,
+        mesh: Mesh,
+        to_world: &Transform,
+        quadric_area: Option<f32>,
+        per: usize,
+        a: &super::AreaLight,
+        phi: f32,
+        loc: &crate::scene::Location,
+    ) -> Vec<(Mesh, Option<AreaEmission>)> {
+        let sides = if a.two_sided { 2.0 } else { 1.0 };
+        let emit = |area: f32| {
+            let k = phi / (std::f32::consts::PI * area * sides);
+            Some(AreaEmission {
+                radiance: a.radiance.clone().scaled(Vec3::splat(if k.is_finite() {
+                    k
+                } else {
+                    0.0
+                })),
+                two_sided: a.two_sided,
+            })
+        };
+        if let Some(area) = quadric_area {
+            return vec![(mesh, emit(area))];
+        }
+        let world = |t: usize| -> f32 {
+            let v = mesh.vertices(t).map(|p| to_world.point(p));
+            0.5 * (v[1] - v[0]).cross(v[2] - v[0]).length()
+        };
+        let n = mesh.triangle_count();
+        if n == 0
+            || mesh
+                .indices
+                .iter()
+                .flatten()
+                .any(|&i| i as usize >= mesh.positions.len())
+        {
+            return vec![(mesh, None)];
+        }
+        let areas: Vec<f32> = (0..n.div_ceil(per))
+            .map(|g| (g * per..((g + 1) * per).min(n)).map(world).sum())
+            .collect();
+        let (lo, hi) = areas
+            .iter()
+            .fold((f32::MAX, 0.0f32), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+        if hi <= lo * 1.001 || areas.len() > 65_536 {
+            if hi > lo * 1.001 {
+                self.warn(loc, format!("AreaLightSource power over {} shapes of unequal area: using their mean area (pbrt-v4 normalises each one)", areas.len()));
+            }
+            let mean = areas.iter().sum::<f32>() / areas.len() as f32;
+            return vec![(mesh, emit(mean))];
+        }
+        areas
+            .iter()
+            .enumerate()
+            .map(|(g, &area)| {
+                // the piece's own vertices only
+                let tris = g * per..((g + 1) * per).min(n);
+                let mut m = Mesh {
+                    name: format!("{} [{g}]", mesh.name),
+                    material: mesh.material,
+                    ..Default::default()
+                };
+                let mut map: Vec<(u32, u32)> = Vec::new();
+                for t in &mesh.indices[tris] {
+                    let tri = t.map(|i| match map.iter().find(|(o, _)| *o == i) {
+                        Some(&(_, k)) => k,
+                        None => {
+                            let k = m.positions.len() as u32;
+                            map.push((i, k));
+                            let i = i as usize;
+                            m.positions.push(mesh.positions[i]);
+                            if let Some(&nn) = mesh.normals.get(i) {
+                                m.normals.push(nn);
+                            }
+                            if let Some(&uv) = mesh.uvs.get(i) {
+                                m.uvs.push(uv);
+                            }
+                            k
+                        }
+                    });
+                    m.indices.push(tri);
+                }
+                (m, emit(area))
+            })
+            .collect()
+    }
+}
+
+/// `Some(x)` for a positive finite x (pbrt's "given" for power and illuminance).
+fn positive(x: f32) -> Option<f32> {
+    (x > 0.0 && x.is_finite()).then_some(x)
 }
 
 /// Winds a mesh so that, after a transform that swaps handedness or not, its geometric
