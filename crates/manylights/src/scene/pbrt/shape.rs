@@ -214,13 +214,7 @@ impl Loader {
                         ));
                     }
                 }
-                p.ignore(&["S", "faceIndices", "levels"]);
-                if ty == "loopsubdiv" {
-                    self.warn(
-                        &d.loc,
-                        "loopsubdiv: rendering the control mesh without subdivision",
-                    );
-                }
+                p.ignore(&["S", "faceIndices"]);
                 let indices: Vec<[u32; 3]> = if per == 4 {
                     // bilinear patch p00 p10 p01 p11: two triangles with the patch's normal
                     idx.chunks_exact(4)
@@ -234,15 +228,26 @@ impl Loader {
                         .map(|c| [c[0] as u32, c[1] as u32, c[2] as u32])
                         .collect()
                 };
-                oriented_by_normals = !normals.is_empty();
-                Mesh {
-                    name: ty.clone(),
-                    positions: pos,
-                    normals,
-                    uvs,
-                    indices,
-                    material: MaterialId(0),
-                    tangents: Vec::new(),
+                if ty == "loopsubdiv" {
+                    self.loop_subdiv(
+                        p,
+                        &d.loc,
+                        pos,
+                        &indices,
+                        !normals.is_empty(),
+                        !uvs.is_empty(),
+                    )?
+                } else {
+                    oriented_by_normals = !normals.is_empty();
+                    Mesh {
+                        name: ty.clone(),
+                        positions: pos,
+                        normals,
+                        uvs,
+                        indices,
+                        material: MaterialId(0),
+                        tangents: Vec::new(),
+                    }
                 }
             }
             "plymesh" => {
@@ -403,7 +408,54 @@ impl Loader {
     }
 }
 
+/// Most triangles a `loopsubdiv` may make (its `levels` are lowered to stay below).
+const MAX_SUBDIV_TRIANGLES: usize = 1 << 22;
+
 impl Loader {
+    /// pbrt-v4's `loopsubdiv`: `levels` (default 3) rounds of Loop subdivision of the
+    /// control mesh, vertices at their limit positions, smooth normals (area-weighted
+    /// vertex normals of the result, where pbrt computes the limit surface's normals).
+    /// pbrt takes neither normals nor uvs for it: given ones are dropped with a warning.
+    fn loop_subdiv(
+        &mut self,
+        p: &super::parse::Params,
+        loc: &crate::scene::Location,
+        pos: Vec<Vec3>,
+        indices: &[[u32; 3]],
+        had_normals: bool,
+        had_uvs: bool,
+    ) -> R<Mesh> {
+        let levels = p.int("levels", 3)?;
+        if levels < 0 {
+            let l = p.get("levels").map_or(loc.clone(), |x| x.loc.clone());
+            return Err(SceneError::invalid(
+                &l,
+                format!("loopsubdiv: levels {levels} is negative"),
+            ));
+        }
+        let mut levels = levels.min(30) as u32;
+        while levels > 0
+            && indices.len().saturating_mul(1usize << (2 * levels)) > MAX_SUBDIV_TRIANGLES
+        {
+            levels -= 1;
+        }
+        if levels as i64 != p.int("levels", 3)? {
+            self.warn(loc, format!("loopsubdiv: levels lowered to {levels} (at most {MAX_SUBDIV_TRIANGLES} triangles)"));
+        }
+        if had_normals || had_uvs {
+            self.warn(loc, "loopsubdiv: N and uv are not loopsubdiv parameters; dropped (normals come from the subdivided surface)");
+        }
+        let (positions, indices) = crate::geometry::subdiv::loop_subdivide(&pos, indices, levels);
+        let mut m = Mesh {
+            name: "loopsubdiv".into(),
+            positions,
+            indices,
+            ..Default::default()
+        };
+        m.compute_smooth_normals();
+        Ok(m)
+    }
+
     /// An emitting shape with pbrt-v4's area-light `power`: pbrt makes one light per shape
     /// it creates — per triangle of a triangle mesh (per patch, `per` = 2 triangles, of a
     /// bilinear mesh), one for a quadric — and scales each one's radiance by
