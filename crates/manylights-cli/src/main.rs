@@ -616,7 +616,17 @@ fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
         "triangles   {} ({} after instancing)",
         st.triangles, st.instanced_triangles
     );
-    println!("meshes      {}, instances {}", st.meshes, st.instances);
+    let mut extra = String::new();
+    if st.normal_mapped_meshes > 0 || st.alpha_tested_meshes > 0 {
+        extra = format!(
+            " ({} normal-mapped, {} alpha-tested)",
+            st.normal_mapped_meshes, st.alpha_tested_meshes
+        );
+    }
+    println!(
+        "meshes      {}{extra}, instances {}",
+        st.meshes, st.instances
+    );
     let b = s.geometry.bounds;
     println!(
         "bounds      [{:.3}, {:.3}, {:.3}] – [{:.3}, {:.3}, {:.3}]",

@@ -100,6 +100,17 @@ fn renders_the_bundled_scene_and_writes_exr_and_png() {
     assert!(leftovers(&d).is_empty());
 }
 
+#[test]
+fn info_counts_normal_mapped_meshes() {
+    let scene = repo().join("scenes/gltf/WaterBottle/glTF/WaterBottle.gltf");
+    let (code, stdout, err) = run(&["info", scene.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        stdout.contains("meshes      1 (1 normal-mapped, 0 alpha-tested)"),
+        "{stdout}"
+    );
+}
+
 fn expect_error(args: &[&str], needles: &[&str]) {
     let (code, _, err) = run(args);
     assert_ne!(code, 0, "should fail: {args:?}");
