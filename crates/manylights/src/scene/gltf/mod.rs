@@ -6,10 +6,14 @@
 //! | glTF | here |
 //! |---|---|
 //! | node hierarchy, TRS / matrix | world transforms; a mesh used by several nodes becomes an instanced group |
-//! | triangles, strips, fans; indices, POSITION, NORMAL, TEXCOORD_0 | [`Mesh`]; missing normals: flat shading (the spec's flat normals) |
-//! | metallic-roughness, metallic ≥ ½ | `roughconductor` (a perfect mirror's Fresnel tinted by base colour), α = roughness² (textured) |
-//! | metallic-roughness, metallic < ½ | `roughplastic` (IOR 1.5, white specular) over base colour, α = roughness² (scalar: mean of a roughness texture) |
+//! | triangles, strips, fans; indices, POSITION, NORMAL, TEXCOORD_n, TANGENT | [`Mesh`]; missing normals: flat shading (the spec's flat normals); one TEXCOORD set per primitive, the one its material's textures name (the base colour's when they differ, with a warning) |
+//! | metallic-roughness, metallic 1 | `roughconductor` (a perfect mirror's Fresnel tinted by base colour), α = roughness² (textured) |
+//! | metallic-roughness, metallic 0 | `roughplastic` (IOR 1.5, white specular) over base colour, α = roughness² (scalar: mean of a roughness texture) |
+//! | metallic-roughness, metallic between (factor, or B of the texture varying) | `metallicroughness`: metallic × the conductor + (1 − metallic) × the plastic ([`crate::material::MaterialKind::MetallicRoughness`]), metallic per texel |
 //! | baseColorTexture (sRGB), metallicRoughnessTexture (linear, G = roughness, B = metallic) | bitmap textures, KHR_texture_transform, sampler wrap/filter |
+//! | normalTexture (linear) with scale | [`crate::material::NormalMap`] in the frame of TANGENT (w = handedness), else of tangents generated from the uvs ([`Mesh::compute_tangents`]); applied to every hit's shading frame |
+//! | alphaMode MASK (alphaCutoff, default ½) | cut-out: alpha = base-colour factor alpha × texture alpha, tested during traversal for camera, shadow and light rays |
+//! | alphaMode BLEND | stochastic alpha: present with probability alpha, by a hash of the ray and triangle (deterministic, transmittance 1 − alpha in expectation) — not sorted blending |
 //! | emissive factor × KHR_materials_emissive_strength × emissiveTexture | diffuse area light, radiance in W m⁻² sr⁻¹ (1:1) |
 //! | KHR_lights_punctual point / spot / directional | point / spot (outer cone = cutoff, inner = beam width) / directional |
 //! | first camera (or [`LoadOptions::camera`] by name), yfov, aspectRatio, znear/zfar | perspective camera |
@@ -22,11 +26,12 @@
 //! units, which we read as radiance) that the file's author saw. Blender's importer
 //! instead divides by 683 lm/W (W = cd·4π/683 for points) — multiply by 1/683 to match it.
 //!
-//! Not supported (each a warning): normal maps (our meshes carry no tangents), occlusion
-//! maps (meaningless to a path tracer), alpha mask/blend (rendered opaque), texture
-//! coordinate sets other than 0, metallic values strictly between 0 and 1 (our materials
-//! cannot blend: the nearer of conductor/plastic is used), vertex colours, skins and morph targets (the
-//! bind pose is rendered), orthographic cameras, point/line primitives, light `range`.
+//! Not supported, each a warning: a material whose textures read different TEXCOORD sets
+//! (all read the first one's), light sampling that honours cut-outs (an emissive cut-out
+//! emits over its whole surface), vertex colours, skins and morph targets (the bind pose is
+//! rendered), orthographic cameras, point/line primitives, light `range`. Not read, without
+//! a warning: occlusion maps (a path tracer computes occlusion itself) and a normal
+//! texture's KHR_texture_transform (the `gltf` crate does not expose it).
 //! A file without a camera gets [`super::desc::default_camera`]; without emitters,
 //! [`super::desc::default_sky`] unless [`LoadOptions::no_default_sky`].
 

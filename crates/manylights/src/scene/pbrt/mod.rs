@@ -9,9 +9,11 @@
 //! | ObjectBegin/End, ObjectInstance | instanced groups |
 //! | Include, Import | read in place, at most [`MAX_INCLUDE_DEPTH`] deep |
 //! | shapes trianglemesh, plymesh, bilinearmesh, sphere, disk, cylinder | meshes (quadrics tessellated; partial ones warned) |
+//! | shape loopsubdiv (P, indices, levels = 3) | [`crate::geometry::subdiv::loop_subdivide`]: 4^levels × the control triangles at their limit positions, smooth normals; at most 4 Mi triangles (levels lowered, warned) |
 //! | materials diffuse, conductor, dielectric, thindielectric, coateddiffuse, coatedconductor, diffusetransmission, interface | diffuse, (rough)conductor, (rough)dielectric, thindielectric, (rough)plastic, rough conductor without its coat (warned), diffuse (warned), null |
 //! | Texture imagemap, scale, mix, checkerboard, constant | bitmap, scaled, blended constants, checkerboard |
 //! | LightSource point, spot, distant, infinite (L or an equal-area image) · AreaLightSource diffuse (L, scale, twosided) | point, spot, directional, constant / envmap (resampled to lat-long), area emission |
+//! | `power` of point (k_e = 4π), spot (k_e = 2π((1 − cos start) + (cos start − cos end)/2)), diffuse area lights (k_e = π · area · (2 if twosided), per shape pbrt makes: per triangle of a mesh, per patch of a bilinear mesh, per quadric with its analytic area) · `illuminance` of distant lights | value × scale × power / k_e (distant: × illuminance) — pbrt-v4's formulas, the RGB value's magnitude kept as pbrt keeps it |
 //!
 //! **Conventions.** pbrt's camera space has +x to the image's right; ours (Mitsuba's) has
 //! +x to the left, so the camera's world transform is pbrt's times a mirror in x — the same
@@ -23,9 +25,14 @@
 //! over by `ReverseOrientation`, and inward under a mirroring transform, as in pbrt-v4). RGB light values are taken
 //! as radiance (pbrt-v4 normalises its RGB illuminants so that this holds in sRGB).
 //!
-//! Everything else — media, other shapes, materials and lights, spectral data given as
-//! samples, `power` normalisation, alpha cut-outs, displacement — gives one warning that
-//! names the feature with file:line.
+//! A distant light's `illuminance` is taken as the irradiance on a patch facing the light
+//! (pbrt-v4's `sc *= E_v` in one version of its source); another version divides by a
+//! cosine with the light-space y axis (`k_e = -w.y`, "an upward-facing patch"), which we
+//! do not follow.
+//!
+//! Everything else — media, other shapes (curves, …), materials and lights (goniometric,
+//! projection, …), spectral data given as samples, `power` of other lights, alpha
+//! cut-outs, displacement — gives one warning that names the feature with file:line.
 
 mod material;
 pub mod parse;
