@@ -338,3 +338,28 @@ fn broken_tangents_and_normal_textures_are_errors_naming_the_file() {
         .to_string();
     assert!(e.contains("nopos.gltf") && e.contains("accessor 0"), "{e}");
 }
+
+/// The normal map reaches the many-light code too: particle paths hit surfaces through
+/// the same `Scene::intersect`, so the virtual lights they leave carry the mapped normal.
+#[test]
+fn virtual_lights_carry_the_mapped_normal() {
+    use manylights::vpl::{generate::generate, generate::GenerateSettings, VlKind};
+    let tilt_x = Vec3::new(0.6, 0.0, 0.8);
+    let s = load("nvpl.gltf", &normal_quad(tilt_x, "", None, false));
+    let vls = generate(
+        &s,
+        &GenerateSettings {
+            target: 2000,
+            ..Default::default()
+        },
+    );
+    let surface: Vec<_> = vls
+        .lights
+        .iter()
+        .filter(|l| l.kind == VlKind::Surface)
+        .collect();
+    assert!(surface.len() > 100, "{} surface lights", surface.len());
+    for l in surface {
+        assert!(close(l.normal(), tilt_x, 0.02), "{:?}", l.normal());
+    }
+}
