@@ -458,6 +458,8 @@ pub struct Accel {
     pub blas: Vec<Blas>,
     pub instances: Vec<InstanceRecord>,
     tlas: Option<CwBvh>,
+    /// Instance index of each TLAS primitive.
+    placed: Vec<u32>,
 }
 
 struct InstanceBox(Aabb);
@@ -469,12 +471,23 @@ impl obvhs::Boundable for InstanceBox {
 
 impl Accel {
     pub fn new(blas: Vec<Blas>, instances: Vec<InstanceRecord>) -> Accel {
-        let tlas = if instances.len() > 1 {
-            let boxes: Vec<InstanceBox> = instances
+        // the TLAS holds the instances of non-empty objects only, each box padded where it
+        // is flat: a TLAS over an empty world object's inverted box and one flat instance's
+        // box made obvhs' builder index out of bounds (which of the two did it was not
+        // isolated; `normal_map_under_mirroring_transforms` builds that scene)
+        let placed: Vec<u32> = (0..instances.len() as u32)
+            .filter(|&i| !blas[instances[i as usize].blas as usize].tris.is_empty())
+            .collect();
+        let tlas = if placed.len() > 1 {
+            let boxes: Vec<InstanceBox> = placed
                 .iter()
-                .map(|i| {
+                .map(|&i| {
+                    let i = &instances[i as usize];
                     let b = blas[i.blas as usize].bounds.transformed(&i.to_world);
-                    InstanceBox(Aabb::new(b.min.into(), b.max.into()))
+                    let pad = (b.max - b.min).max_element().max(1e-6) * 1e-6;
+                    let flat = (b.max - b.min).cmple(Vec3::ZERO);
+                    let d = Vec3::select(flat, Vec3::splat(pad), Vec3::ZERO);
+                    InstanceBox(Aabb::new((b.min - d).into(), (b.max + d).into()))
                 })
                 .collect();
             Some(obvhs::cwbvh::builder::build_cwbvh(
@@ -489,6 +502,7 @@ impl Accel {
             blas,
             instances,
             tlas,
+            placed,
         }
     }
 
@@ -525,9 +539,11 @@ impl Accel {
         };
         match &self.tlas {
             None => {
-                let inst = self.instances.first()?;
+                // one placed instance (or none)
+                let idx = *self.placed.first()?;
+                let inst = &self.instances[idx as usize];
                 let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                self.blas[inst.blas as usize].intersect_filtered(o, d, &mut hit, 0, filter);
+                self.blas[inst.blas as usize].intersect_filtered(o, d, &mut hit, idx, filter);
             }
             Some(tlas) => {
                 let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
@@ -539,7 +555,8 @@ impl Accel {
                     state,
                     intersect_node(node, r.origin, r.inv_direction, hit.t, state.oct_inv4),
                     {
-                        let idx = tlas.primitive_indices[state.primitive_id as usize];
+                        let idx = self.placed
+                            [tlas.primitive_indices[state.primitive_id as usize] as usize];
                         let inst = &self.instances[idx as usize];
                         let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
                         self.blas[inst.blas as usize]
@@ -558,9 +575,10 @@ impl Accel {
     /// Occlusion with the alpha filter of [`Accel::intersect_filtered`].
     pub fn occluded_filtered<F: Fn(UVec2, Vec2) -> bool>(&self, ray: &Ray, filter: &F) -> bool {
         match &self.tlas {
-            None => match self.instances.first() {
+            None => match self.placed.first() {
                 None => false,
-                Some(inst) => {
+                Some(&idx) => {
+                    let inst = &self.instances[idx as usize];
                     let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
                     self.blas[inst.blas as usize].occluded_filtered(o, d, ray.tmax, filter)
                 }
@@ -577,7 +595,8 @@ impl Accel {
                         state,
                         intersect_node(node, r.origin, r.inv_direction, ray.tmax, state.oct_inv4),
                         {
-                            let idx = tlas.primitive_indices[state.primitive_id as usize];
+                            let idx = self.placed
+                                [tlas.primitive_indices[state.primitive_id as usize] as usize];
                             let inst = &self.instances[idx as usize];
                             let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
                             if self.blas[inst.blas as usize]

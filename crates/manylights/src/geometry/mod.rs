@@ -498,6 +498,65 @@ mod tests {
             .is_none());
     }
 
+    /// A normal map keeps its meaning under mirroring transforms: the tangent is mirrored
+    /// and its handedness flipped, so the bitangent (image up) stays where the mirror puts
+    /// it — for instances (tangents transformed at the hit) and world meshes (baked).
+    /// (Its instanced scene — an empty world object and one flat instance — also caught a
+    /// panic in building the top-level BVH.)
+    #[test]
+    fn normal_map_under_mirroring_transforms() {
+        use crate::material::{NormalMap, Texture};
+        let mut quad = shapes::rectangle();
+        quad.uvs = vec![
+            Vec2::new(0.0, 1.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(0.0, 0.0),
+        ];
+        quad.normals = vec![Vec3::Z; 4];
+        quad.compute_tangents();
+        assert!(quad
+            .tangents
+            .iter()
+            .all(|t| (t.truncate() - Vec3::X).length() < 1e-5));
+        let map = |n: Vec3| NormalMap {
+            texture: Texture::Constant((n + Vec3::ONE) * 0.5),
+            scale: 1.0,
+        };
+        let mirror = Transform::scale(Vec3::new(-1.0, 1.0, 1.0));
+        let down = Ray::new(Vec3::new(0.3, 0.2, 5.0), Vec3::NEG_Z, f32::INFINITY);
+        let (tx, ty) = (Vec3::new(0.6, 0.0, 0.8), Vec3::new(0.0, 0.6, 0.8));
+        // instanced
+        let obj = Object {
+            name: "q".into(),
+            meshes: vec![0],
+        };
+        let inst = build_geometry(
+            vec![quad.clone()],
+            &[false],
+            vec![],
+            vec![(obj, vec![mirror])],
+        );
+        // baked into the world
+        let mut baked = quad.clone();
+        baked.transform(&mirror);
+        let world = build_geometry(vec![baked], &[false], vec![0], vec![]);
+        for g in [&inst, &world] {
+            let h = g.intersect(&down).expect("hit");
+            let si0 = g.interaction(&down, &h);
+            let mut si = si0;
+            g.apply_normal_map(&mut si, &map(ty));
+            assert!((si.sh.n - ty).length() < 1e-4, "{:?}", si.sh.n);
+            let mut si = si0;
+            g.apply_normal_map(&mut si, &map(tx));
+            assert!(
+                (si.sh.n - Vec3::new(-0.6, 0.0, 0.8)).length() < 1e-4,
+                "{:?}",
+                si.sh.n
+            );
+        }
+    }
+
     /// Shadow acne: rays leaving a large plane at grazing angles, from points far from the
     /// origin, must never hit the plane they start on.
     #[test]
