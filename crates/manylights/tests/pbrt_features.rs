@@ -172,3 +172,43 @@ fn distant_illuminance_and_unsupported_lights_named() {
         "{w:?}"
     );
 }
+
+#[test]
+fn shape_alpha_is_a_stochastic_cut_out() {
+    use glam::Vec3;
+    use manylights::geometry::Ray;
+    let quad = |alpha: &str| {
+        format!("Shape \"trianglemesh\" {alpha} \"point3 P\" [-1 -1 0 1 -1 0 1 1 0 -1 1 0] \"integer indices\" [0 1 2 0 2 3]\n")
+    };
+    let hits = |s: &Scene| {
+        let mut n = 0;
+        for i in 0..10_000 {
+            let (x, y) = (
+                (i % 100) as f32 / 100.0 * 1.8 - 0.9,
+                (i / 100) as f32 / 100.0 * 1.8 - 0.9,
+            );
+            let r = Ray::new(Vec3::new(x, y, 5.0), Vec3::NEG_Z, f32::INFINITY);
+            let h = s.intersect(&r).is_some();
+            assert_eq!(h, s.occluded(&r), "camera and shadow rays agree");
+            n += h as usize;
+        }
+        n as f64 / 10_000.0
+    };
+    let s = load("a1.pbrt", &quad("\"float alpha\" 1"));
+    assert_eq!(s.stats.alpha_tested_meshes, 0);
+    assert_eq!(hits(&s), 1.0);
+    let s = load("a0.pbrt", &quad("\"float alpha\" 0"));
+    assert_eq!(s.stats.alpha_tested_meshes, 1);
+    assert_eq!(hits(&s), 0.0);
+    let s = load("aq.pbrt", &quad("\"float alpha\" 0.25"));
+    let f = hits(&s);
+    assert!((f - 0.25).abs() < 0.02, "{f}");
+    assert!(s.warnings.iter().all(|w| !w.message.contains("alpha")));
+    // a texture that does not exist: an error naming file and line
+    let src = format!("WorldBegin\n{}", quad("\"texture alpha\" \"nope\""));
+    let e = scene::load(&tmp("anope.pbrt", &src), &LoadOptions::default())
+        .err()
+        .expect("loads")
+        .to_string();
+    assert!(e.contains("anope.pbrt:2") && e.contains("nope"), "{e}");
+}

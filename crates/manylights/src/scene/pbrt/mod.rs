@@ -9,6 +9,7 @@
 //! | ObjectBegin/End, ObjectInstance | instanced groups |
 //! | Include, Import | read in place, at most [`MAX_INCLUDE_DEPTH`] deep |
 //! | shapes trianglemesh, plymesh, bilinearmesh, sphere, disk, cylinder | meshes (quadrics tessellated; partial ones warned) |
+//! | shape `alpha` (float or float texture) | stochastic cut-out (present with probability alpha, per ray — pbrt-v4's hashed test) on the shape's own copy of its material |
 //! | shape loopsubdiv (P, indices, levels = 3) | [`crate::geometry::subdiv::loop_subdivide`]: 4^levels × the control triangles at their limit positions, smooth normals; at most 4 Mi triangles (levels lowered, warned) |
 //! | materials diffuse, conductor, dielectric, thindielectric, coateddiffuse, coatedconductor, diffusetransmission, interface | diffuse, (rough)conductor, (rough)dielectric, thindielectric, (rough)plastic, rough conductor without its coat (warned), diffuse (warned), null |
 //! | Texture imagemap, scale, mix, checkerboard, constant | bitmap, scaled, blended constants, checkerboard |
@@ -31,8 +32,8 @@
 //! do not follow.
 //!
 //! Everything else — media, other shapes (curves, …), materials and lights (goniometric,
-//! projection, …), spectral data given as samples, `power` of other lights, alpha
-//! cut-outs, displacement — gives one warning that names the feature with file:line.
+//! projection, …), spectral data given as samples, `power` of other lights,
+//! displacement — gives one warning that names the feature with file:line.
 
 mod material;
 pub mod parse;

@@ -5,6 +5,7 @@ use super::{v3, Loader};
 use crate::geometry::{shapes, MaterialId, Mesh};
 use crate::image::Image;
 use crate::light::AreaEmission;
+use crate::material::{AlphaCutout, AlphaMode, Texture};
 use crate::math::{Rgb, Transform};
 use crate::scene::desc::{spot_to_world, LightDesc, ShapeDesc};
 use crate::scene::SceneError;
@@ -341,13 +342,18 @@ impl Loader {
                 return Ok(());
             }
         };
-        if p.has("alpha") {
-            self.warn(
-                &d.loc,
-                format!("{what}: alpha cut-outs are not supported; rendered opaque"),
-            );
-            p.ignore(&["alpha"]);
-        }
+        // pbrt-v4's `alpha` (float or float texture): the surface is there with probability
+        // alpha, decided per ray (its HashFloat test) — our stochastic cut-out
+        let cutout = if p.has("alpha") {
+            let a = self.float_param(p, "alpha", 1.0)?;
+            let opaque = matches!(&a, Texture::Constant(c) if c.x >= 1.0);
+            (!opaque).then_some(AlphaCutout {
+                alpha: a,
+                mode: AlphaMode::Stochastic,
+            })
+        } else {
+            None
+        };
         p.ignore(&["emissionfilename"]);
         self.finish(p, &what);
         let to_world = Transform::new(self.gs.ctm);
@@ -361,7 +367,13 @@ impl Loader {
         let quadric = matches!(ty.as_str(), "sphere" | "disk" | "cylinder");
         let swaps = to_world.swaps_handedness() && !quadric;
         orient(&mut mesh, oriented_by_normals, self.gs.reverse, swaps);
-        let material = self.current_material();
+        let mut material = self.current_material();
+        if let Some(cut) = cutout {
+            // the shape's own copy of its material, with the cut-out
+            let mut m = self.desc.materials[material.0 as usize].clone();
+            m.alpha = Some(cut);
+            material = self.desc.add_material(m);
+        }
         if mesh.name.is_empty() {
             mesh.name = ty.clone();
         }
