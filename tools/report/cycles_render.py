@@ -319,6 +319,14 @@ def bsdf_node(N, m, images):
         N.link(t.outputs[0], mix.inputs[1])
         N.link(g.outputs[0], mix.inputs[2])
         return mix.outputs[0]
+    if ty == "metallicroughness":
+        note("glTF metallic-roughness mapped onto Cycles' Principled BSDF (its own metal/dielectric blend)")
+        b = N.new("ShaderNodeBsdfPrincipled")
+        N.set_input(b.inputs["Base Color"], m["base_color"], images)
+        b.inputs["Metallic"].default_value = scalar(m["metallic"], "metallic")
+        b.inputs["Roughness"].default_value = roughness(scalar(m["alpha"], "alpha"))
+        b.inputs["IOR"].default_value = m["eta"]
+        return b.outputs[0]
     if ty == "null":
         return N.new("ShaderNodeBsdfTransparent").outputs[0]
     raise SystemExit(f"unsupported material type {ty}")

@@ -381,6 +381,21 @@ fn material_json(mat: &manylights::material::Material, tex: &mut Textures) -> Re
             "specular_reflectance": tex.json(reflect)?,
             "specular_transmittance": tex.json(transmit)?,
         }),
+        MaterialKind::MetallicRoughness {
+            base,
+            metallic,
+            alpha,
+            plastic_alpha,
+            eta,
+            ..
+        } => json!({
+            "type": "metallicroughness",
+            "base_color": tex.json(base)?,
+            "metallic": tex.json(metallic)?,
+            "alpha": tex.json(alpha)?,
+            "plastic_alpha": plastic_alpha,
+            "eta": eta,
+        }),
         MaterialKind::Null => json!({"type": "null"}),
     };
     j["name"] = json!(mat.name);

@@ -237,6 +237,9 @@ pub struct Blas {
     /// (global mesh index, triangle index) per BVH-ordered triangle
     prims: Vec<UVec2>,
     pub bounds: Bounds3,
+    /// Some of its meshes are cut out (alpha-tested): traversal asks the filter about
+    /// each triangle hit. Off for every other BLAS, whose loop stays the plain one.
+    pub alpha_tested: bool,
 }
 
 impl Blas {
@@ -291,6 +294,7 @@ impl Blas {
             tris: records,
             prims,
             bounds,
+            alpha_tested: false,
         }
     }
 
@@ -312,6 +316,37 @@ impl Blas {
     /// Closest hit along `ray` closer than `hit.t`; updates `hit` and returns whether it did.
     #[inline]
     pub fn intersect(&self, o: Vec3A, d: Vec3A, hit: &mut Hit, instance: u32) -> bool {
+        self.intersect_filtered(o, d, hit, instance, &|_, _| true)
+    }
+
+    /// [`Blas::intersect`] where, if this BLAS holds alpha-tested meshes, a triangle hit
+    /// counts only when `filter((mesh, triangle), barycentrics)` says the surface is there.
+    /// A BLAS without them never calls `filter` (its loop is the plain one).
+    #[inline]
+    pub fn intersect_filtered<F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        hit: &mut Hit,
+        instance: u32,
+        filter: &F,
+    ) -> bool {
+        if self.alpha_tested {
+            self.intersect_impl::<true, F>(o, d, hit, instance, filter)
+        } else {
+            self.intersect_impl::<false, F>(o, d, hit, instance, filter)
+        }
+    }
+
+    #[inline(always)]
+    fn intersect_impl<const ALPHA: bool, F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        hit: &mut Hit,
+        instance: u32,
+        filter: &F,
+    ) -> bool {
         if self.tris.is_empty() {
             return false;
         }
@@ -329,9 +364,11 @@ impl Blas {
             {
                 let i = state.primitive_id as usize;
                 if let Some((t, u, v)) = intersect_tri(&self.tris[i], o, d, tray.tmax) {
-                    tray.tmax = t;
-                    best = i as u32;
-                    bary = Vec2::new(u, v);
+                    if !ALPHA || filter(self.prims[i], Vec2::new(u, v)) {
+                        tray.tmax = t;
+                        best = i as u32;
+                        bary = Vec2::new(u, v);
+                    }
                 }
             }
         );
@@ -352,6 +389,33 @@ impl Blas {
     /// Whether anything lies along `ray` before `tmax`.
     #[inline]
     pub fn occluded(&self, o: Vec3A, d: Vec3A, tmax: f32) -> bool {
+        self.occluded_filtered(o, d, tmax, &|_, _| true)
+    }
+
+    /// [`Blas::occluded`] with the alpha filter of [`Blas::intersect_filtered`].
+    #[inline]
+    pub fn occluded_filtered<F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmax: f32,
+        filter: &F,
+    ) -> bool {
+        if self.alpha_tested {
+            self.occluded_impl::<true, F>(o, d, tmax, filter)
+        } else {
+            self.occluded_impl::<false, F>(o, d, tmax, filter)
+        }
+    }
+
+    #[inline(always)]
+    fn occluded_impl<const ALPHA: bool, F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmax: f32,
+        filter: &F,
+    ) -> bool {
         if self.tris.is_empty() {
             return false;
         }
@@ -366,10 +430,12 @@ impl Blas {
                 state,
                 intersect_node(node, o, ray.inv_direction, tmax, state.oct_inv4),
                 {
-                    if intersect_tri(&self.tris[state.primitive_id as usize], o, d, tmax).is_some()
-                    {
-                        hit = true;
-                        break 'outer;
+                    let i = state.primitive_id as usize;
+                    if let Some((_, u, v)) = intersect_tri(&self.tris[i], o, d, tmax) {
+                        if !ALPHA || filter(self.prims[i], Vec2::new(u, v)) {
+                            hit = true;
+                            break 'outer;
+                        }
                     }
                 }
             );
@@ -392,9 +458,8 @@ pub struct Accel {
     pub blas: Vec<Blas>,
     pub instances: Vec<InstanceRecord>,
     tlas: Option<CwBvh>,
-    /// The instances with any triangle (TLAS primitive k is instance `live[k]`); an
-    /// empty object's box is empty, which a BVH build cannot take.
-    live: Vec<u32>,
+    /// Instance index of each TLAS primitive.
+    placed: Vec<u32>,
 }
 
 struct InstanceBox(Aabb);
@@ -406,16 +471,23 @@ impl obvhs::Boundable for InstanceBox {
 
 impl Accel {
     pub fn new(blas: Vec<Blas>, instances: Vec<InstanceRecord>) -> Accel {
-        let live: Vec<u32> = (0..instances.len() as u32)
+        // the TLAS holds the instances of non-empty objects only, each box padded where it
+        // is flat: a TLAS over an empty world object's inverted box and one flat instance's
+        // box made obvhs' builder index out of bounds (which of the two did it was not
+        // isolated; `normal_map_under_mirroring_transforms` builds that scene)
+        let placed: Vec<u32> = (0..instances.len() as u32)
             .filter(|&i| !blas[instances[i as usize].blas as usize].tris.is_empty())
             .collect();
-        let tlas = if live.len() > 1 {
-            let boxes: Vec<InstanceBox> = live
+        let tlas = if placed.len() > 1 {
+            let boxes: Vec<InstanceBox> = placed
                 .iter()
-                .map(|&k| {
-                    let i = &instances[k as usize];
+                .map(|&i| {
+                    let i = &instances[i as usize];
                     let b = blas[i.blas as usize].bounds.transformed(&i.to_world);
-                    InstanceBox(Aabb::new(b.min.into(), b.max.into()))
+                    let pad = (b.max - b.min).max_element().max(1e-6) * 1e-6;
+                    let flat = (b.max - b.min).cmple(Vec3::ZERO);
+                    let d = Vec3::select(flat, Vec3::splat(pad), Vec3::ZERO);
+                    InstanceBox(Aabb::new((b.min - d).into(), (b.max + d).into()))
                 })
                 .collect();
             Some(obvhs::cwbvh::builder::build_cwbvh(
@@ -430,7 +502,7 @@ impl Accel {
             blas,
             instances,
             tlas,
-            live,
+            placed,
         }
     }
 
@@ -448,6 +520,16 @@ impl Accel {
     }
 
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        self.intersect_filtered(ray, &|_, _| true)
+    }
+
+    /// Closest hit, skipping triangles of alpha-tested BLASes that `filter` rejects (see
+    /// [`Blas::intersect_filtered`]).
+    pub fn intersect_filtered<F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        ray: &Ray,
+        filter: &F,
+    ) -> Option<Hit> {
         let mut hit = Hit {
             t: ray.tmax,
             instance: u32::MAX,
@@ -457,10 +539,11 @@ impl Accel {
         };
         match &self.tlas {
             None => {
-                let &idx = self.live.first()?;
+                // one placed instance (or none)
+                let idx = *self.placed.first()?;
                 let inst = &self.instances[idx as usize];
                 let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                self.blas[inst.blas as usize].intersect(o, d, &mut hit, idx);
+                self.blas[inst.blas as usize].intersect_filtered(o, d, &mut hit, idx, filter);
             }
             Some(tlas) => {
                 let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
@@ -472,11 +555,12 @@ impl Accel {
                     state,
                     intersect_node(node, r.origin, r.inv_direction, hit.t, state.oct_inv4),
                     {
-                        let idx =
-                            self.live[tlas.primitive_indices[state.primitive_id as usize] as usize];
+                        let idx = self.placed
+                            [tlas.primitive_indices[state.primitive_id as usize] as usize];
                         let inst = &self.instances[idx as usize];
                         let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                        self.blas[inst.blas as usize].intersect(o, d, &mut hit, idx);
+                        self.blas[inst.blas as usize]
+                            .intersect_filtered(o, d, &mut hit, idx, filter);
                     }
                 );
             }
@@ -485,13 +569,18 @@ impl Accel {
     }
 
     pub fn occluded(&self, ray: &Ray) -> bool {
+        self.occluded_filtered(ray, &|_, _| true)
+    }
+
+    /// Occlusion with the alpha filter of [`Accel::intersect_filtered`].
+    pub fn occluded_filtered<F: Fn(UVec2, Vec2) -> bool>(&self, ray: &Ray, filter: &F) -> bool {
         match &self.tlas {
-            None => match self.live.first() {
+            None => match self.placed.first() {
                 None => false,
                 Some(&idx) => {
                     let inst = &self.instances[idx as usize];
                     let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                    self.blas[inst.blas as usize].occluded(o, d, ray.tmax)
+                    self.blas[inst.blas as usize].occluded_filtered(o, d, ray.tmax, filter)
                 }
             },
             Some(tlas) => {
@@ -506,11 +595,13 @@ impl Accel {
                         state,
                         intersect_node(node, r.origin, r.inv_direction, ray.tmax, state.oct_inv4),
                         {
-                            let idx = self.live
+                            let idx = self.placed
                                 [tlas.primitive_indices[state.primitive_id as usize] as usize];
                             let inst = &self.instances[idx as usize];
                             let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                            if self.blas[inst.blas as usize].occluded(o, d, ray.tmax) {
+                            if self.blas[inst.blas as usize]
+                                .occluded_filtered(o, d, ray.tmax, filter)
+                            {
                                 blocked = true;
                                 break 'outer;
                             }

@@ -6,10 +6,14 @@
 //! | glTF | here |
 //! |---|---|
 //! | node hierarchy, TRS / matrix | world transforms; a mesh used by several nodes becomes an instanced group |
-//! | triangles, strips, fans; indices, POSITION, NORMAL, TEXCOORD_0 | [`Mesh`]; missing normals: flat shading (the spec's flat normals) |
-//! | metallic-roughness, metallic ≥ ½ | `roughconductor` (a perfect mirror's Fresnel tinted by base colour), α = roughness² (textured) |
-//! | metallic-roughness, metallic < ½ | `roughplastic` (IOR 1.5, white specular) over base colour, α = roughness² (scalar: mean of a roughness texture) |
+//! | triangles, strips, fans; indices, POSITION, NORMAL, TEXCOORD_n, TANGENT | [`Mesh`]; missing normals: flat shading (the spec's flat normals); one TEXCOORD set per primitive, the one its material's textures name (the base colour's when they differ, with a warning) |
+//! | metallic-roughness, metallic 1 | `roughconductor` (a perfect mirror's Fresnel tinted by base colour), α = roughness² (textured) |
+//! | metallic-roughness, metallic 0 | `roughplastic` (IOR 1.5, white specular) over base colour, α = roughness² (scalar: mean of a roughness texture) |
+//! | metallic-roughness, metallic between (factor, or B of the texture varying) | `metallicroughness`: metallic × the conductor + (1 − metallic) × the plastic ([`crate::material::MaterialKind::MetallicRoughness`]), metallic per texel |
 //! | baseColorTexture (sRGB), metallicRoughnessTexture (linear, G = roughness, B = metallic) | bitmap textures, KHR_texture_transform, sampler wrap/filter |
+//! | normalTexture (linear) with scale | [`crate::material::NormalMap`] in the frame of TANGENT (w = handedness), else of tangents generated from the uvs ([`Mesh::compute_tangents`]); applied to every hit's shading frame |
+//! | alphaMode MASK (alphaCutoff, default ½) | cut-out: alpha = base-colour factor alpha × texture alpha, tested during traversal for camera, shadow and light rays |
+//! | alphaMode BLEND | stochastic alpha: present with probability alpha, by a hash of the ray and triangle (deterministic, transmittance 1 − alpha in expectation) — not sorted blending |
 //! | emissive factor × KHR_materials_emissive_strength × emissiveTexture | diffuse area light, radiance in W m⁻² sr⁻¹ (1:1) |
 //! | KHR_lights_punctual point / spot / directional | point / spot (outer cone = cutoff, inner = beam width) / directional |
 //! | first camera (or [`LoadOptions::camera`] by name), yfov, aspectRatio, znear/zfar | perspective camera |
@@ -22,11 +26,12 @@
 //! units, which we read as radiance) that the file's author saw. Blender's importer
 //! instead divides by 683 lm/W (W = cd·4π/683 for points) — multiply by 1/683 to match it.
 //!
-//! Not supported (each a warning): normal maps (our meshes carry no tangents), occlusion
-//! maps (meaningless to a path tracer), alpha mask/blend (rendered opaque), texture
-//! coordinate sets other than 0, metallic values strictly between 0 and 1 (our materials
-//! cannot blend: the nearer of conductor/plastic is used), vertex colours, skins and morph targets (the
-//! bind pose is rendered), orthographic cameras, point/line primitives, light `range`.
+//! Not supported, each a warning: a material whose textures read different TEXCOORD sets
+//! (all read the first one's), light sampling that honours cut-outs (an emissive cut-out
+//! emits over its whole surface), vertex colours, skins and morph targets (the bind pose is
+//! rendered), orthographic cameras, point/line primitives, light `range`. Not read, without
+//! a warning: occlusion maps (a path tracer computes occlusion itself) and a normal
+//! texture's KHR_texture_transform (the `gltf` crate does not expose it).
 //! A file without a camera gets [`super::desc::default_camera`]; without emitters,
 //! [`super::desc::default_sky`] unless [`LoadOptions::no_default_sky`].
 
@@ -35,11 +40,10 @@ mod material;
 use super::desc::{CameraDesc, FilmDesc, GroupDesc, InstanceDesc, LightDesc, SceneDesc, ShapeDesc};
 use super::{LoadOptions, Location, SceneError};
 use crate::camera::FovAxis;
-use crate::geometry::{MaterialId, Mesh};
+use crate::geometry::Mesh;
 use crate::image::Image;
-use crate::light::AreaEmission;
 use crate::math::Transform;
-use glam::{Mat4, Vec2, Vec3};
+use glam::{Mat4, Vec2, Vec3, Vec4};
 use gltf::accessor::{DataType, Dimensions};
 use std::collections::HashMap;
 use std::path::Path;
@@ -65,9 +69,28 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         return Err(SceneError::io(path, "file too large"));
     }
     let bytes = std::fs::read(path).map_err(|e| SceneError::io(path, e))?;
-    let gltf::Gltf { document, blob } = gltf::Gltf::from_slice(&bytes)
-        .map_err(|e| SceneError::io(path, format!("not valid glTF 2.0: {e}")))?;
+    let invalid =
+        |e: &dyn std::fmt::Display| SceneError::io(path, format!("not valid glTF 2.0: {e}"));
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::from_slice_without_validation(&bytes).map_err(|e| invalid(&e))?;
     drop(bytes);
+    // the crate's validation indexes the accessors by POSITION unchecked (a panic on a
+    // file whose POSITION names a missing accessor): checked here first
+    let json = document.into_json();
+    for (mi, m) in json.meshes.iter().enumerate() {
+        for (pi, p) in m.primitives.iter().enumerate() {
+            for (sem, a) in &p.attributes {
+                if a.value() >= json.accessors.len() {
+                    return Err(invalid(&format!(
+                        "meshes[{mi}].primitives[{pi}].attributes[{sem:?}]: accessor {} does not exist ({} accessors)",
+                        a.value(),
+                        json.accessors.len()
+                    )));
+                }
+            }
+        }
+    }
+    let document = gltf::Document::from_json(json).map_err(|e| invalid(&e))?;
     let base = path.parent().unwrap_or(Path::new("."));
     let buffers = gltf::import_buffers(&document, Some(base), blob)
         .map_err(|e| SceneError::io(path, format!("cannot read buffers: {e}")))?;
@@ -83,6 +106,8 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         },
         images: HashMap::new(),
         alpha_images: HashMap::new(),
+        metal_images: HashMap::new(),
+        alpha_channel: HashMap::new(),
         materials: HashMap::new(),
         mesh_users: HashMap::new(),
         groups: HashMap::new(),
@@ -181,10 +206,14 @@ struct Loader<'a> {
     buffers: &'a [gltf::buffer::Data],
     desc: SceneDesc,
     /// Decoded images by (index, raw).
-    images: HashMap<(usize, bool), Arc<Image>>,
+    images: HashMap<(usize, material::ImageKind), Arc<Image>>,
     /// Roughness → α images by (image index, roughness factor bits).
     alpha_images: HashMap<(usize, u32), Arc<Image>>,
-    materials: HashMap<Option<usize>, (MaterialId, Option<AreaEmission>)>,
+    /// Metallic (B channel) images by image index.
+    metal_images: HashMap<usize, Arc<Image>>,
+    /// Alpha channels by image index (`None`: the image has none).
+    alpha_channel: HashMap<usize, Option<Arc<Image>>>,
+    materials: HashMap<Option<usize>, material::MaterialInfo>,
     mesh_users: HashMap<usize, usize>,
     groups: HashMap<usize, usize>,
     camera: Option<(CameraDesc, Option<f32>)>,
@@ -524,17 +553,34 @@ impl<'a> Loader<'a> {
             if let Some(a) = &nrm {
                 self.check_accessor(a, "NORMAL", &[(Dimensions::Vec3, DataType::F32)])?;
             }
-            let uv = p.get(&Semantic::TexCoords(0));
+            let mat = self.material(&p.material())?;
+            let mut uv_set = mat.uv_set;
+            if uv_set != 0 && p.get(&Semantic::TexCoords(uv_set)).is_none() {
+                self.warn(format!(
+                    "{what}: its material reads TEXCOORD_{uv_set}, which the primitive lacks; the textures read TEXCOORD_0"
+                ));
+                uv_set = 0;
+            }
+            let uv = p.get(&Semantic::TexCoords(uv_set));
+            let uv_name = format!("TEXCOORD_{uv_set}");
             if let Some(a) = &uv {
                 self.check_accessor(
                     a,
-                    "TEXCOORD_0",
+                    &uv_name,
                     &[
                         (Dimensions::Vec2, DataType::F32),
                         (Dimensions::Vec2, DataType::U8),
                         (Dimensions::Vec2, DataType::U16),
                     ],
                 )?;
+            }
+            let tan = if mat.tangents {
+                p.get(&Semantic::Tangents)
+            } else {
+                None
+            };
+            if let Some(a) = &tan {
+                self.check_accessor(a, "TANGENT", &[(Dimensions::Vec4, DataType::F32)])?;
             }
             if let Some(a) = p.indices() {
                 self.check_accessor(
@@ -565,11 +611,19 @@ impl<'a> Loader<'a> {
                 Some(it) => it.map(Vec3::from_array).collect(),
                 None => Vec::new(),
             };
-            let uvs: Vec<Vec2> = match reader.read_tex_coords(0) {
+            let uvs: Vec<Vec2> = match reader.read_tex_coords(uv_set) {
                 Some(it) => it.into_f32().map(Vec2::from_array).collect(),
                 None => Vec::new(),
             };
-            for (name, len) in [("NORMAL", normals.len()), ("TEXCOORD_0", uvs.len())] {
+            let tangents: Vec<Vec4> = match (&tan, reader.read_tangents()) {
+                (Some(_), Some(it)) => it.map(Vec4::from_array).collect(),
+                _ => Vec::new(),
+            };
+            for (name, len) in [
+                ("NORMAL", normals.len()),
+                (uv_name.as_str(), uvs.len()),
+                ("TANGENT", tangents.len()),
+            ] {
                 if len != 0 && len != nv {
                     return Err(
                         self.err(format!("{what}: {name} has {len} elements, POSITION {nv}"))
@@ -608,13 +662,14 @@ impl<'a> Loader<'a> {
                     .map(|i| [flat[0], flat[i], flat[i + 1]])
                     .collect(),
             };
-            let (material, emission) = self.material(&p.material())?;
+            let (material, emission) = (mat.id, mat.emission);
             out.push(ShapeDesc {
                 mesh: Mesh {
                     name: what,
                     positions,
                     normals,
                     uvs,
+                    tangents,
                     indices,
                     material,
                 },

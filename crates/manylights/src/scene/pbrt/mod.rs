@@ -9,9 +9,12 @@
 //! | ObjectBegin/End, ObjectInstance | instanced groups |
 //! | Include, Import | read in place, at most [`MAX_INCLUDE_DEPTH`] deep |
 //! | shapes trianglemesh, plymesh, bilinearmesh, sphere, disk, cylinder | meshes (quadrics tessellated; partial ones warned) |
+//! | shape `alpha` (float or float texture) | stochastic cut-out (present with probability alpha, per ray — pbrt-v4's hashed test) on the shape's own copy of its material |
+//! | shape loopsubdiv (P, indices, levels = 3) | [`crate::geometry::subdiv::loop_subdivide`]: 4^levels × the control triangles at their limit positions, smooth normals; at most 4 Mi triangles (levels lowered, warned) |
 //! | materials diffuse, conductor, dielectric, thindielectric, coateddiffuse, coatedconductor, diffusetransmission, interface | diffuse, (rough)conductor, (rough)dielectric, thindielectric, (rough)plastic, rough conductor without its coat (warned), diffuse (warned), null |
 //! | Texture imagemap, scale, mix, checkerboard, constant | bitmap, scaled, blended constants, checkerboard |
 //! | LightSource point, spot, distant, infinite (L or an equal-area image) · AreaLightSource diffuse (L, scale, twosided) | point, spot, directional, constant / envmap (resampled to lat-long), area emission |
+//! | `power` of point (k_e = 4π), spot (k_e = 2π((1 − cos start) + (cos start − cos end)/2)), diffuse area lights (k_e = π · area · (2 if twosided), per shape pbrt makes: per triangle of a mesh, per patch of a bilinear mesh, per quadric with its analytic area) · `illuminance` of distant lights | value × scale × power / k_e (distant: × illuminance) — pbrt-v4's formulas, the RGB value's magnitude kept as pbrt keeps it |
 //!
 //! **Conventions.** pbrt's camera space has +x to the image's right; ours (Mitsuba's) has
 //! +x to the left, so the camera's world transform is pbrt's times a mirror in x — the same
@@ -23,9 +26,14 @@
 //! over by `ReverseOrientation`, and inward under a mirroring transform, as in pbrt-v4). RGB light values are taken
 //! as radiance (pbrt-v4 normalises its RGB illuminants so that this holds in sRGB).
 //!
-//! Everything else — media, other shapes, materials and lights, spectral data given as
-//! samples, `power` normalisation, alpha cut-outs, displacement — gives one warning that
-//! names the feature with file:line.
+//! A distant light's `illuminance` is taken as the irradiance on a patch facing the light
+//! (pbrt-v4's `sc *= E_v` in one version of its source); another version divides by a
+//! cosine with the light-space y axis (`k_e = -w.y`, "an upward-facing patch"), which we
+//! do not follow.
+//!
+//! Everything else — media, other shapes (curves, …), materials and lights (goniometric,
+//! projection, …), spectral data given as samples, `power` of other lights,
+//! displacement — gives one warning that names the feature with file:line.
 
 mod material;
 pub mod parse;
@@ -97,6 +105,8 @@ pub fn load(path: &Path, _opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
 struct AreaLight {
     radiance: Texture,
     two_sided: bool,
+    /// pbrt-v4's `power` (W per shape pbrt creates; see `Loader::power_pieces`).
+    power: Option<f32>,
 }
 
 #[derive(Clone)]
@@ -402,17 +412,13 @@ impl Loader {
                     );
                     d.params.ignore(&["filename"]);
                 }
-                if d.params.has("power") {
-                    self.warn(
-                        &d.loc,
-                        "AreaLightSource: power normalisation is not supported; using L × scale",
-                    );
-                    d.params.ignore(&["power"]);
-                }
+                let power = d.params.float("power", -1.0)?;
+                let power = (power > 0.0 && power.is_finite()).then_some(power);
                 self.finish(&d.params, "AreaLightSource \"diffuse\"");
                 self.gs.area = Some(AreaLight {
                     radiance: l.scaled(Vec3::splat(scale)),
                     two_sided,
+                    power,
                 });
             }
             "Shape" => self.shape(d, dir)?,
