@@ -8,7 +8,7 @@ pub mod lighttree;
 pub mod matrix;
 pub mod mdlc;
 
-use crate::math::Rgb;
+use crate::math::{luminance, Rgb};
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
 use crate::scene::Scene;
@@ -68,14 +68,14 @@ impl RelativeClamp {
     /// Cuts each value to `bound · Σ` (by luminance); returns (sum, removed).
     pub fn apply(&self, values: &[Rgb]) -> (Rgb, Rgb) {
         let total: Rgb = values.iter().sum();
-        let lt = crate::math::luminance(total);
+        let lt = luminance(total);
         if !(lt > 0.0) {
             return (total, Rgb::ZERO);
         }
         let cap = self.bound(values.len()) * lt;
         let mut sum = Rgb::ZERO;
         for v in values {
-            let l = crate::math::luminance(*v);
+            let l = luminance(*v);
             sum += if l > cap { *v * (cap / l) } else { *v };
         }
         (sum, total - sum)
@@ -126,25 +126,22 @@ pub trait Solver: Sync + Send {
 /// sum (one representative close to the point, scaled up for its cluster, is a splotch).
 pub(crate) fn share_clamp(
     ctx: &SolveCtx,
-    mut sum: crate::math::Rgb,
-    spiky: &[(crate::math::Rgb, f32)],
+    mut sum: Rgb,
+    spiky: &[(Rgb, f32)],
     count: f64,
     terms: usize,
-) -> crate::math::Rgb {
+) -> Rgb {
     let Some(rc) = ctx.relative_clamp else {
         return sum;
     };
-    let total: f32 = spiky
-        .iter()
-        .map(|&(v, wt)| crate::math::luminance(v) * wt)
-        .sum();
+    let total: f32 = spiky.iter().map(|&(v, wt)| luminance(v) * wt).sum();
     if !(total > 0.0) {
         return sum;
     }
     let per_light = rc.bound(count.round() as usize) * total;
-    let per_term = rc.bound(terms) * crate::math::luminance(sum);
+    let per_term = rc.bound(terms) * luminance(sum);
     for &(v, wt) in spiky {
-        let l = crate::math::luminance(v);
+        let l = luminance(v);
         if !(l > 0.0) {
             continue;
         }
