@@ -294,7 +294,7 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             r.rel_mse.map_or("–".into(), |e| format!("{e:.2e}"))
         );
     }
-    print!("{s}");
+    out!("{s}");
     report.push_str(&s);
     Ok(())
 }
@@ -461,7 +461,7 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
         ef("hit_count").map_or("–".into(), |v| format!("{v}")),
         ef("occluded_count").map_or("–".into(), |v| format!("{v}"))
     );
-    print!("{s}");
+    out!("{s}");
     report.push_str(&s);
     Ok(())
 }
@@ -499,7 +499,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "suite-scenes" => {
             // the generated scenes of the report's suite (too large to keep in the repo)
             let p = highpoly_scene(&root, &args.out)?;
-            println!("{}", p.display());
+            outln!("{}", p.display());
             return Ok(());
         }
         "all" => {

@@ -150,7 +150,7 @@ pub fn bench_ir(root: &Path, out: &Path, quick: bool, report: &mut String) -> Re
         }
     }
     eprintln!();
-    print!("{s}");
+    out!("{s}");
     report.push_str(&s);
     Ok(())
 }
@@ -378,7 +378,7 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
           | scene | lights | SLC mean cut | SLC s | SLC relMSE | LC s | LC relMSE | SLC time at LC's error | ratio |\n|---|---|---|---|---|---|---|---|---|\n";
     s += &slc_rows;
     s += &bench_mdlc(root, quick)?;
-    print!("{s}");
+    out!("{s}");
     report.push_str(&s);
     Ok(())
 }
@@ -531,7 +531,7 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
     }
     eprintln!();
     let _ = Vec3::ZERO;
-    print!("{s}");
+    out!("{s}");
     report.push_str(&s);
     Ok(())
 }

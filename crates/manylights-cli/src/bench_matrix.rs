@@ -394,7 +394,7 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
         eprint!(".");
     }
     eprintln!();
-    print!("{s}");
+    out!("{s}");
     report.push_str(&s);
     Ok(())
 }

@@ -1,5 +1,25 @@
 //! `manylights`: render scenes, compare images, inspect scenes, run benchmarks.
 
+/// `print!` to standard output that ends the process quietly once the reader has gone
+/// (`manylights info scene.xml | head`) instead of panicking on the broken pipe.
+macro_rules! out {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        if let Err(e) = write!(std::io::stdout().lock(), $($t)*) {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                std::process::exit(0);
+            }
+        }
+    }};
+}
+
+/// [`out!`] with a newline.
+macro_rules! outln {
+    ($($t:tt)*) => {{
+        out!("{}\n", format_args!($($t)*))
+    }};
+}
+
 mod bench;
 mod bench_many;
 mod bench_matrix;
@@ -623,18 +643,20 @@ fn cmd_compare(a: &Path, b: &Path, map: Option<&Path>) -> Result<()> {
     let img = Image::read(a, false)?;
     let reference = Image::read(b, false)?;
     let s = image::compare(&img, &reference)?;
-    println!("relMSE {:.4e}", s.rel_mse);
-    println!("RMSE   {:.4e}", s.rmse);
-    println!("MAE    {:.4e}", s.mae);
-    println!(
+    outln!("relMSE {:.4e}", s.rel_mse);
+    outln!("RMSE   {:.4e}", s.rmse);
+    outln!("MAE    {:.4e}", s.mae);
+    outln!(
         "mean ratio (image/reference) R {:.5} G {:.5} B {:.5}",
-        s.mean_ratio[0], s.mean_ratio[1], s.mean_ratio[2]
+        s.mean_ratio[0],
+        s.mean_ratio[1],
+        s.mean_ratio[2]
     );
     if let Some(m) = map {
         let e = image::rel_error_map(&img, &reference);
         let fc = image::false_colour(&e, img.width, img.height, 1e-4, 1.0);
         fc.write_png(m, 0.0)?;
-        println!(
+        outln!(
             "error map (relative squared error, log scale 1e-4 … 1) written to {}",
             m.display()
         );
@@ -659,22 +681,28 @@ fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
     };
     let s = scene::load(path, &opts)?;
     let st = &s.stats;
-    println!("scene       {}", s.source.display());
-    println!(
+    outln!("scene       {}", s.source.display());
+    outln!(
         "loaded in   {:.3} s, built in {:.3} s",
-        st.load_seconds, st.build_seconds
+        st.load_seconds,
+        st.build_seconds
     );
-    println!(
+    outln!(
         "film        {}x{}, {} spp",
-        s.camera.width, s.camera.height, s.spp
+        s.camera.width,
+        s.camera.height,
+        s.spp
     );
-    println!(
+    outln!(
         "integrator  {} (max_depth {}, rr_depth {})",
-        s.integrator.name, s.integrator.max_depth, s.integrator.rr_depth
+        s.integrator.name,
+        s.integrator.max_depth,
+        s.integrator.rr_depth
     );
-    println!(
+    outln!(
         "triangles   {} ({} after instancing)",
-        st.triangles, st.instanced_triangles
+        st.triangles,
+        st.instanced_triangles
     );
     let mut extra = String::new();
     if st.normal_mapped_meshes > 0 || st.alpha_tested_meshes > 0 {
@@ -683,21 +711,27 @@ fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
             st.normal_mapped_meshes, st.alpha_tested_meshes
         );
     }
-    println!(
+    outln!(
         "meshes      {}{extra}, instances {}",
-        st.meshes, st.instances
+        st.meshes,
+        st.instances
     );
     let b = s.geometry.bounds;
-    println!(
+    outln!(
         "bounds      [{:.3}, {:.3}, {:.3}] – [{:.3}, {:.3}, {:.3}]",
-        b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z
+        b.min.x,
+        b.min.y,
+        b.min.z,
+        b.max.x,
+        b.max.y,
+        b.max.z
     );
     let mats: Vec<String> = st
         .materials_by_type
         .iter()
         .map(|(k, n)| format!("{n} {k}"))
         .collect();
-    println!(
+    outln!(
         "materials   {}",
         if mats.is_empty() {
             "none".into()
@@ -710,7 +744,7 @@ fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
         .iter()
         .map(|(k, n)| format!("{n} {k}"))
         .collect();
-    println!(
+    outln!(
         "emitters    {}",
         if lights.is_empty() {
             "none".into()
@@ -718,15 +752,15 @@ fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
             lights.join(", ")
         }
     );
-    println!("light tree  {} nodes", s.lights.sampler.node_count());
-    println!(
+    outln!("light tree  {} nodes", s.lights.sampler.node_count());
+    outln!(
         "memory      geometry + BVH {}, textures {}",
         human_bytes(st.geometry_bytes),
         human_bytes(st.texture_bytes)
     );
-    println!("warnings    {}", s.warnings.len());
+    outln!("warnings    {}", s.warnings.len());
     for w in &s.warnings {
-        println!("  {w}");
+        outln!("  {w}");
     }
     Ok(())
 }

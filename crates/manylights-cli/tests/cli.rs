@@ -111,6 +111,24 @@ fn info_counts_normal_mapped_meshes() {
     );
 }
 
+/// `manylights info scene | head -0`: the reader is gone before the first line is written;
+/// the command ends quietly, without a panic message.
+#[test]
+fn a_closed_pipe_ends_output_quietly() {
+    let scene = repo().join("scenes/cbox/cbox.xml");
+    let mut child = bin()
+        .args(["info", scene.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("runs");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("ends");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(out.status.code(), Some(0), "{err}");
+}
+
 fn expect_error(args: &[&str], needles: &[&str]) {
     let (code, _, err) = run(args);
     assert_ne!(code, 0, "should fail: {args:?}");
