@@ -183,8 +183,9 @@ fn mrcs_error_falls_as_columns_grow() {
 /// Every method against brute force. Shared visibility is the known weak point of the
 /// visibility-clustering methods in the interior, lit by sun and sky through a window: a
 /// representative's visibility stands for lights on the other side of the window frame
-/// (measured: VisClust relMSE 3e-2 and +14% on the sum, KmeansVis 6e-2 and −31%), so
-/// there they are held to looser limits; the data-driven clustering must still beat k-means.
+/// (measured, mean of 4 seeds: VisClust relMSE 7e-3 and +7% on the sum, KmeansVis 2e-2
+/// and −9%, one seed of it 6e-2), so there they are held to looser limits and judged on
+/// the mean of 4 seeds; the data-driven clustering must still beat k-means.
 #[test]
 fn every_method_is_close_to_brute_force() {
     let mut visclust_err = Vec::new();
@@ -200,8 +201,15 @@ fn every_method_is_close_to_brute_force() {
                 (Method::VisClust, vis_tol, vis_ratio),
                 (Method::KmeansVis, vis_tol, vis_ratio),
             ] {
-                let v = run(ctx, g, &settings(m, 100, 600), 2);
-                let (e, ratio) = rel_mse(&v, &b);
+                let seeds = if m == Method::VisClust || m == Method::KmeansVis {
+                    2..6
+                } else {
+                    2..3
+                };
+                let k = (seeds.end - seeds.start) as f64;
+                let (e, ratio) = seeds
+                    .map(|seed| rel_mse(&run(ctx, g, &settings(m, 100, 600), seed), &b))
+                    .fold((0.0, 0.0), |(e, r), (e1, r1)| (e + e1 / k, r + r1 / k));
                 eprintln!("{path} {m:?}: relMSE {e:.2e}, sum ratio {ratio:.4}");
                 if m == Method::VisClust || m == Method::KmeansVis {
                     visclust_err.push(e);

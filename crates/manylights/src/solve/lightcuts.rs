@@ -358,8 +358,11 @@ impl Lightcuts {
                 if facing {
                     count += 1.0 / p as f64;
                 }
-                if ctx.relative_clamp.is_some() && super::is_point_vpl(ctx, j) && v != Rgb::ZERO {
-                    spiky.push((v * int, 1.0 / p));
+                if ctx.relative_clamp.is_some() && v != Rgb::ZERO {
+                    let point = super::is_point_vpl(ctx, j);
+                    if point || p < 1.0 {
+                        spiky.push((v * int, 1.0 / p, point));
+                    }
                 }
             }
         }

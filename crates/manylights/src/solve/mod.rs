@@ -117,35 +117,43 @@ pub trait Solver: Sync + Send {
 }
 
 /// Applies the context's share clamp to a gather point's estimated `sum` of `terms` terms,
-/// given the (value, weight) of each visible point-VPL term in it and an estimate `count`
-/// of the lights brute force would sum at the point.
+/// given the (value, weight, is a point VPL) of the terms in it that may be cut — each
+/// visible point-VPL term, and each visible term of another light that stands for more
+/// than itself (weight above 1) — and an estimate `count` of the lights brute force would
+/// sum at the point.
 ///
-/// Two cuts, in this order: brute force's own (each light's value to `bound(count)` of the
-/// point VPLs' total — so the estimate's expectation is brute force's clamped sum, not
-/// the unclamped one), then the cut of each weighted term to `bound(terms)` of the whole
-/// sum (one representative close to the point, scaled up for its cluster, is a splotch).
+/// Two cuts, in this order: brute force's own, of point VPLs only (each light's value to
+/// `bound(count)` of the point VPLs' total — so the estimate's expectation is brute
+/// force's clamped sum, not the unclamped one), then the cut of each weighted term to
+/// `bound(terms)` of the whole sum (one representative close to the point, or one sky
+/// direction seen through a window that the rows never saw, scaled up for its cluster, is
+/// a splotch).
 pub(crate) fn share_clamp(
     ctx: &SolveCtx,
     mut sum: Rgb,
-    spiky: &[(Rgb, f32)],
+    spiky: &[(Rgb, f32, bool)],
     count: f64,
     terms: usize,
 ) -> Rgb {
     let Some(rc) = ctx.relative_clamp else {
         return sum;
     };
-    let total: f32 = spiky.iter().map(|&(v, wt)| luminance(v) * wt).sum();
-    if !(total > 0.0) {
-        return sum;
-    }
+    let total: f32 = spiky
+        .iter()
+        .filter(|t| t.2)
+        .map(|&(v, wt, _)| luminance(v) * wt)
+        .sum();
     let per_light = rc.bound(count.round() as usize) * total;
     let per_term = rc.bound(terms) * luminance(sum);
-    for &(v, wt) in spiky {
+    if !(per_term > 0.0) {
+        return sum;
+    }
+    for &(v, wt, point) in spiky {
         let l = luminance(v);
         if !(l > 0.0) {
             continue;
         }
-        let mut keep = (per_light / l).min(1.0);
+        let mut keep = if point { (per_light / l).min(1.0) } else { 1.0 };
         let lw = l * keep * wt;
         if lw > per_term {
             keep *= per_term / lw;

@@ -10,8 +10,10 @@
 //! When direct light is to be represented by virtual lights too ([`DirectMode::Vpl`], the
 //! form lightcuts needs), the emitters are discretised separately — a share
 //! `direct_fraction` of the budget, as points stratified over the emitters by their own
-//! Halton sequence (`Emitter`/`Omni`/`Spot`/`Directional` lights) — so that shadows get
-//! many more samples than there are particle paths.
+//! Halton sequence (`Emitter` lights, and `Directional` ones for the sky) — so that shadows
+//! get many more samples than there are particle paths. A delta emitter (point, spot, sun)
+//! is one virtual light with all its power: copies of it would be identical, and a matrix
+//! method that clusters them with other lights pays variance for nothing.
 
 use super::{VirtualLight, VirtualLights};
 use crate::geometry::LightId;
@@ -98,17 +100,35 @@ pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
     let mut raw: Vec<VirtualLight> = Vec::with_capacity(s.target + 64);
     let mut per_bounce = vec![0usize; s.max_bounces as usize + 1];
     if s.direct == DirectMode::Vpl {
-        let n_direct = ((s.target as f32 * s.direct_fraction) as usize).clamp(1, s.target);
-        let hd = Halton::new(s.seed ^ 0xd1ec7);
-        for i in 0..n_direct as u64 {
-            if let Some(v) = emitter_light(scene, &table, &hd, i) {
-                raw.push(v);
+        raw.extend(
+            (0..n)
+                .filter(|&i| powers[i] > 0.0)
+                .filter_map(|i| delta_light(lights.get(LightId(i as u32)))),
+        );
+        let spread: Vec<f32> = (0..n)
+            .map(|i| {
+                if lights.get(LightId(i as u32)).is_delta() {
+                    0.0
+                } else {
+                    powers[i]
+                }
+            })
+            .collect();
+        if spread.iter().any(|&p| p > 0.0) {
+            let spread = Distribution1D::new(&spread);
+            let n_direct = ((s.target as f32 * s.direct_fraction) as usize).clamp(1, s.target);
+            let hd = Halton::new(s.seed ^ 0xd1ec7);
+            let first = raw.len();
+            for i in 0..n_direct as u64 {
+                if let Some(v) = emitter_light(scene, &spread, &hd, i) {
+                    raw.push(v);
+                }
             }
-        }
-        let inv = 1.0 / n_direct as f32;
-        for l in &mut raw {
-            for c in &mut l.power {
-                *c *= inv;
+            let inv = 1.0 / n_direct as f32;
+            for l in &mut raw[first..] {
+                for c in &mut l.power {
+                    *c *= inv;
+                }
             }
         }
         per_bounce[0] = raw.len();
@@ -142,7 +162,24 @@ pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
     out
 }
 
-/// Point `i` of the emitter discretisation: a light chosen by power, a point on it, the
+/// The one virtual light that stands for a delta emitter (None for the others).
+fn delta_light(light: &Light) -> Option<VirtualLight> {
+    Some(match light {
+        Light::Point { p, intensity } => VirtualLight::omni(*p, *intensity),
+        Light::Spot {
+            p,
+            frame,
+            intensity,
+            cos_cutoff,
+            beam_width,
+            ..
+        } => VirtualLight::spot(*p, frame.n, *intensity, *cos_cutoff, beam_width.cos()),
+        Light::Directional { dir, irradiance } => VirtualLight::directional(*dir, *irradiance),
+        _ => return None,
+    })
+}
+
+/// Point `i` of the emitter discretisation (of the emitters that are not delta lights): a light chosen by power, a point on it, the
 /// virtual light standing for it (flux before dividing by the number of points).
 fn emitter_light(
     scene: &Scene,
@@ -171,19 +208,9 @@ fn emitter_light(
             let two = lights.emissions[*emission as usize].two_sided;
             VirtualLight::emitter(e.p, e.n, flux / if two { 2.0 * PI } else { PI }, two)
         }
-        Light::Point { p, .. } => VirtualLight::omni(*p, flux / (4.0 * PI)),
-        Light::Spot {
-            p,
-            frame,
-            cos_cutoff,
-            beam_width,
-            ..
-        } => {
-            let cb = beam_width.cos();
-            let solid = 2.0 * PI * ((1.0 - cb) + 0.5 * (cb - cos_cutoff));
-            VirtualLight::spot(*p, frame.n, flux / solid, *cos_cutoff, cb)
-        }
-        Light::Directional { .. } | Light::Envmap(_) | Light::Constant { .. } => {
+        // (delta emitters are not spread: see `delta_light`)
+        Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. } => return None,
+        Light::Envmap(_) | Light::Constant { .. } => {
             let r = lights.scene_radius.max(1e-3);
             VirtualLight::directional(e.dir, flux / (PI * r * r))
         }
@@ -305,6 +332,43 @@ mod tests {
             .lights
             .iter()
             .all(|l| l.power().is_finite() && l.power().min_element() >= 0.0));
+    }
+
+    /// A delta emitter (the interior's sun) is one virtual light with all its power; the
+    /// direct budget goes to the area light and the sky, and the total flux is kept.
+    #[test]
+    fn a_delta_emitter_is_one_light_with_its_power() {
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenes/interior/interior.xml");
+        let s = crate::scene::load(&root, &Default::default()).unwrap();
+        let (sun_dir, sun_e) = (0..s.lights.len())
+            .find_map(|i| match s.lights.get(LightId(i as u32)) {
+                Light::Directional { dir, irradiance } => Some((*dir, *irradiance)),
+                _ => None,
+            })
+            .expect("the interior has a sun");
+        let v = generate(
+            &s,
+            &GenerateSettings {
+                target: 20_000,
+                ..Default::default()
+            },
+        );
+        let suns: Vec<_> = v
+            .lights
+            .iter()
+            .filter(|l| {
+                l.depth == 0
+                    && l.kind == super::super::VlKind::Directional
+                    && Vec3::from(l.p).dot(sun_dir) > 1.0 - 1e-6
+            })
+            .collect();
+        assert_eq!(suns.len(), 1);
+        assert_eq!(suns[0].power(), sun_e);
+        // the other direct lights fill the direct share of the budget
+        assert_eq!(v.stats.per_bounce[0], 1 + 5_000);
+        let (a, b) = (v.stats.direct_flux, v.stats.emitted_power);
+        assert!(((a - b) / b).abs().max_element() < 1e-2, "{a:?} vs {b:?}");
     }
 
     /// First-bounce lights carry the power the emitters deliver to surfaces: in a closed box

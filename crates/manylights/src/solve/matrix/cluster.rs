@@ -162,6 +162,119 @@ pub fn split(points: &Points, c: &Cluster, rng: &mut Pcg32) -> Option<(Cluster, 
     Some((cluster(points, left), cluster(points, right)))
 }
 
+/// Cuts `items` (indices into `keys`) into `count` groups of nearby keys: repeatedly
+/// halves the largest group at the median of its widest axis.
+pub fn median_split<const N: usize>(
+    keys: &[[f32; N]],
+    items: Vec<u32>,
+    count: usize,
+) -> Vec<Vec<u32>> {
+    let mut out: Vec<Vec<u32>> = vec![items];
+    while out.len() < count {
+        let (i, _) = out
+            .iter()
+            .enumerate()
+            .max_by_key(|(_, s)| s.len())
+            .expect("at least one group");
+        if out[i].len() < 2 {
+            break;
+        }
+        let mut s = std::mem::take(&mut out[i]);
+        let mut lo = [f32::INFINITY; N];
+        let mut hi = [f32::NEG_INFINITY; N];
+        for &g in &s {
+            for a in 0..N {
+                lo[a] = lo[a].min(keys[g as usize][a]);
+                hi[a] = hi[a].max(keys[g as usize][a]);
+            }
+        }
+        let axis = (0..N)
+            .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
+            .unwrap_or(0);
+        let mid = s.len() / 2;
+        s.select_nth_unstable_by(mid, |&a, &b| {
+            keys[a as usize][axis].total_cmp(&keys[b as usize][axis])
+        });
+        let right = s.split_off(mid);
+        out[i] = s;
+        out.push(right);
+    }
+    out
+}
+
+/// The lights worth a column alone: `w_j ≥ W / columns`, or `flux(j)` at least the
+/// total's `1 / columns`.
+pub fn heavy(points: &Points, columns: usize, flux: impl Fn(u32) -> f32) -> Vec<bool> {
+    let n = points.len() as u32;
+    let total: f64 = points.w.iter().map(|&v| v as f64).sum();
+    let fluxes: Vec<f32> = (0..n).map(flux).collect();
+    let all_flux: f64 = fluxes.iter().map(|&v| v as f64).sum();
+    let per = 1.0 / columns.max(1) as f64;
+    (0..n as usize)
+        .map(|j| {
+            let (w, f) = (points.w[j] as f64, fluxes[j] as f64);
+            (total > 0.0 && w >= per * total) || (all_flux > 0.0 && f >= per * all_flux)
+        })
+        .collect()
+}
+
+/// Where refinement starts, so that its budget goes where the rows cannot judge well:
+/// - a light worth a column alone — `w_j ≥ W / columns`, or a flux of at least the
+///   total's `1 / columns` (a sun, a bright spot, even where no row saw it) — is a
+///   cluster of its own: drawn from a cluster, it would carry the cluster's variance at
+///   every point the rows did not see;
+/// - the lights no row saw (`w_j = 0`) are `unseen` clusters of lights near each other
+///   (`key`: a kind, a position or direction, the flux), drawn uniformly: mixed into clusters
+///   of seen lights they could only be drawn by the defensive share, at weights
+///   |C| / δ that make one visible light a splotch over every point it reaches;
+/// - the rest is one cluster.
+pub fn start(
+    points: &Points,
+    columns: usize,
+    unseen: usize,
+    key: impl Fn(u32) -> (u8, [f32; 3], f32),
+) -> Vec<Cluster> {
+    let n = points.len() as u32;
+    let heavy = heavy(points, columns, |j| key(j).2);
+    let (mut rest, mut zero, mut out) = (Vec::new(), Vec::new(), Vec::new());
+    for j in 0..n {
+        let w = points.w[j as usize];
+        if heavy[j as usize] {
+            out.push(cluster(points, vec![j]));
+        } else if w == 0.0 {
+            zero.push(j);
+        } else {
+            rest.push(j);
+        }
+    }
+    if !zero.is_empty() {
+        let mut kinds: Vec<(u8, Vec<u32>)> = Vec::new();
+        let mut keys = Vec::with_capacity(zero.len());
+        for (q, &j) in zero.iter().enumerate() {
+            let (kind, p, _) = key(j);
+            keys.push(p);
+            match kinds.iter_mut().find(|k| k.0 == kind) {
+                Some(k) => k.1.push(q as u32),
+                None => kinds.push((kind, vec![q as u32])),
+            }
+        }
+        let groups = unseen.max(kinds.len());
+        for (_, items) in kinds {
+            let share = ((groups * items.len()) as f64 / zero.len() as f64)
+                .round()
+                .max(1.0);
+            for g in median_split(&keys, items, share as usize) {
+                let members: Vec<u32> = g.iter().map(|&q| zero[q as usize]).collect();
+                out.push(cluster(points, members));
+            }
+        }
+    }
+    if !rest.is_empty() {
+        out.push(cluster(points, rest));
+    }
+    out
+}
+
 /// Max-heap entry by cost, then size (clusters without cost are split largest first:
 /// their lights are the ones the rows did not see), then index.
 struct ByCost(f64, usize, usize);
@@ -428,5 +541,58 @@ mod tests {
             assert!((f - p).abs() < 4.0 * (p * (1.0 - p) / n as f64).sqrt() + 1e-4);
             assert!((mean_w[j] - 1.0 / p).abs() < 1e-3 / p);
         }
+    }
+
+    #[test]
+    fn start_isolates_heavy_lights_and_groups_unseen_ones_by_kind_and_place() {
+        // 1000 lights: light 0 carries half the rows' weight, light 1 half the flux, every
+        // third light was seen by no row (kind 0 on the left, kind 1 on the right)
+        let n = 1000u32;
+        let (x, mut w) = random_points(n as usize, 4, 9);
+        for (j, v) in w.iter_mut().enumerate() {
+            *v = if j % 3 == 2 { 0.0 } else { 1.0 };
+        }
+        w[0] = w.iter().sum::<f32>();
+        let p = Points {
+            dim: 4,
+            x: &x,
+            w: &w,
+        };
+        let key = |j: u32| {
+            let kind = (j % 2) as u8;
+            let flux = if j == 1 { n as f32 } else { 1.0 };
+            (kind, [j as f32 + 1000.0 * kind as f32, 0.0, 0.0], flux)
+        };
+        let start = start(&p, 100, 8, key);
+        let mut seen = vec![0u32; n as usize];
+        for c in &start {
+            for &j in &c.members {
+                seen[j as usize] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&s| s == 1), "a partition");
+        let single: Vec<u32> = start
+            .iter()
+            .filter(|c| c.members.len() == 1)
+            .map(|c| c.members[0])
+            .collect();
+        assert_eq!(single, vec![0, 1]);
+        let unseen: Vec<&Cluster> = start
+            .iter()
+            .filter(|c| c.members.len() > 1 && c.members.iter().all(|&j| w[j as usize] == 0.0))
+            .collect();
+        assert_eq!(unseen.len(), 8);
+        for c in &unseen {
+            // one kind each, and a contiguous run of places
+            assert!(c.members.iter().all(|&j| j % 2 == c.members[0] % 2));
+            let (lo, hi) = (
+                c.members.iter().min().unwrap(),
+                c.members.iter().max().unwrap(),
+            );
+            let inside = (0..n).filter(|j| j % 3 == 2 && j % 2 == lo % 2 && (lo..=hi).contains(&j));
+            assert_eq!(inside.count(), c.members.len());
+        }
+        // the rest: one cluster of the seen lights
+        assert_eq!(start.len(), 2 + 8 + 1);
     }
 }

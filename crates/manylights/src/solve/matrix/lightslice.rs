@@ -13,8 +13,8 @@
 
 use super::cluster::{self, Points, Stop};
 use super::{
-    for_each_point, normalise_columns, reduced_columns, shade_reps, GatherSet, Report, Settings,
-    Solution,
+    for_each_point, normalise_columns, reduced_columns, shade_reps, start_clusters, GatherSet,
+    Report, Settings, Solution,
 };
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
@@ -39,37 +39,7 @@ fn key(ctx: &SolveCtx, gp: &crate::vpl::GatherPoint) -> [f32; 6] {
 /// Slices of gather points: repeatedly halves the slice with most points at the median of
 /// its widest key axis.
 pub(super) fn slices(keys: &[[f32; 6]], count: usize) -> Vec<Vec<u32>> {
-    let mut out: Vec<Vec<u32>> = vec![(0..keys.len() as u32).collect()];
-    while out.len() < count {
-        let (i, _) = out
-            .iter()
-            .enumerate()
-            .max_by_key(|(_, s)| s.len())
-            .expect("at least one slice");
-        if out[i].len() < 2 {
-            break;
-        }
-        let mut s = std::mem::take(&mut out[i]);
-        let mut lo = [f32::INFINITY; 6];
-        let mut hi = [f32::NEG_INFINITY; 6];
-        for &g in &s {
-            for a in 0..6 {
-                lo[a] = lo[a].min(keys[g as usize][a]);
-                hi[a] = hi[a].max(keys[g as usize][a]);
-            }
-        }
-        let axis = (0..6)
-            .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
-            .unwrap_or(0);
-        let mid = s.len() / 2;
-        s.select_nth_unstable_by(mid, |&a, &b| {
-            keys[a as usize][axis].total_cmp(&keys[b as usize][axis])
-        });
-        let right = s.split_off(mid);
-        out[i] = s;
-        out.push(right);
-    }
-    out
+    cluster::median_split(keys, (0..keys.len() as u32).collect(), count)
 }
 
 pub(super) fn solve(
@@ -122,7 +92,7 @@ pub(super) fn solve(
     };
     let global = cluster::refine(
         &points,
-        vec![cluster::cluster(&points, (0..n as u32).collect())],
+        start_clusters(ctx, &points, s.columns, s.defensive),
         Stop {
             max_clusters: (s.columns / 2).clamp(1, n.max(1)),
             total_cost: 0.0,

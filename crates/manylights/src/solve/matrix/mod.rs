@@ -321,7 +321,7 @@ pub fn shade_reps(
     rays: &mut u64,
 ) -> Rgb {
     thread_local! {
-        static CLAMPED: std::cell::RefCell<Vec<(Rgb, f32)>> = const { std::cell::RefCell::new(Vec::new()) };
+        static CLAMPED: std::cell::RefCell<Vec<(Rgb, f32, bool)>> = const { std::cell::RefCell::new(Vec::new()) };
     }
     let mut sum = Rgb::ZERO;
     CLAMPED.with_borrow_mut(|spiky| {
@@ -337,8 +337,11 @@ pub fn shade_reps(
                 count += wt as f64;
                 if !ctx.scene.occluded(&e.shadow) {
                     sum += e.value * wt;
-                    if ctx.relative_clamp.is_some() && is_point_vpl(ctx, j as usize) {
-                        spiky.push((e.value, wt));
+                    if ctx.relative_clamp.is_some() {
+                        let point = is_point_vpl(ctx, j as usize);
+                        if point || wt > 1.0 {
+                            spiky.push((e.value, wt, point));
+                        }
                     }
                 }
             }
@@ -389,6 +392,23 @@ pub(crate) fn for_each_point(
         cancelled |= c;
     }
     (values, evaluated, cancelled)
+}
+
+/// [`cluster::start`] for the context's lights, planned for `columns` clusters: the
+/// unseen lights get the defensive share of them, grouped by kind (directional or not)
+/// and place.
+pub(crate) fn start_clusters(
+    ctx: &SolveCtx,
+    points: &cluster::Points,
+    columns: usize,
+    defensive: f32,
+) -> Vec<cluster::Cluster> {
+    let unseen = (columns as f32 * defensive).ceil() as usize;
+    let r = ctx.scene.lights.scene_radius;
+    cluster::start(points, columns, unseen, |j| {
+        let l = &ctx.vls.lights[j as usize];
+        (l.kind as u8, l.p, luminance(l.flux(r)).max(0.0))
+    })
 }
 
 /// Normalises reduced columns in place: returns the norms (the weights `w_j`) and leaves

@@ -16,8 +16,8 @@
 
 use super::cluster::{self, Points, Stop};
 use super::{
-    for_each_point, normalise_columns, reduced_columns, sample_rows, shade_reps, Budget, GatherSet,
-    Report, Settings, Solution,
+    for_each_point, normalise_columns, reduced_columns, sample_rows, shade_reps, start_clusters,
+    Budget, GatherSet, Report, Settings, Solution,
 };
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
@@ -26,13 +26,15 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 /// The clustering and representatives of MRCS for given reduced columns (normalised in
-/// place): `(light, weight)` per cluster and the predicted relative error.
+/// place), refined from the clusters `start` makes: `(light, weight)` per cluster and the
+/// predicted relative error.
 pub(super) fn clusters_and_reps(
     x: &mut [f32],
     dim: usize,
     max_clusters: usize,
     error: Option<f32>,
     defensive: f32,
+    start: impl FnOnce(&Points) -> Vec<cluster::Cluster>,
     rng: &mut Pcg32,
 ) -> (Vec<(u32, f32)>, f64) {
     let w = normalise_columns(x, dim);
@@ -47,7 +49,7 @@ pub(super) fn clusters_and_reps(
     };
     let clusters = cluster::refine(
         &points,
-        vec![root],
+        start(&points),
         Stop {
             max_clusters: max_clusters.clamp(1, n.max(1)),
             total_cost,
@@ -158,8 +160,17 @@ pub(super) fn solve(
         columns = ((0.85 * rest / (n_gp as f64 * per_col_element)).max(1.0) as usize).clamp(1, n);
     }
     let tc = Instant::now();
-    let (reps, predicted) =
-        clusters_and_reps(&mut x, row_idx.len(), columns, error, s.defensive, rng);
+    // (with an error budget, the start is planned for the columns asked for)
+    let planned = if error.is_some() { s.columns } else { columns };
+    let (reps, predicted) = clusters_and_reps(
+        &mut x,
+        row_idx.len(),
+        columns,
+        error,
+        s.defensive,
+        |p| start_clusters(ctx, p, planned, s.defensive),
+        rng,
+    );
     drop(x);
     let cluster_seconds = tc.elapsed().as_secs_f64();
     let tcol = Instant::now();

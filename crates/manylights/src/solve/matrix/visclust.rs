@@ -94,10 +94,23 @@ fn row_clusters(
         columns: (s.columns / 4).max(1),
         ..*s
     };
-    let start = kmeans_clusters(ctx, &coarse, rng)
-        .into_iter()
-        .map(|(_, members)| cluster::cluster(&points, members))
+    // (a light worth a cluster alone, a sun, must not take another light's visibility)
+    let r_scene = ctx.scene.lights.scene_radius;
+    let heavy = cluster::heavy(&points, s.columns, |j| {
+        crate::math::luminance(ctx.vls.lights[j as usize].flux(r_scene)).max(0.0)
+    });
+    let mut start: Vec<cluster::Cluster> = heavy
+        .iter()
+        .enumerate()
+        .filter(|(_, &h)| h)
+        .map(|(j, _)| cluster::cluster(&points, vec![j as u32]))
         .collect();
+    for (_, mut members) in kmeans_clusters(ctx, &coarse, rng) {
+        members.retain(|&j| !heavy[j as usize]);
+        if !members.is_empty() {
+            start.push(cluster::cluster(&points, members));
+        }
+    }
     let clusters = cluster::refine(
         &points,
         start,
@@ -305,7 +318,7 @@ pub(super) fn solve(
                         count += 1;
                         sum += e.value;
                         if ctx.relative_clamp.is_some() && is_point_vpl(ctx, j as usize) {
-                            spiky.push((e.value, 1.0));
+                            spiky.push((e.value, 1.0, true));
                         }
                     }
                 }
