@@ -127,6 +127,27 @@ fn one_cluster_per_light_is_brute_force() {
     });
 }
 
+/// Column evaluation: the full columns, summed, are brute force's rows summed.
+#[test]
+fn full_columns_sum_to_brute_force() {
+    on_brute("scenes/cbox/cbox.xml", 24, 18, 300, |ctx, g, b| {
+        let mut st = RayStats::default();
+        let mut sum = vec![Rgb::ZERO; g.points.len()];
+        for j in 0..ctx.vls.len() {
+            for (s, v) in sum.iter_mut().zip(matrix::column(ctx, g, j, &mut st)) {
+                *s += v;
+            }
+        }
+        assert!(st.shadow_rays > 0);
+        for (x, y) in sum.iter().zip(&b) {
+            assert!(
+                (*x - *y).abs().max_element() <= 1e-4 * (1.0 + y.max_element()),
+                "{x} vs {y}"
+            );
+        }
+    });
+}
+
 #[test]
 fn mrcs_mean_over_seeds_is_brute_force() {
     on_brute("scenes/cbox/cbox.xml", 32, 24, 2000, |ctx, g, b| {

@@ -273,6 +273,38 @@ pub fn reduced_columns(
     (shadowed, open)
 }
 
+/// One full column of the matrix: light `j`'s contribution to every gather point
+/// (visibility included, gather point weight applied), in parallel over the points. The
+/// column phases of MRCS and LightSlice evaluate the same elements point by point over the
+/// representatives instead, which keeps a task's rays coherent and its points' sums in
+/// registers.
+pub fn column(ctx: &SolveCtx, gset: &GatherSet, j: usize, stats: &mut RayStats) -> Vec<Rgb> {
+    const CHUNK: usize = 256;
+    let mut out = vec![Rgb::ZERO; gset.points.len()];
+    let rays: u64 = out
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .map(|(c, vals)| {
+            let mut rng = Pcg32::new(crate::sampling::rng::hash3(j as u64, c as u64, 0xc0), 5);
+            let mut rays = 0;
+            for (k, v) in vals.iter_mut().enumerate() {
+                let gp = &gset.points[c * CHUNK + k];
+                if let Some(e) = element(
+                    ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, &mut rng,
+                ) {
+                    rays += 1;
+                    if !ctx.scene.occluded(&e.shadow) {
+                        *v = gp.weight * e.value;
+                    }
+                }
+            }
+            rays
+        })
+        .sum();
+    stats.shadow_rays += rays;
+    out
+}
+
 fn fill_columns(
     ctx: &SolveCtx,
     gset: &GatherSet,
