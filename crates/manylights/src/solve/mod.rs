@@ -124,8 +124,10 @@ pub trait Solver: Sync + Send {
 ///
 /// Two cuts, in this order: brute force's own, of point VPLs only (each light's value to
 /// `bound(count)` of the point VPLs' total — so the estimate's expectation is brute
-/// force's clamped sum, not the unclamped one), then the cut of each weighted term to
-/// `bound(terms)` of the whole sum (one representative close to the point, or one sky
+/// force's clamped sum, not the unclamped one), then the cut of each term of weight above 1 to
+/// `bound(terms)` of the sum it is then part of — measured against the other terms, so
+/// that one term ten times all the others together cannot raise its own bound (one
+/// representative close to the point, or one sky
 /// direction seen through a window that the rows never saw, scaled up for its cluster, is
 /// a splotch).
 pub(crate) fn share_clamp(
@@ -144,8 +146,15 @@ pub(crate) fn share_clamp(
         .map(|&(v, wt, _)| luminance(v) * wt)
         .sum();
     let per_light = rc.bound(count.round() as usize) * total;
-    let per_term = rc.bound(terms) * luminance(sum);
-    if !(per_term > 0.0) {
+    // a share b of the cut sum: t ≤ b (others + t), so t ≤ b / (1 − b) · others
+    let b = rc.bound(terms);
+    let ratio = if b < 1.0 {
+        b / (1.0 - b)
+    } else {
+        f32::INFINITY
+    };
+    let whole = luminance(sum);
+    if !(whole > 0.0) {
         return sum;
     }
     for &(v, wt, point) in spiky {
@@ -155,7 +164,9 @@ pub(crate) fn share_clamp(
         }
         let mut keep = if point { (per_light / l).min(1.0) } else { 1.0 };
         let lw = l * keep * wt;
-        if lw > per_term {
+        // (a term of weight 1 is a light alone, exact: brute force's cut is all it gets)
+        let per_term = ratio * (whole - l * wt).max(0.0);
+        if wt > 1.0 && lw > per_term {
             keep *= per_term / lw;
         }
         sum -= v * (wt * (1.0 - keep));
