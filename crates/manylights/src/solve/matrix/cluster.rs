@@ -321,17 +321,66 @@ pub fn refine(
 pub fn refine_with(
     clusters: Vec<Cluster>,
     stop: Stop,
-    mut split: impl FnMut(&Cluster) -> Option<(Cluster, Cluster)>,
+    split: impl FnMut(&Cluster) -> Option<(Cluster, Cluster)>,
 ) -> Vec<Cluster> {
+    refine_tree(clusters, stop, split).into_leaves()
+}
+
+/// A refinement with its history: every cluster it made (`nodes`, the start ones first)
+/// and its splits in order, (parent, child, child) — so that the clustering after any
+/// number of splits can be read back ([`Refinement::cut`]).
+pub struct Refinement {
+    pub nodes: Vec<Cluster>,
+    pub start: usize,
+    pub splits: Vec<(u32, u32, u32)>,
+}
+
+impl Refinement {
+    /// The clusters (node indices) after as many splits as give `k` clusters (or all).
+    pub fn cut(&self, k: usize) -> Vec<u32> {
+        let mut live = vec![false; self.nodes.len()];
+        live[..self.start].iter_mut().for_each(|l| *l = true);
+        for &(p, a, b) in self.splits.iter().take(k.saturating_sub(self.start)) {
+            live[p as usize] = false;
+            live[a as usize] = true;
+            live[b as usize] = true;
+        }
+        (0..self.nodes.len() as u32)
+            .filter(|&i| live[i as usize])
+            .collect()
+    }
+
+    /// The final clusters.
+    pub fn into_leaves(self) -> Vec<Cluster> {
+        let mut parent = vec![false; self.nodes.len()];
+        for &(p, _, _) in &self.splits {
+            parent[p as usize] = true;
+        }
+        self.nodes
+            .into_iter()
+            .zip(parent)
+            .filter(|(_, p)| !p)
+            .map(|(c, _)| c)
+            .collect()
+    }
+}
+
+/// [`refine_with`], keeping the history.
+pub fn refine_tree(
+    clusters: Vec<Cluster>,
+    stop: Stop,
+    mut split: impl FnMut(&Cluster) -> Option<(Cluster, Cluster)>,
+) -> Refinement {
     let mut heap = BinaryHeap::new();
-    let mut all: Vec<Option<Cluster>> = Vec::with_capacity(stop.max_clusters.max(clusters.len()));
+    let mut all: Vec<Cluster> = Vec::with_capacity(stop.max_clusters.max(clusters.len()));
+    let mut splits = Vec::new();
     let mut total = 0f64;
-    let mut done = Vec::new();
     for c in clusters {
         total += c.cost;
         heap.push(ByCost(c.cost, c.members.len(), all.len()));
-        all.push(Some(c));
+        all.push(c);
     }
+    let start = all.len();
     let mut count = all.len();
     while count < stop.max_clusters {
         if stop.total_cost > 0.0 && total <= stop.total_cost {
@@ -344,21 +393,21 @@ pub fn refine_with(
             // the costliest cannot be split, so every other is a single light too
             break;
         }
-        let c = all[i].take().expect("a cluster is split once");
-        match split(&c) {
-            None => done.push(c),
-            Some((a, b)) => {
-                total += a.cost + b.cost - c.cost;
-                for part in [a, b] {
-                    heap.push(ByCost(part.cost, part.members.len(), all.len()));
-                    all.push(Some(part));
-                }
-                count += 1;
+        if let Some((a, b)) = split(&all[i]) {
+            total += a.cost + b.cost - all[i].cost;
+            splits.push((i as u32, all.len() as u32, all.len() as u32 + 1));
+            for part in [a, b] {
+                heap.push(ByCost(part.cost, part.members.len(), all.len()));
+                all.push(part);
             }
+            count += 1;
         }
     }
-    done.extend(all.into_iter().flatten());
-    done
+    Refinement {
+        nodes: all,
+        start,
+        splits,
+    }
 }
 
 /// Σ cost over clusters.
@@ -594,5 +643,42 @@ mod tests {
         }
         // the rest: one cluster of the seen lights
         assert_eq!(start.len(), 2 + 8 + 1);
+    }
+
+    #[test]
+    fn a_refinement_can_be_cut_back_to_any_count() {
+        let (x, w) = random_points(500, 6, 21);
+        let p = Points {
+            dim: 6,
+            x: &x,
+            w: &w,
+        };
+        let mut rng = Pcg32::new(5, 5);
+        let tree = refine_tree(
+            vec![cluster(&p, (0..500).collect())],
+            Stop {
+                max_clusters: 64,
+                total_cost: 0.0,
+            },
+            |c| split(&p, c, &mut rng),
+        );
+        let mut last = f64::INFINITY;
+        for k in [1, 2, 10, 33, 64] {
+            let cut = tree.cut(k);
+            assert_eq!(cut.len(), k);
+            let mut seen = vec![false; 500];
+            for &c in &cut {
+                for &j in &tree.nodes[c as usize].members {
+                    assert!(!seen[j as usize]);
+                    seen[j as usize] = true;
+                }
+            }
+            assert!(seen.iter().all(|&s| s), "a partition at {k}");
+            // finer cuts never cost more
+            let cost: f64 = cut.iter().map(|&c| tree.nodes[c as usize].cost).sum();
+            assert!(cost <= last * (1.0 + 1e-9) + 1e-9, "{cost} > {last} at {k}");
+            last = cost;
+        }
+        assert_eq!(tree.into_leaves().len(), 64);
     }
 }

@@ -111,6 +111,96 @@ fn column_probe(ctx: &SolveCtx, gset: &GatherSet, seen: &[f32], rng: &mut Pcg32)
     t.elapsed().as_secs_f64() / (pts.len() * reps.len()) as f64
 }
 
+/// The time budget's clustering and column phase. The clustering is refined to twice the
+/// planned columns with its history kept, and every cluster it made gets a representative.
+/// One gather point in 16 (every 16th task) is shaded with the planned clustering, which
+/// measures what a representative really costs here; the other points get the clustering,
+/// coarser or finer, that fits the time left. Each point's estimate is unbiased whatever
+/// clustering it gets.
+#[allow(clippy::too_many_arguments)]
+fn timed_columns(
+    ctx: &SolveCtx,
+    gset: &GatherSet,
+    s: &Settings,
+    budget: f64,
+    t0: Instant,
+    mut x: Vec<f32>,
+    row_idx: &[usize],
+    columns: usize,
+    stats: RayStats,
+    row_seconds: f64,
+    rng: &mut Pcg32,
+    progress: &(dyn Fn(u64, u64) + Sync),
+    cancel: &AtomicBool,
+) -> Solution {
+    let n = ctx.vls.len();
+    let n_gp = gset.points.len();
+    let tc = Instant::now();
+    let dim = row_idx.len();
+    let w = normalise_columns(&mut x, dim);
+    let points = Points { dim, x: &x, w: &w };
+    let start = start_clusters(ctx, &points, columns, s.defensive);
+    let tree = cluster::refine_tree(
+        start,
+        Stop {
+            max_clusters: (2 * columns).clamp(1, n.max(1)),
+            total_cost: 0.0,
+        },
+        |c| cluster::split(&points, c, rng),
+    );
+    let reps: Vec<(u32, f32)> = tree
+        .nodes
+        .iter()
+        .map(|c| cluster::pick_representative(&w, c, s.defensive as f64, rng))
+        .collect();
+    let cluster_seconds = tc.elapsed().as_secs_f64();
+    drop(x);
+    let tcol = Instant::now();
+    const TASK: usize = 64;
+    let (first, rest): (Vec<usize>, Vec<usize>) =
+        (0..n_gp).partition(|i| (i / TASK).is_multiple_of(16));
+    let chunks = |m: usize| m.div_ceil(TASK) as u64;
+    let all_chunks = chunks(first.len()) + chunks(rest.len());
+    let shade = |pts: &[usize], k: usize, offset: u64, rng: &mut Pcg32| {
+        let reps_k: Vec<(u32, f32)> = tree.cut(k).iter().map(|&i| reps[i as usize]).collect();
+        let t = Instant::now();
+        let out = for_each_point(
+            pts.len(),
+            rng.next_u32() as u64,
+            &|d, _| progress(d + offset, all_chunks),
+            cancel,
+            &|i, r, rays| shade_reps(ctx, &gset.points[pts[i]], &reps_k, r, rays),
+        );
+        (out, reps_k.len(), t.elapsed().as_secs_f64())
+    };
+    let ((va, ea, ca), ka, ta) = shade(&first, columns, 0, rng);
+    // seconds per representative per point, measured
+    let per = ta / (first.len().max(1) * ka.max(1)) as f64;
+    let left = budget - t0.elapsed().as_secs_f64();
+    let k = ((0.97 * left / (rest.len().max(1) as f64 * per)).max(1.0) as usize).min(n.max(1));
+    let ((vb, eb, cb), kb, _) = shade(&rest, k, chunks(first.len()), rng);
+    let mut values = vec![crate::math::Rgb::ZERO; n_gp];
+    let mut evaluated = vec![0u32; n_gp];
+    for (idx, v, e) in [(&first, &va, &ea), (&rest, &vb, &eb)] {
+        for (j, &i) in idx.iter().enumerate() {
+            values[i] = v[j];
+            evaluated[i] = e[j];
+        }
+    }
+    Solution::new(
+        (values, evaluated, ca || cb),
+        stats,
+        Report {
+            rows: row_idx.len(),
+            columns: (first.len() * ka + rest.len() * kb) as f64 / n_gp.max(1) as f64,
+            row_seconds,
+            cluster_seconds,
+            column_seconds: tcol.elapsed().as_secs_f64(),
+            predicted_error: 0.0,
+        },
+    )
+}
+
 pub(super) fn solve(
     ctx: &SolveCtx,
     gset: &GatherSet,
@@ -158,6 +248,23 @@ pub(super) fn solve(
         let rest = t - t0.elapsed().as_secs_f64();
         // clustering costs a few percent; the columns get the remainder
         columns = ((0.85 * rest / (n_gp as f64 * per_col_element)).max(1.0) as usize).clamp(1, n);
+    }
+    if let Some(t) = time {
+        return timed_columns(
+            ctx,
+            gset,
+            s,
+            t,
+            t0,
+            x,
+            &row_idx,
+            columns,
+            stats,
+            row_seconds,
+            rng,
+            progress,
+            cancel,
+        );
     }
     let tc = Instant::now();
     // (with an error budget, the start is planned for the columns asked for)
