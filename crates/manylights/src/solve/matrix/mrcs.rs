@@ -9,8 +9,9 @@
 //!
 //! The automatic mode (an open problem in the paper) picks rows and columns from a budget:
 //! for time, a probe of a few rows measures the cost of one matrix element and a quarter of
-//! the budget goes to rows; what the rows really cost then sizes the columns to what is
-//! left (less clustering); for error,
+//! the budget goes to rows; what the rows really cost then plans the columns for what is
+//! left, and the column phase corrects the plan by timing itself on one point in 16 (see
+//! `timed_columns`; no predicted error is reported then); for error,
 //! clusters are split until the predicted relative error of the reduced sum,
 //! √(Σ cost / 2) / ‖Σ ρ‖, is below the target.
 
