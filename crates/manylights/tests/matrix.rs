@@ -271,6 +271,35 @@ fn error_budget_meets_its_prediction() {
     });
 }
 
+/// The time budget's estimate stays unbiased whatever clustering each point gets (the
+/// planned one on 1 point in 16, the one fitting the time left elsewhere), and it reports
+/// the predicted error of what it did. (How well it meets the time is a benchmark figure.)
+#[test]
+fn time_budget_is_unbiased_and_reports_its_predicted_error() {
+    on_brute("scenes/cbox/cbox.xml", 32, 24, 3000, |ctx, g, b| {
+        let total_b: Vec3 = b.iter().sum();
+        let runs = 8;
+        let mut mean = Vec3::ZERO;
+        for seed in 0..runs {
+            let st = Settings {
+                budget: Some(Budget::Time(0.05)),
+                ..settings(Method::Mrcs, 300, 900)
+            };
+            let sol = matrix::solve(ctx, g, &st, seed, &|_, _| {}, &AtomicBool::new(false));
+            assert!(sol.values.iter().all(|v| v.is_finite()));
+            let p = sol.report.predicted_error;
+            assert!(p > 0.0 && p.is_finite(), "predicted error {p}");
+            assert!(sol.report.rows >= 16 && sol.report.columns >= 1.0);
+            mean += sol.values.iter().sum::<Vec3>() / runs as f32;
+        }
+        let rel = (mean - total_b).length() / total_b.length();
+        assert!(
+            rel < 0.02,
+            "mean of {runs} time-budget runs off brute force by {rel}"
+        );
+    });
+}
+
 /// With the share clamp (the `--clamp auto` default), the representatives' estimate must
 /// converge to brute force's clamped sum, not to the unclamped one: the cluster-space
 /// clamp applies brute force's per-light cut before its own.

@@ -48,6 +48,40 @@ pub struct Cluster {
     pub cost: f64,
     /// Σ w over the members.
     pub weight: f64,
+    /// Q = Σ w ‖x‖² and S = Σ w x over the members (`s` empty when not kept): a split
+    /// sums its smaller half and gets the larger one by difference.
+    pub q: f64,
+    pub s: Vec<f64>,
+}
+
+impl Cluster {
+    /// A cluster known by its cost and weight only (its splits sum both halves).
+    pub fn without_sums(members: Vec<u32>, cost: f64, weight: f64) -> Cluster {
+        Cluster {
+            members,
+            cost,
+            weight,
+            q: 0.0,
+            s: Vec::new(),
+        }
+    }
+
+    /// The cluster of `members` from its sums; a single light costs nothing.
+    fn from_sums(members: Vec<u32>, weight: f64, q: f64, s: Vec<f64>) -> Cluster {
+        let s2: f64 = s.iter().map(|v| v * v).sum();
+        let cost = if members.len() < 2 {
+            0.0
+        } else {
+            (2.0 * (weight * q - s2)).max(0.0)
+        };
+        Cluster {
+            members,
+            cost,
+            weight,
+            q,
+            s,
+        }
+    }
 }
 
 #[inline]
@@ -68,13 +102,13 @@ fn dot32(a: &[f32], b: &[f32]) -> f32 {
     t
 }
 
-/// The cluster of `members` with its cost and weight.
-pub fn cluster(points: &Points, members: Vec<u32>) -> Cluster {
+/// (W, Q, S) over `members`: S in f32 over blocks of 64 members (vectorises), summed in
+/// f64 between blocks.
+fn sums(points: &Points, members: &[u32]) -> (f64, f64, Vec<f64>) {
     let dim = points.dim;
     let mut s = vec![0f64; dim];
     let mut block = vec![0f32; dim];
     let (mut w, mut q) = (0f64, 0f64);
-    // S in f32 over blocks of members (vectorises), summed in f64 between blocks
     for chunk in members.chunks(64) {
         for &j in chunk {
             let wj = points.w[j as usize];
@@ -93,12 +127,29 @@ pub fn cluster(points: &Points, members: Vec<u32>) -> Cluster {
             *b = 0.0;
         }
     }
-    let s2: f64 = s.iter().map(|v| v * v).sum();
-    Cluster {
-        members,
-        cost: (2.0 * (w * q - s2)).max(0.0),
-        weight: w,
-    }
+    (w, q, s)
+}
+
+/// The cluster of `members` with its cost, weight and sums. Large clusters are summed in
+/// parallel, in fixed blocks added in order (the same result on any number of threads).
+pub fn cluster(points: &Points, members: Vec<u32>) -> Cluster {
+    const BLOCK: usize = 4096;
+    let (w, q, s) = if members.len() * points.dim > 1 << 16 && members.len() > BLOCK {
+        use rayon::prelude::*;
+        let parts: Vec<(f64, f64, Vec<f64>)> =
+            members.par_chunks(BLOCK).map(|c| sums(points, c)).collect();
+        let mut s = vec![0f64; points.dim];
+        let (mut w, mut q) = (0f64, 0f64);
+        for (pw, pq, ps) in parts {
+            w += pw;
+            q += pq;
+            s.iter_mut().zip(&ps).for_each(|(a, b)| *a += b);
+        }
+        (w, q, s)
+    } else {
+        sums(points, &members)
+    };
+    Cluster::from_sums(members, w, q, s)
 }
 
 /// Splits a cluster in two along a random line (see the module notes); None when it
@@ -159,7 +210,25 @@ pub fn split(points: &Points, c: &Cluster, rng: &mut Pcg32) -> Option<(Cluster, 
     let cut = best.1 + 1;
     let left: Vec<u32> = proj[..cut].iter().map(|p| p.1).collect();
     let right: Vec<u32> = proj[cut..].iter().map(|p| p.1).collect();
-    Some((cluster(points, left), cluster(points, right)))
+    if c.s.len() != dim {
+        return Some((cluster(points, left), cluster(points, right)));
+    }
+    // the smaller half in full, the larger one as the parent less it
+    let small_left = left.len() <= right.len();
+    let (small, large) = if small_left {
+        (left, right)
+    } else {
+        (right, left)
+    };
+    let a = cluster(points, small);
+    let s: Vec<f64> = c.s.iter().zip(&a.s).map(|(p, q)| p - q).collect();
+    let b = Cluster::from_sums(
+        large,
+        (c.weight - a.weight).max(0.0),
+        (c.q - a.q).max(0.0),
+        s,
+    );
+    Some(if small_left { (a, b) } else { (b, a) })
 }
 
 /// Cuts `items` (indices into `keys`) into `count` groups of nearby keys: repeatedly
@@ -410,6 +479,23 @@ pub fn refine_tree(
     }
 }
 
+/// ‖Σ_j w_j x_j‖² over every member of `clusters` (for MRCS, ‖Σ ρ‖²: the reduced sum's
+/// squared norm), from the clusters' sums where they are kept.
+pub fn norm2_of_sum(points: &Points, clusters: &[Cluster]) -> f64 {
+    let mut s = vec![0f64; points.dim];
+    for c in clusters {
+        let own;
+        let cs = if c.s.len() == points.dim {
+            &c.s
+        } else {
+            own = sums(points, &c.members).2;
+            &own
+        };
+        s.iter_mut().zip(cs).for_each(|(a, b)| *a += b);
+    }
+    s.iter().map(|v| v * v).sum()
+}
+
 /// Σ cost over clusters.
 pub fn total_cost(clusters: &[Cluster]) -> f64 {
     clusters.iter().map(|c| c.cost).sum()
@@ -515,6 +601,7 @@ mod tests {
         let mut clusters = vec![cluster(&p, (0..500).collect())];
         let mut last = total_cost(&clusters);
         let root = last;
+        let root_s = clusters[0].s.iter().map(|v| v * v).sum::<f64>().sqrt();
         for target in [2, 4, 16, 64, 200] {
             clusters = refine(
                 &p,
@@ -542,9 +629,37 @@ mod tests {
                     "{} vs {b}",
                     c.cost
                 );
+                // the sums a split got by difference are the members' own (to the f32
+                // rounding of S's blocks)
+                let (w, q, s) = sums(&p, &c.members);
+                assert!((c.weight - w).abs() <= 1e-9 * w.max(1.0));
+                assert!((c.q - q).abs() <= 1e-6 * q.max(1.0));
+                for (a, b) in c.s.iter().zip(&s) {
+                    // (differences keep the root's rounding: absolute, on its scale)
+                    assert!((a - b).abs() <= 1e-6 * root_s, "{a} vs {b}");
+                }
             }
             assert!(seen.iter().all(|&s| s == 1));
         }
+    }
+
+    #[test]
+    fn a_large_cluster_is_summed_in_parallel_as_in_series() {
+        let (n, dim) = (9000, 12);
+        let (x, w) = random_points(n, dim, 4);
+        let p = Points { dim, x: &x, w: &w };
+        let members: Vec<u32> = (0..n as u32).rev().collect();
+        let c = cluster(&p, members.clone());
+        let (w1, q1, s1) = sums(&p, &members);
+        assert!((c.weight - w1).abs() <= 1e-9 * w1);
+        assert!((c.q - q1).abs() <= 1e-9 * q1);
+        for (a, b) in c.s.iter().zip(&s1) {
+            assert!((a - b).abs() <= 1e-6 * b.abs().max(1.0), "{a} vs {b}");
+        }
+        // and the same on every run
+        let again = cluster(&p, members);
+        assert_eq!(c.s, again.s);
+        assert_eq!(c.cost, again.cost);
     }
 
     #[test]

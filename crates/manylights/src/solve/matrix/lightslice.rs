@@ -175,11 +175,11 @@ pub(super) fn solve(
                                 .powi(2)
                         })
                         .sum();
-                    cluster::Cluster {
-                        members: range.clone().collect(),
-                        cost: (2.0 * (weight * weight - s2)).max(0.0),
+                    cluster::Cluster::without_sums(
+                        range.clone().collect(),
+                        (2.0 * (weight * weight - s2)).max(0.0),
                         weight,
-                    }
+                    )
                 })
                 .collect();
             let mut lrng = Pcg32::new(seeds[k], 0x51);
@@ -206,11 +206,11 @@ pub(super) fn solve(
                         x: &px,
                         w: &pw,
                     };
-                    let own = cluster::Cluster {
-                        members: (0..c.members.len() as u32).collect(),
-                        cost: c.cost,
-                        weight: c.weight,
-                    };
+                    let own = cluster::Cluster::without_sums(
+                        (0..c.members.len() as u32).collect(),
+                        c.cost,
+                        c.weight,
+                    );
                     let (mut a, mut b) = cluster::split(&pts, &own, &mut lrng)?;
                     for part in [&mut a, &mut b] {
                         part.members

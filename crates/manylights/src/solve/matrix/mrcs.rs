@@ -11,7 +11,8 @@
 //! for time, a probe of a few rows measures the cost of one matrix element and a quarter of
 //! the budget goes to rows; what the rows really cost then plans the columns for what is
 //! left, and the column phase corrects the plan by timing itself on one point in 16 (see
-//! `timed_columns`; no predicted error is reported then); for error,
+//! `timed_columns`; the predicted error reported is that of the clustering most points
+//! got); for error,
 //! clusters are split until the predicted relative error of the reduced sum,
 //! √(Σ cost / 2) / ‖Σ ρ‖, is below the target.
 
@@ -41,32 +42,37 @@ pub(super) fn clusters_and_reps(
     let w = normalise_columns(x, dim);
     let points = Points { dim, x, w: &w };
     let n = points.len();
-    let root = cluster::cluster(&points, (0..n as u32).collect());
-    // ‖Σ ρ‖ from the root's sums: cost = 2(W² − ‖S‖²) with unit x
-    let s2 = (root.weight * root.weight - root.cost / 2.0).max(0.0);
+    let start = start(&points);
+    let s2 = cluster::norm2_of_sum(&points, &start);
     let total_cost = match error {
         Some(e) => 2.0 * (e as f64).powi(2) * s2,
         None => 0.0,
     };
     let clusters = cluster::refine(
         &points,
-        start(&points),
+        start,
         Stop {
             max_clusters: max_clusters.clamp(1, n.max(1)),
             total_cost,
         },
         rng,
     );
-    let predicted = if s2 > 0.0 {
-        (cluster::total_cost(&clusters) / 2.0 / s2).sqrt()
-    } else {
-        0.0
-    };
+    let predicted = predicted(cluster::total_cost(&clusters), s2);
     let reps = clusters
         .iter()
         .map(|c| cluster::pick_representative(&w, c, defensive as f64, rng))
         .collect();
     (reps, predicted)
+}
+
+/// The predicted relative error of the reduced sum, √(Σ cost / 2) / ‖Σ ρ‖, from the
+/// clusters' total cost and ‖Σ ρ‖².
+fn predicted(total_cost: f64, s2: f64) -> f64 {
+    if s2 > 0.0 {
+        (total_cost / 2.0 / s2).sqrt()
+    } else {
+        0.0
+    }
 }
 
 /// Seconds per matrix element in the column phase: 32 runs of 64 consecutive points (the
@@ -141,6 +147,7 @@ fn timed_columns(
     let w = normalise_columns(&mut x, dim);
     let points = Points { dim, x: &x, w: &w };
     let start = start_clusters(ctx, &points, columns, s.defensive);
+    let s2 = cluster::norm2_of_sum(&points, &start);
     let tree = cluster::refine_tree(
         start,
         Stop {
@@ -180,6 +187,13 @@ fn timed_columns(
     let left = budget - t0.elapsed().as_secs_f64();
     let k = ((0.97 * left / (rest.len().max(1) as f64 * per)).max(1.0) as usize).min(n.max(1));
     let ((vb, eb, cb), kb, _) = shade(&rest, k, chunks(first.len()), rng);
+    // the predicted error of the clustering most points got
+    let cost: f64 = tree
+        .cut(k)
+        .iter()
+        .map(|&i| tree.nodes[i as usize].cost)
+        .sum();
+    let predicted_error = predicted(cost, s2);
     let mut values = vec![crate::math::Rgb::ZERO; n_gp];
     let mut evaluated = vec![0u32; n_gp];
     for (idx, v, e) in [(&first, &va, &ea), (&rest, &vb, &eb)] {
@@ -197,7 +211,7 @@ fn timed_columns(
             row_seconds,
             cluster_seconds,
             column_seconds: tcol.elapsed().as_secs_f64(),
-            predicted_error: 0.0,
+            predicted_error,
         },
     )
 }
