@@ -163,11 +163,11 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
     };
     let mut s = format!(
         "## Matrix methods (issue 6)\n\n{n} virtual lights, one gather point per pixel, geometry clamp auto. \
-         Brute force runs on the same lights and gather points on 1 pixel in 64 (8×8 subsampling), its time scaled by 64; \
+         Brute force runs on the same lights and gather points on 1 pixel in 64 (8×8 subsampling), its time (the mean of its two runs) scaled by 64; \
          relMSE and the ratio of image sums are against it on those pixels. Two oracles: without the share clamp (for lightcuts \
          and the paper-faithful MRCS) and with it (the `--clamp auto` default, for the matrix methods, which cut each \
-         representative's weighted share as brute force cuts each light's). One run each; wall times on a shared 2-core \
-         machine are noisy to ±15%.\n\n"
+         representative's weighted share as brute force cuts each light's). MRCS 300 + 900 and LightSlice: median time and mean relMSE \
+         of 3 seeds; the rest one run each; wall times on a shared 2-core machine are noisy to ±15%.\n\n"
     );
     for (rel, w, h) in scenes {
         let sc = load_at(root, rel, w, h)?;
@@ -196,9 +196,11 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
         };
         let (plain, shared) = (mk(false), mk(true));
         let (b0, tb0) = per_point(&plain, &g, &Brute, &pick);
-        let (b1, _) = per_point(&shared, &g, &Brute, &pick);
+        let (b1, tb1) = per_point(&shared, &g, &Brute, &pick);
         let (b0, b1) = (to_image(&g, &b0), to_image(&g, &b1));
-        let t_brute = tb0 * npx as f64 / pick.iter().filter(|&&p| p).count().max(1) as f64;
+        // (the mean of its two runs, with and without the share clamp: they cost the same)
+        let t_brute =
+            0.5 * (tb0 + tb1) * npx as f64 / pick.iter().filter(|&&p| p).count().max(1) as f64;
         let mut rows = Vec::new();
         // lightcuts at its defaults
         let t = Instant::now();
@@ -239,16 +241,32 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
             height: h,
         };
         let scale = g.points.len() as f64 / sub.points.len().max(1) as f64;
-        let mut run = |label: String, ctx: &SolveCtx, st: Settings, oracle: &[Rgb]| {
+        // `seeds` runs (seeds 7, 8, ...): median seconds, mean relMSE and sum ratio, the
+        // first run's report
+        let mut run = |label: String, ctx: &SolveCtx, st: Settings, oracle: &[Rgb], seeds: u64| {
             let full = !matches!(st.method, Method::VisClust | Method::KmeansVis);
             let gs = if full { &g } else { &sub };
-            let t = Instant::now();
-            let sol = matrix::solve(ctx, gs, &st, 7, &|_, _| {}, &AtomicBool::new(false));
-            let mut secs = t.elapsed().as_secs_f64();
-            if !full {
-                secs += sol.report.column_seconds * (scale - 1.0);
+            let (mut times, mut e, mut r, mut first) = (Vec::new(), 0.0, 0.0, None);
+            for seed in 7..7 + seeds.max(1) {
+                let t = Instant::now();
+                let sol = matrix::solve(ctx, gs, &st, seed, &|_, _| {}, &AtomicBool::new(false));
+                let mut secs = t.elapsed().as_secs_f64();
+                if !full {
+                    secs += sol.report.column_seconds * (scale - 1.0);
+                }
+                times.push(secs);
+                let (es, rs) = rel_mse(&to_image(gs, &sol.values), oracle, &pick);
+                e += es / seeds.max(1) as f64;
+                r += rs / seeds.max(1) as f64;
+                first.get_or_insert(sol);
             }
-            let (e, r) = rel_mse(&to_image(gs, &sol.values), oracle, &pick);
+            let secs = crate::bench::median(times);
+            let sol = first.expect("at least one run");
+            let label = if seeds > 1 {
+                format!("{label} (median of {seeds} seeds)")
+            } else {
+                label
+            };
             let rp = &sol.report;
             let per = sol.evaluated.iter().map(|&v| v as f64).sum::<f64>()
                 / gs.points.len().max(1) as f64;
@@ -290,13 +308,23 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
             &plain,
             base(Method::Mrcs),
             &b0,
+            1,
         );
-        let t_mrcs = run("MRCS 300 + 900".into(), &shared, base(Method::Mrcs), &b1);
+        // the headline rows (MRCS at the paper's setting, LightSlice) as medians
+        let seeds = if quick { 1 } else { 3 };
+        let t_mrcs = run(
+            "MRCS 300 + 900".into(),
+            &shared,
+            base(Method::Mrcs),
+            &b1,
+            seeds,
+        );
         let t_ls = run(
             "LightSlice 300 slices, 450 → 900".into(),
             &shared,
             base(Method::LightSlice),
             &b1,
+            seeds,
         );
         run(
             format!("MRCS auto, time budget {t_ls:.2} s (LightSlice's)"),
@@ -306,6 +334,7 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
                 ..base(Method::Mrcs)
             },
             &b1,
+            1,
         );
         run(
             format!("MRCS auto, time budget {t_mrcs:.2} s"),
@@ -315,6 +344,7 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
                 ..base(Method::Mrcs)
             },
             &b1,
+            1,
         );
         run(
             "MRCS auto, error budget 1%".into(),
@@ -324,18 +354,21 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
                 ..base(Method::Mrcs)
             },
             &b1,
+            1,
         );
         run(
             "VisClust 300 rows, 900 clusters".into(),
             &shared,
             base(Method::VisClust),
             &b1,
+            1,
         );
         run(
             "KmeansVis 900 clusters".into(),
             &shared,
             base(Method::KmeansVis),
             &b1,
+            1,
         );
         s += &format!(
             "### {} ({w}×{h}, {} gather points, {} lights)\n\nbrute force: {:.1} s (scaled)\n\n\
