@@ -121,9 +121,10 @@ fn column_probe(ctx: &SolveCtx, gset: &GatherSet, seen: &[f32], rng: &mut Pcg32)
 /// The time budget's clustering and column phase. The clustering is refined to twice the
 /// planned columns with its history kept, and every cluster it made gets a representative.
 /// One gather point in 16 (every 16th task) is shaded with the planned clustering, which
-/// measures what a representative really costs here; the other points get the clustering,
-/// coarser or finer, that fits the time left. Each point's estimate is unbiased whatever
-/// clustering it gets.
+/// measures what a representative really costs here; the other points, in three
+/// interleaved rounds, get the clustering (coarser or finer, at most the refinement's) that
+/// fits the time left at the cost measured so far. Each point's estimate is unbiased
+/// whatever clustering it gets.
 #[allow(clippy::too_many_arguments)]
 fn timed_columns(
     ctx: &SolveCtx,
@@ -164,50 +165,65 @@ fn timed_columns(
     let cluster_seconds = tc.elapsed().as_secs_f64();
     drop(x);
     let tcol = Instant::now();
+    // rounds of interleaved tasks, each covering the whole image: the planned clustering
+    // on every 16th task, then the rest in three rounds, each sized on the cost per
+    // representative per point measured so far (a moment of noise on a shared machine
+    // then moves one round's clustering, not the image's)
     const TASK: usize = 64;
-    let (first, rest): (Vec<usize>, Vec<usize>) =
-        (0..n_gp).partition(|i| (i / TASK).is_multiple_of(16));
-    let chunks = |m: usize| m.div_ceil(TASK) as u64;
-    let all_chunks = chunks(first.len()) + chunks(rest.len());
-    let shade = |pts: &[usize], k: usize, offset: u64, rng: &mut Pcg32| {
+    const ROUNDS: usize = 3;
+    let mut rounds: Vec<Vec<usize>> = vec![Vec::new(); 1 + ROUNDS];
+    for i in 0..n_gp {
+        let t = i / TASK;
+        rounds[if t.is_multiple_of(16) {
+            0
+        } else {
+            1 + t % ROUNDS
+        }]
+        .push(i);
+    }
+    let all_chunks: u64 = rounds.iter().map(|r| r.len().div_ceil(TASK) as u64).sum();
+    let (mut values, mut evaluated) = (vec![crate::math::Rgb::ZERO; n_gp], vec![0u32; n_gp]);
+    let (mut cancelled, mut offset) = (false, 0u64);
+    let (mut spent, mut elements) = (0f64, 0f64);
+    let mut k = columns;
+    for (q, pts) in rounds.iter().enumerate() {
+        if q > 0 {
+            let per = spent / elements.max(1.0);
+            let todo: usize = rounds[q..].iter().map(|r| r.len()).sum();
+            let left = budget - t0.elapsed().as_secs_f64();
+            k = ((0.97 * left / (todo.max(1) as f64 * per)).max(1.0) as usize).min(n.max(1));
+        }
         let reps_k: Vec<(u32, f32)> = tree.cut(k).iter().map(|&i| reps[i as usize]).collect();
         let t = Instant::now();
-        let out = for_each_point(
+        let (v, e, c) = for_each_point(
             pts.len(),
             rng.next_u32() as u64,
             &|d, _| progress(d + offset, all_chunks),
             cancel,
             &|i, r, rays| shade_reps(ctx, &gset.points[pts[i]], &reps_k, r, rays),
         );
-        (out, reps_k.len(), t.elapsed().as_secs_f64())
-    };
-    let ((va, ea, ca), ka, ta) = shade(&first, columns, 0, rng);
-    // seconds per representative per point, measured
-    let per = ta / (first.len().max(1) * ka.max(1)) as f64;
-    let left = budget - t0.elapsed().as_secs_f64();
-    let k = ((0.97 * left / (rest.len().max(1) as f64 * per)).max(1.0) as usize).min(n.max(1));
-    let ((vb, eb, cb), kb, _) = shade(&rest, k, chunks(first.len()), rng);
-    // the predicted error of the clustering most points got
+        spent += t.elapsed().as_secs_f64();
+        elements += (pts.len() * reps_k.len()) as f64;
+        offset += pts.len().div_ceil(TASK) as u64;
+        cancelled |= c;
+        for (j, &i) in pts.iter().enumerate() {
+            values[i] = v[j];
+            evaluated[i] = e[j];
+        }
+    }
+    // the predicted error of the last round's clustering (most points get about it)
     let cost: f64 = tree
         .cut(k)
         .iter()
         .map(|&i| tree.nodes[i as usize].cost)
         .sum();
     let predicted_error = predicted(cost, s2);
-    let mut values = vec![crate::math::Rgb::ZERO; n_gp];
-    let mut evaluated = vec![0u32; n_gp];
-    for (idx, v, e) in [(&first, &va, &ea), (&rest, &vb, &eb)] {
-        for (j, &i) in idx.iter().enumerate() {
-            values[i] = v[j];
-            evaluated[i] = e[j];
-        }
-    }
     Solution::new(
-        (values, evaluated, ca || cb),
+        (values, evaluated, cancelled),
         stats,
         Report {
             rows: row_idx.len(),
-            columns: (first.len() * ka + rest.len() * kb) as f64 / n_gp.max(1) as f64,
+            columns: elements / n_gp.max(1) as f64,
             row_seconds,
             cluster_seconds,
             column_seconds: tcol.elapsed().as_secs_f64(),
