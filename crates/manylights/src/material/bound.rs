@@ -56,12 +56,14 @@ pub fn max_cos(a: Vec3, cos_half: f32, both: bool) -> f32 {
 /// min and max corners, relative to the origin of the directions) — Walter et al.'s box
 /// bound: the box's extent in a frame with `z` as its axis bounds z/|v| by
 /// z_max / √(min x² + min y² + z_max²).
+#[inline]
 pub fn max_cos_box(z: Vec3, bmin: Vec3, bmax: Vec3) -> f32 {
     max_cos_box_in(&crate::math::Frame::from_normal(z), bmin, bmax)
 }
 
-/// [`max_cos_box`] in a given frame (its `n` is the axis).
-#[inline]
+/// [`max_cos_box`] in a given frame (its `n` is the axis). (Always inlined: the light
+/// cut's hot spot, whose boxes were passed through memory and reloaded.)
+#[inline(always)]
 pub fn max_cos_box_in(f: &crate::math::Frame, bmin: Vec3, bmax: Vec3) -> f32 {
     // the box's extent in the frame: its centre transformed, its half size through |rows|
     let c = 0.5 * (bmin + bmax);
@@ -196,6 +198,28 @@ impl SurfaceBsdf<'_> {
         self.bsdf.bound_over_cone(lo, la, cos_half)
     }
 
+    /// [`Self::bound_towards_box`] for a diffuse BSDF of `reflectance` (the common case,
+    /// without leaving world space: ρ/π × the box's cosine bound; inlined into the light
+    /// cut's loop).
+    #[inline(always)]
+    pub fn diffuse_bound_towards_box(
+        &self,
+        reflectance: Rgb,
+        wo: Vec3,
+        p: Vec3,
+        bmin: Vec3,
+        bmax: Vec3,
+    ) -> Rgb {
+        let mut frame = self.frame;
+        if wo.dot(frame.n) <= 0.0 {
+            if !self.two_sided {
+                return Rgb::ZERO;
+            }
+            frame.n = -frame.n;
+        }
+        reflectance * (FRAC_1_PI * max_cos_box_in(&frame, bmin - p, bmax - p))
+    }
+
     /// Upper bound of `eval(wo, wi)` for wi pointing from the shading point `p` into the box
     /// [bmin, bmax]: the cone around the box's bounding sphere, tightened by the box bound of
     /// the cosine at the receiver.
@@ -209,15 +233,7 @@ impl SurfaceBsdf<'_> {
         cos_half: f32,
     ) -> Rgb {
         if let Bsdf::Diffuse { reflectance } = self.bsdf {
-            // the common case, without leaving world space: ρ/π × the box's cosine bound
-            let mut frame = self.frame;
-            if wo.dot(frame.n) <= 0.0 {
-                if !self.two_sided {
-                    return Rgb::ZERO;
-                }
-                frame.n = -frame.n;
-            }
-            return reflectance * (FRAC_1_PI * max_cos_box_in(&frame, bmin - p, bmax - p));
+            return self.diffuse_bound_towards_box(reflectance, wo, p, bmin, bmax);
         }
         let mut lo = self.frame.to_local(wo);
         let mut la = self.frame.to_local(a);

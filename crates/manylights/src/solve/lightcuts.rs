@@ -44,25 +44,13 @@ struct Entry {
     bound: f32,
     tree: u16,
     node: u32,
-    /// Representative's response (contribution per unit intensity, with visibility), and
-    /// the cluster's estimate (its intensity ⊙ that response).
+    /// Representative's response (contribution per unit intensity, with visibility); the
+    /// cluster's estimate is its intensity ⊙ that response (recomputed when popped: a
+    /// smaller entry moves faster through the heap).
     rep_value: Rgb,
-    estimate: Rgb,
 }
 
 super::order_by_bound!(Entry);
-
-/// Per-channel ratio a/b with a luminance fallback where b has no energy.
-#[inline]
-fn ratio(a: Rgb, b: Rgb) -> Rgb {
-    let (la, lb) = (luminance(a), luminance(b));
-    let s = if lb > 0.0 { la / lb } else { 0.0 };
-    Rgb::new(
-        if b.x > 1e-30 { a.x / b.x } else { s },
-        if b.y > 1e-30 { a.y / b.y } else { s },
-        if b.z > 1e-30 { a.z / b.z } else { s },
-    )
-}
 
 impl Lightcuts {
     /// Upper bound (luminance) on the contribution of any light of `n` to `gp`.
@@ -89,10 +77,10 @@ impl Lightcuts {
             (0.0, 0.0)
         };
         let rv = Vec3::splat(rmax);
-        let m = if matches!(gp.bsdf.bsdf, crate::material::Bsdf::Diffuse { .. }) {
+        let m = if let crate::material::Bsdf::Diffuse { reflectance } = gp.bsdf.bsdf {
             // diffuse receivers need only the box (no cone towards it)
             gp.bsdf
-                .bound_towards_box(gp.wo, gp.p, b.min - rv, b.max + rv, Vec3::Z, -1.0)
+                .diffuse_bound_towards_box(reflectance, gp.wo, gp.p, b.min - rv, b.max + rv)
         } else {
             let (c, r0) = b.bounding_sphere();
             let r = r0 + rmax;
@@ -185,12 +173,11 @@ impl Lightcuts {
                 stats.shadow_rays += 1;
                 if ctx.scene.occluded(&e.shadow) {
                     (Rgb::ZERO, Rgb::ZERO, true)
-                } else if ctx.vls.lights[j].kind == crate::vpl::VlKind::Surface {
-                    // a surface light's colour is in its flux and lobe: divide its intensity out
-                    let r = ratio(Rgb::ONE, self.trees.intensity[j]);
-                    (e.value * r, e.clamped_away * r, true)
                 } else {
-                    (e.value, e.clamped_away, true)
+                    // (a surface light's colour is in its flux and lobe: its intensity is
+                    // divided out)
+                    let r = self.trees.response_scale[j];
+                    (e.value * r, e.clamped_away * r, true)
                 }
             }
         }
@@ -222,7 +209,6 @@ impl Lightcuts {
                 tree: ti as u16,
                 node: 0,
                 rep_value: v,
-                estimate: est,
             });
         }
         let mut cut = heap.len() as u32 + exact;
@@ -234,7 +220,7 @@ impl Lightcuts {
             let e = heap.pop().unwrap();
             let t = &self.trees.trees[e.tree as usize];
             let n = &t.nodes[e.node as usize];
-            total -= e.estimate;
+            total -= e.rep_value * n.intensity();
             cut += 1;
             for ci in [e.node as usize + 1, n.right as usize] {
                 let c = &t.nodes[ci];
@@ -253,7 +239,6 @@ impl Lightcuts {
                         tree: e.tree,
                         node: ci as u32,
                         rep_value: v,
-                        estimate: est,
                     });
                 }
             }
@@ -288,7 +273,6 @@ impl Lightcuts {
                 tree: ti as u16,
                 node: 0,
                 rep_value: Rgb::ZERO,
-                estimate: Rgb::ZERO,
             });
         }
         while let Some(top) = heap.peek() {
@@ -313,7 +297,6 @@ impl Lightcuts {
                     tree: e.tree,
                     node: ci as u32,
                     rep_value: Rgb::ZERO,
-                    estimate: Rgb::ZERO,
                 });
             }
         }

@@ -85,6 +85,10 @@ pub struct LightTrees {
     pub intensity: Vec<Rgb>,
     /// Per light: the emission normal the oriented tree bounds (octahedral).
     pub normal: Vec<u32>,
+    /// Per light: what turns its element into a response per unit intensity — 1 / its
+    /// intensity for surface lights (whose colour is in their flux and lobe), 1 for the
+    /// rest (see [`crate::vpl::element_response`]).
+    pub response_scale: Vec<Rgb>,
     pub build_seconds: f64,
 }
 
@@ -397,6 +401,17 @@ fn best_split(items: &mut [Item], kind: TreeKind, c2: f32, s: &Summary, depth: u
     split
 }
 
+/// Per-channel 1 / `i`, with a luminance fallback for channels without energy.
+fn per_unit(i: Rgb) -> Rgb {
+    let l = luminance(i);
+    let s = if l > 0.0 { 1.0 / l } else { 0.0 };
+    Rgb::new(
+        if i.x > 1e-30 { 1.0 / i.x } else { s },
+        if i.y > 1e-30 { 1.0 / i.y } else { s },
+        if i.z > 1e-30 { 1.0 / i.z } else { s },
+    )
+}
+
 /// Builds the trees over a set of virtual lights. `scene_diag` sets Walter's c.
 pub fn build_trees(
     vls: &VirtualLights,
@@ -452,10 +467,20 @@ pub fn build_trees(
         let nodes = build(items, kind, c, seed ^ k as u64, 0);
         trees.push(LightTree { kind, nodes });
     }
+    let response_scale = (0..vls.len())
+        .map(|j| {
+            if vls.lights[j].kind == VlKind::Surface {
+                per_unit(intensity[j])
+            } else {
+                Rgb::ONE
+            }
+        })
+        .collect();
     LightTrees {
         trees,
         intensity,
         normal,
+        response_scale,
         build_seconds: t0.elapsed().as_secs_f64(),
     }
 }
