@@ -462,3 +462,75 @@ fn stochastic_lightcuts_has_no_fireflies_on_glossy_receivers() {
     assert!(worst < 20.0, "brightest pixel {worst}× brute force's");
     assert!(rel_mse < 0.05, "relMSE {rel_mse} against brute force");
 }
+
+/// The light cut's fast path for diffuse point VPLs gives what the general element gives
+/// divided by the light's intensity — on the glossy box too (glossy receivers, diffuse and
+/// glossy lights), with the clamp on.
+#[test]
+fn diffuse_point_response_is_the_element_per_unit_intensity() {
+    for path in ["scenes/cbox/cbox.xml", "scenes/cbox/cbox-glossy.xml"] {
+        let s = scene(path, 24, 24);
+        let vls = lights(&s, 3000, false);
+        let cache = LightCache::new(&s, &vls);
+        let trees = build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1);
+        let gps = gather_points(&s);
+        let mut rng = Pcg32::new(3, 3);
+        let (mut compared, mut clamped) = (0, 0);
+        // the auto clamp, and one that cuts most elements
+        let clamps = [
+            ir::make_clamp(ClampSetting::Auto, &s, &vls),
+            manylights::vpl::Clamp::Geometry(0.5),
+        ];
+        for (clamp, j) in clamps
+            .into_iter()
+            .flat_map(|c| (0..vls.len()).map(move |j| (c, j)))
+        {
+            if !trees.diffuse_point[j] {
+                continue;
+            }
+            let n = manylights::math::decode_octahedral(trees.normal[j]);
+            for (_, gp) in gps.iter().step_by(7) {
+                let fast =
+                    manylights::vpl::diffuse_point_response(gp, vls.lights[j].position(), n, clamp);
+                let full = manylights::vpl::element_response(
+                    &s,
+                    &vls,
+                    &cache,
+                    gp,
+                    j,
+                    clamp,
+                    Default::default(),
+                    &mut rng,
+                );
+                match (fast, full) {
+                    (None, None) => {}
+                    (Some(a), Some(b)) => {
+                        let r = trees.response_scale[j];
+                        for (x, y) in [(a.value, b.value * r), (a.clamped_away, b.clamped_away * r)]
+                        {
+                            let tol = 1e-4 * y.abs().max_element() + 1e-12;
+                            assert!(
+                                (x - y).abs().max_element() <= tol,
+                                "{path} light {j}: {x} vs {y}"
+                            );
+                        }
+                        assert!((a.shadow.d - b.shadow.d).length() < 1e-5);
+                        compared += 1;
+                        clamped += (b.clamped_away != Vec3::ZERO) as usize;
+                    }
+                    (a, b) => panic!(
+                        "{path} light {j}: fast path {:?}, element {:?}",
+                        a.map(|e| e.value),
+                        b.map(|e| e.value)
+                    ),
+                }
+            }
+        }
+        assert!(compared > 1000, "{path}: only {compared} elements compared");
+        assert!(
+            clamped > 100,
+            "{path}: only {clamped} clamped elements compared"
+        );
+        eprintln!("{path}: {compared} elements agree ({clamped} clamped)");
+    }
+}

@@ -22,7 +22,7 @@ use crate::material::bound::{cos_sub_clamped, max_cos_box};
 use crate::math::{luminance, Rgb};
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
-use crate::vpl::{element_response, GatherPoint};
+use crate::vpl::{diffuse_point_response, element_response, GatherPoint};
 use glam::Vec3;
 use std::collections::BinaryHeap;
 
@@ -165,18 +165,25 @@ impl Lightcuts {
         rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> (Rgb, Rgb, bool) {
-        match element_response(
-            ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
-        ) {
+        let e = if self.trees.diffuse_point[j] {
+            let n = crate::math::decode_octahedral(self.trees.normal[j]);
+            diffuse_point_response(gp, ctx.vls.lights[j].position(), n, ctx.clamp)
+                .map(|e| (e, Rgb::ONE))
+        } else {
+            element_response(
+                ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
+            )
+            .map(|e| (e, self.trees.response_scale[j]))
+        };
+        match e {
             None => (Rgb::ZERO, Rgb::ZERO, false),
-            Some(e) => {
+            Some((e, r)) => {
                 stats.shadow_rays += 1;
                 if ctx.scene.occluded(&e.shadow) {
                     (Rgb::ZERO, Rgb::ZERO, true)
                 } else {
                     // (a surface light's colour is in its flux and lobe: its intensity is
                     // divided out)
-                    let r = self.trees.response_scale[j];
                     (e.value * r, e.clamped_away * r, true)
                 }
             }

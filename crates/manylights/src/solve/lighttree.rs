@@ -89,6 +89,9 @@ pub struct LightTrees {
     /// intensity for surface lights (whose colour is in their flux and lobe), 1 for the
     /// rest (see [`crate::vpl::element_response`]).
     pub response_scale: Vec<Rgb>,
+    /// Per light: a diffuse point VPL (Φ·ρ/π·cos θ towards its `normal`), whose response
+    /// [`crate::vpl::diffuse_point_response`] computes without its BSDF.
+    pub diffuse_point: Vec<bool>,
     pub build_seconds: f64,
 }
 
@@ -476,11 +479,26 @@ pub fn build_trees(
             }
         })
         .collect();
+    let diffuse_point = (0..vls.len())
+        .map(|j| {
+            let l = &vls.lights[j];
+            let Some(sb) = cache.bsdfs[j].as_ref() else {
+                return false;
+            };
+            // (lit from behind a one-sided surface, it reflects nothing: the general path)
+            let c = l.normal().dot(l.incident());
+            l.kind == VlKind::Surface
+                && l.radius == 0.0
+                && matches!(sb.bsdf, crate::material::Bsdf::Diffuse { .. })
+                && (c > 0.0 || (sb.two_sided && c < 0.0))
+        })
+        .collect();
     LightTrees {
         trees,
         intensity,
         normal,
         response_scale,
+        diffuse_point,
         build_seconds: t0.elapsed().as_secs_f64(),
     }
 }

@@ -365,6 +365,48 @@ pub fn element_response(
     element_scaled(scene, vls, cache, gp, j, clamp, vsl, rng, true)
 }
 
+/// The response (contribution per unit of its intensity Φ·ρ/π, unshadowed) of a diffuse
+/// point VPL at `pl` whose emission normal `n` faces the side it was lit from: f_x |cos θ_x|
+/// · cos θ_l / d², clamped as [`element`] clamps it. The same value as
+/// [`element_response`] divided by the light's intensity, without reading the light's
+/// BSDF (the light cut's hot path).
+#[inline]
+pub fn diffuse_point_response(
+    gp: &GatherPoint,
+    pl: Vec3,
+    n: Vec3,
+    clamp: Clamp,
+) -> Option<Element> {
+    let to = pl - gp.p;
+    let d2 = to.length_squared();
+    if !(d2 > 0.0) {
+        return None;
+    }
+    let w = to / d2.sqrt(); // gather point → light
+    let cos_l = -n.dot(w);
+    if !(cos_l > 0.0) {
+        return None;
+    }
+    let fx = gp.bsdf.eval(gp.wo, w, TransportMode::Radiance); // includes |cos θ_x|
+    if fx == Rgb::ZERO {
+        return None;
+    }
+    let cos_x = gp.shading_normal().dot(w).abs();
+    let (value, g) = (fx * (cos_l / d2), cos_l * cos_x / d2);
+    let b = clamp.bound();
+    let (value, clamped_away) = if g > b {
+        let s = b / g;
+        (value * s, value * (1.0 - s))
+    } else {
+        (value, Rgb::ZERO)
+    };
+    Some(Element {
+        value,
+        clamped_away,
+        shadow: shadow_to(gp, surface_target(pl, w)),
+    })
+}
+
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn element_scaled(
