@@ -40,6 +40,7 @@ pub struct Lightcuts {
     pub stochastic: bool,
 }
 
+#[derive(Clone, Copy)]
 struct Entry {
     bound: f32,
     tree: u16,
@@ -51,6 +52,14 @@ struct Entry {
 }
 
 super::order_by_bound!(Entry);
+
+/// A heap key: a cluster's bound and where its [`Entry`] is kept.
+struct Key {
+    bound: f32,
+    slot: u32,
+}
+
+super::order_by_bound!(Key);
 
 impl Lightcuts {
     /// Upper bound (luminance) on the contribution of any light of `n` to `gp`.
@@ -197,7 +206,10 @@ impl Lightcuts {
         rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> Shade {
+        // the heap orders (bound, slot) pairs; the clusters live in `slots` (a small heap
+        // entry moves faster)
         let mut heap = BinaryHeap::new();
+        let mut slots: Vec<Entry> = Vec::with_capacity(2 * self.max_cut.min(4096));
         let mut total = Rgb::ZERO;
         let mut clamped = Rgb::ZERO;
         let mut exact = 0u32; // clusters resolved to single lights
@@ -211,8 +223,13 @@ impl Lightcuts {
                 exact += 1;
                 continue;
             }
-            heap.push(Entry {
-                bound: self.bound(gp, t.kind, root, ctx.clamp.bound()),
+            let bound = self.bound(gp, t.kind, root, ctx.clamp.bound());
+            heap.push(Key {
+                bound,
+                slot: slots.len() as u32,
+            });
+            slots.push(Entry {
+                bound,
                 tree: ti as u16,
                 node: 0,
                 rep_value: v,
@@ -224,7 +241,7 @@ impl Lightcuts {
             if top.bound <= eps * luminance(total) || cut as usize >= self.max_cut {
                 break;
             }
-            let e = heap.pop().unwrap();
+            let e = slots[heap.pop().unwrap().slot as usize];
             let t = &self.trees.trees[e.tree as usize];
             let n = &t.nodes[e.node as usize];
             total -= e.rep_value * n.intensity();
@@ -241,8 +258,13 @@ impl Lightcuts {
                 let est = v * c.intensity();
                 total += est;
                 if !c.is_leaf() {
-                    heap.push(Entry {
-                        bound: self.bound(gp, t.kind, c, ctx.clamp.bound()),
+                    let bound = self.bound(gp, t.kind, c, ctx.clamp.bound());
+                    heap.push(Key {
+                        bound,
+                        slot: slots.len() as u32,
+                    });
+                    slots.push(Entry {
+                        bound,
                         tree: e.tree,
                         node: ci as u32,
                         rep_value: v,
