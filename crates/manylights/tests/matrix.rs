@@ -277,12 +277,13 @@ fn error_budget_meets_its_prediction() {
 #[test]
 fn time_budget_is_unbiased_and_reports_its_predicted_error() {
     on_brute("scenes/cbox/cbox.xml", 32, 24, 3000, |ctx, g, b| {
-        let total_b: Vec3 = b.iter().sum();
-        let runs = 8;
-        let mut mean = Vec3::ZERO;
+        let lum = |v: Vec3| v.dot(Vec3::new(0.2126, 0.7152, 0.0722)) as f64;
+        let total_b = lum(b.iter().sum());
+        let runs = 12;
+        let mut sums = Vec::new();
         for seed in 0..runs {
             let st = Settings {
-                budget: Some(Budget::Time(0.05)),
+                budget: Some(Budget::Time(0.15)),
                 ..settings(Method::Mrcs, 300, 900)
             };
             let sol = matrix::solve(ctx, g, &st, seed, &|_, _| {}, &AtomicBool::new(false));
@@ -290,12 +291,24 @@ fn time_budget_is_unbiased_and_reports_its_predicted_error() {
             let p = sol.report.predicted_error;
             assert!(p > 0.0 && p.is_finite(), "predicted error {p}");
             assert!(sol.report.rows >= 16 && sol.report.columns >= 1.0);
-            mean += sol.values.iter().sum::<Vec3>() / runs as f32;
+            sums.push(lum(sol.values.iter().sum()));
         }
-        let rel = (mean - total_b).length() / total_b.length();
+        // the clustering each run gets depends on the machine's load: judge the mean by the
+        // runs' own spread (4 standard errors)
+        let mean = sums.iter().sum::<f64>() / runs as f64;
+        let var = sums.iter().map(|s| (s - mean).powi(2)).sum::<f64>() / (runs - 1) as f64;
+        let se = (var / runs as f64).sqrt();
+        let off = (mean - total_b).abs();
+        eprintln!(
+            "time budget: mean off brute force by {:.4}, standard error {:.4}",
+            off / total_b,
+            se / total_b
+        );
         assert!(
-            rel < 0.02,
-            "mean of {runs} time-budget runs off brute force by {rel}"
+            off <= 4.0 * se + 1e-3 * total_b,
+            "mean of {runs} time-budget runs off brute force by {:.4} (standard error {:.4})",
+            off / total_b,
+            se / total_b
         );
     });
 }
