@@ -276,20 +276,28 @@ fn error_budget_meets_its_prediction() {
 /// the predicted error of what it did. (How well it meets the time is a benchmark figure.)
 #[test]
 fn time_budget_is_unbiased_and_reports_its_predicted_error() {
-    on_brute("scenes/cbox/cbox.xml", 32, 24, 3000, |ctx, g, b| {
+    // (lights enough that the budget cannot buy brute force, whose predicted error is 0)
+    on_brute("scenes/cbox/cbox.xml", 32, 24, 20_000, |ctx, g, b| {
         let lum = |v: Vec3| v.dot(Vec3::new(0.2126, 0.7152, 0.0722)) as f64;
         let total_b = lum(b.iter().sum());
         let runs = 12;
         let mut sums = Vec::new();
         for seed in 0..runs {
             let st = Settings {
-                budget: Some(Budget::Time(0.15)),
+                budget: Some(Budget::Time(0.1)),
                 ..settings(Method::Mrcs, 300, 900)
             };
             let sol = matrix::solve(ctx, g, &st, seed, &|_, _| {}, &AtomicBool::new(false));
             assert!(sol.values.iter().all(|v| v.is_finite()));
             let p = sol.report.predicted_error;
-            assert!(p > 0.0 && p.is_finite(), "predicted error {p}");
+            assert!(p.is_finite() && p >= 0.0, "predicted error {p}");
+            if sol.report.columns < 0.5 * ctx.vls.len() as f64 {
+                assert!(
+                    p > 0.0,
+                    "predicted error 0 for {} columns",
+                    sol.report.columns
+                );
+            }
             assert!(sol.report.rows >= 16 && sol.report.columns >= 1.0);
             sums.push(lum(sol.values.iter().sum()));
         }
