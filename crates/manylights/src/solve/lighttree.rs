@@ -480,18 +480,7 @@ pub fn build_trees(
         })
         .collect();
     let diffuse_point = (0..vls.len())
-        .map(|j| {
-            let l = &vls.lights[j];
-            let Some(sb) = cache.bsdfs[j].as_ref() else {
-                return false;
-            };
-            // (lit from behind a one-sided surface, it reflects nothing: the general path)
-            let c = l.normal().dot(l.incident());
-            l.kind == VlKind::Surface
-                && l.radius == 0.0
-                && matches!(sb.bsdf, crate::material::Bsdf::Diffuse { .. })
-                && (c > 0.0 || (sb.two_sided && c < 0.0))
-        })
+        .map(|j| crate::vpl::diffuse_point(vls, cache, j).is_some())
         .collect();
     LightTrees {
         trees,

@@ -365,6 +365,27 @@ pub fn element_response(
     element_scaled(scene, vls, cache, gp, j, clamp, vsl, rng, true)
 }
 
+/// A diffuse point VPL's emission normal (turned to the side it was lit from) and its
+/// intensity Φ·ρ/π: what [`diffuse_point_response`] needs. None for every other light, and
+/// for one lit from behind a one-sided surface (it reflects nothing).
+pub fn diffuse_point(vls: &VirtualLights, cache: &LightCache, j: usize) -> Option<(Vec3, Rgb)> {
+    let l = &vls.lights[j];
+    if l.kind != VlKind::Surface || l.radius != 0.0 {
+        return None;
+    }
+    let sb = cache.bsdfs[j].as_ref()?;
+    let crate::material::Bsdf::Diffuse { reflectance } = sb.bsdf else {
+        return None;
+    };
+    let n = l.normal();
+    let c = n.dot(l.incident());
+    if !(c > 0.0 || (sb.two_sided && c < 0.0)) {
+        return None;
+    }
+    let n = if c < 0.0 { -n } else { n };
+    Some((n, l.power() * reflectance * crate::math::FRAC_1_PI))
+}
+
 /// The response (contribution per unit of its intensity Φ·ρ/π, unshadowed) of a diffuse
 /// point VPL at `pl` whose emission normal `n` faces the side it was lit from: f_x |cos θ_x|
 /// · cos θ_l / d², clamped as [`element`] clamps it. The same value as

@@ -13,8 +13,8 @@
 
 use super::cluster::{self, Points, Stop};
 use super::{
-    for_each_point, normalise_columns, reduced_columns, shade_reps, start_clusters, GatherSet,
-    Report, Settings, Solution,
+    for_each_point, normalise_columns, prepare_reps, reduced_columns, shade_reps, start_clusters,
+    GatherSet, Report, Settings, Solution,
 };
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
@@ -131,7 +131,7 @@ pub(super) fn solve(
                 }
             }
         });
-    let local_reps: Vec<Vec<(u32, f32)>> = (0..r)
+    let local_reps: Vec<Vec<super::Rep>> = (0..r)
         .into_par_iter()
         .map(|k| {
             let mut near: Vec<(f32, usize)> = centres
@@ -222,7 +222,7 @@ pub(super) fn solve(
             );
             // the neighbourhood's few rows judge a light's importance noisily: draw from an
             // equal mixture of the local and the global norms (unbiased either way)
-            local
+            let reps: Vec<(u32, f32)> = local
                 .iter()
                 .map(|c| {
                     let (q, wt) = cluster::pick_mixture(
@@ -233,7 +233,8 @@ pub(super) fn solve(
                     );
                     (perm[q as usize], wt)
                 })
-                .collect()
+                .collect();
+            prepare_reps(ctx, &reps)
         })
         .collect();
     drop(x);

@@ -337,6 +337,31 @@ fn fill_columns(
     rays
 }
 
+/// A representative column as the column phase reads it: light `j` with weight `wt`, the
+/// share clamp's kind, and a diffuse point VPL's position, emission normal and intensity
+/// (its element then needs no BSDF: [`crate::vpl::diffuse_point_response`]). Kept
+/// together, the representatives of a point are read in order from one array.
+#[derive(Clone, Copy, Debug)]
+pub struct Rep {
+    pub j: u32,
+    pub wt: f32,
+    point: bool,
+    diffuse: Option<(glam::Vec3, glam::Vec3, Rgb)>,
+}
+
+/// The [`Rep`]s of `(light, weight)` representatives.
+pub fn prepare_reps(ctx: &SolveCtx, reps: &[(u32, f32)]) -> Vec<Rep> {
+    reps.iter()
+        .map(|&(j, wt)| Rep {
+            j,
+            wt,
+            point: is_point_vpl(ctx, j as usize),
+            diffuse: crate::vpl::diffuse_point(ctx.vls, ctx.cache, j as usize)
+                .map(|(n, i)| (ctx.vls.lights[j as usize].position(), n, i)),
+        })
+        .collect()
+}
+
 /// Σ over `reps` of weight × element, visibility included, for one gather point (its
 /// weight applied): a reduced brute force over representative columns.
 ///
@@ -348,7 +373,7 @@ fn fill_columns(
 pub fn shade_reps(
     ctx: &SolveCtx,
     gp: &GatherPoint,
-    reps: &[(u32, f32)],
+    reps: &[Rep],
     rng: &mut Pcg32,
     rays: &mut u64,
 ) -> Rgb {
@@ -361,19 +386,30 @@ pub fn shade_reps(
         // Σ 1/p over the representatives that face the point: an unbiased estimate of the
         // number of lights brute force would sum here (its share bound's n)
         let mut count = 0f64;
-        for &(j, wt) in reps {
-            if let Some(e) = element(
-                ctx.scene, ctx.vls, ctx.cache, gp, j as usize, ctx.clamp, ctx.vsl, rng,
-            ) {
+        for r in reps {
+            let wt = r.wt;
+            let e = match r.diffuse {
+                Some((p, n, i)) => crate::vpl::diffuse_point_response(gp, p, n, ctx.clamp)
+                    .map(|e| (e.value * i, e.shadow)),
+                None => element(
+                    ctx.scene,
+                    ctx.vls,
+                    ctx.cache,
+                    gp,
+                    r.j as usize,
+                    ctx.clamp,
+                    ctx.vsl,
+                    rng,
+                )
+                .map(|e| (e.value, e.shadow)),
+            };
+            if let Some((value, shadow)) = e {
                 *rays += 1;
                 count += wt as f64;
-                if !ctx.scene.occluded(&e.shadow) {
-                    sum += e.value * wt;
-                    if ctx.relative_clamp.is_some() {
-                        let point = is_point_vpl(ctx, j as usize);
-                        if point || wt > 1.0 {
-                            spiky.push((e.value, wt, point));
-                        }
+                if !ctx.scene.occluded(&shadow) {
+                    sum += value * wt;
+                    if ctx.relative_clamp.is_some() && (r.point || wt > 1.0) {
+                        spiky.push((value, wt, r.point));
                     }
                 }
             }

@@ -18,8 +18,8 @@
 
 use super::cluster::{self, Points, Stop};
 use super::{
-    for_each_point, normalise_columns, reduced_columns, sample_rows, shade_reps, start_clusters,
-    Budget, GatherSet, Report, Settings, Solution,
+    for_each_point, normalise_columns, prepare_reps, reduced_columns, sample_rows, shade_reps,
+    start_clusters, Budget, GatherSet, Rep, Report, Settings, Solution,
 };
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
@@ -106,6 +106,7 @@ fn column_probe(ctx: &SolveCtx, gset: &GatherSet, seen: &[f32], rng: &mut Pcg32)
             (start..start + 64).map(move |i| i % n_gp)
         })
         .collect();
+    let reps = prepare_reps(ctx, &reps);
     let t = Instant::now();
     let seed = rng.next_u32() as u64;
     let (_, _, _) = for_each_point(
@@ -162,6 +163,7 @@ fn timed_columns(
         .iter()
         .map(|c| cluster::pick_representative(&w, c, s.defensive as f64, rng))
         .collect();
+    let reps = prepare_reps(ctx, &reps);
     let cluster_seconds = tc.elapsed().as_secs_f64();
     drop(x);
     let tcol = Instant::now();
@@ -193,7 +195,7 @@ fn timed_columns(
             let left = budget - t0.elapsed().as_secs_f64();
             k = ((0.97 * left / (todo.max(1) as f64 * per)).max(1.0) as usize).min(n.max(1));
         }
-        let reps_k: Vec<(u32, f32)> = tree.cut(k).iter().map(|&i| reps[i as usize]).collect();
+        let reps_k: Vec<Rep> = tree.cut(k).iter().map(|&i| reps[i as usize]).collect();
         let t = Instant::now();
         let (v, e, c) = for_each_point(
             pts.len(),
@@ -310,6 +312,7 @@ pub(super) fn solve(
         rng,
     );
     drop(x);
+    let reps = prepare_reps(ctx, &reps);
     let cluster_seconds = tc.elapsed().as_secs_f64();
     let tcol = Instant::now();
     let columns_out = for_each_point(
