@@ -61,6 +61,28 @@ struct Key {
 
 super::order_by_bound!(Key);
 
+/// Keeps a cluster in `slots` and its key in the heap.
+#[inline]
+fn push_cluster(
+    heap: &mut BinaryHeap<Key>,
+    slots: &mut Vec<Entry>,
+    bound: f32,
+    tree: u16,
+    node: u32,
+    rep_value: Rgb,
+) {
+    heap.push(Key {
+        bound,
+        slot: slots.len() as u32,
+    });
+    slots.push(Entry {
+        bound,
+        tree,
+        node,
+        rep_value,
+    });
+}
+
 impl Lightcuts {
     /// Upper bound (luminance) on the contribution of any light of `n` to `gp`.
     pub fn bound(&self, gp: &GatherPoint, kind: TreeKind, n: &LtNode, clamp_bound: f32) -> f32 {
@@ -224,16 +246,7 @@ impl Lightcuts {
                 continue;
             }
             let bound = self.bound(gp, t.kind, root, ctx.clamp.bound());
-            heap.push(Key {
-                bound,
-                slot: slots.len() as u32,
-            });
-            slots.push(Entry {
-                bound,
-                tree: ti as u16,
-                node: 0,
-                rep_value: v,
-            });
+            push_cluster(&mut heap, &mut slots, bound, ti as u16, 0, v);
         }
         let mut cut = heap.len() as u32 + exact;
         let eps = self.error * CLUSTER_SHARE;
@@ -259,16 +272,7 @@ impl Lightcuts {
                 total += est;
                 if !c.is_leaf() {
                     let bound = self.bound(gp, t.kind, c, ctx.clamp.bound());
-                    heap.push(Key {
-                        bound,
-                        slot: slots.len() as u32,
-                    });
-                    slots.push(Entry {
-                        bound,
-                        tree: e.tree,
-                        node: ci as u32,
-                        rep_value: v,
-                    });
+                    push_cluster(&mut heap, &mut slots, bound, e.tree, ci as u32, v);
                 }
             }
         }

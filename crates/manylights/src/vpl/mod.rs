@@ -265,6 +265,18 @@ impl Clamp {
             Clamp::Geometry(b) => *b,
         }
     }
+
+    /// An element's `value` with geometry term `g`, cut to the bound: (kept, clamped away).
+    #[inline]
+    pub fn apply(&self, value: Rgb, g: f32) -> (Rgb, Rgb) {
+        let b = self.bound();
+        if g > b {
+            let s = b / g;
+            (value * s, value * (1.0 - s))
+        } else {
+            (value, Rgb::ZERO)
+        }
+    }
 }
 
 /// Options of the VSL cone integral.
@@ -413,14 +425,7 @@ pub fn diffuse_point_response(
         return None;
     }
     let cos_x = gp.shading_normal().dot(w).abs();
-    let (value, g) = (fx * (cos_l / d2), cos_l * cos_x / d2);
-    let b = clamp.bound();
-    let (value, clamped_away) = if g > b {
-        let s = b / g;
-        (value * s, value * (1.0 - s))
-    } else {
-        (value, Rgb::ZERO)
-    };
+    let (value, clamped_away) = clamp.apply(fx * (cos_l / d2), cos_l * cos_x / d2);
     Some(Element {
         value,
         clamped_away,
@@ -546,13 +551,7 @@ fn element_scaled(
         }
         VlKind::Directional => unreachable!(),
     };
-    let b = clamp.bound();
-    let (value, clamped_away) = if g > b {
-        let s = b / g;
-        (value * s, value * (1.0 - s))
-    } else {
-        (value, Rgb::ZERO)
-    };
+    let (value, clamped_away) = clamp.apply(value, g);
     Some(Element {
         value,
         clamped_away,
