@@ -229,6 +229,26 @@ pub fn export(desc: &SceneDesc, dir: &Path) -> Result<ExportSummary> {
             LightDesc::Constant { radiance } => {
                 json!({"type": "constant", "radiance": v3(*radiance)})
             }
+            LightDesc::Profiled {
+                position,
+                frame,
+                scale,
+                profile,
+            } => {
+                let mut j = json!({
+                    "type": profile.type_name(),
+                    "position": v3(*position),
+                    "axes": [v3(frame.s), v3(frame.t), v3(frame.n)],
+                    "scale": v3(*scale),
+                    "file": tex.image(profile.image())?,
+                });
+                if let manylights::light::profile::ProfileKind::Projection { half_w, half_h } =
+                    profile.kind
+                {
+                    j["window"] = json!([half_w, half_h]);
+                }
+                j
+            }
         });
     }
 

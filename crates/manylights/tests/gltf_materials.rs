@@ -115,6 +115,29 @@ fn normal_map_tilts_the_shading_normal_in_the_tangent_frame() {
     );
     let n = shading_normal(&s, 0.3, 0.2);
     assert!(close(n, Vec3::new(-0.6, 0.0, 0.8), 0.02), "{n:?}");
+
+    // KHR_texture_transform on the normal texture: a 2×1 map (left tilt_x, right
+    // tilt_y), shifted by half and squeezed to its right pixel
+    let two = |extra: &str| {
+        let enc = |n: Vec3| ((n + Vec3::ONE) * 0.5 * 255.0).round();
+        let (a, b) = (enc(tilt_x), enc(tilt_y));
+        Quad {
+            images: vec![png_rgb(2, 1, |x, _| {
+                let c = if x == 0 { a } else { b };
+                [c.x as u8, c.y as u8, c.z as u8]
+            })],
+            ..normal_quad(tilt_x, extra, None, false)
+        }
+    };
+    let s = load("two.gltf", &two(""));
+    assert!(close(shading_normal(&s, -0.5, 0.2), tilt_x, 0.02));
+    assert!(close(shading_normal(&s, 0.5, 0.2), tilt_y, 0.02));
+    let s = load(
+        "twot.gltf",
+        &two(r#","extensions":{"KHR_texture_transform":{"offset":[0.5,0],"scale":[0.5,1]}}"#),
+    );
+    let n = shading_normal(&s, -0.5, 0.2);
+    assert!(close(n, tilt_y, 0.02), "{n:?}");
 }
 
 /// A quad whose left half (x < 0) has alpha 0 and right half alpha 1.

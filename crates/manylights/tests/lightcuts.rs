@@ -148,6 +148,12 @@ fn lightcuts_matches_brute_force_on_the_interior_with_sun_and_sky() {
 }
 
 #[test]
+fn lightcuts_matches_brute_force_with_goniometric_and_projection_lights() {
+    let p = common::profiled::room("lc", 8, common::profiled::DEFAULT_LIGHTS);
+    check_against_brute(p.to_str().unwrap(), 4000, false);
+}
+
+#[test]
 fn lightcuts_matches_brute_force_with_vsls() {
     check_against_brute("scenes/cbox/cbox-glossy.xml", 4000, true);
 }
@@ -178,9 +184,13 @@ fn bounds_are_conservative() {
         ("scenes/interior/interior.xml", false),
         ("scenes/cbox/cbox-manylights.xml", false),
         ("point-spot", false),
+        ("profiled", false),
     ] {
         let s = if path == "point-spot" {
             point_spot_box()
+        } else if path == "profiled" {
+            let p = common::profiled::room("bounds", 24, common::profiled::DEFAULT_LIGHTS);
+            scene(p.to_str().unwrap(), 24, 24)
         } else {
             scene(path, 24, 18)
         };

@@ -1,6 +1,7 @@
 //! pbrt-v4 features: `loopsubdiv` through the loader, `power` / `illuminance`
-//! normalisation of point, spot, area and distant lights as pbrt-v4 defines it, and the
-//! lights still unsupported (goniometric, projection) named with file:line.
+//! normalisation of point, spot, area and distant lights as pbrt-v4 defines it, and an
+//! unknown light type named with file:line (goniometric and projection lights:
+//! `profiled_lights.rs`).
 
 use manylights::geometry::LightId;
 use manylights::light::Light;
@@ -158,17 +159,17 @@ fn distant_illuminance_and_unsupported_lights_named() {
         panic!()
     };
     assert!(close(irradiance.x, 4.0, 1e-6), "{irradiance}");
-    let src = "WorldBegin\nLightSource \"goniometric\" \"string filename\" \"g.exr\"\nLightSource \"projection\" \"string filename\" \"p.exr\"\nShape \"sphere\"\n";
+    let src = "WorldBegin\nLightSource \"laser\" \"string filename\" \"g.exr\"\nLightSource \"portal\" \"float power\" 3\nShape \"sphere\"\n";
     let d = scene::load_desc(&tmp("gp.pbrt", src), &LoadOptions::default()).unwrap();
     let w: Vec<String> = d.warnings.iter().map(|w| w.to_string()).collect();
     assert!(
         w.iter()
-            .any(|w| w.contains("gp.pbrt:2") && w.contains("goniometric")),
+            .any(|w| w.contains("gp.pbrt:2") && w.contains("laser")),
         "{w:?}"
     );
     assert!(
         w.iter()
-            .any(|w| w.contains("gp.pbrt:3") && w.contains("projection")),
+            .any(|w| w.contains("gp.pbrt:3") && w.contains("portal")),
         "{w:?}"
     );
 }

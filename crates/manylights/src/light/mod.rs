@@ -11,11 +11,14 @@
 //! | `Directional` | `directional` | irradiance (W m⁻²), direction |
 //! | `Envmap` | `envmap` | filename (lat-long EXR/HDR), scale, to_world |
 //! | `Constant` | `constant` | radiance |
+//! | `Profiled` | (pbrt-v4 `goniometric`, `projection`) | scale (W/sr), an intensity image ([`Profile`]), frame |
 
 pub mod envmap;
+pub mod profile;
 pub mod sampler;
 
 pub use envmap::Envmap;
+pub use profile::Profile;
 pub use sampler::{LightBounds, LightSampler};
 
 use crate::geometry::{offset_point, LightId};
@@ -98,6 +101,13 @@ pub enum Light {
     Constant {
         radiance: Rgb,
     },
+    /// A point light whose intensity towards ω is `scale` × the profile at ω in `frame`.
+    Profiled {
+        p: Vec3,
+        frame: Frame,
+        scale: Rgb,
+        profile: std::sync::Arc<Profile>,
+    },
 }
 
 /// Everything the integrators need to know about emitters.
@@ -124,7 +134,10 @@ impl Light {
     pub fn is_delta(&self) -> bool {
         matches!(
             self,
-            Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. }
+            Light::Point { .. }
+                | Light::Spot { .. }
+                | Light::Directional { .. }
+                | Light::Profiled { .. }
         )
     }
 
@@ -136,6 +149,21 @@ impl Light {
             Light::Directional { .. } => "directional",
             Light::Envmap(_) => "envmap",
             Light::Constant { .. } => "constant",
+            Light::Profiled { profile, .. } => profile.type_name(),
+        }
+    }
+
+    /// Intensity of a profiled light towards world direction `w` (zero for the others).
+    #[inline]
+    pub fn profiled_intensity(&self, w: Vec3) -> Rgb {
+        match self {
+            Light::Profiled {
+                frame,
+                scale,
+                profile,
+                ..
+            } => *scale * profile.eval(frame.to_local(w)),
+            _ => Vec3::ZERO,
         }
     }
 }
@@ -333,6 +361,27 @@ impl Lights {
                     delta: false,
                 })
             }
+            l @ Light::Profiled { p, .. } => {
+                let to = *p - ctx.p;
+                let d2 = to.length_squared();
+                if d2 <= 0.0 {
+                    return None;
+                }
+                let dist = d2.sqrt();
+                let wi = to / dist;
+                let i = l.profiled_intensity(-wi);
+                if i == Vec3::ZERO {
+                    return None;
+                }
+                Some(LightSample {
+                    wi,
+                    p: *p,
+                    dist,
+                    li: i / d2,
+                    pdf: 1.0,
+                    delta: true,
+                })
+            }
         }
     }
 
@@ -376,6 +425,7 @@ impl Lights {
             Light::Directional { irradiance, .. } => *irradiance * (PI * r * r),
             Light::Envmap(e) => e.mean_radiance() * (4.0 * PI * PI * r * r),
             Light::Constant { radiance } => *radiance * (4.0 * PI * PI * r * r),
+            Light::Profiled { scale, profile, .. } => *scale * profile.integral(),
         }
     }
 
@@ -422,6 +472,16 @@ impl Lights {
                     two_sided: false,
                 })
             }
+            Light::Profiled {
+                p, frame, profile, ..
+            } => Some(LightBounds {
+                bounds: Bounds3::from_point(*p),
+                w: frame.n,
+                phi,
+                cos_theta_o: profile.cos_cone(),
+                cos_theta_e: 0.0,
+                two_sided: false,
+            }),
             _ => None,
         }
     }
@@ -528,6 +588,21 @@ impl Lights {
                     dir,
                     n: Vec3::ZERO,
                     weight: li * (PI * r * r / pdf_dir),
+                    offset: 0.0,
+                })
+            }
+            Light::Profiled {
+                p,
+                frame,
+                scale,
+                profile,
+            } => {
+                let (local, pdf, i) = profile.sample(u_dir)?;
+                Some(EmissionSample {
+                    p: *p,
+                    dir: frame.to_world(local),
+                    n: Vec3::ZERO,
+                    weight: *scale * i / pdf,
                     offset: 0.0,
                 })
             }

@@ -8,6 +8,17 @@ use crate::sampling::Pcg32;
 use sampler::LightSamplerKind;
 use std::sync::Arc;
 
+fn profile_image(w: usize, h: usize) -> crate::image::Image {
+    let mut img = crate::image::Image::new(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            let v = if (x * 3 + y) % 7 == 0 { 8.0 } else { 0.5 };
+            img.set(x, y, Vec3::new(v, 0.3 * v + x as f32 * 0.1, 1.0));
+        }
+    }
+    img
+}
+
 fn test_lights() -> Lights {
     let mut env = crate::image::Image::new(32, 16);
     for y in 0..16 {
@@ -66,6 +77,18 @@ fn test_lights() -> Lights {
         ))),
         Light::Constant {
             radiance: Vec3::splat(0.5),
+        },
+        Light::Profiled {
+            p: Vec3::new(0.5, 1.5, -0.5),
+            frame: crate::math::Frame::from_normal(Vec3::new(0.2, 1.0, 0.1).normalize()),
+            scale: Vec3::new(2.0, 1.5, 1.0),
+            profile: Arc::new(Profile::goniometric(&profile_image(16, 16))),
+        },
+        Light::Profiled {
+            p: Vec3::new(-0.5, 2.5, 0.5),
+            frame: crate::math::Frame::from_normal(Vec3::new(0.1, -1.0, 0.3).normalize()),
+            scale: Vec3::splat(4.0),
+            profile: Arc::new(Profile::projection(Arc::new(profile_image(24, 12)), 50.0)),
         },
     ];
     let mut l = Lights {
@@ -260,6 +283,49 @@ fn emission_sampling_conserves_flux() {
             "light {i} ({}): flux {est:?} vs power {power:?}",
             l.type_name()
         );
+    }
+}
+
+/// The particles leaving a goniometric or projection light follow its profile's density
+/// in the light's frame, and carry its intensity.
+#[test]
+fn profiled_emission_follows_the_profile() {
+    let lights = test_lights();
+    for (i, l) in lights.lights.iter().enumerate() {
+        let Light::Profiled { frame, profile, .. } = l else {
+            continue;
+        };
+        let id = LightId(i as u32);
+        let mut rng = Pcg32::new(13, i as u64);
+        let r = chi2_sphere(
+            16,
+            300_000,
+            |_| {
+                lights
+                    .sample_le(id, Vec2::ZERO, Vec2::new(rng.next_f32(), rng.next_f32()))
+                    .map(|e| e.dir)
+            },
+            |d| profile.pdf(frame.to_local(d)) as f64,
+        );
+        assert!(r.p_value > 1e-4, "light {i}: {r:?}");
+        // sample_li sees the same intensity the particles leave with
+        let ctx = LightCtx {
+            p: Vec3::new(0.3, -0.4, 0.2),
+            n: Vec3::ZERO,
+        };
+        let to = ctx.p - l_position(l);
+        let want = l.profiled_intensity(to.normalize()) / to.length_squared();
+        let got = lights
+            .sample_li(id, &ctx, Vec2::ZERO)
+            .map_or(Vec3::ZERO, |s| s.li);
+        assert!((got - want).abs().max_element() <= 1e-5 * want.max_element().max(1e-6));
+    }
+}
+
+fn l_position(l: &Light) -> Vec3 {
+    match l {
+        Light::Profiled { p, .. } => *p,
+        _ => unreachable!(),
     }
 }
 

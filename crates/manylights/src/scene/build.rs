@@ -253,6 +253,17 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
                 scale,
             } => Light::Envmap(Box::new(Envmap::new(image, to_world, scale))),
             LightDesc::Constant { radiance } => Light::Constant { radiance },
+            LightDesc::Profiled {
+                position,
+                frame,
+                scale,
+                profile,
+            } => Light::Profiled {
+                p: position,
+                frame,
+                scale,
+                profile,
+            },
         });
     }
     let (center, radius) = geometry.bounds.bounding_sphere();
@@ -313,6 +324,11 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
     let mut light_counts: BTreeMap<String, usize> = BTreeMap::new();
     for l in &light_set.lights {
         *light_counts.entry(l.type_name().to_string()).or_default() += 1;
+        stats.texture_bytes += match l {
+            Light::Envmap(e) => e.image.pixels.len() * std::mem::size_of::<crate::math::Rgb>(),
+            Light::Profiled { profile, .. } => profile.bytes(),
+            _ => 0,
+        };
     }
     stats.lights_by_type = light_counts.into_iter().collect();
     stats.build_seconds = t0.elapsed().as_secs_f64();

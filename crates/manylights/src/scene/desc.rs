@@ -103,6 +103,14 @@ pub enum LightDesc {
     Constant {
         radiance: Rgb,
     },
+    /// A goniometric or projection light: intensity `scale` × the profile, in `frame`
+    /// (the profile's local axes in world space).
+    Profiled {
+        position: Vec3,
+        frame: crate::math::Frame,
+        scale: Rgb,
+        profile: Arc<crate::light::Profile>,
+    },
 }
 
 #[derive(Clone, Debug, Default)]

@@ -126,7 +126,7 @@ fn classify(vls: &VirtualLights, cache: &LightCache, j: usize) -> (TreeKind, Rgb
                 (TreeKind::Oriented, l.power(), l.normal())
             }
         }
-        VlKind::Omni | VlKind::Spot => (TreeKind::Omni, l.power(), Vec3::Z),
+        VlKind::Omni | VlKind::Spot | VlKind::Profiled => (TreeKind::Omni, l.power(), Vec3::Z),
         VlKind::Directional => (TreeKind::Directional, l.power(), l.position()),
         VlKind::Surface => {
             let sb = cache.bsdfs[j].as_ref().expect("surface light has a BSDF");

@@ -103,7 +103,7 @@ pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
         raw.extend(
             (0..n)
                 .filter(|&i| powers[i] > 0.0)
-                .filter_map(|i| delta_light(lights.get(LightId(i as u32)))),
+                .filter_map(|i| delta_light(lights.get(LightId(i as u32)), LightId(i as u32))),
         );
         let spread: Vec<f32> = (0..n)
             .map(|i| {
@@ -154,7 +154,7 @@ pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
     out.stats.direct_flux = raw
         .iter()
         .filter(|l| l.depth == 0)
-        .map(|l| l.flux(lights.scene_radius))
+        .map(|l| l.flux(lights))
         .sum();
     out.stats.per_bounce = per_bounce;
     out.lights = raw;
@@ -163,7 +163,7 @@ pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
 }
 
 /// The one virtual light that stands for a delta emitter (None for the others).
-fn delta_light(light: &Light) -> Option<VirtualLight> {
+fn delta_light(light: &Light, id: LightId) -> Option<VirtualLight> {
     Some(match light {
         Light::Point { p, intensity } => VirtualLight::omni(*p, *intensity),
         Light::Spot {
@@ -175,6 +175,12 @@ fn delta_light(light: &Light) -> Option<VirtualLight> {
             ..
         } => VirtualLight::spot(*p, frame.n, *intensity, *cos_cutoff, beam_width.cos()),
         Light::Directional { dir, irradiance } => VirtualLight::directional(*dir, *irradiance),
+        Light::Profiled {
+            p,
+            frame,
+            scale,
+            profile,
+        } => VirtualLight::profiled(*p, frame.n, *scale * profile.max(), id),
         _ => return None,
     })
 }
@@ -209,7 +215,10 @@ fn emitter_light(
             VirtualLight::emitter(e.p, e.n, flux / if two { 2.0 * PI } else { PI }, two)
         }
         // (delta emitters are not spread: see `delta_light`)
-        Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. } => return None,
+        Light::Point { .. }
+        | Light::Spot { .. }
+        | Light::Directional { .. }
+        | Light::Profiled { .. } => return None,
         Light::Envmap(_) | Light::Constant { .. } => {
             let r = lights.scene_radius.max(1e-3);
             VirtualLight::directional(e.dir, flux / (PI * r * r))

@@ -8,6 +8,7 @@
 //! | `Omni` | a point light | intensity I (W/sr) | I |
 //! | `Spot` | a spot light | intensity I (W/sr) | I · falloff(θ) |
 //! | `Directional` | a sun, a sky or environment direction | irradiance E (W/m²) | E along one direction |
+//! | `Profiled` | a goniometric or projection light (`material` holds its light id) | its peak intensity I_max per channel | the light's own profile, ≤ I_max |
 //!
 //! A `Surface` light with `radius > 0` is a virtual *spherical* light (Hašan et al. 2009): its
 //! flux spread over a sphere, its contribution an integral over the cone the sphere subtends.
@@ -33,6 +34,7 @@ pub enum VlKind {
     Omni = 2,
     Spot = 3,
     Directional = 4,
+    Profiled = 5,
 }
 
 /// One virtual light, 48 bytes.
@@ -150,6 +152,21 @@ impl VirtualLight {
         }
     }
 
+    /// The virtual light of profiled emitter `light` (its intensity follows the emitter's
+    /// profile, bounded by `peak`).
+    pub fn profiled(
+        p: Vec3,
+        axis: Vec3,
+        peak: Rgb,
+        light: crate::geometry::LightId,
+    ) -> VirtualLight {
+        VirtualLight {
+            kind: VlKind::Profiled,
+            material: light.0,
+            ..VirtualLight::emitter(p, axis, peak, false)
+        }
+    }
+
     pub fn directional(dir: Vec3, irradiance: Rgb) -> VirtualLight {
         VirtualLight {
             kind: VlKind::Directional,
@@ -159,7 +176,8 @@ impl VirtualLight {
 
     /// Total flux this light represents (W per channel), for conservation checks; the
     /// scene radius converts a directional light's irradiance over the scene's disk.
-    pub fn flux(&self, scene_radius: f32) -> Rgb {
+    pub fn flux(&self, lights: &crate::light::Lights) -> Rgb {
+        let scene_radius = lights.scene_radius;
         let w = self.power();
         match self.kind {
             VlKind::Surface => w,
@@ -170,6 +188,7 @@ impl VirtualLight {
                 w * (2.0 * PI * ((1.0 - cb) + 0.5 * (cb - cc)))
             }
             VlKind::Directional => w * PI * scene_radius * scene_radius,
+            VlKind::Profiled => lights.power(crate::geometry::LightId(self.material)),
         }
     }
 }
@@ -526,9 +545,20 @@ fn element_scaled(
             let cos_x = gp.shading_normal().dot(w).abs();
             (power * fx * (c / d2), c * cos_x / d2)
         }
-        VlKind::Omni | VlKind::Spot => {
-            let mut f = 1.0;
-            if l.kind == VlKind::Spot {
+        VlKind::Omni | VlKind::Spot | VlKind::Profiled => {
+            let mut f = Rgb::ONE;
+            if l.kind == VlKind::Profiled {
+                // the profile per unit of the peak the light trees bound it by
+                let i = scene
+                    .lights
+                    .get(crate::geometry::LightId(l.material))
+                    .profiled_intensity(-w);
+                let peak = l.power();
+                f = Vec3::select(peak.cmpgt(Vec3::ZERO), i / peak, Vec3::ZERO);
+                if f == Rgb::ZERO {
+                    return None;
+                }
+            } else if l.kind == VlKind::Spot {
                 let c = l.normal().dot(-w);
                 let (cc, cb) = (l.radius, f32::from_bits(l.uv));
                 if c <= cc {
@@ -536,18 +566,18 @@ fn element_scaled(
                 }
                 let a = c.clamp(-1.0, 1.0).acos();
                 let (ac, ab) = (cc.clamp(-1.0, 1.0).acos(), cb.clamp(-1.0, 1.0).acos());
-                f = if a <= ab || ac <= ab {
+                f = Rgb::splat(if a <= ab || ac <= ab {
                     1.0
                 } else {
                     (ac - a) / (ac - ab)
-                };
+                });
             }
             let fx = gp.bsdf.eval(gp.wo, w, TransportMode::Radiance);
             if fx == Rgb::ZERO {
                 return None;
             }
             let cos_x = gp.shading_normal().dot(w).abs();
-            (power * fx * (f / d2), cos_x / d2)
+            (power * fx * f / d2, cos_x / d2)
         }
         VlKind::Directional => unreachable!(),
     };

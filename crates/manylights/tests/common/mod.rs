@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 pub mod pair;
+pub mod profiled;
 pub mod quad;
 
 use manylights::image::Image;

@@ -24,11 +24,19 @@ pub(super) struct MaterialInfo {
     pub tangents: bool,
 }
 
+/// KHR_texture_transform: uv' = T(offset) · R(rotation) · S(scale) · uv.
+#[derive(Clone, Copy, Debug)]
+struct UvTransform {
+    offset: [f32; 2],
+    rotation: f32,
+    scale: [f32; 2],
+}
+
 /// A reference to a texture: which texture, through which coordinate set and uv transform.
 struct TexRef<'b> {
     texture: gltf::texture::Texture<'b>,
     set: u32,
-    transform: Option<gltf::texture::TextureTransform<'b>>,
+    transform: Option<UvTransform>,
 }
 
 impl<'b> TexRef<'b> {
@@ -40,7 +48,39 @@ impl<'b> TexRef<'b> {
                 .as_ref()
                 .and_then(|x| x.tex_coord())
                 .unwrap_or(info.tex_coord()),
-            transform,
+            transform: transform.map(|x| UvTransform {
+                offset: x.offset(),
+                rotation: x.rotation(),
+                scale: x.scale(),
+            }),
+        }
+    }
+
+    /// A normal texture's reference: the `gltf` crate leaves its KHR_texture_transform as
+    /// raw JSON, read here with the extension's defaults.
+    fn of_normal(nt: &gltf::material::NormalTexture<'b>) -> TexRef<'b> {
+        let ext = nt.extension_value("KHR_texture_transform");
+        let num = |v: Option<&gltf::json::Value>| v.and_then(|x| x.as_f64()).map(|x| x as f32);
+        let pair = |key: &str, default: [f32; 2]| -> [f32; 2] {
+            match ext.and_then(|e| e.get(key)).and_then(|v| v.as_array()) {
+                Some(a) if a.len() == 2 => [
+                    num(a.first()).unwrap_or(default[0]),
+                    num(a.get(1)).unwrap_or(default[1]),
+                ],
+                _ => default,
+            }
+        };
+        TexRef {
+            texture: nt.texture(),
+            set: ext
+                .and_then(|e| e.get("texCoord"))
+                .and_then(|v| v.as_u64())
+                .map_or(nt.tex_coord(), |s| s.min(u32::MAX as u64) as u32),
+            transform: ext.map(|e| UvTransform {
+                offset: pair("offset", [0.0, 0.0]),
+                rotation: num(e.get("rotation")).unwrap_or(0.0),
+                scale: pair("scale", [1.0, 1.0]),
+            }),
         }
     }
 }
@@ -154,11 +194,7 @@ impl Loader<'_> {
         // normal map (linear), in the tangent frame of TANGENT or of generated tangents
         let normal_map = match m.normal_texture() {
             Some(nt) => {
-                let r = TexRef {
-                    texture: nt.texture(),
-                    set: nt.tex_coord(),
-                    transform: None,
-                };
+                let r = TexRef::of_normal(&nt);
                 sets.push(("normalTexture", r.set));
                 let scale = nt.scale();
                 let scale = if scale.is_finite() { scale } else { 1.0 };
@@ -308,10 +344,10 @@ impl Loader<'_> {
         };
         let mut to_uv = Affine2::IDENTITY;
         if let Some(x) = &r.transform {
-            let (sn, cs) = x.rotation().sin_cos();
-            let [sx, sy] = x.scale();
+            let (sn, cs) = x.rotation.sin_cos();
+            let [sx, sy] = x.scale;
             let rs = Mat2::from_cols(Vec2::new(cs, -sn) * sx, Vec2::new(sn, cs) * sy);
-            to_uv = Affine2::from_mat2_translation(rs, Vec2::from_array(x.offset()));
+            to_uv = Affine2::from_mat2_translation(rs, Vec2::from_array(x.offset));
             if !to_uv.is_finite() {
                 to_uv = Affine2::IDENTITY;
             }

@@ -30,8 +30,8 @@
 //! (all read the first one's), light sampling that honours cut-outs (an emissive cut-out
 //! emits over its whole surface), vertex colours, skins and morph targets (the bind pose is
 //! rendered), orthographic cameras, point/line primitives, light `range`. Not read, without
-//! a warning: occlusion maps (a path tracer computes occlusion itself) and a normal
-//! texture's KHR_texture_transform (the `gltf` crate does not expose it).
+//! a warning: occlusion maps (a path tracer computes occlusion itself). A normal texture's
+//! KHR_texture_transform is read from its raw JSON (the `gltf` crate does not expose it).
 //! A file without a camera gets [`super::desc::default_camera`]; without emitters,
 //! [`super::desc::default_sky`] unless [`LoadOptions::no_default_sky`].
 

@@ -1052,7 +1052,8 @@ impl<'a> Loader<'a> {
                     .ok_or_else(|| SceneError::invalid(&el.loc, "envmap needs a filename"))?;
                 let scale = p.float("scale", 1.0)?;
                 let path = el.dir.join(&file);
-                let img = Image::read(&path, true)
+                // 8-bit images are sRGB-encoded (Mitsuba converts them to linear)
+                let img = Image::read(&path, false)
                     .map_err(|e| SceneError::invalid(&floc, e.to_string()))?;
                 LightDesc::Envmap {
                     image: Arc::new(img),

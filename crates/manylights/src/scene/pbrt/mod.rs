@@ -14,7 +14,8 @@
 //! | materials diffuse, conductor, dielectric, thindielectric, coateddiffuse, coatedconductor, diffusetransmission, interface | diffuse, (rough)conductor, (rough)dielectric, thindielectric, (rough)plastic, rough conductor without its coat (warned), diffuse (warned), null |
 //! | Texture imagemap, scale, mix, checkerboard, constant | bitmap, scaled, blended constants, checkerboard |
 //! | LightSource point, spot, distant, infinite (L or an equal-area image) · AreaLightSource diffuse (L, scale, twosided) | point, spot, directional, constant / envmap (resampled to lat-long), area emission |
-//! | `power` of point (k_e = 4π), spot (k_e = 2π((1 − cos start) + (cos start − cos end)/2)), diffuse area lights (k_e = π · area · (2 if twosided), per shape pbrt makes: per triangle of a mesh, per patch of a bilinear mesh, per quadric with its analytic area) · `illuminance` of distant lights | value × scale × power / k_e (distant: × illuminance) — pbrt-v4's formulas, the RGB value's magnitude kept as pbrt keeps it |
+//! | LightSource goniometric (filename: a square equal-area image, I, scale) and projection (filename, fov = 90, scale) | [`crate::light::Light::Profiled`] at the current transform's origin: the goniometric diagram in pbrt's light frame with y and z swapped and its channels averaged, the projector looking down +z with the image's top at +y; nearest-pixel lookups as pbrt's |
+//! | `power` of point (k_e = 4π), goniometric (k_e = ∫ mean channel dω), projection (k_e = ∫ luminance dω), spot (k_e = 2π((1 − cos start) + (cos start − cos end)/2)), diffuse area lights (k_e = π · area · (2 if twosided), per shape pbrt makes: per triangle of a mesh, per patch of a bilinear mesh, per quadric with its analytic area) · `illuminance` of distant lights | value × scale × power / k_e (distant: × illuminance) — pbrt-v4's formulas, the RGB value's magnitude kept as pbrt keeps it |
 //!
 //! **Conventions.** pbrt's camera space has +x to the image's right; ours (Mitsuba's) has
 //! +x to the left, so the camera's world transform is pbrt's times a mirror in x — the same
@@ -31,8 +32,8 @@
 //! cosine with the light-space y axis (`k_e = -w.y`, "an upward-facing patch"), which we
 //! do not follow.
 //!
-//! Everything else — media, other shapes (curves, …), materials and lights (goniometric,
-//! projection, …), spectral data given as samples, `power` of other lights,
+//! Everything else — media, other shapes (curves, …), materials and lights (`portal`
+//! infinite lights, …), spectral data given as samples, `power` of other lights,
 //! displacement — gives one warning that names the feature with file:line.
 
 mod material;

@@ -4,7 +4,8 @@ use super::parse::{Directive, R};
 use super::{v3, Loader};
 use crate::geometry::{shapes, MaterialId, Mesh};
 use crate::image::Image;
-use crate::light::AreaEmission;
+use crate::light::profile::equal_area_sphere_to_square;
+use crate::light::{AreaEmission, Profile};
 use crate::material::{AlphaCutout, AlphaMode, Texture};
 use crate::math::{Rgb, Transform};
 use crate::scene::desc::{spot_to_world, LightDesc, ShapeDesc};
@@ -26,7 +27,7 @@ impl Loader {
         // photometric value of the colour space's illuminant only, which our RGB = radiance
         // reading leaves out: see the module notes)
         let power = match ty.as_str() {
-            "point" | "spot" => positive(p.float("power", -1.0)?),
+            "point" | "spot" | "goniometric" | "projection" => positive(p.float("power", -1.0)?),
             _ => None,
         };
         let illuminance = match ty.as_str() {
@@ -37,7 +38,8 @@ impl Loader {
             if p.has(name)
                 && !matches!(
                     (name, ty.as_str()),
-                    ("power", "point" | "spot") | ("illuminance", "distant")
+                    ("power", "point" | "spot" | "goniometric" | "projection")
+                        | ("illuminance", "distant")
                 )
             {
                 self.warn(&d.loc, format!("{what}: \"{name}\" normalisation is not supported for this light; using the given values × scale"));
@@ -108,6 +110,90 @@ impl Loader {
                     irradiance: colour(self, "L", scale)?,
                 }
             }
+            "goniometric" | "projection" => {
+                let Some((file, floc)) = p.string("filename")? else {
+                    return Err(SceneError::invalid(
+                        &d.loc,
+                        format!("{what} needs \"string filename\" (its intensity image)"),
+                    ));
+                };
+                let img = self.image(&dir.join(&file), false, &floc)?;
+                if img.width == 0 || img.height == 0 {
+                    return Err(SceneError::invalid(
+                        &floc,
+                        format!("{what}: \"{file}\" is empty"),
+                    ));
+                }
+                if img.count_non_finite() > 0 {
+                    return Err(SceneError::invalid(
+                        &floc,
+                        format!("{what}: \"{file}\" has NaN or infinite pixels"),
+                    ));
+                }
+                // the light sits at the origin of the current transform
+                let (x, y, z) = (
+                    m.transform_vector3(Vec3::X),
+                    m.transform_vector3(Vec3::Y),
+                    m.transform_vector3(Vec3::Z),
+                );
+                let profile = if ty == "goniometric" {
+                    if img.width != img.height {
+                        return Err(SceneError::invalid(
+                            &floc,
+                            format!(
+                                "{what}: \"{file}\" is {}×{}, not square (pbrt-v4's equal-area layout)",
+                                img.width, img.height
+                            ),
+                        ));
+                    }
+                    Profile::goniometric(&img)
+                } else {
+                    let fov = p.float("fov", 90.0)?;
+                    if !(fov > 0.0 && fov < 180.0) {
+                        return Err(SceneError::invalid(
+                            &d.loc,
+                            format!("{what}: fov {fov} must be in (0, 180)"),
+                        ));
+                    }
+                    Profile::projection(img, fov)
+                };
+                // pbrt-v4 swaps y and z for the goniometric diagram (its pole is the light's
+                // +y); the projector looks along +z with the image's top at +y
+                let frame = if ty == "goniometric" {
+                    light_frame(x, z, y)
+                } else {
+                    light_frame(x, y, z)
+                };
+                let Some(frame) = frame else {
+                    return Err(SceneError::invalid(
+                        &d.loc,
+                        format!("{what}: the current transform is singular"),
+                    ));
+                };
+                let mut s = if ty == "goniometric" {
+                    colour(self, "I", scale)?
+                } else {
+                    Vec3::splat(scale)
+                };
+                if let Some(phi) = power {
+                    // pbrt-v4: k_e = the profile's integral (its mean channel for the
+                    // goniometric diagram, luminance for the projector)
+                    let k_e = if ty == "goniometric" {
+                        crate::math::mean(profile.integral())
+                    } else {
+                        crate::math::luminance(profile.integral())
+                    };
+                    if k_e > 0.0 {
+                        s *= phi / k_e;
+                    }
+                }
+                LightDesc::Profiled {
+                    position: m.transform_point3(Vec3::ZERO),
+                    frame,
+                    scale: s,
+                    profile: Arc::new(profile),
+                }
+            }
             "infinite" => match p.string("filename")? {
                 Some((file, floc)) => {
                     if p.has("L") {
@@ -117,7 +203,8 @@ impl Loader {
                         );
                         p.ignore(&["L"]);
                     }
-                    let img = self.image(&dir.join(&file), true, &floc)?;
+                    // 8-bit images are sRGB-encoded, as pbrt-v4 reads them
+                    let img = self.image(&dir.join(&file), false, &floc)?;
                     let latlong = if img.width == img.height {
                         equal_area_to_latlong(&img)
                     } else {
@@ -596,6 +683,18 @@ fn orient(mesh: &mut Mesh, by_normals: bool, reverse: bool, swaps: bool) {
     }
 }
 
+/// An orthonormal frame from a transform's images of the light's axes (x, y, z), keeping
+/// their handedness; None for a singular transform.
+fn light_frame(x: Vec3, y: Vec3, z: Vec3) -> Option<crate::math::Frame> {
+    let n = z.try_normalize()?;
+    let s = (x - n * n.dot(x)).try_normalize()?;
+    let mut t = n.cross(s);
+    if t.dot(y) < 0.0 {
+        t = -t;
+    }
+    (t.dot(y).abs() > 1e-6 * y.length()).then_some(crate::math::Frame { s, t, n })
+}
+
 /// Resamples pbrt-v4's equal-area octahedral environment image into our lat-long layout
 /// (same directions in the light's frame).
 fn equal_area_to_latlong(src: &Image) -> Image {
@@ -613,28 +712,6 @@ fn equal_area_to_latlong(src: &Image) -> Image {
         }
     }
     out
-}
-
-/// pbrt-v4's `EqualAreaSphereToSquare` (Clarberg's mapping).
-fn equal_area_sphere_to_square(d: Vec3) -> Vec2 {
-    let (x, y, z) = (d.x.abs(), d.y.abs(), d.z.abs());
-    let r = (1.0 - z).max(0.0).sqrt();
-    let a = x.max(y);
-    let b = if a == 0.0 { 0.0 } else { x.min(y) / a };
-    let mut phi = b.atan() * std::f32::consts::FRAC_2_PI;
-    if x < y {
-        phi = 1.0 - phi;
-    }
-    let mut v = phi * r;
-    let mut u = r - v;
-    if d.z < 0.0 {
-        std::mem::swap(&mut u, &mut v);
-        u = 1.0 - u;
-        v = 1.0 - v;
-    }
-    u = u.copysign(d.x);
-    v = v.copysign(d.y);
-    Vec2::new(0.5 * (u + 1.0), 0.5 * (v + 1.0))
 }
 
 #[cfg(test)]

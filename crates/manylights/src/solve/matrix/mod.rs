@@ -472,10 +472,13 @@ pub(crate) fn start_clusters(
     defensive: f32,
 ) -> Vec<cluster::Cluster> {
     let unseen = (columns as f32 * defensive).ceil() as usize;
-    let r = ctx.scene.lights.scene_radius;
     cluster::start(points, columns, unseen, |j| {
         let l = &ctx.vls.lights[j as usize];
-        (l.kind as u8, l.p, luminance(l.flux(r)).max(0.0))
+        (
+            l.kind as u8,
+            l.p,
+            luminance(l.flux(&ctx.scene.lights)).max(0.0),
+        )
     })
 }
 

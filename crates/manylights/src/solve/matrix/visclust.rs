@@ -95,9 +95,8 @@ fn row_clusters(
         ..*s
     };
     // (a light worth a cluster alone, a sun, must not take another light's visibility)
-    let r_scene = ctx.scene.lights.scene_radius;
     let heavy = cluster::heavy(&points, s.columns, |j| {
-        crate::math::luminance(ctx.vls.lights[j as usize].flux(r_scene)).max(0.0)
+        crate::math::luminance(ctx.vls.lights[j as usize].flux(&ctx.scene.lights)).max(0.0)
     });
     let mut start: Vec<cluster::Cluster> = heavy
         .iter()
@@ -140,7 +139,9 @@ fn features(ctx: &SolveCtx) -> Vec<[f32; 6]> {
         .iter()
         .map(|l| {
             let n = match l.kind {
-                VlKind::Surface | VlKind::Emitter | VlKind::Spot => l.normal() * 0.3,
+                VlKind::Surface | VlKind::Emitter | VlKind::Spot | VlKind::Profiled => {
+                    l.normal() * 0.3
+                }
                 _ => glam::Vec3::ZERO,
             };
             let p = if l.kind == VlKind::Directional {
