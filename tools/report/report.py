@@ -111,8 +111,21 @@ def methods(quick):
     m.append(("mrcs", [(f"{v // 1000}k", ["--integrator", "mrcs", "--vpls", str(v), "--spp", "1"]) for v, _ in vl]))
     m.append(("lightslice", [(f"{v // 1000}k", ["--integrator", "lightslice", "--vpls", str(v), "--spp", "1"])
                              for v, _ in vl]))
+    # the clustered-visibility baselines shade every light (one shadow ray per cluster):
+    # their cost grows with the lights, so their ladder stops lower
+    vis = [1000] if quick else [1000, 10000]
+    m.append(("visclust", [(f"{v // 1000}k", ["--integrator", "visclust", "--vpls", str(v), "--spp", "1"])
+                           for v in vis]))
+    m.append(("kmeans-vis", [(f"{v // 1000}k", ["--integrator", "kmeans-vis", "--vpls", str(v), "--spp", "1"])
+                             for v in vis]))
     m.append(("ir", [(f"1k x {p} passes", ["--integrator", "ir", "--vpls", "1000", "--passes", str(p), "--spp", "1"])
                      for p in ([1, 4] if quick else [1, 4, 16])]))
+    # instant radiosity made unbiased (Kollig-Keller compensation of the clamp) and with
+    # virtual spherical lights (Hasan et al. 2009)
+    m.append(("ir+comp", [(f"1k x {p} passes", ["--integrator", "ir", "--vpls", "1000", "--passes", str(p),
+                                                "--spp", "1", "--compensate"]) for p in ([1, 4] if quick else [1, 4, 16])]))
+    m.append(("ir+vsl", [(f"1k x {p} passes", ["--integrator", "ir", "--vpls", "1000", "--passes", str(p),
+                                               "--spp", "1", "--vsl"]) for p in ([1, 4] if quick else [1, 4, 16])]))
     return m
 
 
@@ -377,7 +390,7 @@ def main():
         curves, table = {}, []
         for mname, ladder in methods(quick):
             for label, args in ladder:
-                tag = f"{name}-{mname}-{re.sub('[^0-9a-z]+', '_', label)}"
+                tag = f"{name}-{re.sub('[^0-9a-z-]+', '_', mname)}-{re.sub('[^0-9a-z]+', '_', label)}"
                 t, spread, exr = measure(scene, tag, res, args, repeats, out)
                 e = compare(exr, ref)
                 curves.setdefault(mname, []).append((t, e))
@@ -479,9 +492,12 @@ def main():
 
 def scaling_section(quick, out, md, headline):
     log("scaling ...")
-    counts = [1000, 10000, 100000] if quick else [1000, 10000, 100000, 1000000]
+    # the tree solvers to a million lights in both suites; the matrix methods' rows cost
+    # O(lights) each, so the quick suite stops them at 100k
+    full_counts = [1000, 10000, 100000, 1000000]
     scaling = {}
-    for solver in ("lightcuts", "mrcs"):
+    for solver in ("lightcuts", "slc", "mrcs", "lightslice"):
+        counts = full_counts if (not quick or solver in ("lightcuts", "slc")) else full_counts[:3]
         for n in counts:
             exr = os.path.join(out, "renders", f"scaling-{solver}-{n}.exr")
             p = run([BIN, "render", "scenes/cbox/cbox.xml", "-o", exr, "--res", "128x128", "--spp", "1",
@@ -491,7 +507,8 @@ def scaling_section(quick, out, md, headline):
             scaling.setdefault(solver, []).append((n, t, float(m.group(1)) if m else float("nan")))
     plot_scaling(scaling, os.path.join(out, "plots", "scaling.png"))
     md.append("\n## Scaling with the number of virtual lights\n\ncbox, 128×128, 1 gather point per pixel; "
-              "lightcuts at 2% and max cut 1000, MRCS at 300 rows + 900 columns.\n\n![scaling](plots/scaling.png)\n")
+              "lightcuts and stochastic lightcuts at 2% and max cut 1000, MRCS and LightSlice at 300 rows + 900 "
+              "columns (per gather point: the cut size, or the columns).\n\n![scaling](plots/scaling.png)\n")
     md.append("| solver | lights | seconds | per gather point |\n|---|---|---|---|")
     for solver, pts in scaling.items():
         for n, t, c in pts:
