@@ -182,6 +182,32 @@ fn spot_falloff(cos_t: f32, cos_cutoff: f32, cutoff: f32, beam_width: f32) -> f3
     }
 }
 
+/// The connection from `ctx` to a point light at `p` whose intensity towards direction w
+/// (from the light) is `intensity(w)` (None: it sends nothing that way).
+#[inline]
+fn point_sample(
+    p: Vec3,
+    ctx: &LightCtx,
+    intensity: impl FnOnce(Vec3) -> Option<Rgb>,
+) -> Option<LightSample> {
+    let to = p - ctx.p;
+    let d2 = to.length_squared();
+    if d2 <= 0.0 {
+        return None;
+    }
+    let dist = d2.sqrt();
+    let wi = to / dist;
+    let i = intensity(-wi)?;
+    Some(LightSample {
+        wi,
+        p,
+        dist,
+        li: i / d2,
+        pdf: 1.0,
+        delta: true,
+    })
+}
+
 impl Lights {
     pub fn len(&self) -> usize {
         self.lights.len()
@@ -282,22 +308,7 @@ impl Lights {
                     delta: false,
                 })
             }
-            Light::Point { p, intensity } => {
-                let to = *p - ctx.p;
-                let d2 = to.length_squared();
-                if d2 <= 0.0 {
-                    return None;
-                }
-                let dist = d2.sqrt();
-                Some(LightSample {
-                    wi: to / dist,
-                    p: *p,
-                    dist,
-                    li: *intensity / d2,
-                    pdf: 1.0,
-                    delta: true,
-                })
-            }
+            Light::Point { p, intensity } => point_sample(*p, ctx, |_| Some(*intensity)),
             Light::Spot {
                 p,
                 frame,
@@ -305,27 +316,10 @@ impl Lights {
                 cos_cutoff,
                 cutoff,
                 beam_width,
-            } => {
-                let to = *p - ctx.p;
-                let d2 = to.length_squared();
-                if d2 <= 0.0 {
-                    return None;
-                }
-                let dist = d2.sqrt();
-                let wi = to / dist;
-                let f = spot_falloff(frame.n.dot(-wi), *cos_cutoff, *cutoff, *beam_width);
-                if f == 0.0 {
-                    return None;
-                }
-                Some(LightSample {
-                    wi,
-                    p: *p,
-                    dist,
-                    li: *intensity * (f / d2),
-                    pdf: 1.0,
-                    delta: true,
-                })
-            }
+            } => point_sample(*p, ctx, |w| {
+                let f = spot_falloff(frame.n.dot(w), *cos_cutoff, *cutoff, *beam_width);
+                (f != 0.0).then(|| *intensity * f)
+            }),
             Light::Directional { dir, irradiance } => {
                 let dist = 2.0 * self.scene_radius.max(1e-3) + (ctx.p - self.scene_center).length();
                 Some(LightSample {
@@ -361,27 +355,10 @@ impl Lights {
                     delta: false,
                 })
             }
-            l @ Light::Profiled { p, .. } => {
-                let to = *p - ctx.p;
-                let d2 = to.length_squared();
-                if d2 <= 0.0 {
-                    return None;
-                }
-                let dist = d2.sqrt();
-                let wi = to / dist;
-                let i = l.profiled_intensity(-wi);
-                if i == Vec3::ZERO {
-                    return None;
-                }
-                Some(LightSample {
-                    wi,
-                    p: *p,
-                    dist,
-                    li: i / d2,
-                    pdf: 1.0,
-                    delta: true,
-                })
-            }
+            l @ Light::Profiled { p, .. } => point_sample(*p, ctx, |w| {
+                let i = l.profiled_intensity(w);
+                (i != Vec3::ZERO).then_some(i)
+            }),
         }
     }
 

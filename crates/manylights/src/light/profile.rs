@@ -29,6 +29,43 @@ pub enum ProfileKind {
     },
 }
 
+impl ProfileKind {
+    /// Direction (unit, local) of image coordinates `st` and the density dω / ds dt there.
+    fn direction(&self, st: Vec2) -> (Vec3, f32) {
+        match *self {
+            ProfileKind::Goniometric => (equal_area_square_to_sphere(st), 4.0 * PI),
+            ProfileKind::Projection { half_w, half_h } => {
+                let x = (2.0 * st.x - 1.0) * half_w;
+                let y = (1.0 - 2.0 * st.y) * half_h; // image rows run down
+                let v = Vec3::new(x, y, 1.0);
+                let d = v.normalize();
+                let area = 4.0 * half_w * half_h;
+                (d, area * d.z * d.z * d.z)
+            }
+        }
+    }
+
+    /// Image coordinates of local direction `d` (None outside the projector's window).
+    fn coords(&self, d: Vec3) -> Option<Vec2> {
+        match *self {
+            ProfileKind::Goniometric => Some(equal_area_sphere_to_square(d.normalize_or_zero())),
+            ProfileKind::Projection { half_w, half_h } => {
+                if d.z < 1e-3 * d.length() {
+                    return None;
+                }
+                let (x, y) = (d.x / d.z, d.y / d.z);
+                if x.abs() > half_w || y.abs() > half_h {
+                    return None;
+                }
+                Some(Vec2::new(
+                    0.5 * (x / half_w + 1.0),
+                    0.5 * (1.0 - y / half_h),
+                ))
+            }
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Profile {
     pub kind: ProfileKind,
@@ -78,71 +115,32 @@ impl Profile {
         let mut weights = vec![0.0f32; w * h];
         let mut integral = glam::DVec3::ZERO;
         let mut max = Vec3::ZERO;
-        let mut p = Profile {
-            kind,
-            image: image.clone(),
-            dist: Distribution2D::default(),
-            integral: Vec3::ZERO,
-            max: Vec3::ZERO,
-            cos_cone: -1.0,
-        };
         for y in 0..h {
             for x in 0..w {
                 let c = clean(image.get(x, y));
                 let st = Vec2::new((x as f32 + 0.5) / w as f32, (y as f32 + 0.5) / h as f32);
                 // the pixel's solid angle, from the density at its centre: exact for the
                 // equal-area square, the midpoint rule on the projection plane
-                let (_, jac) = p.direction(st);
+                let (_, jac) = kind.direction(st);
                 let dw = jac / (w * h) as f32;
-                weights[y * w + x] = luminance(c).max(0.0) * dw;
+                weights[y * w + x] = luminance(c) * dw;
                 integral += c.as_dvec3() * dw as f64;
                 max = max.max(c);
             }
         }
-        p.dist = Distribution2D::new(&weights, w, h);
-        p.integral = integral.as_vec3();
-        p.max = max;
-        p.cos_cone = match p.kind {
+        let cos_cone = match kind {
             ProfileKind::Goniometric => -1.0,
             ProfileKind::Projection { half_w, half_h } => {
                 1.0 / (1.0 + half_w * half_w + half_h * half_h).sqrt()
             }
         };
-        p
-    }
-
-    /// Direction (unit, local) of image coordinates `st` and the density dω / ds dt there.
-    fn direction(&self, st: Vec2) -> (Vec3, f32) {
-        match self.kind {
-            ProfileKind::Goniometric => (equal_area_square_to_sphere(st), 4.0 * PI),
-            ProfileKind::Projection { half_w, half_h } => {
-                let x = (2.0 * st.x - 1.0) * half_w;
-                let y = (1.0 - 2.0 * st.y) * half_h; // image rows run down
-                let v = Vec3::new(x, y, 1.0);
-                let d = v.normalize();
-                let area = 4.0 * half_w * half_h;
-                (d, area * d.z * d.z * d.z)
-            }
-        }
-    }
-
-    /// Image coordinates of local direction `d` (None outside the projector's window).
-    fn coords(&self, d: Vec3) -> Option<Vec2> {
-        match self.kind {
-            ProfileKind::Goniometric => Some(equal_area_sphere_to_square(d.normalize_or_zero())),
-            ProfileKind::Projection { half_w, half_h } => {
-                if d.z < 1e-3 * d.length() {
-                    return None;
-                }
-                let (x, y) = (d.x / d.z, d.y / d.z);
-                if x.abs() > half_w || y.abs() > half_h {
-                    return None;
-                }
-                Some(Vec2::new(
-                    0.5 * (x / half_w + 1.0),
-                    0.5 * (1.0 - y / half_h),
-                ))
-            }
+        Profile {
+            kind,
+            image,
+            dist: Distribution2D::new(&weights, w, h),
+            integral: integral.as_vec3(),
+            max,
+            cos_cone,
         }
     }
 
@@ -155,13 +153,13 @@ impl Profile {
 
     /// Intensity (unit scale) towards local direction `d`.
     pub fn eval(&self, d: Vec3) -> Rgb {
-        self.coords(d).map_or(Vec3::ZERO, |st| self.lookup(st))
+        self.kind.coords(d).map_or(Vec3::ZERO, |st| self.lookup(st))
     }
 
     /// Samples a local direction: (direction, solid-angle density, intensity).
     pub fn sample(&self, u: Vec2) -> Option<(Vec3, f32, Rgb)> {
         let (st, pdf_st) = self.dist.sample(u);
-        let (d, jac) = self.direction(st);
+        let (d, jac) = self.kind.direction(st);
         if !(pdf_st > 0.0 && jac > 0.0) {
             return None;
         }
@@ -170,10 +168,10 @@ impl Profile {
 
     /// Solid-angle density of [`Profile::sample`] producing local direction `d`.
     pub fn pdf(&self, d: Vec3) -> f32 {
-        let Some(st) = self.coords(d) else {
+        let Some(st) = self.kind.coords(d) else {
             return 0.0;
         };
-        let (_, jac) = self.direction(st);
+        let (_, jac) = self.kind.direction(st);
         if jac > 0.0 {
             self.dist.pdf(st) / jac
         } else {

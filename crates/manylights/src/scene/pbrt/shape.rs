@@ -136,7 +136,11 @@ impl Loader {
                     m.transform_vector3(Vec3::Y),
                     m.transform_vector3(Vec3::Z),
                 );
-                let profile = if ty == "goniometric" {
+                // pbrt-v4 swaps y and z for the goniometric diagram (its pole is the light's
+                // +y) and scales it by I; the projector looks along +z with the image's top
+                // at +y. `power` divides by k_e, the profile's integral: its mean channel for
+                // the diagram, its luminance for the projector
+                let (profile, frame, mut s, k_e) = if ty == "goniometric" {
                     if img.width != img.height {
                         return Err(SceneError::invalid(
                             &floc,
@@ -146,7 +150,14 @@ impl Loader {
                             ),
                         ));
                     }
-                    Profile::goniometric(&img)
+                    let profile = Profile::goniometric(&img);
+                    let k_e = crate::math::mean(profile.integral());
+                    (
+                        profile,
+                        light_frame(x, z, y),
+                        colour(self, "I", scale)?,
+                        k_e,
+                    )
                 } else {
                     let fov = p.float("fov", 90.0)?;
                     if !(fov > 0.0 && fov < 180.0) {
@@ -155,14 +166,9 @@ impl Loader {
                             format!("{what}: fov {fov} must be in (0, 180)"),
                         ));
                     }
-                    Profile::projection(img, fov)
-                };
-                // pbrt-v4 swaps y and z for the goniometric diagram (its pole is the light's
-                // +y); the projector looks along +z with the image's top at +y
-                let frame = if ty == "goniometric" {
-                    light_frame(x, z, y)
-                } else {
-                    light_frame(x, y, z)
+                    let profile = Profile::projection(img, fov);
+                    let k_e = crate::math::luminance(profile.integral());
+                    (profile, light_frame(x, y, z), Vec3::splat(scale), k_e)
                 };
                 let Some(frame) = frame else {
                     return Err(SceneError::invalid(
@@ -170,22 +176,8 @@ impl Loader {
                         format!("{what}: the current transform is singular"),
                     ));
                 };
-                let mut s = if ty == "goniometric" {
-                    colour(self, "I", scale)?
-                } else {
-                    Vec3::splat(scale)
-                };
-                if let Some(phi) = power {
-                    // pbrt-v4: k_e = the profile's integral (its mean channel for the
-                    // goniometric diagram, luminance for the projector)
-                    let k_e = if ty == "goniometric" {
-                        crate::math::mean(profile.integral())
-                    } else {
-                        crate::math::luminance(profile.integral())
-                    };
-                    if k_e > 0.0 {
-                        s *= phi / k_e;
-                    }
+                if let Some(phi) = power.filter(|_| k_e > 0.0) {
+                    s *= phi / k_e;
                 }
                 LightDesc::Profiled {
                     position: m.transform_point3(Vec3::ZERO),
