@@ -66,7 +66,34 @@ def ensure_environment():
         if r.returncode != 0:
             log("note: mitsuba could not be installed; its rows will be skipped")
     env = dict(os.environ, MANYLIGHTS_REPORT_VENV="1")
+    llvm = find_libllvm()
+    if llvm:
+        env.setdefault("DRJIT_LIBLLVM_PATH", llvm)
     os.execve(py, [py] + sys.argv, env)
+
+
+LLVM_MIN = 17  # Dr.Jit 1.5 emits llvm.minimum/maximum, which LLVM 14 and 15 cannot lower on x86
+
+
+def find_libllvm():
+    """Newest libLLVM >= LLVM_MIN for Mitsuba's llvm variant; installs Debian's libllvm19
+    when there is none and apt-get can (root). None when there is none: the llvm rows then
+    fail and the report names the reason."""
+    def newest():
+        found = []
+        for d in ("/usr/lib/x86_64-linux-gnu", "/lib/x86_64-linux-gnu", "/usr/lib/aarch64-linux-gnu",
+                  "/usr/local/lib", "/usr/lib"):
+            for f in glob.glob(os.path.join(d, "libLLVM*.so*")):
+                m = re.search(r"libLLVM(?:-|\.so\.)(\d+)", os.path.basename(f))
+                if m and int(m.group(1)) >= LLVM_MIN:
+                    found.append((int(m.group(1)), f))
+        return max(found)[1] if found else None
+    lib = newest()
+    if lib is None and shutil.which("apt-get") and hasattr(os, "geteuid") and os.geteuid() == 0:
+        log("installing libllvm19 for Mitsuba's llvm variant (apt-get) ...")
+        run(["apt-get", "install", "-y", "-q", "libllvm19"], check=False)
+        lib = newest()
+    return lib
 
 
 def build():
@@ -202,7 +229,10 @@ def mitsuba_render(scene, res, spp, variant, out_exr, repeats):
     finally:
         os.remove(tmp)
     if p.returncode != 0:
-        return None, p.stderr.strip().splitlines()[-1] if p.stderr.strip() else f"exit {p.returncode}"
+        lines = p.stderr.strip().splitlines()
+        # LLVM prints its reason first and a dump of the selection DAG after it
+        why = [ln for ln in lines if ln.startswith("LLVM ERROR")] or lines[-1:] or [f"exit {p.returncode}"]
+        return None, why[0]
     j = json.loads(p.stdout.strip().splitlines()[-1])
     return statistics.median(j["times"]), ""
 

@@ -93,8 +93,43 @@ fn methods() -> Vec<(&'static str, Vec<&'static str>)> {
             ],
         ),
         (
+            "kmeans-vis",
+            vec![
+                "--integrator",
+                "kmeans-vis",
+                "--vpls",
+                "2000",
+                "--columns",
+                "200",
+            ],
+        ),
+        (
             "ir",
             vec!["--integrator", "ir", "--vpls", "500", "--passes", "2"],
+        ),
+        (
+            "ir+comp",
+            vec![
+                "--integrator",
+                "ir",
+                "--vpls",
+                "500",
+                "--passes",
+                "2",
+                "--compensate",
+            ],
+        ),
+        (
+            "ir+vsl",
+            vec![
+                "--integrator",
+                "ir",
+                "--vpls",
+                "500",
+                "--passes",
+                "2",
+                "--vsl",
+            ],
         ),
     ]
 }

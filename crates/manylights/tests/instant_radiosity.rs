@@ -179,7 +179,9 @@ fn error_falls_as_passes_grow() {
 }
 
 /// VSLs spread a glossy light's flux instead of letting the clamp cut its spikes: on the
-/// glossy box at equal light count they lose at least 2× less energy than clamped VPLs.
+/// glossy box at equal light count they lose at least 1.5× less energy than clamped VPLs
+/// (1.07% against 1.75%; 0.79% before the cone stopped counting light that reaches the far
+/// side of a surface).
 #[test]
 fn vsls_lose_less_energy_than_clamped_vpls_on_the_glossy_box() {
     let s = small("scenes/cbox/cbox-glossy.xml", 96);
@@ -214,7 +216,7 @@ fn vsls_lose_less_energy_than_clamped_vpls_on_the_glossy_box() {
     );
     assert!(loss_vpl > 0.0);
     assert!(
-        loss_vsl.abs() * 2.0 < loss_vpl,
+        loss_vsl.abs() * 1.5 < loss_vpl,
         "VPL loss {loss_vpl}, VSL loss {loss_vsl}"
     );
 }
@@ -257,4 +259,53 @@ fn brute_row_sums_to_its_shade() {
         }
     }
     assert_eq!(checked, 3);
+}
+
+/// A closed room of zero-thickness two-sided walls, lit only by the sun outside: nothing
+/// reaches the inside. Virtual lights land on the outer faces; a VSL's sphere there holds
+/// the points on the inner face, which must still see nothing of it (they once did: the
+/// cone integral counted the light leaving towards the outside).
+#[test]
+fn vsls_do_not_leak_through_zero_thickness_walls() {
+    let dir = std::env::temp_dir().join(format!("ml-vsl-leak-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("room.xml");
+    std::fs::write(
+        &path,
+        r#"<scene version="3.0.0">
+    <sensor type="perspective">
+        <float name="fov" value="100"/>
+        <transform name="to_world"><lookat origin="0.1, 0.2, 0" target="1, 0.3, 0.4" up="0, 1, 0"/></transform>
+        <film type="hdrfilm"><integer name="width" value="32"/><integer name="height" value="24"/></film>
+    </sensor>
+    <bsdf type="twosided" id="w"><bsdf type="diffuse"><rgb name="reflectance" value="0.8"/></bsdf></bsdf>
+    <shape type="cube"><ref id="w"/></shape>
+    <shape type="rectangle"><transform name="to_world"><scale value="6"/><rotate x="1" angle="-90"/><translate y="-1.2"/></transform><ref id="w"/></shape>
+    <emitter type="directional"><vector name="direction" x="-0.6" y="-0.5" z="-0.3"/><rgb name="irradiance" value="5"/></emitter>
+</scene>"#,
+    )
+    .unwrap();
+    let s = manylights::scene::load(&path, &Default::default()).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    for vsl in [false, true] {
+        let settings = IrSettings {
+            vpls: 2000,
+            passes: 2,
+            vsl,
+            ..Default::default()
+        };
+        let (r, rep) = ir_render(&s, &settings, 2, 3);
+        let max = r
+            .image
+            .pixels
+            .iter()
+            .fold(0.0f32, |m, c| m.max(c.max_element()));
+        eprintln!(
+            "vsl {vsl}: {} lights/pass, brightest inside pixel {max:e}",
+            rep.vpls_per_pass[0]
+        );
+        assert!(rep.vpls_per_pass[0] > 100);
+        // (a seam of the cube may let through a grazing ray: 1e-12 of the sun, not a leak)
+        assert!(max < 1e-6, "vsl {vsl}: light leaks inside ({max})");
+    }
 }

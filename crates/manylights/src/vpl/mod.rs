@@ -593,6 +593,10 @@ fn element_scaled(
 /// (1/(π r²)) ∫_cone f_x(ω)|cos θ_x| · f_l(−ω)|cos θ_l| dω over the cone the sphere of radius
 /// `r` at distance `dist` along `w` subtends (all directions when inside it), estimated with
 /// stratified cone samples and samples of both BSDFs, combined by the balance heuristic.
+/// The |cos θ_l| stands for the paper's indicator of directions that reach the light's disk
+/// (its flux spread as irradiance Φ/(π r²) within r of it); the exact indicator measured
+/// better here (the glossy box 0.56% energy lost instead of 1.07%, relMSE 1.9e-3 instead of
+/// 2.7e-3, 2k VSLs × 4 passes) but drops the cosine the light-tree bounds rely on.
 #[allow(clippy::too_many_arguments)]
 fn vsl_integral(
     gp: &GatherPoint,
@@ -605,7 +609,22 @@ fn vsl_integral(
     s: VslSamples,
     rng: &mut Pcg32,
 ) -> Rgb {
-    let _ = n_l;
+    // Where the sphere straddles a surface, the cone holds directions that would carry light
+    // through it: a VSL on the outer face of a thin wall and a gather point just inside, or a
+    // VSL whose centre lies behind the gather point's own surface (its shadow ray then leaves
+    // from the far side). So the light leaves its surface only towards the side the gather
+    // point is on, and arrives at the gather point only from the side its centre is on, as
+    // a point light's would. Each end is lifted off its surface on its own side first, so
+    // that the two faces of one zero-thickness surface fall on opposite sides.
+    let lift = gp.offset.max(1e-3 * r);
+    let ng_seen = if gp.ng.dot(gp.wo) >= 0.0 {
+        gp.ng
+    } else {
+        -gp.ng
+    };
+    let n_lit = if n_l.dot(wi_l) >= 0.0 { n_l } else { -n_l };
+    let gp_side = n_l.dot(-w * dist + ng_seen * lift); // > 0: the gather point is where n_l points
+    let light_side = ng_seen.dot(w * dist + n_lit * lift); // > 0: the centre is on the seen side
     let cos_max = if dist > r {
         (1.0 - (r / dist) * (r / dist)).max(0.0).sqrt()
     } else {
@@ -616,6 +635,9 @@ fn vsl_integral(
     let in_cone = |d: Vec3| d.dot(w) >= cos_max;
     let (nc, nb) = (s.cone.max(1) as f32, s.bsdf as f32);
     let integrand = |d: Vec3| -> Rgb {
+        if n_l.dot(-d) * gp_side <= 0.0 || ng_seen.dot(d) * light_side <= 0.0 {
+            return Rgb::ZERO;
+        }
         let fx = gp.bsdf.eval(gp.wo, d, TransportMode::Radiance);
         if fx == Rgb::ZERO {
             return Rgb::ZERO;
