@@ -153,6 +153,9 @@ def methods(quick):
                                                 "--spp", "1", "--compensate"]) for p in ([1, 4] if quick else [1, 4, 16])]))
     m.append(("ir+vsl", [(f"1k x {p} passes", ["--integrator", "ir", "--vpls", "1000", "--passes", str(p),
                                                "--spp", "1", "--vsl"]) for p in ([1, 4] if quick else [1, 4, 16])]))
+    # with the particle lights kept by their image contribution (Georgiev & Slusallek 2010)
+    m.append(("ir+rej", [(f"1k x {p} passes", ["--integrator", "ir", "--vpls", "1000", "--passes", str(p),
+                                               "--spp", "1", "--vpl-rejection"]) for p in ([1, 4] if quick else [1, 4, 16])]))
     return m
 
 

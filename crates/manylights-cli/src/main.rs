@@ -176,6 +176,10 @@ struct IrArgs {
     /// Virtual spherical lights (Hašan et al. 2009) instead of points, for glossy scenes.
     #[arg(long, help_heading = "Instant radiosity")]
     vsl: bool,
+    /// Keep virtual lights in proportion to their contribution to the image (Georgiev &
+    /// Slusallek 2010): fewer wasted outside a room lit through its window. Unbiased.
+    #[arg(long, help_heading = "Instant radiosity")]
+    vpl_rejection: bool,
     /// Direct light from virtual lights (vpl) or from the emitters themselves (emitters).
     #[arg(long, default_value = "vpl", help_heading = "Instant radiosity")]
     direct: String,
@@ -288,6 +292,9 @@ impl IrArgs {
             clamp,
             compensate: self.compensate,
             vsl: self.vsl,
+            rejection: self
+                .vpl_rejection
+                .then(manylights::vpl::reject::Rejection::default),
             ..Default::default()
         })
     }
@@ -542,6 +549,14 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
                 rep.clamped_fraction * 100.0,
                 if irs.compensate { " (restored by compensation)" } else { "" }
             );
+            if rep.candidates > 0 {
+                summary_extra += &format!(
+                    "\nVPL rejection: kept {} of {} particle lights ({:.1}%)",
+                    rep.kept,
+                    rep.candidates,
+                    100.0 * rep.kept as f64 / rep.candidates as f64
+                );
+            }
             if let Some(m) = &rep.matrix {
                 summary_extra += &format!(
                     "\nmatrix: {} rows, {:.0} clusters; rows {:.2} s, clustering {:.2} s, columns {:.2} s{}",
@@ -569,9 +584,10 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
             (
                 r,
                 format!(
-                    "{integrator_name}{}{}",
+                    "{integrator_name}{}{}{}",
                     if irs.vsl { "+vsl" } else { "" },
-                    if irs.compensate { "+comp" } else { "" }
+                    if irs.compensate { "+comp" } else { "" },
+                    if irs.rejection.is_some() { "+rej" } else { "" }
                 ),
             )
         }

@@ -131,6 +131,18 @@ fn methods() -> Vec<(&'static str, Vec<&'static str>)> {
                 "--vsl",
             ],
         ),
+        (
+            "ir+rej",
+            vec![
+                "--integrator",
+                "ir",
+                "--vpls",
+                "500",
+                "--passes",
+                "2",
+                "--vpl-rejection",
+            ],
+        ),
     ]
 }
 

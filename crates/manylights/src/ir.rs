@@ -70,6 +70,8 @@ pub struct IrSettings {
     pub emission_spp: u32,
     /// Longest particle path; further limited by the scene's `max_depth`.
     pub max_bounces: u32,
+    /// Keep particle lights by their image contribution (Georgiev & Slusallek 2010).
+    pub rejection: Option<crate::vpl::reject::Rejection>,
 }
 
 impl Default for IrSettings {
@@ -89,6 +91,7 @@ impl Default for IrSettings {
             interleave: true,
             emission_spp: 64,
             max_bounces: 64,
+            rejection: None,
         }
     }
 }
@@ -102,6 +105,9 @@ pub struct IrReport {
     pub clamped_fraction: f64,
     pub generate_seconds: f64,
     pub paths_per_pass: Vec<u64>,
+    /// VPL rejection: particle lights considered and kept, over all passes (0 without it).
+    pub candidates: u64,
+    pub kept: u64,
     pub light_bytes: usize,
     /// Lights (or clusters) each gather point evaluated: mean and largest pixel mean.
     pub mean_cut: f64,
@@ -199,6 +205,7 @@ pub fn pass_lights(scene: &Scene, s: &IrSettings, seed: u64, pass: u32) -> Virtu
             max_bounces: effective_bounces(scene, s),
             direct: s.direct,
             seed: hash3(seed, pass as u64, 0x1e) | 1,
+            rejection: s.rejection,
             ..Default::default()
         },
     );
@@ -331,6 +338,10 @@ pub fn render(
         report.generate_seconds += tg.elapsed().as_secs_f64();
         report.vpls_per_pass.push(vls.len());
         report.paths_per_pass.push(vls.stats.paths);
+        report.candidates += vls.stats.candidates;
+        if vls.stats.candidates > 0 {
+            report.kept += (vls.len() - vls.stats.per_bounce.first().copied().unwrap_or(0)) as u64;
+        }
         report.light_bytes = vls.bytes();
         let cache = LightCache::new(scene, &vls);
         let brute = Brute;

@@ -38,9 +38,16 @@ fn small(path: &str, w: usize) -> manylights::scene::Scene {
 }
 
 /// Inside a closed emitting diffuse sphere the answer is e/(1−a) everywhere; the VPL
-/// estimate (no clamping, unbounded bounces) must average to it.
+/// estimate (no clamping, unbounded bounces) must average to it — with VPL rejection too,
+/// which keeps lights by their (pilot-estimated) contribution and divides their flux by
+/// the probability of keeping them.
 #[test]
 fn closed_sphere_furnace() {
+    furnace(None);
+    furnace(Some(manylights::vpl::reject::Rejection::default()));
+}
+
+fn furnace(rejection: Option<manylights::vpl::reject::Rejection>) {
     use manylights::geometry::shapes;
     use manylights::light::AreaEmission;
     use manylights::material::{Material, MaterialKind, Texture};
@@ -92,14 +99,18 @@ fn closed_sphere_furnace() {
         vpls: 4000,
         passes: 8,
         clamp: ClampSetting::Off,
+        rejection,
         ..Default::default()
     };
     let (r, rep) = ir_render(&s, &settings, 4, 1);
     let expect = e / (1.0 - albedo);
     let mean = r.image.mean();
     eprintln!(
-        "furnace: mean {mean:?} expected {expect}, {} lights/pass",
-        rep.vpls_per_pass[0]
+        "furnace (rejection {}): mean {mean:?} expected {expect}, {} lights/pass, kept {} of {}",
+        rejection.is_some(),
+        rep.vpls_per_pass[0],
+        rep.kept,
+        rep.candidates
     );
     assert!(
         (mean - Vec3::splat(expect)).abs().max_element() < 0.01 * expect,
@@ -308,4 +319,66 @@ fn vsls_do_not_leak_through_zero_thickness_walls() {
         // (a seam of the cube may let through a grazing ray: 1e-12 of the sun, not a leak)
         assert!(max < 1e-6, "vsl {vsl}: light leaks inside ({max})");
     }
+}
+
+/// VPL rejection by image contribution (Georgiev & Slusallek 2010) on the interior, lit by
+/// sun and sky through a window: most particle lights land outside, where the camera sees
+/// nothing of them. Kept by their contribution, the same number of lights gives a lower
+/// error against the reference, and the image stays unbiased (its mean matches the
+/// reference's).
+#[test]
+fn vpl_rejection_keeps_the_lights_the_image_needs() {
+    use manylights::vpl::reject::Rejection;
+    let s = {
+        let mut d: SceneDesc = manylights::scene::load_desc(
+            &repo().join("scenes/interior/interior.xml"),
+            &Default::default(),
+        )
+        .unwrap();
+        d.film = FilmDesc {
+            width: 128,
+            height: 96,
+            ..d.film
+        };
+        manylights::scene::build::build(d).unwrap()
+    };
+    let reference = reference("report/refs/interior-128x96-1024spp.exr");
+    let base = IrSettings {
+        vpls: 2000,
+        passes: 4,
+        clamp: ClampSetting::Off,
+        ..Default::default()
+    };
+    let (plain, _) = ir_render(&s, &base, 1, 7);
+    let (kept, rep) = ir_render(
+        &s,
+        &IrSettings {
+            rejection: Some(Rejection::default()),
+            ..base.clone()
+        },
+        1,
+        7,
+    );
+    let acceptance = rep.kept as f64 / rep.candidates as f64;
+    let (e_plain, e_kept) = (
+        compare(&plain.image, &reference).unwrap().rel_mse,
+        compare(&kept.image, &reference).unwrap().rel_mse,
+    );
+    let lum = |c: Vec3| manylights::math::luminance(c);
+    let (m_ref, m_plain, m_kept) = (
+        lum(reference.mean()),
+        lum(plain.image.mean()),
+        lum(kept.image.mean()),
+    );
+    eprintln!(
+        "kept {} of {} ({:.1}%); relMSE {e_plain:.3e} without, {e_kept:.3e} with; means ref {m_ref:.4} without {m_plain:.4} with {m_kept:.4}",
+        rep.kept,
+        rep.candidates,
+        100.0 * acceptance
+    );
+    assert!(acceptance < 0.7, "{acceptance}");
+    assert!(e_kept < 0.8 * e_plain, "{e_kept} vs {e_plain}");
+    // (unclamped, the image mean is heavy-tailed: 3.6% off without rejection here; the
+    // furnace checks unbiasedness to 0.2%)
+    assert!((m_kept / m_ref - 1.0).abs() < 0.03, "{m_kept} vs {m_ref}");
 }

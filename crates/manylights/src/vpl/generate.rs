@@ -51,6 +51,9 @@ pub struct GenerateSettings {
     pub rr_depth: u32,
     /// Share of `target` spent on discretising the emitters (DirectMode::Vpl).
     pub direct_fraction: f32,
+    /// Keep particle lights in proportion to their image contribution (Georgiev &
+    /// Slusallek 2010): `target` counts the kept ones.
+    pub rejection: Option<super::reject::Rejection>,
 }
 
 impl Default for GenerateSettings {
@@ -62,6 +65,7 @@ impl Default for GenerateSettings {
             seed: 1,
             rr_depth: 2,
             direct_fraction: 0.25,
+            rejection: None,
         }
     }
 }
@@ -75,6 +79,9 @@ pub struct GenerateStats {
     pub direct_flux: Rgb,
     /// Virtual lights per bounce (index 0: emitter lights).
     pub per_bounce: Vec<usize>,
+    /// Particle lights considered by VPL rejection (0 without it); `lights − direct` of them
+    /// were kept.
+    pub candidates: u64,
     pub seconds: f64,
 }
 
@@ -138,10 +145,61 @@ pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
     let first_indirect = raw.len();
     let mut paths: u64 = 0;
     let max_paths = (s.target as u64).saturating_mul(64).max(1024);
+    let estimator = s
+        .rejection
+        .as_ref()
+        .and_then(|r| super::reject::Estimator::new(scene, r, s.seed));
     if s.max_bounces > 0 {
-        while raw.len() < s.target && paths < max_paths {
-            trace_path(scene, &table, &h, paths, s, &mut raw, &mut per_bounce);
-            paths += 1;
+        if let Some(mut est) = estimator {
+            // Φ_v from a pilot set of paths of their own (another rotation of the sequence)
+            let hp = Halton::new(s.seed ^ 0x9170_7a11);
+            let mut pilot = Vec::new();
+            let mut scratch = vec![0usize; per_bounce.len()];
+            for i in 0..256 {
+                trace_path(scene, &table, &hp, i, s, &mut pilot, &mut scratch);
+            }
+            est.set_target(&est.contributions(&pilot));
+            let mut rng = crate::sampling::Pcg32::new(s.seed, 0x4e7);
+            let mut batch = Vec::new();
+            let mut ends = Vec::new();
+            'paths: while raw.len() < s.target && paths < max_paths {
+                // a batch of paths, their lights estimated in parallel, then kept or not in
+                // path order, stopping at the path that reaches the target (every counted
+                // path has all its lights decided)
+                batch.clear();
+                ends.clear();
+                let n = ((s.target - raw.len()) as u64 / 2).clamp(64, 4096);
+                for i in paths..(paths + n).min(max_paths) {
+                    trace_path(scene, &table, &h, i, s, &mut batch, &mut scratch);
+                    ends.push(batch.len());
+                }
+                let phi = est.contributions(&batch);
+                let mut start = 0;
+                for &end in &ends {
+                    for (l, &f) in batch[start..end].iter().zip(&phi[start..end]) {
+                        out.stats.candidates += 1;
+                        let p = est.probability(f);
+                        if rng.next_f32() < p {
+                            let mut l = *l;
+                            for c in &mut l.power {
+                                *c /= p;
+                            }
+                            per_bounce[l.depth as usize] += 1;
+                            raw.push(l);
+                        }
+                    }
+                    start = end;
+                    paths += 1;
+                    if raw.len() >= s.target {
+                        break 'paths;
+                    }
+                }
+            }
+        } else {
+            while raw.len() < s.target && paths < max_paths {
+                trace_path(scene, &table, &h, paths, s, &mut raw, &mut per_bounce);
+                paths += 1;
+            }
         }
     }
     let inv = 1.0 / paths.max(1) as f32;

@@ -16,6 +16,7 @@
 
 pub mod generate;
 pub mod knn;
+pub mod reject;
 
 pub use generate::{generate, DirectMode, GenerateSettings, GenerateStats};
 
