@@ -187,3 +187,14 @@ proptest! {
         load_and_build(&p);
     }
 }
+
+/// A one-byte edit of the glb seed the fuzzer found (CI, 2026-12-18): its instance boxes
+/// made obvhs' TLAS builder index out of bounds.
+#[test]
+fn glb_edit_that_broke_the_tlas_builder() {
+    let p = tmp(
+        "tlas.glb",
+        &mutate(&seeds().1, &[(3745431573314903919, 144, 95)]),
+    );
+    load_and_build(&p);
+}

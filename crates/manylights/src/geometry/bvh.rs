@@ -487,7 +487,14 @@ impl Accel {
                     let pad = (b.max - b.min).max_element().max(1e-6) * 1e-6;
                     let flat = (b.max - b.min).cmple(Vec3::ZERO);
                     let d = Vec3::select(flat, Vec3::splat(pad), Vec3::ZERO);
-                    InstanceBox(Aabb::new((b.min - d).into(), (b.max + d).into()))
+                    // an instance placed absurdly far (a transform scaling to 1e19) would
+                    // overflow the builder's surface areas as a far vertex does (see
+                    // `MAX_COORDINATE`): its box is cut there, and what lies beyond is unseen
+                    let m = Vec3::splat(super::mesh::MAX_COORDINATE);
+                    InstanceBox(Aabb::new(
+                        (b.min - d).clamp(-m, m).into(),
+                        (b.max + d).clamp(-m, m).into(),
+                    ))
                 })
                 .collect();
             Some(obvhs::cwbvh::builder::build_cwbvh(

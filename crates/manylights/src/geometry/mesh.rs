@@ -29,9 +29,15 @@ pub struct Mesh {
     pub material: MaterialId,
 }
 
+/// Largest vertex coordinate kept: beyond it f32 resolves nothing usefully (steps of 6e4
+/// units), and the BVH builder's surface areas overflow (a fuzzed glb with a vertex at 3e19
+/// made obvhs index out of bounds). Vertices beyond it count as non-finite.
+pub const MAX_COORDINATE: f32 = 1e12;
+
 /// What [`Mesh::sanitize`] had to remove or repair.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SanitizeReport {
+    /// Vertices with a NaN, an infinity or a coordinate beyond [`MAX_COORDINATE`].
     pub non_finite_vertices: usize,
     pub degenerate_triangles: usize,
     pub out_of_range_triangles: usize,
@@ -107,7 +113,11 @@ impl Mesh {
     pub fn sanitize(&mut self) -> SanitizeReport {
         let mut rep = SanitizeReport::default();
         let n = self.positions.len();
-        let bad_vertex: Vec<bool> = self.positions.iter().map(|p| !p.is_finite()).collect();
+        let bad_vertex: Vec<bool> = self
+            .positions
+            .iter()
+            .map(|p| !(p.abs().max_element() <= MAX_COORDINATE))
+            .collect();
         rep.non_finite_vertices = bad_vertex.iter().filter(|&&b| b).count();
         if !self.normals.is_empty() && self.normals.len() != n {
             rep.bad_normals += self.normals.len().abs_diff(n);

@@ -28,7 +28,10 @@ fn prepare(shape: ShapeDesc, warnings: &mut Vec<Warning>) -> (Mesh, Option<AreaE
     if !rep.is_clean() {
         let mut parts = Vec::new();
         if rep.non_finite_vertices > 0 {
-            parts.push(format!("{} non-finite vertices", rep.non_finite_vertices));
+            parts.push(format!(
+                "{} non-finite or absurdly far (beyond 1e12) vertices",
+                rep.non_finite_vertices
+            ));
         }
         if rep.degenerate_triangles > 0 {
             parts.push(format!("{} degenerate triangles", rep.degenerate_triangles));
