@@ -116,7 +116,8 @@ impl Mesh {
         let bad_vertex: Vec<bool> = self
             .positions
             .iter()
-            .map(|p| !(p.abs().max_element() <= MAX_COORDINATE))
+            // (max_element skips a NaN: test finiteness first)
+            .map(|p| !p.is_finite() || p.abs().max_element() > MAX_COORDINATE)
             .collect();
         rep.non_finite_vertices = bad_vertex.iter().filter(|&&b| b).count();
         if !self.normals.is_empty() && self.normals.len() != n {
@@ -279,13 +280,14 @@ mod tests {
                 Vec3::Y,
                 Vec3::new(f32::NAN, 0.0, 0.0),
                 Vec3::X * 2.0,
+                Vec3::new(0.0, 3e19, 0.0),
             ],
-            indices: vec![[0, 1, 2], [0, 1, 3], [0, 1, 4], [0, 1, 9]],
+            indices: vec![[0, 1, 2], [0, 1, 3], [0, 1, 4], [0, 1, 9], [0, 1, 5]],
             ..Default::default()
         };
         let r = m.sanitize();
         assert_eq!(m.indices, vec![[0, 1, 2]]);
-        assert_eq!(r.non_finite_vertices, 1);
+        assert_eq!(r.non_finite_vertices, 2);
         assert_eq!(r.degenerate_triangles, 1);
         assert_eq!(r.out_of_range_triangles, 1);
     }
