@@ -50,6 +50,12 @@ fn rel_mse(img: &Path, reference: &Path) -> f64 {
 
 /// (integrator arguments) at the quick budget.
 fn methods() -> Vec<(&'static str, Vec<&'static str>)> {
+    // instant radiosity at one budget, with one option or none
+    let ir = |extra: &[&'static str]| {
+        let mut a = vec!["--integrator", "ir", "--vpls", "500", "--passes", "2"];
+        a.extend_from_slice(extra);
+        a
+    };
     vec![
         ("path", vec!["--integrator", "path", "--spp", "16"]),
         (
@@ -103,46 +109,10 @@ fn methods() -> Vec<(&'static str, Vec<&'static str>)> {
                 "200",
             ],
         ),
-        (
-            "ir",
-            vec!["--integrator", "ir", "--vpls", "500", "--passes", "2"],
-        ),
-        (
-            "ir+comp",
-            vec![
-                "--integrator",
-                "ir",
-                "--vpls",
-                "500",
-                "--passes",
-                "2",
-                "--compensate",
-            ],
-        ),
-        (
-            "ir+vsl",
-            vec![
-                "--integrator",
-                "ir",
-                "--vpls",
-                "500",
-                "--passes",
-                "2",
-                "--vsl",
-            ],
-        ),
-        (
-            "ir+rej",
-            vec![
-                "--integrator",
-                "ir",
-                "--vpls",
-                "500",
-                "--passes",
-                "2",
-                "--vpl-rejection",
-            ],
-        ),
+        ("ir", ir(&[])),
+        ("ir+comp", ir(&["--compensate"])),
+        ("ir+vsl", ir(&["--vsl"])),
+        ("ir+rej", ir(&["--vpl-rejection"])),
     ]
 }
 

@@ -27,11 +27,15 @@ fn ir_render(
 }
 
 fn small(path: &str, w: usize) -> manylights::scene::Scene {
+    sized(path, w, w)
+}
+
+fn sized(path: &str, width: usize, height: usize) -> manylights::scene::Scene {
     let mut d: SceneDesc =
         manylights::scene::load_desc(&repo().join(path), &Default::default()).unwrap();
     d.film = FilmDesc {
-        width: w,
-        height: w,
+        width,
+        height,
         ..d.film
     };
     manylights::scene::build::build(d).unwrap()
@@ -329,19 +333,7 @@ fn vsls_do_not_leak_through_zero_thickness_walls() {
 #[test]
 fn vpl_rejection_keeps_the_lights_the_image_needs() {
     use manylights::vpl::reject::Rejection;
-    let s = {
-        let mut d: SceneDesc = manylights::scene::load_desc(
-            &repo().join("scenes/interior/interior.xml"),
-            &Default::default(),
-        )
-        .unwrap();
-        d.film = FilmDesc {
-            width: 128,
-            height: 96,
-            ..d.film
-        };
-        manylights::scene::build::build(d).unwrap()
-    };
+    let s = sized("scenes/interior/interior.xml", 128, 96);
     let reference = reference("report/refs/interior-128x96-1024spp.exr");
     let base = IrSettings {
         vpls: 2000,
