@@ -334,7 +334,7 @@ fn vsls_do_not_leak_through_zero_thickness_walls() {
 fn vpl_rejection_keeps_the_lights_the_image_needs() {
     use manylights::vpl::reject::Rejection;
     let s = sized("scenes/interior/interior.xml", 128, 96);
-    let reference = reference("report/refs/interior-128x96-1024spp.exr");
+    let reference = reference("scenes/interior/ref/interior-128x96-1024spp.exr");
     let base = IrSettings {
         vpls: 2000,
         passes: 4,
