@@ -194,9 +194,9 @@ fn error_falls_as_passes_grow() {
 }
 
 /// VSLs spread a glossy light's flux instead of letting the clamp cut its spikes: on the
-/// glossy box at equal light count they lose at least 1.5× less energy than clamped VPLs
-/// (1.07% against 1.75%; 0.79% before the cone stopped counting light that reaches the far
-/// side of a surface).
+/// glossy box at equal light count they lose at least 2× less energy than clamped VPLs, as
+/// the issue asks (0.65% against 1.75%; 1.07% with the paper's cosine-weighted cone instead
+/// of the exact disk).
 #[test]
 fn vsls_lose_less_energy_than_clamped_vpls_on_the_glossy_box() {
     let s = small("scenes/cbox/cbox-glossy.xml", 96);
@@ -231,7 +231,7 @@ fn vsls_lose_less_energy_than_clamped_vpls_on_the_glossy_box() {
     );
     assert!(loss_vpl > 0.0);
     assert!(
-        loss_vsl.abs() * 1.5 < loss_vpl,
+        loss_vsl.abs() * 2.0 < loss_vpl,
         "VPL loss {loss_vpl}, VSL loss {loss_vsl}"
     );
 }

@@ -217,8 +217,19 @@ fn bounds_are_conservative() {
         let mut kinds = std::collections::HashSet::new();
         for (_, gp) in gps.iter().step_by(7) {
             for t in &lc.trees.trees {
-                for _ in 0..20 {
-                    let ni = (rng.next_u32() as usize) % t.nodes.len();
+                // random nodes, and with VSLs every leaf too: single lights near the gather
+                // point are where a spherical light's bound is tightest
+                let leaves: Vec<usize> = if vsl {
+                    (0..t.nodes.len())
+                        .filter(|&i| t.nodes[i].is_leaf())
+                        .collect()
+                } else {
+                    Vec::new()
+                };
+                let picks = (0..20)
+                    .map(|_| (rng.next_u32() as usize) % t.nodes.len())
+                    .collect::<Vec<_>>();
+                for ni in picks.into_iter().chain(leaves) {
                     let n = &t.nodes[ni];
                     let bound = lc.bound(gp, t.kind, n, f32::INFINITY);
                     // every light below the node

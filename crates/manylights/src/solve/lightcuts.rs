@@ -130,18 +130,7 @@ impl Lightcuts {
             return 0.0;
         }
         let mut g = if rmax > 0.0 {
-            // spherical lights: the cone integral is at most Ω/(π r²), Ω ≤ min(2π, π r²/(d² − r²))
-            let vsl = 1.0 / (d2 - rmax * rmax).max(1e-12);
-            let vsl = if rmin > 0.0 {
-                vsl.min(2.0 / (rmin * rmin))
-            } else {
-                vsl
-            };
-            vsl.max(if rmin == 0.0 {
-                1.0 / d2.max(1e-30)
-            } else {
-                0.0
-            })
+            crate::vpl::vsl_geometry_bound(d2, rmin, rmax)
         } else if d2 > 0.0 {
             1.0 / d2
         } else {

@@ -182,17 +182,7 @@ impl Mdlc<'_> {
             return 0.0;
         }
         let mut geo = if rmax > 0.0 {
-            let v = 1.0 / (d2 - rmax * rmax).max(1e-12);
-            let v = if rmin > 0.0 {
-                v.min(2.0 / (rmin * rmin))
-            } else {
-                v
-            };
-            v.max(if rmin == 0.0 {
-                1.0 / d2.max(1e-30)
-            } else {
-                0.0
-            })
+            crate::vpl::vsl_geometry_bound(d2, rmin, rmax)
         } else if d2 > 0.0 {
             1.0 / d2
         } else {

@@ -590,14 +590,43 @@ fn element_scaled(
     })
 }
 
-/// The VSL integral (Hašan et al. 2009):
-/// (1/(π r²)) ∫_cone f_x(ω)|cos θ_x| · f_l(−ω)|cos θ_l| dω over the cone the sphere of radius
-/// `r` at distance `dist` along `w` subtends (all directions when inside it), estimated with
-/// stratified cone samples and samples of both BSDFs, combined by the balance heuristic.
-/// The |cos θ_l| stands for the paper's indicator of directions that reach the light's disk
-/// (its flux spread as irradiance Φ/(π r²) within r of it); the exact indicator measured
-/// better here (the glossy box 0.56% energy lost instead of 1.07%, relMSE 1.9e-3 instead of
-/// 2.7e-3, 2k VSLs × 4 passes) but drops the cosine the light-tree bounds rely on.
+/// Smallest |cos θ_l| a VSL's lobe is divided by: f_l(ω)|cos θ_l| / max(|cos θ_l|, this)
+/// stands for f_l, which a glossy lobe makes unbounded at grazing angles (the light trees
+/// bound it by the lobe's peak over this).
+pub const VSL_MIN_COS: f32 = 0.1;
+
+/// Bound on a VSL's integral per unit of f_x·f_l (their peaks with cosines) for lights of
+/// radius `rmin`..`rmax` whose centres are at least √`d2` away: the disk is no nearer than
+/// √d2 − rmax (far), and it subtends at most 2π with f_l ≤ peak / [`VSL_MIN_COS`] (near). A
+/// cluster that also holds point lights (`rmin` = 0) takes their 1/d² too. Light trees and
+/// multidimensional lightcuts share it.
+pub fn vsl_geometry_bound(d2: f32, rmin: f32, rmax: f32) -> f32 {
+    let d = d2.max(0.0).sqrt();
+    let far = if d > rmax {
+        1.0 / ((d - rmax) * (d - rmax)).max(1e-30)
+    } else {
+        f32::INFINITY
+    };
+    let near = if rmin > 0.0 {
+        2.0 / (VSL_MIN_COS * rmin * rmin)
+    } else {
+        f32::INFINITY
+    };
+    let v = far.min(near);
+    if rmin == 0.0 {
+        v.max(1.0 / d2.max(1e-30))
+    } else {
+        v
+    }
+}
+
+/// The VSL integral (Hašan et al. 2009): the light's flux spread as irradiance Φ/(π r²) over
+/// the disk of radius `r` around its centre (at distance `dist` along `w`, normal `n_l`), so
+/// (1/(π r²)) ∫ f_x(ω)|cos θ_x| · f_l(−ω) dω over the directions that reach the disk — exactly,
+/// where the paper weights the whole cone the sphere subtends by |cos θ_l| instead (that lost
+/// twice the energy on the glossy box). f_l is f_l|cos θ_l| / max(|cos θ_l|,
+/// [`VSL_MIN_COS`]), bounded. Estimated with stratified samples of the cone (all directions
+/// when inside the sphere) and samples of both BSDFs, combined by the balance heuristic.
 #[allow(clippy::too_many_arguments)]
 fn vsl_integral(
     gp: &GatherPoint,
@@ -635,15 +664,22 @@ fn vsl_integral(
     let frame = Frame::from_normal(w);
     let in_cone = |d: Vec3| d.dot(w) >= cos_max;
     let (nc, nb) = (s.cone.max(1) as f32, s.bsdf as f32);
+    let (centre, r2, nw) = (w * dist, r * r, n_l.dot(w) * dist);
     let integrand = |d: Vec3| -> Rgb {
         if n_l.dot(-d) * gp_side <= 0.0 || ng_seen.dot(d) * light_side <= 0.0 {
+            return Rgb::ZERO;
+        }
+        // where the ray along d meets the disk's plane, within r of the centre
+        let cos_l = n_l.dot(d);
+        let t = nw / cos_l;
+        if !(t > 0.0) || (d * t - centre).length_squared() > r2 {
             return Rgb::ZERO;
         }
         let fx = gp.bsdf.eval(gp.wo, d, TransportMode::Radiance);
         if fx == Rgb::ZERO {
             return Rgb::ZERO;
         }
-        fx * lb.eval(wi_l, -d, TransportMode::Importance)
+        fx * lb.eval(wi_l, -d, TransportMode::Importance) / cos_l.abs().max(VSL_MIN_COS)
     };
     // multi-sample balance heuristic: each sample divided by Σ_k n_k p_k
     let denom = |d: Vec3| -> f32 {
