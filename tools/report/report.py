@@ -123,7 +123,7 @@ def suite(quick, out):
 def methods(quick):
     """(name, [(label, args)]) ladders of budgets, cheapest first."""
     if quick:
-        pt = [4, 16, 64]
+        pt = [4, 16, 64, 256]
         vl = [(1000, 1), (10000, 1)]
     else:
         pt = [4, 16, 64, 256, 1024]
@@ -156,6 +156,12 @@ def methods(quick):
     # with the particle lights kept by their image contribution (Georgiev & Slusallek 2010)
     m.append(("ir+rej", [(f"1k x {p} passes", ["--integrator", "ir", "--vpls", "1000", "--passes", str(p),
                                                "--spp", "1", "--vpl-rejection"]) for p in ([1, 4] if quick else [1, 4, 16])]))
+    # instant radiosity as the issue asks for it (clamped + compensated), summed by
+    # multidimensional lightcuts: many lights and gather points per pixel at the cost of a
+    # cut per pixel, with a loose per-cluster threshold (error 0.32: 8% per cluster)
+    m.append(("mdlc+comp", [(f"100k x {s}", ["--integrator", "mdlc", "--vpls", "100000", "--spp", str(s),
+                                               "--error", "0.32", "--compensate"])
+                            for s in ([16, 64] if quick else [16, 64, 256])]))
     return m
 
 
@@ -431,7 +437,10 @@ def main():
                 log(f"  {mname:10s} {label:16s} {t:8.2f} s  relMSE {e:.3e}")
         if mts_ok:
             for variant in ("scalar_rgb", "llvm_ad_rgb"):
-                for spp in ([16, 64] if quick else [16, 64, 256, 1024]):
+                # the quick suite takes the fast variant to 256 spp too: the many-light
+                # methods' cheapest rungs take a few seconds
+                ladder = [16, 64, 256] if variant == "llvm_ad_rgb" else [16, 64]
+                for spp in (ladder if quick else [16, 64, 256, 1024]):
                     exr = os.path.join(out, "renders", f"{name}-mitsuba-{variant}-{spp}.exr")
                     t, why = mitsuba_render(scene, res, spp, variant, exr, repeats)
                     if t is None:

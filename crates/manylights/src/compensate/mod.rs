@@ -83,13 +83,20 @@ impl Compensation<'_> {
         if bs.delta {
             return Rgb::ZERO;
         }
-        let ray = Ray::new(gp.spawn_origin(bs.wi), bs.wi, f32::INFINITY);
+        // G = cos θ_x cos θ_y / d² exceeds b only within d² < cos θ_x / b: a short ray
+        // finds every hit that matters (at 100k lights the bound is ~4000/m², d < 1.6 cm)
+        let cos_x = gp.shading_normal().dot(bs.wi).abs();
+        if !(cos_x > 0.0) {
+            return Rgb::ZERO;
+        }
+        let reach = (cos_x / b).sqrt() + 2.0 * gp.offset;
+        let ray = Ray::new(gp.spawn_origin(bs.wi), bs.wi, reach * (1.0 + 1e-4));
         stats.closest_rays += 1;
         let Some(si) = ctx.scene.intersect(&ray) else {
             return Rgb::ZERO;
         };
         let d2 = (si.p - gp.p).length_squared();
-        let g = gp.shading_normal().dot(bs.wi).abs() * si.sh.n.dot(bs.wi).abs() / d2;
+        let g = cos_x * si.sh.n.dot(bs.wi).abs() / d2;
         if !(g > b) {
             return Rgb::ZERO;
         }
