@@ -520,6 +520,17 @@ def main():
                 if best:
                     headline.append(f"| {name} | equal-time relMSE, {variant} ÷ best of ours ({best[0]}) at "
                                     f"{tm:.1f} s | {em / best[1]:.2f}× |")
+            # and at our own measured times, the anchor interpolated (our rungs rarely fall
+            # on its): the best ratio any of our points reaches
+            best = None
+            for k, pts in ours.items():
+                for t, e in pts:
+                    ea = interp_log(curves[variant], t)
+                    if ea is not None and (best is None or ea / e > best[2]):
+                        best = (k, t, ea / e)
+            if best:
+                headline.append(f"| {name} | equal-time relMSE, {variant} (interpolated) ÷ ours, best point: "
+                                f"{best[0]} at {best[1]:.1f} s | {best[2]:.2f}× |")
     # scaling: time and clusters per gather point against the number of virtual lights
     if wanted is None or "scaling" in wanted:
         scaling_section(quick, out, md, headline)

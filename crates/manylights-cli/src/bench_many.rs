@@ -424,19 +424,25 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
             &root.join(rel.replace("cbox/", "cbox/ref/").replace(".xml", ".exr")),
             false,
         )?;
-        // path tracer: spp scaled to the budget from a short calibration run
+        // path tracer: spp fitted to the budget from two calibration runs (a fixed cost
+        // plus one per sample: scaling one short run left a third of the budget unused)
         let pt = manylights::reference::PathTracer::from_scene(&sc);
-        let cal = manylights::render::render(
-            &sc,
-            &pt,
-            &RenderSettings {
-                spp: 8,
-                ..Default::default()
-            },
-            &|_, _| {},
-            &AtomicBool::new(false),
-        )?;
-        let spp = ((budget / cal.seconds * 8.0) as u32).max(1);
+        let cal = |spp: u32| {
+            manylights::render::render(
+                &sc,
+                &pt,
+                &RenderSettings {
+                    spp,
+                    ..Default::default()
+                },
+                &|_, _| {},
+                &AtomicBool::new(false),
+            )
+            .map(|r| r.seconds)
+        };
+        let (t8, t32) = (cal(8)?, cal(32)?);
+        let per = ((t32 - t8) / 24.0).max(1e-4);
+        let spp = (((budget - (t8 - 8.0 * per)) / per) as u32).max(1);
         let r = manylights::render::render(
             &sc,
             &pt,
@@ -493,19 +499,18 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
             budget,
             anchor_err / e
         );
-        // MDLC: one light set, gather points per pixel fitted to the budget from two
-        // calibration renders (its cost grows slower than linearly in them)
-        let vpls = if rel.contains("manylights") {
-            10_000
-        } else {
-            100_000
-        };
+        // IR as issue 4 asks for it, clamped + compensated, summed by MDLC: one light set,
+        // gather points per pixel fitted to the budget from two calibration renders (its
+        // cost grows slower than linearly in them); a loose cluster threshold (error 0.32,
+        // 8% per cluster) pays for many gather points
+        let vpls = 100_000;
         let irs = IrSettings {
             solver: SolverChoice::Mdlc {
-                error: 0.08,
+                error: 0.32,
                 max_cut: 1000,
             },
             vpls,
+            compensate: true,
             ..Default::default()
         };
         let (c2, _) = render_ir(&sc, &irs, 2, 1)?;
@@ -516,7 +521,7 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
         let (r, _) = render_ir(&sc, &irs, spp, 2)?;
         let e = compare(&r.image, &reference)?.rel_mse;
         s += &format!(
-            "| {} | manylights mdlc | {}k lights, {} gather/pixel, error 8% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
+            "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error 32% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
             rel.rsplit('/').next().unwrap_or(rel),
             vpls / 1000,
             spp,
