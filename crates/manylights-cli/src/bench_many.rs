@@ -173,7 +173,28 @@ fn gather_points(s: &Scene) -> Vec<(usize, GatherPoint<'_>)> {
 
 /// Sums `solver` over gather points (in parallel); returns per-pixel values, seconds, mean
 /// and max of `evaluated`.
+/// [`solve_once`] `repeats` times: the image of the last and the median time (the
+/// solvers are deterministic for given gather points, so the images are equal).
 fn solve_all(
+    ctx: &SolveCtx,
+    solver: &dyn Solver,
+    gps: &[(usize, GatherPoint)],
+    npx: usize,
+    repeats: usize,
+) -> (Vec<Rgb>, f64, f64, u32) {
+    let mut times = Vec::new();
+    let mut last = None;
+    for _ in 0..repeats.max(1) {
+        let r = solve_once(ctx, solver, gps, npx);
+        times.push(r.1);
+        last = Some(r);
+    }
+    times.sort_by(f64::total_cmp);
+    let (img, _, mean, mx) = last.expect("at least one run");
+    (img, times[times.len() / 2], mean, mx)
+}
+
+fn solve_once(
     ctx: &SolveCtx,
     solver: &dyn Solver,
     gps: &[(usize, GatherPoint)],
@@ -284,8 +305,9 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
         ("scenes/cbox/cbox.xml", 128usize, 128usize),
         ("scenes/interior/interior.xml", 160, 120),
     ];
+    let reps = if quick { 1 } else { 3 };
     let mut s = String::from(
-        "## Lightcuts scaling (issue 5)\n\nOne gather point per pixel, error target 2% (cluster bound share 1/4), max cut 1000, \
+        "## Lightcuts scaling (issue 5)\n\nTimes are medians of 3 runs (1 with --quick). One gather point per pixel, error target 2% (cluster bound share 1/4), max cut 1000, \
          geometry clamp auto. Brute force runs on the same lights and gather points: on every pixel up to 10k lights, on 1 pixel in 64 \
          (8×8 subsampling) above, its time scaled by 64. relMSE is lightcuts against brute force on the pixels brute force computed.\n\n\
          | scene | lights | mean cut | cut % of lights | max cut | lightcuts s | brute s | speedup | relMSE vs brute | tree build s | tree MiB | node bytes |\n\
@@ -323,13 +345,13 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
                 max_cut: 1000,
                 stochastic: false,
             };
-            let (img_lc, t_lc, mean_cut, max_cut) = solve_all(&ctx, &lc, &gps, npx);
+            let (img_lc, t_lc, mean_cut, max_cut) = solve_all(&ctx, &lc, &gps, npx, reps);
             let sub = n > 10_000;
             let pick =
                 |px: usize| !sub || ((px % w).is_multiple_of(8) && (px / w).is_multiple_of(8));
             let sub_gps: Vec<(usize, GatherPoint)> =
                 gps.iter().filter(|(p, _)| pick(*p)).cloned().collect();
-            let (img_b, t_b, _, _) = solve_all(&ctx, &Brute, &sub_gps, npx);
+            let (img_b, t_b, _, _) = solve_all(&ctx, &Brute, &sub_gps, npx, reps);
             let scale = gps.len() as f64 / sub_gps.len().max(1) as f64;
             let t_brute = t_b * scale;
             let e = rel_mse(&img_lc, &img_b, &pick);
@@ -353,7 +375,7 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
                 // stochastic lightcuts: unbiased, one light per cluster; its error falls as 1/time
                 let mut slc = lc;
                 slc.stochastic = true;
-                let (img_s, t_s, cut_s, _) = solve_all(&ctx, &slc, &gps, npx);
+                let (img_s, t_s, cut_s, _) = solve_all(&ctx, &slc, &gps, npx, reps);
                 let e_s = rel_mse(&img_s, &img_b, &pick);
                 // time SLC needs for lightcuts' error, extrapolating variance ∝ 1/samples
                 let t_eq = t_s * (e_s / e.max(1e-12));
