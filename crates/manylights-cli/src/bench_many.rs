@@ -356,7 +356,7 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
             let t_brute = t_b * scale;
             let e = rel_mse(&img_lc, &img_b, &pick);
             s += &format!(
-                "| {} | {} | {:.1} | {:.3}% | {} | {:.2} | {:.1}{} | {:.0}× | {:.2e} | {:.3} | {:.1} | 56 |\n",
+                "| {} | {} | {:.1} | {:.3}% | {} | {:.2} | {:.1}{} | {:.0}× | {:.2e} | {:.3} | {:.1} | {} |\n",
                 rel.rsplit('/').next().unwrap_or(rel),
                 vls.len(),
                 mean_cut,
@@ -368,7 +368,8 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
                 t_brute / t_lc,
                 e,
                 build_s,
-                tree_bytes as f64 / (1u64 << 20) as f64
+                tree_bytes as f64 / (1u64 << 20) as f64,
+                std::mem::size_of::<manylights::solve::lighttree::LtNode>()
             );
             eprint!(".");
             if n == 10_000 {

@@ -509,7 +509,7 @@ fn diffuse_point_response_is_the_element_per_unit_intensity() {
             if !trees.diffuse_point[j] {
                 continue;
             }
-            let n = manylights::math::decode_octahedral(trees.normal[j]);
+            let n = manylights::math::decode_octahedral(trees.point[j].normal);
             for (_, gp) in gps.iter().step_by(7) {
                 let fast =
                     manylights::vpl::diffuse_point_response(gp, vls.lights[j].position(), n, clamp);

@@ -186,9 +186,9 @@ impl Lightcuts {
         stats: &mut RayStats,
     ) -> (Rgb, Rgb, bool) {
         let e = if self.trees.diffuse_point[j] {
-            let n = crate::math::decode_octahedral(self.trees.normal[j]);
-            diffuse_point_response(gp, ctx.vls.lights[j].position(), n, ctx.clamp)
-                .map(|e| (e, Rgb::ONE))
+            let lp = self.trees.point[j];
+            let n = crate::math::decode_octahedral(lp.normal);
+            diffuse_point_response(gp, Vec3::from_array(lp.p), n, ctx.clamp).map(|e| (e, Rgb::ONE))
         } else {
             element_response(
                 ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,

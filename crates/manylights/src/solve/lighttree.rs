@@ -83,8 +83,9 @@ pub struct LightTrees {
     pub trees: Vec<LightTree>,
     /// Per light: its intensity (the scale of its emission profile, per channel).
     pub intensity: Vec<Rgb>,
-    /// Per light: the emission normal the oriented tree bounds (octahedral).
-    pub normal: Vec<u32>,
+    /// Per light: its position and the emission normal the oriented tree bounds, together
+    /// in 16 bytes (what a diffuse point VPL's response reads: one cache line, not three).
+    pub point: Vec<LightPoint>,
     /// Per light: what turns its element into a response per unit intensity — 1 / its
     /// intensity for surface lights (whose colour is in their flux and lobe), 1 for the
     /// rest (see [`crate::vpl::element_response`]).
@@ -93,6 +94,14 @@ pub struct LightTrees {
     /// [`crate::vpl::diffuse_point_response`] computes without its BSDF.
     pub diffuse_point: Vec<bool>,
     pub build_seconds: f64,
+}
+
+/// A light's position and octahedral normal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(16))]
+pub struct LightPoint {
+    pub p: [f32; 3],
+    pub normal: u32,
 }
 
 impl LightTrees {
@@ -425,11 +434,14 @@ pub fn build_trees(
     let t0 = std::time::Instant::now();
     let mut by_kind: [Vec<Item>; 3] = [Vec::new(), Vec::new(), Vec::new()];
     let mut intensity = Vec::with_capacity(vls.len());
-    let mut normal = Vec::with_capacity(vls.len());
+    let mut point = Vec::with_capacity(vls.len());
     for j in 0..vls.len() {
         let (kind, i, n) = classify(vls, cache, j);
         intensity.push(i);
-        normal.push(encode_octahedral(n));
+        point.push(LightPoint {
+            p: vls.lights[j].position().to_array(),
+            normal: encode_octahedral(n),
+        });
         if !(luminance(i) > 0.0) || !i.is_finite() {
             continue;
         }
@@ -485,7 +497,7 @@ pub fn build_trees(
     LightTrees {
         trees,
         intensity,
-        normal,
+        point,
         response_scale,
         diffuse_point,
         build_seconds: t0.elapsed().as_secs_f64(),
@@ -553,7 +565,7 @@ impl LightTrees {
                     let half = n.cos_half.clamp(-1.0, 1.0).acos();
                     for &j in &la {
                         let d = ax
-                            .dot(decode_octahedral(lt.normal[j as usize]))
+                            .dot(decode_octahedral(lt.point[j as usize].normal))
                             .clamp(-1.0, 1.0)
                             .acos();
                         if d > half + 1e-3 {
