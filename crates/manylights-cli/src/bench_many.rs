@@ -171,8 +171,6 @@ fn gather_points(s: &Scene) -> Vec<(usize, GatherPoint<'_>)> {
     out
 }
 
-/// Sums `solver` over gather points (in parallel); returns per-pixel values, seconds, mean
-/// and max of `evaluated`.
 /// [`solve_once`] `repeats` times: the image of the last and the median time (the
 /// solvers are deterministic for given gather points, so the images are equal).
 fn solve_all(
@@ -194,6 +192,8 @@ fn solve_all(
     (img, times[times.len() / 2], mean, mx)
 }
 
+/// Sums `solver` over gather points (in parallel); returns per-pixel values, seconds, mean
+/// and max of `evaluated`.
 fn solve_once(
     ctx: &SolveCtx,
     solver: &dyn Solver,

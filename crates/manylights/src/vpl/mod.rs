@@ -624,7 +624,7 @@ pub fn vsl_geometry_bound(d2: f32, rmin: f32, rmax: f32) -> f32 {
 /// the disk of radius `r` around its centre (at distance `dist` along `w`, normal `n_l`), so
 /// (1/(π r²)) ∫ f_x(ω)|cos θ_x| · f_l(−ω) dω over the directions that reach the disk — exactly,
 /// where the paper weights the whole cone the sphere subtends by |cos θ_l| instead (that lost
-/// twice the energy on the glossy box). f_l is f_l|cos θ_l| / max(|cos θ_l|,
+/// 1.07% of the glossy box's energy, this 0.65%). f_l is f_l|cos θ_l| / max(|cos θ_l|,
 /// [`VSL_MIN_COS`]), bounded. Estimated with stratified samples of the cone (all directions
 /// when inside the sphere) and samples of both BSDFs, combined by the balance heuristic.
 #[allow(clippy::too_many_arguments)]
