@@ -344,6 +344,7 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
                 error: 0.02,
                 max_cut: 1000,
                 stochastic: false,
+                cull_blocked: true,
             };
             let (img_lc, t_lc, mean_cut, max_cut) = solve_all(&ctx, &lc, &gps, npx, reps);
             let sub = n > 10_000;

@@ -210,6 +210,7 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
             error: 0.02,
             max_cut: 1000,
             stochastic: false,
+            cull_blocked: true,
         };
         let all = vec![true; npx];
         let (vlc, _) = per_point(&plain, &g, &lc, &all);

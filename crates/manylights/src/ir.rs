@@ -360,6 +360,7 @@ pub fn render(
                     error,
                     max_cut,
                     stochastic: matches!(s.solver, SolverChoice::Stochastic { .. }),
+                    cull_blocked: true,
                 })
             }
         };

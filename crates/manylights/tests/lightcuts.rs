@@ -54,8 +54,9 @@ fn lights(s: &Scene, n: usize, vsl: bool) -> VirtualLights {
 }
 
 /// Per-pixel relative error of lightcuts vs brute force is within the 2% threshold in at
-/// least 99% of the pixels that have non-negligible radiance.
-fn check_against_brute(path: &str, n: usize, vsl: bool) {
+/// least 99% of the pixels that have non-negligible radiance — with blocked clusters culled
+/// and without. Returns the mean cut of each (culled first).
+fn check_against_brute(path: &str, n: usize, vsl: bool) -> (f64, f64) {
     let s = scene(path, 48, 36);
     let vls = lights(&s, n, vsl);
     let cache = LightCache::new(&s, &vls);
@@ -69,29 +70,19 @@ fn check_against_brute(path: &str, n: usize, vsl: bool) {
         relative_clamp: None,
         vsl: Default::default(),
     };
-    let lc = Lightcuts {
+    let mut lc = Lightcuts {
         trees,
         error: 0.02,
         max_cut: 100_000,
         stochastic: false,
+        cull_blocked: true,
     };
     let npx = s.camera.width * s.camera.height;
-    let mut a = vec![Vec3::ZERO; npx];
     let mut b = vec![Vec3::ZERO; npx];
     let mut st = RayStats::default();
-    let mut cut = 0u64;
     let gps = gather_points(&s);
     for (px, gp) in &gps {
         // VSL integrals are Monte Carlo: the same random numbers for both solvers
-        let sh = lc.shade(
-            &ctx,
-            gp,
-            Subset::ALL,
-            &mut Pcg32::new(*px as u64, 1),
-            &mut st,
-        );
-        cut += sh.evaluated as u64;
-        a[*px] += gp.weight * sh.value;
         b[*px] += gp.weight
             * Brute
                 .shade(
@@ -103,9 +94,33 @@ fn check_against_brute(path: &str, n: usize, vsl: bool) {
                 )
                 .value;
     }
-    let mean_b = b.iter().map(|c| luminance(*c)).sum::<f32>() / npx as f32;
+    let mut cuts = [0.0; 2];
+    for cull in [true, false] {
+        lc.cull_blocked = cull;
+        let mut a = vec![Vec3::ZERO; npx];
+        let mut cut = 0u64;
+        for (px, gp) in &gps {
+            let sh = lc.shade(
+                &ctx,
+                gp,
+                Subset::ALL,
+                &mut Pcg32::new(*px as u64, 1),
+                &mut st,
+            );
+            cut += sh.evaluated as u64;
+            a[*px] += gp.weight * sh.value;
+        }
+        let cut = cut as f64 / gps.len() as f64;
+        within_threshold(path, n, vsl, cull, &a, &b, cut);
+        cuts[!cull as usize] = cut;
+    }
+    (cuts[0], cuts[1])
+}
+
+fn within_threshold(path: &str, n: usize, vsl: bool, cull: bool, a: &[Vec3], b: &[Vec3], cut: f64) {
+    let mean_b = b.iter().map(|c| luminance(*c)).sum::<f32>() / b.len() as f32;
     let (mut ok, mut total, mut worst) = (0, 0, 0.0f32);
-    for (x, y) in a.iter().zip(&b) {
+    for (x, y) in a.iter().zip(b) {
         let ly = luminance(*y);
         if ly < 0.01 * mean_b {
             continue;
@@ -119,11 +134,11 @@ fn check_against_brute(path: &str, n: usize, vsl: bool) {
     }
     let frac = ok as f64 / total.max(1) as f64;
     eprintln!(
-        "{path} ({n} lights{}): {:.2}% of {total} pixels within 2%, worst {:.2}%, mean cut {:.1}",
+        "{path} ({n} lights{}{}): {:.2}% of {total} pixels within 2%, worst {:.2}%, mean cut {cut:.1}",
         if vsl { ", VSL" } else { "" },
+        if cull { "" } else { ", no culling" },
         frac * 100.0,
         worst * 100.0,
-        cut as f64 / gps.len() as f64
     );
     assert!(
         frac >= 0.99,
@@ -144,7 +159,12 @@ fn lightcuts_matches_brute_force_on_the_glossy_box() {
 
 #[test]
 fn lightcuts_matches_brute_force_on_the_interior_with_sun_and_sky() {
-    check_against_brute("scenes/interior/interior.xml", 8000, false);
+    let (culled, plain) = check_against_brute("scenes/interior/interior.xml", 8000, false);
+    // the sun and sky behind the walls, and the lights they leave outside, are culled
+    assert!(
+        culled < 0.8 * plain,
+        "culling blocked clusters cut the mean cut from {plain:.1} to only {culled:.1}"
+    );
 }
 
 #[test]
@@ -211,6 +231,7 @@ fn bounds_are_conservative() {
             error: 0.02,
             max_cut: 1000,
             stochastic: false,
+            cull_blocked: true,
         };
         let mut rng = Pcg32::new(5, 5);
         let gps = gather_points(&s);
@@ -287,6 +308,7 @@ fn stochastic_lightcuts_is_unbiased() {
         error: 0.02,
         max_cut: 32,
         stochastic: true,
+        cull_blocked: true,
     };
     let mut st = RayStats::default();
     let gps = gather_points(&s);
@@ -378,6 +400,7 @@ fn mdlc_matches_brute_force_over_all_pairs() {
             error: 0.02,
             max_cut: 100_000,
             stochastic: false,
+            cull_blocked: true,
         };
         let md = manylights::solve::mdlc::Mdlc { lc: &lc };
         let mut sampler = Sampler::new(SamplerKind::Sobol);
@@ -453,6 +476,7 @@ fn stochastic_lightcuts_has_no_fireflies_on_glossy_receivers() {
         error: 0.02,
         max_cut: 1000,
         stochastic: true,
+        cull_blocked: true,
     };
     let mut st = RayStats::default();
     let (mut worst, mut e, mut n) = (0f64, 0f64, 0usize);
@@ -554,4 +578,83 @@ fn diffuse_point_response_is_the_element_per_unit_intensity() {
         );
         eprintln!("{path}: {compared} elements agree ({clamped} clamped)");
     }
+}
+
+/// The occluder tests behind lightcut culling never call a cluster blocked that is not: in
+/// the interior (walls with a window, a doorway, furniture), over random points, cones of
+/// directions and boxes of positions that the test calls blocked, every sampled ray or
+/// segment is indeed occluded — and the test does call many blocked, floor-and-wall corners
+/// included.
+#[test]
+fn occluder_culling_is_conservative() {
+    use manylights::geometry::patches::PyramidCache;
+    use manylights::geometry::Ray;
+    let s = scene("scenes/interior/interior.xml", 8, 6);
+    let g = &s.geometry;
+    let far = 100.0;
+    let mut rng = Pcg32::new(3, 9);
+    let mut u = || rng.next_f32();
+    let (mut cones, mut boxes, mut two) = (0, 0, 0);
+    let mut cache = PyramidCache::default();
+    for i in 0..3000 {
+        cache.clear();
+        let o = Vec3::new(-3.9 + 7.8 * u(), 0.05 + 2.9 * u(), -2.9 + 5.8 * u());
+        let z = 1.0 - 2.0 * u();
+        let phi = std::f32::consts::TAU * u();
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        let axis = Vec3::new(r * phi.cos(), r * phi.sin(), z);
+        if i % 2 == 0 {
+            let half = 0.02 + 0.6 * u();
+            let Some(hit) = g.occluder(&Ray::new(o, axis, far)) else {
+                continue;
+            };
+            if !g.cone_meets_patch(&mut cache, &hit, o, axis, half.cos(), far) {
+                continue;
+            }
+            cones += 1;
+            // does the cone need the second patch? (corner cones)
+            let mut one = PyramidCache::default();
+            if !g.cone_meets_patch(&mut one, &hit, o, axis, half.cos(), 1e-3) {
+                two += 1;
+            }
+            let f = manylights::math::Frame::from_normal(axis);
+            for _ in 0..200 {
+                let ct = 1.0 - u() * (1.0 - half.cos());
+                let st = (1.0 - ct * ct).max(0.0).sqrt();
+                let ph = std::f32::consts::TAU * u();
+                let w = f.to_world(Vec3::new(st * ph.cos(), st * ph.sin(), ct));
+                assert!(
+                    g.occluded(&Ray::new(o, w, far)),
+                    "cone at {o:?} around {axis:?} ({half} rad) called blocked, but {w:?} escapes"
+                );
+            }
+        } else {
+            let c = o + axis * (0.5 + 6.0 * u());
+            let ext = Vec3::new(u(), u(), u()) * 0.8;
+            let (bmin, bmax) = (c - ext, c + ext);
+            let d = c - o;
+            let ray = Ray::new(o, d.normalize(), d.length() * (1.0 - 1e-4));
+            let Some(hit) = g.occluder(&ray) else {
+                continue;
+            };
+            if !g.box_behind_patch(&mut cache, &hit, o, bmin, bmax) {
+                continue;
+            }
+            boxes += 1;
+            for _ in 0..200 {
+                let q = bmin + (bmax - bmin) * Vec3::new(u(), u(), u());
+                let d = q - o;
+                let ray = Ray::new(o, d.normalize(), d.length() * (1.0 - 1e-4));
+                assert!(
+                    g.occluded(&ray),
+                    "box {bmin:?}–{bmax:?} called behind a wall from {o:?}, but {q:?} is visible"
+                );
+            }
+        }
+    }
+    eprintln!("{cones} cones ({two} across two patches) and {boxes} boxes called blocked");
+    assert!(
+        cones > 300 && two > 30 && boxes > 100,
+        "{cones} cones ({two} across two), {boxes} boxes"
+    );
 }

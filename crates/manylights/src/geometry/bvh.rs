@@ -401,6 +401,19 @@ impl Blas {
         tmax: f32,
         filter: &F,
     ) -> bool {
+        self.occluder_filtered(o, d, tmax, filter).is_some()
+    }
+
+    /// The first triangle traversal finds along the ray before `tmax` (any one, not the
+    /// closest): its (mesh, triangle).
+    #[inline]
+    pub fn occluder_filtered<F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        o: Vec3A,
+        d: Vec3A,
+        tmax: f32,
+        filter: &F,
+    ) -> Option<UVec2> {
         if self.alpha_tested {
             self.occluded_impl::<true, F>(o, d, tmax, filter)
         } else {
@@ -415,14 +428,14 @@ impl Blas {
         d: Vec3A,
         tmax: f32,
         filter: &F,
-    ) -> bool {
+    ) -> Option<UVec2> {
         if self.tris.is_empty() {
-            return false;
+            return None;
         }
         let ray = BvhRay::new(o, d, 0.0, tmax);
         let mut state = self.bvh.new_traversal(d);
         let mut node;
-        let mut hit = false;
+        let mut hit = None;
         'outer: {
             obvhs::traverse!(
                 self.bvh,
@@ -433,7 +446,7 @@ impl Blas {
                     let i = state.primitive_id as usize;
                     if let Some((_, u, v)) = intersect_tri(&self.tris[i], o, d, tmax) {
                         if !ALPHA || filter(self.prims[i], Vec2::new(u, v)) {
-                            hit = true;
+                            hit = Some(self.prims[i]);
                             break 'outer;
                         }
                     }
@@ -581,20 +594,37 @@ impl Accel {
 
     /// Occlusion with the alpha filter of [`Accel::intersect_filtered`].
     pub fn occluded_filtered<F: Fn(UVec2, Vec2) -> bool>(&self, ray: &Ray, filter: &F) -> bool {
+        self.occluder_filtered(ray, filter).is_some()
+    }
+
+    /// A triangle that blocks `ray` (the first traversal finds, not the closest), as a
+    /// [`Hit`] whose `t` and barycentrics are not set.
+    pub fn occluder_filtered<F: Fn(UVec2, Vec2) -> bool>(
+        &self,
+        ray: &Ray,
+        filter: &F,
+    ) -> Option<Hit> {
+        let found = |idx: u32, p: UVec2| Hit {
+            t: 0.0,
+            instance: idx,
+            mesh: p.x,
+            tri: p.y,
+            b: Vec2::ZERO,
+        };
         match &self.tlas {
-            None => match self.placed.first() {
-                None => false,
-                Some(&idx) => {
-                    let inst = &self.instances[idx as usize];
-                    let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                    self.blas[inst.blas as usize].occluded_filtered(o, d, ray.tmax, filter)
-                }
-            },
+            None => {
+                let &idx = self.placed.first()?;
+                let inst = &self.instances[idx as usize];
+                let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
+                self.blas[inst.blas as usize]
+                    .occluder_filtered(o, d, ray.tmax, filter)
+                    .map(|p| found(idx, p))
+            }
             Some(tlas) => {
                 let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
                 let mut state = tlas.new_traversal(r.direction);
                 let mut node;
-                let mut blocked = false;
+                let mut blocked = None;
                 'outer: {
                     obvhs::traverse!(
                         tlas,
@@ -606,10 +636,10 @@ impl Accel {
                                 [tlas.primitive_indices[state.primitive_id as usize] as usize];
                             let inst = &self.instances[idx as usize];
                             let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                            if self.blas[inst.blas as usize]
-                                .occluded_filtered(o, d, ray.tmax, filter)
+                            if let Some(p) = self.blas[inst.blas as usize]
+                                .occluder_filtered(o, d, ray.tmax, filter)
                             {
-                                blocked = true;
+                                blocked = Some(found(idx, p));
                                 break 'outer;
                             }
                         }

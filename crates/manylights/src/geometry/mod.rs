@@ -6,6 +6,7 @@
 
 pub mod bvh;
 pub mod mesh;
+pub mod patches;
 pub mod shapes;
 pub mod subdiv;
 
@@ -55,6 +56,8 @@ pub struct Geometry {
     pub bounds: Bounds3,
     /// Cut-outs by global mesh index; empty when no mesh has one (see [`Geometry::set_alpha`]).
     pub alpha: Vec<Option<AlphaCutout>>,
+    /// Coplanar triangles merged into convex polygons, built on first use.
+    pub patches: std::sync::OnceLock<patches::Patches>,
 }
 
 /// Relative rounding error bound γ(n) = nε/(1−nε) with ε = 2⁻²⁴ (pbrt's error analysis).
@@ -155,6 +158,12 @@ pub fn interpolation_offset(ng: Vec3, b: [f32; 3], v: [Vec3; 3]) -> f32 {
 }
 
 impl Geometry {
+    /// The meshes' planar patches (see [`patches`]), built on the first call.
+    pub fn patches(&self) -> &patches::Patches {
+        self.patches
+            .get_or_init(|| patches::Patches::build(&self.meshes))
+    }
+
     pub fn triangle_count(&self) -> usize {
         self.meshes.iter().map(|m| m.triangle_count()).sum()
     }
@@ -190,6 +199,18 @@ impl Geometry {
         } else {
             self.accel
                 .occluded_filtered(ray, &|p, b| self.alpha_present(ray, p, b))
+        }
+    }
+
+    /// A triangle that blocks `ray`, if any: the first one traversal finds (its `t` is not
+    /// set).
+    #[inline]
+    pub fn occluder(&self, ray: &Ray) -> Option<Hit> {
+        if self.alpha.is_empty() {
+            self.accel.occluder_filtered(ray, &|_, _| true)
+        } else {
+            self.accel
+                .occluder_filtered(ray, &|p, b| self.alpha_present(ray, p, b))
         }
     }
 
@@ -421,6 +442,7 @@ pub fn build_geometry(
         accel,
         bounds,
         alpha: Vec::new(),
+        patches: Default::default(),
     }
 }
 

@@ -18,6 +18,8 @@
 
 use super::lighttree::{LightTrees, LtNode, TreeKind};
 use super::{Shade, SolveCtx, Solver, Subset};
+use crate::geometry::patches::PyramidCache;
+use crate::geometry::Hit;
 use crate::material::bound::{cos_sub_clamped, max_cos_box};
 use crate::math::{luminance, Rgb};
 use crate::render::RayStats;
@@ -38,6 +40,9 @@ pub struct Lightcuts {
     pub error: f32,
     pub max_cut: usize,
     pub stochastic: bool,
+    /// Resolve directional clusters blocked by one wall without refining them (see
+    /// [`Occluder`]); off only to measure what it saves.
+    pub cull_blocked: bool,
 }
 
 #[derive(Clone, Copy)]
@@ -49,6 +54,25 @@ struct Entry {
     /// cluster's estimate is its intensity ⊙ that response (recomputed when popped: a
     /// smaller entry moves faster through the heap).
     rep_value: Rgb,
+    /// Directional clusters: what blocks the representative (an index into the shading's
+    /// [`Occluder`]s), or `NO_OCCLUDER`.
+    occ: u32,
+}
+
+const NO_OCCLUDER: u32 = u32::MAX;
+
+/// What blocks a cluster's representative: a triangle its shadow ray meets, and the
+/// ray's origin and length. A cluster all of whose lights lie behind the same opaque planar
+/// patch (see [`crate::geometry::patches`]) — a directional cluster's whole cone of
+/// directions, a positional cluster's whole box — is dark at the gather point: it is
+/// resolved, exactly, without refining. The sun and sky behind a room's walls, and the
+/// lights they leave outside, would otherwise keep bounds that ignore visibility, and fill
+/// the cut.
+#[derive(Clone, Copy)]
+struct Occluder {
+    hit: Hit,
+    o: Vec3,
+    tmax: f32,
 }
 
 super::order_by_bound!(Entry);
@@ -70,6 +94,7 @@ fn push_cluster(
     tree: u16,
     node: u32,
     rep_value: Rgb,
+    occ: u32,
 ) {
     heap.push(Key {
         bound,
@@ -80,6 +105,7 @@ fn push_cluster(
         tree,
         node,
         rep_value,
+        occ,
     });
 }
 
@@ -88,15 +114,7 @@ impl Lightcuts {
     pub fn bound(&self, gp: &GatherPoint, kind: TreeKind, n: &LtNode, clamp_bound: f32) -> f32 {
         let i = n.intensity();
         if kind == TreeKind::Directional {
-            let b = n.bounds();
-            let c = b.center();
-            let len = c.length();
-            let r = b.diagonal().length() * 0.5;
-            let (axis, cos_half) = if len > r && len > 0.0 {
-                (c / len, (1.0 - (r / len) * (r / len)).max(0.0).sqrt())
-            } else {
-                (Vec3::Z, -1.0)
-            };
+            let (axis, cos_half) = n.direction_cone();
             let m = gp.bsdf.bound_over_cone(gp.wo, -axis, cos_half);
             return luminance(i * m);
         }
@@ -174,6 +192,28 @@ impl Lightcuts {
         (v, c)
     }
 
+    /// Light `j`'s unshadowed element at `gp` per unit of its intensity, and the factor
+    /// that turns it into a response (see [`LightTrees::response_scale`]).
+    #[inline]
+    fn element(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        j: usize,
+        rng: &mut Pcg32,
+    ) -> Option<(crate::vpl::Element, Rgb)> {
+        if self.trees.diffuse_point[j] {
+            let lp = self.trees.point[j];
+            let n = crate::math::decode_octahedral(lp.normal);
+            diffuse_point_response(gp, Vec3::from_array(lp.p), n, ctx.clamp).map(|e| (e, Rgb::ONE))
+        } else {
+            element_response(
+                ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
+            )
+            .map(|e| (e, self.trees.response_scale[j]))
+        }
+    }
+
     /// [`Self::eval`], and whether the light faces the point at all (visible or not: what
     /// brute force's share bound counts).
     #[inline]
@@ -185,17 +225,7 @@ impl Lightcuts {
         rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> (Rgb, Rgb, bool) {
-        let e = if self.trees.diffuse_point[j] {
-            let lp = self.trees.point[j];
-            let n = crate::math::decode_octahedral(lp.normal);
-            diffuse_point_response(gp, Vec3::from_array(lp.p), n, ctx.clamp).map(|e| (e, Rgb::ONE))
-        } else {
-            element_response(
-                ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
-            )
-            .map(|e| (e, self.trees.response_scale[j]))
-        };
-        match e {
+        match self.element(ctx, gp, j, rng) {
             None => (Rgb::ZERO, Rgb::ZERO, false),
             Some((e, r)) => {
                 stats.shadow_rays += 1;
@@ -207,6 +237,82 @@ impl Lightcuts {
                     (e.value * r, e.clamped_away * r, true)
                 }
             }
+        }
+    }
+
+    /// A representative's response and clamped-away response, and what blocks it: with
+    /// `cull_blocked`, for a cluster that is not a `leaf`, its shadow ray returns a
+    /// triangle it meets, kept in `occluders` (the index returned; `NO_OCCLUDER` when nothing blocks it).
+    #[inline]
+    #[allow(clippy::too_many_arguments)] // the shading state, each used
+    fn eval_rep(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        j: usize,
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+        occluders: &mut Vec<Occluder>,
+        leaf: bool,
+    ) -> (Rgb, Rgb, u32) {
+        if !self.cull_blocked || leaf {
+            let (v, c) = self.eval(ctx, gp, j, rng, stats);
+            return (v, c, NO_OCCLUDER);
+        }
+        let Some((e, r)) = self.element(ctx, gp, j, rng) else {
+            return (Rgb::ZERO, Rgb::ZERO, NO_OCCLUDER);
+        };
+        stats.shadow_rays += 1;
+        match ctx.scene.geometry.occluder(&e.shadow) {
+            Some(hit) => {
+                occluders.push(Occluder {
+                    hit,
+                    o: e.shadow.o,
+                    tmax: e.shadow.tmax,
+                });
+                (Rgb::ZERO, Rgb::ZERO, (occluders.len() - 1) as u32)
+            }
+            None => (e.value * r, e.clamped_away * r, NO_OCCLUDER),
+        }
+    }
+
+    /// Whether every light of cluster `n` is blocked at `gp` by what blocks its
+    /// representative. Seen from the representative's shadow-ray origin, the lights must
+    /// meet the occluder's patch before they arrive: a directional cluster's cone of
+    /// incident directions lies inside the patch; a positional cluster's box lies inside
+    /// it and beyond its plane. Lights on the other side of the surface leave from another
+    /// origin: the cluster must lie on the representative's side, unless the surface only
+    /// reflects and shades with its geometric normal (then those lights add nothing).
+    fn blocked(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        kind: TreeKind,
+        n: &LtNode,
+        occ: &Occluder,
+        cache: &mut PyramidCache,
+    ) -> bool {
+        let side = if (occ.o - gp.p).dot(gp.ng) >= 0.0 {
+            gp.ng
+        } else {
+            -gp.ng
+        };
+        let geometry = &ctx.scene.geometry;
+        let one_sided = gp.offset == 0.0
+            || (!gp.bsdf.bsdf.transmits() && gp.bsdf.frame.n.dot(gp.ng).abs() > 1.0 - 1e-6);
+        if kind == TreeKind::Directional {
+            let (dir, cos_half) = n.direction_cone();
+            let wi = -dir;
+            let sin_half = (1.0 - cos_half * cos_half).max(0.0).sqrt();
+            cos_half > 0.0
+                && (one_sided || wi.dot(side) >= sin_half + 1e-5)
+                && geometry.cone_meets_patch(cache, &occ.hit, occ.o, wi, cos_half, occ.tmax)
+        } else {
+            let b = n.bounds();
+            // the box's nearest point to the tangent plane, on the origin's side
+            let near = Vec3::select(side.cmpge(Vec3::ZERO), b.min, b.max);
+            (one_sided || (near - gp.p).dot(side) > 0.0)
+                && geometry.box_behind_patch(cache, &occ.hit, occ.o, b.min, b.max)
         }
     }
 
@@ -223,19 +329,32 @@ impl Lightcuts {
         let mut slots: Vec<Entry> = Vec::with_capacity(2 * self.max_cut.min(4096));
         let mut total = Rgb::ZERO;
         let mut clamped = Rgb::ZERO;
-        let mut exact = 0u32; // clusters resolved to single lights
+        let mut exact = 0u32; // clusters resolved to single lights, or blocked
+        let mut occluders: Vec<Occluder> = Vec::new();
+        let mut cache = PyramidCache::default();
         for (ti, t) in self.trees.trees.iter().enumerate() {
             let root = &t.nodes[0];
-            let (v, c) = self.eval(ctx, gp, root.rep as usize, rng, stats);
+            let (v, c, occ) = self.eval_rep(
+                ctx,
+                gp,
+                root.rep as usize,
+                rng,
+                stats,
+                &mut occluders,
+                root.is_leaf(),
+            );
             clamped += c * root.intensity();
             let est = v * root.intensity();
             total += est;
-            if root.is_leaf() {
+            if root.is_leaf()
+                || (occ != NO_OCCLUDER
+                    && self.blocked(ctx, gp, t.kind, root, &occluders[occ as usize], &mut cache))
+            {
                 exact += 1;
                 continue;
             }
             let bound = self.bound(gp, t.kind, root, ctx.clamp.bound());
-            push_cluster(&mut heap, &mut slots, bound, ti as u16, 0, v);
+            push_cluster(&mut heap, &mut slots, bound, ti as u16, 0, v, occ);
         }
         let mut cut = heap.len() as u32 + exact;
         let eps = self.error * CLUSTER_SHARE;
@@ -250,18 +369,29 @@ impl Lightcuts {
             cut += 1;
             for ci in [e.node as usize + 1, n.right as usize] {
                 let c = &t.nodes[ci];
-                let v = if c.rep == n.rep {
-                    e.rep_value
+                let (v, occ) = if c.rep == n.rep {
+                    (e.rep_value, e.occ)
                 } else {
-                    let (v, cl) = self.eval(ctx, gp, c.rep as usize, rng, stats);
+                    let (v, cl, occ) = self.eval_rep(
+                        ctx,
+                        gp,
+                        c.rep as usize,
+                        rng,
+                        stats,
+                        &mut occluders,
+                        c.is_leaf(),
+                    );
                     clamped += cl * self.trees.intensity[c.rep as usize];
-                    v
+                    (v, occ)
                 };
                 let est = v * c.intensity();
                 total += est;
-                if !c.is_leaf() {
+                if !c.is_leaf()
+                    && (occ == NO_OCCLUDER
+                        || !self.blocked(ctx, gp, t.kind, c, &occluders[occ as usize], &mut cache))
+                {
                     let bound = self.bound(gp, t.kind, c, ctx.clamp.bound());
-                    push_cluster(&mut heap, &mut slots, bound, e.tree, ci as u32, v);
+                    push_cluster(&mut heap, &mut slots, bound, e.tree, ci as u32, v, occ);
                 }
             }
         }
@@ -295,6 +425,7 @@ impl Lightcuts {
                 tree: ti as u16,
                 node: 0,
                 rep_value: Rgb::ZERO,
+                occ: NO_OCCLUDER,
             });
         }
         while let Some(top) = heap.peek() {
@@ -319,6 +450,7 @@ impl Lightcuts {
                     tree: e.tree,
                     node: ci as u32,
                     rep_value: Rgb::ZERO,
+                    occ: NO_OCCLUDER,
                 });
             }
         }

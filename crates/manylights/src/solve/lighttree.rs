@@ -63,6 +63,20 @@ impl LtNode {
     pub fn axis(&self) -> Vec3 {
         Vec3::from_array(self.axis)
     }
+    /// A directional node's cone of travel directions, from the bounding sphere of its box
+    /// of unit directions: (unit axis, cosine of the half angle; −1 when it holds them all).
+    #[inline]
+    pub fn direction_cone(&self) -> (Vec3, f32) {
+        let b = self.bounds();
+        let c = b.center();
+        let len = c.length();
+        let r = b.diagonal().length() * 0.5;
+        if len > r && len > 0.0 {
+            (c / len, (1.0 - (r / len) * (r / len)).max(0.0).sqrt())
+        } else {
+            (Vec3::Z, -1.0)
+        }
+    }
     pub fn radii(&self) -> (f32, f32) {
         (
             half::f16::from_bits((self.radii & 0xffff) as u16).to_f32(),
@@ -263,7 +277,7 @@ fn build(items: &mut [Item], kind: TreeKind, c2: f32, seed: u64, depth: u32) -> 
     if items.len() == 1 {
         return vec![make_node(&s, items[0].light, u32::MAX)];
     }
-    let split = best_split(items, kind, c2, &s, depth);
+    let split = best_split(items, kind, c2, depth);
     let (l, r) = items.split_at_mut(split);
     let (ln, rn) = if l.len() + r.len() > 4096 {
         rayon::join(
@@ -302,54 +316,63 @@ fn build(items: &mut [Item], kind: TreeKind, c2: f32, seed: u64, depth: u32) -> 
     nodes
 }
 
-fn best_split(items: &mut [Item], kind: TreeKind, c2: f32, s: &Summary, depth: u32) -> usize {
+/// Where to split `items`: the cheapest split by Walter's metric among binned positions
+/// along the widest axis of their box and — for oriented lights, Walter's 6D box of position
+/// and direction — along the widest axis of their normals' box (lights on both faces of a
+/// wall share positions; only their normals tell them apart). Reorders `items` so the left
+/// child is `items[..split]`.
+fn best_split(items: &mut [Item], kind: TreeKind, c2: f32, depth: u32) -> usize {
     const BINS: usize = 16;
-    let mut cb = Bounds3::EMPTY;
+    let (mut pb, mut nb) = (Bounds3::EMPTY, Bounds3::EMPTY);
     for it in items.iter() {
-        cb.extend(it.p);
+        pb.extend(it.p);
+        nb.extend(it.n);
     }
-    let ext = cb.diagonal();
-    let axis = if ext.x >= ext.y && ext.x >= ext.z {
-        0
-    } else if ext.y >= ext.z {
-        1
-    } else {
-        2
+    let widest = |e: Vec3| {
+        if e.x >= e.y && e.x >= e.z {
+            0
+        } else if e.y >= e.z {
+            1
+        } else {
+            2
+        }
     };
-    let _ = s;
-    if !(ext[axis] > 0.0) || depth > 48 {
+    // candidate keys: 0–2 a position coordinate, 3–5 a normal's
+    let key = |it: &Item, k: usize| if k < 3 { it.p[k] } else { it.n[k - 3] };
+    let mut cands: Vec<(usize, f32, f32)> = Vec::with_capacity(2);
+    let pa = widest(pb.diagonal());
+    if pb.diagonal()[pa] > 0.0 {
+        cands.push((pa, pb.min[pa], pb.diagonal()[pa]));
+    }
+    if kind == TreeKind::Oriented {
+        let na = widest(nb.diagonal());
+        if nb.diagonal()[na] > 1e-4 {
+            cands.push((3 + na, nb.min[na], nb.diagonal()[na]));
+        }
+    }
+    if cands.is_empty() || depth > 48 {
         // coincident lights (or a pathologically deep tree): split the list in half
         return items.len() / 2;
     }
-    let bin_of =
-        |p: Vec3| (((p[axis] - cb.min[axis]) / ext[axis] * BINS as f32) as usize).min(BINS - 1);
-    let mut groups: Vec<Vec<Item>> = vec![Vec::new(); BINS];
     if items.len() <= 64 {
-        // small: evaluate every split position along the axis exactly
-        items.sort_by(|a, b| a.p[axis].total_cmp(&b.p[axis]));
-        let mut best = (f32::INFINITY, items.len() / 2);
-        for k in 1..items.len() {
-            let c = metric(&summarise(&items[..k], kind), c2)
-                + metric(&summarise(&items[k..], kind), c2);
-            if c < best.0 {
-                best = (c, k);
+        // small: evaluate every split position along each candidate exactly
+        let mut best = (f32::INFINITY, cands[0].0, items.len() / 2);
+        for &(k, _, _) in &cands {
+            items.sort_by(|a, b| key(a, k).total_cmp(&key(b, k)));
+            for i in 1..items.len() {
+                let c = metric(&summarise(&items[..i], kind), c2)
+                    + metric(&summarise(&items[i..], kind), c2);
+                if c < best.0 {
+                    best = (c, k, i);
+                }
             }
         }
-        return best.1;
+        items.sort_by(|a, b| key(a, best.1).total_cmp(&key(b, best.1)));
+        return best.2;
     }
-    for it in items.iter() {
-        groups[bin_of(it.p)].push(*it);
-    }
-    let sums: Vec<Option<Summary>> = groups
-        .iter()
-        .map(|g| {
-            if g.is_empty() {
-                None
-            } else {
-                Some(summarise(g, kind))
-            }
-        })
-        .collect();
+    let bin_of = |it: &Item, (k, lo, ext): (usize, f32, f32)| {
+        (((key(it, k) - lo) / ext * BINS as f32) as usize).min(BINS - 1)
+    };
     let merge = |a: Option<Summary>, b: &Option<Summary>| -> Option<Summary> {
         match (a, b) {
             (None, None) => None,
@@ -372,42 +395,49 @@ fn best_split(items: &mut [Item], kind: TreeKind, c2: f32, s: &Summary, depth: u
             }
         }
     };
-    let mut left: Vec<Option<Summary>> = Vec::with_capacity(BINS);
-    let mut acc: Option<Summary> = None;
-    for sm in &sums {
-        acc = merge(acc, sm);
-        left.push(acc);
-    }
-    let mut right: Vec<Option<Summary>> = (0..BINS).map(|_| None).collect();
-    let mut acc: Option<Summary> = None;
-    for k in (0..BINS).rev() {
-        acc = merge(acc, &sums[k]);
-        right[k] = acc;
-    }
-    let mut best = (f32::INFINITY, 0usize);
-    for k in 1..BINS {
-        if let (Some(l), Some(r)) = (&left[k - 1], &right[k]) {
-            let c = metric(l, c2) + metric(r, c2);
-            if c < best.0 {
-                best = (c, k);
+    let mut best = (f32::INFINITY, cands[0], 0usize);
+    let mut groups: Vec<Vec<Item>> = vec![Vec::new(); BINS];
+    for &cand in &cands {
+        for g in groups.iter_mut() {
+            g.clear();
+        }
+        for it in items.iter() {
+            groups[bin_of(it, cand)].push(*it);
+        }
+        let sums: Vec<Option<Summary>> = groups
+            .iter()
+            .map(|g| (!g.is_empty()).then(|| summarise(g, kind)))
+            .collect();
+        let mut left: Vec<Option<Summary>> = Vec::with_capacity(BINS);
+        let mut acc: Option<Summary> = None;
+        for sm in &sums {
+            acc = merge(acc, sm);
+            left.push(acc);
+        }
+        let mut right: Vec<Option<Summary>> = vec![None; BINS];
+        let mut acc: Option<Summary> = None;
+        for k in (0..BINS).rev() {
+            acc = merge(acc, &sums[k]);
+            right[k] = acc;
+        }
+        for k in 1..BINS {
+            if let (Some(l), Some(r)) = (&left[k - 1], &right[k]) {
+                let c = metric(l, c2) + metric(r, c2);
+                if c < best.0 {
+                    best = (c, cand, k);
+                }
             }
         }
     }
-    if best.1 == 0 {
+    if best.2 == 0 {
         return items.len() / 2;
     }
-    let mut i = 0;
-    for g in groups.iter().take(best.1) {
-        for it in g {
-            items[i] = *it;
-            i += 1;
-        }
-    }
-    let split = i;
-    for g in groups.iter().skip(best.1) {
-        for it in g {
-            items[i] = *it;
-            i += 1;
+    // partition in place: bins below the split first
+    let mut split = 0;
+    for i in 0..items.len() {
+        if bin_of(&items[i], best.1) < best.2 {
+            items.swap(i, split);
+            split += 1;
         }
     }
     split

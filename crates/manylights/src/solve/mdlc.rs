@@ -416,6 +416,7 @@ mod tests {
             error: 0.02,
             max_cut: 1000,
             stochastic: false,
+            cull_blocked: true,
         };
         let md = Mdlc { lc: &lc };
         let mut sampler = crate::sampling::Sampler::new(crate::sampling::SamplerKind::Sobol);
