@@ -530,7 +530,7 @@ fn diffuse_point_response_is_the_element_per_unit_intensity() {
             .into_iter()
             .flat_map(|c| (0..vls.len()).map(move |j| (c, j)))
         {
-            if !trees.diffuse_point[j] {
+            if !trees.is_diffuse_point(j) {
                 continue;
             }
             let n = manylights::math::decode_octahedral(trees.point[j].normal);

@@ -202,7 +202,7 @@ impl Lightcuts {
         j: usize,
         rng: &mut Pcg32,
     ) -> Option<(crate::vpl::Element, Rgb)> {
-        if self.trees.diffuse_point[j] {
+        if self.trees.is_diffuse_point(j) {
             let lp = self.trees.point[j];
             let n = crate::math::decode_octahedral(lp.normal);
             diffuse_point_response(gp, Vec3::from_array(lp.p), n, ctx.clamp).map(|e| (e, Rgb::ONE))
@@ -381,7 +381,10 @@ impl Lightcuts {
                         &mut occluders,
                         c.is_leaf(),
                     );
-                    clamped += cl * self.trees.intensity[c.rep as usize];
+                    if cl != Rgb::ZERO {
+                        // (rarely: the intensity is another cache miss)
+                        clamped += cl * self.trees.intensity[c.rep as usize];
+                    }
                     (v, occ)
                 };
                 let est = v * c.intensity();

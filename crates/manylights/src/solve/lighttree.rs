@@ -104,9 +104,10 @@ pub struct LightTrees {
     /// intensity for surface lights (whose colour is in their flux and lobe), 1 for the
     /// rest (see [`crate::vpl::element_response`]).
     pub response_scale: Vec<Rgb>,
-    /// Per light: a diffuse point VPL (Φ·ρ/π·cos θ towards its `normal`), whose response
-    /// [`crate::vpl::diffuse_point_response`] computes without its BSDF.
-    pub diffuse_point: Vec<bool>,
+    /// Per light, one bit: a diffuse point VPL (Φ·ρ/π·cos θ towards its `normal`), whose
+    /// response [`crate::vpl::diffuse_point_response`] computes without its BSDF (see
+    /// [`LightTrees::is_diffuse_point`]; bits, so that a million lights' flags stay in cache).
+    pub diffuse_point: Vec<u64>,
     pub build_seconds: f64,
 }
 
@@ -119,6 +120,12 @@ pub struct LightPoint {
 }
 
 impl LightTrees {
+    /// Whether light `j` is a diffuse point VPL (see [`LightTrees::diffuse_point`]).
+    #[inline]
+    pub fn is_diffuse_point(&self, j: usize) -> bool {
+        (self.diffuse_point[j / 64] >> (j % 64)) & 1 != 0
+    }
+
     pub fn node_count(&self) -> usize {
         self.trees.iter().map(|t| t.nodes.len()).sum()
     }
@@ -521,9 +528,12 @@ pub fn build_trees(
             }
         })
         .collect();
-    let diffuse_point = (0..vls.len())
-        .map(|j| crate::vpl::diffuse_point(vls, cache, j).is_some())
-        .collect();
+    let mut diffuse_point = vec![0u64; vls.len().div_ceil(64)];
+    for j in 0..vls.len() {
+        if crate::vpl::diffuse_point(vls, cache, j).is_some() {
+            diffuse_point[j / 64] |= 1 << (j % 64);
+        }
+    }
     LightTrees {
         trees,
         intensity,
