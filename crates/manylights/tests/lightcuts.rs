@@ -581,15 +581,51 @@ fn diffuse_point_response_is_the_element_per_unit_intensity() {
 }
 
 /// The occluder tests behind lightcut culling never call a cluster blocked that is not: in
-/// the interior (walls with a window, a doorway, furniture), over random points, cones of
-/// directions and boxes of positions that the test calls blocked, every sampled ray or
-/// segment is indeed occluded — and the test does call many blocked, floor-and-wall corners
-/// included.
+/// the interior (walls with a window, a doorway, furniture) and in a room built of
+/// instanced, rotated and non-uniformly scaled cubes with gaps between them, over random
+/// points, cones of directions and boxes of positions that the test calls blocked, every
+/// sampled ray or segment is indeed occluded — and the test does call many blocked,
+/// floor-and-wall corners included.
 #[test]
 fn occluder_culling_is_conservative() {
+    check_occluders(&scene("scenes/interior/interior.xml", 8, 6));
+    let dir = std::env::temp_dir().join(format!("ml-occ-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("cubes.xml");
+    let inst = |s: &str, r: &str, t: &str| {
+        format!(
+            r#"<shape type="instance"><ref id="c"/><transform name="to_world"><scale value="{s}"/>{r}<translate value="{t}"/></transform></shape>"#
+        )
+    };
+    let walls = [
+        inst("4 0.05 3", "", "0 -0.05 0"),
+        inst("4 0.05 3", "", "0 3.05 0"),
+        inst("0.05 1.5 3", "", "-4.05 1.5 0"),
+        inst("0.05 1.5 3", "", "4.05 1.5 0"),
+        inst("4 1.5 0.05", "", "0 1.5 -3.05"),
+        // the front wall in two pieces, a metre apart
+        inst("1.5 1.5 0.05", "", "-2.5 1.5 3.05"),
+        inst("2 1.5 0.05", "", "2 1.5 3.05"),
+        // a tilted pillar
+        inst("0.3 1.5 0.2", r#"<rotate y="1" angle="30"/>"#, "1 1.5 -1"),
+    ]
+    .concat();
+    std::fs::write(
+        &p,
+        format!(
+            r#"<scene version="3.0.0"><shape type="shapegroup" id="c"><shape type="cube"/></shape>{walls}
+<emitter type="constant"/></scene>"#
+        ),
+    )
+    .unwrap();
+    let s = manylights::scene::load(&p, &Default::default()).unwrap();
+    assert!(s.geometry.instances.len() >= 8, "the walls are instances");
+    check_occluders(&s);
+}
+
+fn check_occluders(s: &Scene) {
     use manylights::geometry::patches::PyramidCache;
     use manylights::geometry::Ray;
-    let s = scene("scenes/interior/interior.xml", 8, 6);
     let g = &s.geometry;
     let far = 100.0;
     let mut rng = Pcg32::new(3, 9);
