@@ -293,11 +293,13 @@ impl Geometry {
     pub fn world_vertices(&self, instance: u32, mesh: u32, tri: u32) -> [Vec3; 3] {
         let m = &self.meshes[mesh as usize];
         let v = m.vertices(tri as usize);
-        let inst = &self.instances[instance as usize];
-        if inst.to_world == Transform::IDENTITY {
+        // (the accelerator keeps whether each instance is the identity: comparing the
+        // transform itself is 32 floats per hit)
+        if self.accel.instances[instance as usize].identity {
             v
         } else {
-            v.map(|p| inst.to_world.point(p))
+            let xf = &self.instances[instance as usize].to_world;
+            v.map(|p| xf.point(p))
         }
     }
 
@@ -306,7 +308,7 @@ impl Geometry {
         let m = &self.meshes[hit.mesh as usize];
         let inst = &self.instances[hit.instance as usize];
         let xf = &inst.to_world;
-        let identity = *xf == Transform::IDENTITY;
+        let identity = self.accel.instances[hit.instance as usize].identity;
         let idx = m.indices[hit.tri as usize];
         let v = self.world_vertices(hit.instance, hit.mesh, hit.tri);
         let b = [1.0 - hit.b.x - hit.b.y, hit.b.x, hit.b.y];
