@@ -526,25 +526,56 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
         // IR as issue 4 asks for it, clamped + compensated, summed by MDLC: one light set,
         // gather points per pixel fitted to the budget from two calibration renders (its
         // cost grows slower than linearly in them); a loose cluster threshold (error 0.32,
-        // 8% per cluster) pays for many gather points
-        let vpls = 100_000;
-        let irs = IrSettings {
-            solver: SolverChoice::Mdlc {
-                error: 0.32,
-                max_cut: 1000,
-            },
-            vpls,
-            compensate: true,
-            ..Default::default()
-        };
-        let (c2, _) = render_ir(&sc, &irs, 2, 1)?;
-        let (c8, _) = render_ir(&sc, &irs, 8, 1)?;
-        let b = ((c8.seconds - c2.seconds) / 6.0).max(1e-3);
-        let a = c2.seconds - 2.0 * b;
-        let spp = (((budget - a) / b) as u32).clamp(1, 256);
-        let (r, _) = render_ir(&sc, &irs, spp, 2)?;
-        let e = compare(&r.image, &reference)?.rel_mse;
-        s += &format!(
+        // 8% per cluster) pays for many gather points. Two light counts: more lights cost
+        // a fixed time (tracing, the tree) and little per gather point, and lower the light
+        // set's own noise
+        for vpls in [100_000, 1_000_000] {
+            let irs = IrSettings {
+                solver: SolverChoice::Mdlc {
+                    error: 0.32,
+                    max_cut: 1000,
+                },
+                vpls,
+                compensate: true,
+                ..Default::default()
+            };
+            let (c2, _) = render_ir(&sc, &irs, 2, 1)?;
+            let (c8, _) = render_ir(&sc, &irs, 8, 1)?;
+            let b = ((c8.seconds - c2.seconds) / 6.0).max(1e-3);
+            let a = c2.seconds - 2.0 * b;
+            if a >= budget {
+                continue; // the light set alone takes the budget
+            }
+            // the line through the calibrations overestimates the cost of many gather
+            // points: secant steps from the renders themselves until one lands within 90–102%
+            // of the budget; the largest one within it is reported
+            let mut spp = (((budget - a) / b) as u32).clamp(1, 2048);
+            let mut last = (8u32, c8.seconds);
+            let mut kept = None;
+            for _ in 0..4 {
+                let (r, _) = render_ir(&sc, &irs, spp, 2)?;
+                let t = r.seconds;
+                let done = (0.9 * budget..=1.02 * budget).contains(&t);
+                let next = if spp == last.0 {
+                    spp
+                } else {
+                    let slope = ((t - last.1) / (spp as f64 - last.0 as f64)).max(1e-4);
+                    ((spp as f64 + (budget - t) / slope) as u32).clamp(1, 2048)
+                };
+                last = (spp, t);
+                if t <= 1.02 * budget && kept.as_ref().is_none_or(|(s, _)| spp > *s) {
+                    kept = Some((spp, r));
+                }
+                if done || next == spp {
+                    break;
+                }
+                spp = next;
+            }
+            let Some((spp, r)) = kept else {
+                continue; // every try ran over the budget
+            };
+            let e = compare(&r.image, &reference)?.rel_mse;
+            s += &format!(
             "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error 32% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
             rel.rsplit('/').next().unwrap_or(rel),
             vpls / 1000,
@@ -556,6 +587,7 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
             budget,
             anchor_err / e
         );
+        }
         eprint!(".");
     }
     eprintln!();
