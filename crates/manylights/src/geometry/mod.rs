@@ -194,12 +194,7 @@ impl Geometry {
 
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
-        if self.alpha.is_empty() {
-            self.accel.occluded(ray)
-        } else {
-            self.accel
-                .occluded_filtered(ray, &|p, b| self.alpha_present(ray, p, b))
-        }
+        self.occluder(ray).is_some()
     }
 
     /// A triangle that blocks `ray`, if any: the first one traversal finds (its `t` is not

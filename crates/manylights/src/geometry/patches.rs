@@ -40,14 +40,6 @@ impl Patches {
             meshes: meshes.iter().map(MeshPatches::build).collect(),
         }
     }
-
-    /// Polygons made of more than one triangle, over all meshes.
-    pub fn merged_count(&self) -> usize {
-        self.meshes
-            .iter()
-            .map(|m| m.start.len().saturating_sub(1))
-            .sum()
-    }
 }
 
 impl MeshPatches {

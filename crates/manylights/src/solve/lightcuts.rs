@@ -225,24 +225,14 @@ impl Lightcuts {
         rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> (Rgb, Rgb, bool) {
-        match self.element(ctx, gp, j, rng) {
-            None => (Rgb::ZERO, Rgb::ZERO, false),
-            Some((e, r)) => {
-                stats.shadow_rays += 1;
-                if ctx.scene.occluded(&e.shadow) {
-                    (Rgb::ZERO, Rgb::ZERO, true)
-                } else {
-                    // (a surface light's colour is in its flux and lobe: its intensity is
-                    // divided out)
-                    (e.value * r, e.clamped_away * r, true)
-                }
-            }
-        }
+        let (v, c, facing, _) = self.shadowed(ctx, gp, j, rng, stats, None);
+        (v, c, facing)
     }
 
     /// A representative's response and clamped-away response, and what blocks it: with
-    /// `cull_blocked`, for a cluster that is not a `leaf`, its shadow ray returns a
-    /// triangle it meets, kept in `occluders` (the index returned; `NO_OCCLUDER` when nothing blocks it).
+    /// `cull_blocked`, for a cluster that is not a `leaf`, the triangle its shadow ray
+    /// meets is kept in `occluders` (the index returned; `NO_OCCLUDER` when nothing blocks
+    /// it).
     #[inline]
     #[allow(clippy::too_many_arguments)] // the shading state, each used
     fn eval_rep(
@@ -255,24 +245,44 @@ impl Lightcuts {
         occluders: &mut Vec<Occluder>,
         leaf: bool,
     ) -> (Rgb, Rgb, u32) {
-        if !self.cull_blocked || leaf {
-            let (v, c) = self.eval(ctx, gp, j, rng, stats);
-            return (v, c, NO_OCCLUDER);
-        }
+        let keep = (self.cull_blocked && !leaf).then_some(occluders);
+        let (v, c, _, occ) = self.shadowed(ctx, gp, j, rng, stats, keep);
+        (v, c, occ)
+    }
+
+    /// Light `j`'s response and clamped-away response at `gp` with visibility, whether it
+    /// faces the point, and — when `occluders` is given — what blocks it (pushed there;
+    /// its index, else `NO_OCCLUDER`). The same any-hit shadow ray either way.
+    #[inline]
+    fn shadowed(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        j: usize,
+        rng: &mut Pcg32,
+        stats: &mut RayStats,
+        occluders: Option<&mut Vec<Occluder>>,
+    ) -> (Rgb, Rgb, bool, u32) {
         let Some((e, r)) = self.element(ctx, gp, j, rng) else {
-            return (Rgb::ZERO, Rgb::ZERO, NO_OCCLUDER);
+            return (Rgb::ZERO, Rgb::ZERO, false, NO_OCCLUDER);
         };
         stats.shadow_rays += 1;
-        match ctx.scene.geometry.occluder(&e.shadow) {
-            Some(hit) => {
-                occluders.push(Occluder {
+        let occ = match occluders {
+            None => ctx.scene.occluded(&e.shadow).then_some(NO_OCCLUDER),
+            Some(list) => ctx.scene.geometry.occluder(&e.shadow).map(|hit| {
+                list.push(Occluder {
                     hit,
                     o: e.shadow.o,
                     tmax: e.shadow.tmax,
                 });
-                (Rgb::ZERO, Rgb::ZERO, (occluders.len() - 1) as u32)
-            }
-            None => (e.value * r, e.clamped_away * r, NO_OCCLUDER),
+                (list.len() - 1) as u32
+            }),
+        };
+        match occ {
+            Some(occ) => (Rgb::ZERO, Rgb::ZERO, true, occ),
+            // (a surface light's colour is in its flux and lobe: its intensity is divided
+            // out)
+            None => (e.value * r, e.clamped_away * r, true, NO_OCCLUDER),
         }
     }
 
