@@ -223,33 +223,95 @@ struct Summary {
     rmax: f32,
 }
 
-fn summarise(items: &[Item], kind: TreeKind) -> Summary {
-    let mut b = Bounds3::EMPTY;
-    let mut intensity = Rgb::ZERO;
-    let (mut rmin, mut rmax) = (f32::INFINITY, 0.0f32);
-    let mut axis = items[0].n;
-    let mut half = 0.0f32;
-    for (k, it) in items.iter().enumerate() {
-        b.extend(it.p);
-        intensity += it.intensity;
-        rmin = rmin.min(it.radius);
-        rmax = rmax.max(it.radius);
-        if kind == TreeKind::Oriented && k > 0 {
-            let (a, h) = cone_union(axis, half, it.n, 0.0);
-            axis = a;
-            half = h;
+/// One pass's sums over some lights: what a [`Summary`] needs but the cone, whose axis is
+/// the normals' mean direction.
+#[derive(Clone, Copy)]
+struct Acc {
+    b: Bounds3,
+    nsum: Vec3,
+    intensity: Rgb,
+    rmin: f32,
+    rmax: f32,
+    first_n: Vec3,
+}
+
+impl Acc {
+    const EMPTY: Acc = Acc {
+        b: Bounds3::EMPTY,
+        nsum: Vec3::ZERO,
+        intensity: Rgb::ZERO,
+        rmin: f32::INFINITY,
+        rmax: 0.0,
+        first_n: Vec3::ZERO,
+    };
+
+    #[inline]
+    fn add(&mut self, it: &Item) {
+        if self.first_n == Vec3::ZERO {
+            self.first_n = it.n;
+        }
+        self.b.extend(it.p);
+        self.nsum += it.n;
+        self.intensity += it.intensity;
+        self.rmin = self.rmin.min(it.radius);
+        self.rmax = self.rmax.max(it.radius);
+    }
+
+    /// The cone's axis: the normals' mean direction (the first normal where they cancel).
+    fn axis(&self) -> Vec3 {
+        self.nsum.try_normalize().unwrap_or(self.first_n)
+    }
+
+    /// The summary, given the smallest cosine between the axis and any normal.
+    fn summary(&self, kind: TreeKind, min_cos: f32) -> Summary {
+        let half = if kind == TreeKind::Oriented {
+            // a hair wider than the widest normal, against rounding
+            (min_cos.clamp(-1.0, 1.0).acos() * (1.0 + 1e-5) + 1e-5).min(std::f32::consts::PI)
+        } else {
+            std::f32::consts::PI
+        };
+        Summary {
+            b: self.b,
+            axis: self.axis(),
+            half,
+            intensity: self.intensity,
+            rmin: self.rmin,
+            rmax: self.rmax,
         }
     }
-    if kind != TreeKind::Oriented {
-        half = std::f32::consts::PI;
+}
+
+/// Bounds, total intensity and cone of normals of `items`: the cone around the normals'
+/// mean direction, as wide as the farthest normal. Two passes, one `acos`: an incremental
+/// union of cones costs three per light, and took most of a million-light build.
+fn summarise(items: &[Item], kind: TreeKind) -> Summary {
+    let mut acc = Acc::EMPTY;
+    for it in items {
+        acc.add(it);
     }
+    let axis = acc.axis();
+    let min_cos = if kind == TreeKind::Oriented {
+        items.iter().map(|it| it.n.dot(axis)).fold(1.0f32, f32::min)
+    } else {
+        -1.0
+    };
+    acc.summary(kind, min_cos)
+}
+
+/// The smallest summary covering two (the cones by [`cone_union`]).
+fn merge(kind: TreeKind, a: &Summary, b: &Summary) -> Summary {
+    let (axis, half) = if kind == TreeKind::Oriented {
+        cone_union(a.axis, a.half, b.axis, b.half)
+    } else {
+        (a.axis, std::f32::consts::PI)
+    };
     Summary {
-        b,
+        b: a.b.union(&b.b),
         axis,
         half,
-        intensity,
-        rmin,
-        rmax,
+        intensity: a.intensity + b.intensity,
+        rmin: a.rmin.min(b.rmin),
+        rmax: a.rmax.max(b.rmax),
     }
 }
 
@@ -278,49 +340,48 @@ fn make_node(s: &Summary, rep: u32, right: u32) -> LtNode {
     }
 }
 
-/// Builds the subtree over `items`; returns its nodes (depth first, indices relative).
-fn build(items: &mut [Item], kind: TreeKind, c2: f32, seed: u64, depth: u32) -> Vec<LtNode> {
+/// Builds the subtree over `items` into `out` (its 2·len − 1 nodes, depth first: the left
+/// subtree follows its parent, the right one after it), whose first node has index `base`
+/// in the tree.
+fn build(
+    items: &mut [Item],
+    out: &mut [LtNode],
+    base: u32,
+    kind: TreeKind,
+    c2: f32,
+    seed: u64,
+    depth: u32,
+) {
+    debug_assert_eq!(out.len(), 2 * items.len() - 1);
     let s = summarise(items, kind);
     if items.len() == 1 {
-        return vec![make_node(&s, items[0].light, u32::MAX)];
+        out[0] = make_node(&s, items[0].light, u32::MAX);
+        return;
     }
     let split = best_split(items, kind, c2, depth);
     let (l, r) = items.split_at_mut(split);
-    let (ln, rn) = if l.len() + r.len() > 4096 {
+    let (node, rest) = out.split_at_mut(1);
+    let (lo, ro) = rest.split_at_mut(2 * split - 1);
+    let right = base + 2 * split as u32;
+    if l.len() + r.len() > 4096 {
         rayon::join(
-            || build(l, kind, c2, seed, depth + 1),
-            || build(r, kind, c2, seed, depth + 1),
-        )
+            || build(l, lo, base + 1, kind, c2, seed, depth + 1),
+            || build(r, ro, right, kind, c2, seed, depth + 1),
+        );
     } else {
-        (
-            build(l, kind, c2, seed, depth + 1),
-            build(r, kind, c2, seed, depth + 1),
-        )
-    };
+        build(l, lo, base + 1, kind, c2, seed, depth + 1);
+        build(r, ro, right, kind, c2, seed, depth + 1);
+    }
     // representative: the left child's with probability I_l / (I_l + I_r)
-    let (il, ir) = (luminance(ln[0].intensity()), luminance(rn[0].intensity()));
-    let u = (hash3(seed, ln[0].rep as u64, rn[0].rep as u64) >> 40) as f32 / (1u64 << 24) as f32;
+    let (ln, rn) = (&lo[0], &ro[0]);
+    let (il, ir) = (luminance(ln.intensity()), luminance(rn.intensity()));
+    let u = (hash3(seed, ln.rep as u64, rn.rep as u64) >> 40) as f32 / (1u64 << 24) as f32;
     let rep = if il + ir <= 0.0 || u * (il + ir) < il {
-        ln[0].rep
+        ln.rep
     } else {
-        rn[0].rep
+        rn.rep
     };
-    let mut nodes = Vec::with_capacity(ln.len() + rn.len() + 1);
-    let right = (ln.len() + 1) as u32;
-    nodes.push(make_node(&s, rep, right));
-    for mut n in ln {
-        if !n.is_leaf() {
-            n.right += 1;
-        }
-        nodes.push(n);
-    }
-    for mut n in rn {
-        if !n.is_leaf() {
-            n.right += right;
-        }
-        nodes.push(n);
-    }
-    nodes
+    node[0] = make_node(&s, rep, right);
 }
 
 /// Where to split `items`: the cheapest split by Walter's metric among binned positions
@@ -361,14 +422,32 @@ fn best_split(items: &mut [Item], kind: TreeKind, c2: f32, depth: u32) -> usize 
         // coincident lights (or a pathologically deep tree): split the list in half
         return items.len() / 2;
     }
+    let single = |it: &Item| {
+        let mut a = Acc::EMPTY;
+        a.add(it);
+        a.summary(kind, 1.0)
+    };
     if items.len() <= 64 {
-        // small: evaluate every split position along each candidate exactly
-        let mut best = (f32::INFINITY, cands[0].0, items.len() / 2);
+        // small: evaluate every split position along each candidate exactly, the two
+        // sides' summaries grown one light at a time from either end
+        let n = items.len();
+        let mut best = (f32::INFINITY, cands[0].0, n / 2);
+        let mut right_cost = vec![0.0f32; n];
         for &(k, _, _) in &cands {
             items.sort_by(|a, b| key(a, k).total_cmp(&key(b, k)));
-            for i in 1..items.len() {
-                let c = metric(&summarise(&items[..i], kind), c2)
-                    + metric(&summarise(&items[i..], kind), c2);
+            let mut acc = single(&items[n - 1]);
+            for i in (1..n).rev() {
+                if i < n - 1 {
+                    acc = merge(kind, &single(&items[i]), &acc);
+                }
+                right_cost[i] = metric(&acc, c2);
+            }
+            let mut acc = single(&items[0]);
+            for i in 1..n {
+                if i > 1 {
+                    acc = merge(kind, &acc, &single(&items[i - 1]));
+                }
+                let c = metric(&acc, c2) + right_cost[i];
                 if c < best.0 {
                     best = (c, k, i);
                 }
@@ -380,52 +459,38 @@ fn best_split(items: &mut [Item], kind: TreeKind, c2: f32, depth: u32) -> usize 
     let bin_of = |it: &Item, (k, lo, ext): (usize, f32, f32)| {
         (((key(it, k) - lo) / ext * BINS as f32) as usize).min(BINS - 1)
     };
-    let merge = |a: Option<Summary>, b: &Option<Summary>| -> Option<Summary> {
-        match (a, b) {
-            (None, None) => None,
-            (Some(a), None) => Some(a),
-            (None, Some(b)) => Some(*b),
-            (Some(a), Some(b)) => {
-                let (ax, h) = if kind == TreeKind::Oriented {
-                    cone_union(a.axis, a.half, b.axis, b.half)
-                } else {
-                    (a.axis, std::f32::consts::PI)
-                };
-                Some(Summary {
-                    b: a.b.union(&b.b),
-                    axis: ax,
-                    half: h,
-                    intensity: a.intensity + b.intensity,
-                    rmin: a.rmin.min(b.rmin),
-                    rmax: a.rmax.max(b.rmax),
-                })
+    let mut best = (f32::INFINITY, cands[0], 0usize);
+    for &cand in &cands {
+        let mut acc = [Acc::EMPTY; BINS];
+        for it in items.iter() {
+            acc[bin_of(it, cand)].add(it);
+        }
+        let axes = acc.map(|a| a.axis());
+        let mut min_cos = [1.0f32; BINS];
+        if kind == TreeKind::Oriented {
+            for it in items.iter() {
+                let b = bin_of(it, cand);
+                min_cos[b] = min_cos[b].min(it.n.dot(axes[b]));
             }
         }
-    };
-    let mut best = (f32::INFINITY, cands[0], 0usize);
-    let mut groups: Vec<Vec<Item>> = vec![Vec::new(); BINS];
-    for &cand in &cands {
-        for g in groups.iter_mut() {
-            g.clear();
-        }
-        for it in items.iter() {
-            groups[bin_of(it, cand)].push(*it);
-        }
-        let sums: Vec<Option<Summary>> = groups
-            .iter()
-            .map(|g| (!g.is_empty()).then(|| summarise(g, kind)))
+        let sums: Vec<Option<Summary>> = (0..BINS)
+            .map(|k| (acc[k].b.min.x <= acc[k].b.max.x).then(|| acc[k].summary(kind, min_cos[k])))
             .collect();
+        let grow = |acc: Option<Summary>, s: &Option<Summary>| match (acc, s) {
+            (Some(a), Some(s)) => Some(merge(kind, &a, s)),
+            (a, s) => a.or(*s),
+        };
         let mut left: Vec<Option<Summary>> = Vec::with_capacity(BINS);
-        let mut acc: Option<Summary> = None;
+        let mut a: Option<Summary> = None;
         for sm in &sums {
-            acc = merge(acc, sm);
-            left.push(acc);
+            a = grow(a, sm);
+            left.push(a);
         }
         let mut right: Vec<Option<Summary>> = vec![None; BINS];
-        let mut acc: Option<Summary> = None;
+        let mut a: Option<Summary> = None;
         for k in (0..BINS).rev() {
-            acc = merge(acc, &sums[k]);
-            right[k] = acc;
+            a = grow(a, &sums[k]);
+            right[k] = a;
         }
         for k in 1..BINS {
             if let (Some(l), Some(r)) = (&left[k - 1], &right[k]) {
@@ -460,6 +525,17 @@ fn per_unit(i: Rgb) -> Rgb {
         if i.z > 1e-30 { 1.0 / i.z } else { s },
     )
 }
+
+const PLACEHOLDER: LtNode = LtNode {
+    bmin: [0.0; 3],
+    bmax: [0.0; 3],
+    axis: [0.0; 3],
+    cos_half: -1.0,
+    intensity: [0.0; 3],
+    rep: u32::MAX,
+    right: u32::MAX,
+    radii: 0,
+};
 
 /// Builds the trees over a set of virtual lights. `scene_diag` sets Walter's c.
 pub fn build_trees(
@@ -516,7 +592,8 @@ pub fn build_trees(
         } else {
             c2
         };
-        let nodes = build(items, kind, c, seed ^ k as u64, 0);
+        let mut nodes = vec![PLACEHOLDER; 2 * items.len() - 1];
+        build(items, &mut nodes, 0, kind, c, seed ^ k as u64, 0);
         trees.push(LightTree { kind, nodes });
     }
     let response_scale = (0..vls.len())
