@@ -4,9 +4,11 @@
 //! holding its lights' total intensity, bounding box, cone of normals and a representative
 //! chosen among its lights in proportion to intensity.
 //!
-//! Built top-down in O(n log n): each node splits its lights along the widest axis at the
-//! cheapest of 16 bins by Walter's cluster metric I·(diag² + c²(1 − cos θ)²); subtrees are
-//! built in parallel. Nodes are 64 bytes ([`LtNode`], one cache line), stored depth first (the first child
+//! Built top-down in O(n log n): each node splits its lights at the cheapest of 16 bins by
+//! Walter's cluster metric I·(diag² + c²(1 − cos θ)²), along the widest axis of their
+//! positions or (oriented trees) of their normals; nodes of ≤ 64 lights try every split
+//! exactly. A node's cone is centred on its normals' mean direction, as wide as the
+//! farthest. Subtrees are built in parallel. Nodes are 64 bytes ([`LtNode`], one cache line), stored depth first (the first child
 //! follows its parent).
 
 use crate::math::{decode_octahedral, encode_octahedral, luminance, Bounds3, Rgb};
@@ -432,7 +434,7 @@ fn best_split(items: &mut [Item], kind: TreeKind, c2: f32, depth: u32) -> usize 
         // sides' summaries grown one light at a time from either end
         let n = items.len();
         let mut best = (f32::INFINITY, cands[0].0, n / 2);
-        let mut right_cost = vec![0.0f32; n];
+        let mut right_cost = [0.0f32; 64];
         for &(k, _, _) in &cands {
             items.sort_by(|a, b| key(a, k).total_cmp(&key(b, k)));
             let mut acc = single(&items[n - 1]);
