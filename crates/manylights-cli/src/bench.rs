@@ -89,6 +89,65 @@ fn has_module(py: &str, module: &str) -> std::result::Result<(), String> {
     }
 }
 
+/// The Python to run Mitsuba 3 with, if it has it (else says why not and gives None).
+pub(crate) fn mitsuba_python(args: &BenchArgs) -> Option<String> {
+    let py = python(args);
+    match has_module(&py, "mitsuba") {
+        Ok(()) => Some(py),
+        Err(why) => {
+            eprintln!("skipping Mitsuba 3: {why}");
+            None
+        }
+    }
+}
+
+/// Renders `scene` with Mitsuba 3's `variant` at `spp`, `repeats` times after a warm-up
+/// (JIT variants compile their kernels in it), through `tools/bench/mitsuba_time.py`;
+/// writes the last image to `out_img` and returns the median seconds, or why it failed.
+pub(crate) fn mitsuba_render(
+    py: &str,
+    root: &Path,
+    scene: &Path,
+    variant: &str,
+    spp: u32,
+    repeats: usize,
+    out_img: &Path,
+) -> std::result::Result<f64, String> {
+    let o = Command::new(py)
+        .arg(root.join("tools/bench/mitsuba_time.py"))
+        .arg(scene)
+        .arg(variant)
+        .arg(spp.to_string())
+        .arg(repeats.to_string())
+        .arg(out_img)
+        .output()
+        .map_err(|e| format!("cannot run {py}: {e}"))?;
+    if !o.status.success() {
+        return Err(String::from_utf8_lossy(&o.stderr)
+            .lines()
+            .last()
+            .unwrap_or("failed")
+            .to_string());
+    }
+    let j: serde_json::Value = serde_json::from_slice(
+        o.stdout
+            .split(|&b| b == b'\n')
+            .rfind(|l| l.starts_with(b"{"))
+            .unwrap_or(b"{}"),
+    )
+    .map_err(|e| format!("unreadable timing line: {e}"))?;
+    let ts: Vec<f64> = j["times"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(|v| v.as_f64())
+        .collect();
+    if ts.is_empty() {
+        return Err("no timings in its output".into());
+    }
+    Ok(median(ts))
+}
+
 /// A displaced sphere of about `2·rings²` triangles (a stand-in for a scanned model).
 fn bumpy_sphere(center: Vec3, radius: f32, rings: u32) -> manylights::geometry::Mesh {
     let mut m = manylights::geometry::shapes::sphere(Vec3::ZERO, 1.0, rings);
@@ -176,8 +235,7 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             None,
         ),
     ];
-    let py = python(args);
-    let mts = has_module(&py, "mitsuba");
+    let mts = mitsuba_python(args);
     let mut rows: Vec<PtRow> = Vec::new();
     for (name, path, reference) in &scenes {
         let mut desc = scene::load_desc(path, &LoadOptions::default())?;
@@ -218,54 +276,27 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             samples_per_s: pixels * spp as f64 / t,
             rel_mse: img.as_ref().and_then(err),
         });
-        match &mts {
-            Err(why) => eprintln!("skipping Mitsuba 3: {why}"),
-            Ok(()) => {
-                for variant in ["scalar_rgb", "llvm_ad_rgb"] {
-                    let out_img = args.out.join(format!(
-                        "mitsuba-{variant}-{}.exr",
-                        path.file_stem().unwrap().to_string_lossy()
-                    ));
-                    let o = Command::new(&py)
-                        .arg(root.join("tools/bench/mitsuba_time.py"))
-                        .arg(path)
-                        .arg(variant)
-                        .arg(spp.to_string())
-                        .arg(args.repeats.to_string())
-                        .arg(&out_img)
-                        .output()?;
-                    if !o.status.success() {
-                        eprintln!(
-                            "skipping Mitsuba {variant}: {}",
-                            String::from_utf8_lossy(&o.stderr)
-                                .lines()
-                                .last()
-                                .unwrap_or("failed")
-                        );
+        if let Some(py) = &mts {
+            for variant in ["scalar_rgb", "llvm_ad_rgb"] {
+                let out_img = args.out.join(format!(
+                    "mitsuba-{variant}-{}.exr",
+                    path.file_stem().unwrap().to_string_lossy()
+                ));
+                let t = match mitsuba_render(py, root, path, variant, spp, args.repeats, &out_img) {
+                    Ok(t) => t,
+                    Err(why) => {
+                        eprintln!("skipping Mitsuba {variant}: {why}");
                         continue;
                     }
-                    let j: serde_json::Value = serde_json::from_slice(
-                        o.stdout
-                            .split(|&b| b == b'\n')
-                            .rfind(|l| l.starts_with(b"{"))
-                            .unwrap_or(b"{}"),
-                    )?;
-                    let ts: Vec<f64> = j["times"]
-                        .as_array()
-                        .into_iter()
-                        .flatten()
-                        .filter_map(|v| v.as_f64())
-                        .collect();
-                    let t = median(ts);
-                    let e = Image::read(&out_img, false).ok().as_ref().and_then(err);
-                    rows.push(PtRow {
-                        scene: name.clone(),
-                        renderer: format!("mitsuba {variant}"),
-                        seconds: t,
-                        samples_per_s: pixels * spp as f64 / t,
-                        rel_mse: e,
-                    });
-                }
+                };
+                let e = Image::read(&out_img, false).ok().as_ref().and_then(err);
+                rows.push(PtRow {
+                    scene: name.clone(),
+                    renderer: format!("mitsuba {variant}"),
+                    seconds: t,
+                    samples_per_s: pixels * spp as f64 / t,
+                    rel_mse: e,
+                });
             }
         }
     }
@@ -494,7 +525,13 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "bvh" => bench_bvh(&args, &mut report)?,
         "ir" => crate::bench_many::bench_ir(&root, &args.out, args.quick, &mut report)?,
         "lightcuts" => crate::bench_many::bench_lightcuts(&root, args.quick, &mut report)?,
-        "equal-time" => crate::bench_many::bench_equal_time(&root, args.quick, &mut report)?,
+        "equal-time" => crate::bench_many::bench_equal_time(
+            &root,
+            args.quick,
+            mitsuba_python(&args).as_deref(),
+            &args.out,
+            &mut report,
+        )?,
         "matrix" => crate::bench_matrix::bench_matrix(&root, args.quick, &mut report)?,
         "suite-scenes" => {
             // the generated scenes of the report's suite (too large to keep in the repo)
@@ -506,7 +543,13 @@ pub fn run(args: BenchArgs) -> Result<()> {
             bench_bvh(&args, &mut report)?;
             bench_pt(&args, &root, &mut report)?;
             crate::bench_many::bench_lightcuts(&root, args.quick, &mut report)?;
-            crate::bench_many::bench_equal_time(&root, args.quick, &mut report)?;
+            crate::bench_many::bench_equal_time(
+                &root,
+                args.quick,
+                mitsuba_python(&args).as_deref(),
+                &args.out,
+                &mut report,
+            )?;
             crate::bench_many::bench_ir(&root, &args.out, args.quick, &mut report)?;
             crate::bench_matrix::bench_matrix(&root, args.quick, &mut report)?;
         }

@@ -409,45 +409,93 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
 
 /// Equal-time comparison on the anchor scenes: our path tracer, IR with lightcuts, against
 /// the anchors' own recorded figures (and Mitsuba run live when `mitsuba_rows` has them).
-pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result<()> {
+/// `py`: a Python with Mitsuba 3, which then renders the Mitsuba anchors again in this run
+/// (their time is the budget, their error the one to beat); without it, or with `quick`, the
+/// recorded figures stand in.
+pub fn bench_equal_time(
+    root: &Path,
+    quick: bool,
+    py: Option<&str>,
+    out: &Path,
+    report: &mut String,
+) -> Result<()> {
     let mut s = String::from(
         "## Equal time on the anchor scenes (issues 4, 5)\n\n256x256, relMSE against the bundled Mitsuba 3 references (their own noise: \
-         cbox 3.3e-5, many-light box 5.9e-5). Anchor figures as recorded in scenes/cbox/PROVENANCE.md (same kind of machine); ours measured now.\n\n\
+         cbox 3.3e-5, many-light box 5.9e-5). Anchors marked 'this run' were rendered by Mitsuba 3.9.1 (llvm_ad_rgb, the machine's own time and error); \
+         'recorded' ones are the figures in scenes/cbox/PROVENANCE.md (another machine of the same kind). Ours measured now.\n\n\
          | scene | renderer | settings | seconds | relMSE | anchor at its time | ratio (anchor ÷ ours) |\n|---|---|---|---|---|---|---|\n",
     );
-    let cases: Vec<(&str, f64, f64, &str)> = vec![
+    // (scene, recorded time, recorded error, anchor, Mitsuba spp when it is Mitsuba's)
+    let cases: Vec<(&str, f64, f64, &str, Option<u32>)> = vec![
         (
             "scenes/cbox/cbox.xml",
             5.6,
             1.1e-3,
             "Mitsuba 3 path, 256 spp",
+            Some(256),
         ),
         (
             "scenes/cbox/cbox.xml",
             19.5,
             3.0e-4,
             "Mitsuba 3 path, 1024 spp",
+            Some(1024),
         ),
         (
             "scenes/cbox/cbox-manylights.xml",
             12.3,
             3.3e-3,
             "Cycles light tree, 64 spp",
+            None,
         ),
         (
             "scenes/cbox/cbox-manylights.xml",
             33.0,
             2.9e-3,
             "Mitsuba 3 path, 1024 spp",
+            Some(1024),
         ),
     ];
-    for (rel, budget, anchor_err, anchor) in cases {
-        let budget = if quick { budget / 4.0 } else { budget };
+    for (rel, budget, anchor_err, anchor, mts_spp) in cases {
         let sc = load_at(root, rel, 256, 256)?;
         let reference = Image::read(
             &root.join(rel.replace("cbox/", "cbox/ref/").replace(".xml", ".exr")),
             false,
         )?;
+        let (mut budget, mut anchor_err, mut anchor) =
+            (budget, anchor_err, format!("{anchor} (recorded)"));
+        if let (Some(py), Some(spp), false) = (py, mts_spp, quick) {
+            let img = out.join(format!(
+                "equal-time-mitsuba-{}-{spp}.exr",
+                rel.rsplit('/')
+                    .next()
+                    .unwrap_or(rel)
+                    .trim_end_matches(".xml")
+            ));
+            let measured = crate::bench::mitsuba_render(
+                py,
+                root,
+                &root.join(rel),
+                "llvm_ad_rgb",
+                spp,
+                1,
+                &img,
+            )
+            .and_then(|t| {
+                let e = Image::read(&img, false)
+                    .and_then(|i| compare(&i, &reference))
+                    .map_err(|e| e.to_string())?;
+                Ok((t, e.rel_mse))
+            });
+            match measured {
+                Ok((t, e)) => {
+                    (budget, anchor_err) = (t, e);
+                    anchor = format!("Mitsuba 3 path, {spp} spp (this run)");
+                }
+                Err(why) => eprintln!("Mitsuba 3 anchor not re-run ({why}): recorded figures"),
+            }
+        }
+        let budget = if quick { budget / 4.0 } else { budget };
         // path tracer: spp fitted to the budget from two calibration runs (a fixed cost
         // plus one per sample: scaling one short run left a third of the budget unused)
         let pt = manylights::reference::PathTracer::from_scene(&sc);
@@ -525,14 +573,15 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
         );
         // IR as issue 4 asks for it, clamped + compensated, summed by MDLC: one light set,
         // gather points per pixel fitted to the budget from two calibration renders (its
-        // cost grows slower than linearly in them); a loose cluster threshold (error 0.32,
-        // 8% per cluster) pays for many gather points. Two light counts: more lights cost
-        // a fixed time (tracing, the tree) and little per gather point, and lower the light
-        // set's own noise
-        for vpls in [100_000, 1_000_000] {
+        // cost grows slower than linearly in them). More lights cost a fixed time (tracing,
+        // the tree, the first cut) and little per gather point, and lower the light set's
+        // own noise: a million wins wherever it fits, 100k fits the shortest budgets. Two
+        // cluster thresholds: a loose one (error 0.32, 2% of the pixel per pair) pays for
+        // many gather points, a tighter one (0.16) for less correlated error between them
+        for (vpls, error) in [(100_000, 0.32f32), (1_000_000, 0.32), (1_000_000, 0.16)] {
             let irs = IrSettings {
                 solver: SolverChoice::Mdlc {
-                    error: 0.32,
+                    error,
                     max_cut: 1000,
                 },
                 vpls,
@@ -576,10 +625,11 @@ pub fn bench_equal_time(root: &Path, quick: bool, report: &mut String) -> Result
             };
             let e = compare(&r.image, &reference)?.rel_mse;
             s += &format!(
-            "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error 32% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
+            "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
             rel.rsplit('/').next().unwrap_or(rel),
             vpls / 1000,
             spp,
+            error * 100.0,
             r.seconds,
             e,
             anchor,

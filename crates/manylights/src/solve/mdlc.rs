@@ -110,8 +110,11 @@ fn build_gather(
     } else {
         2
     };
-    idx.sort_by(|&p, &q| gps[p as usize].p[a].total_cmp(&gps[q as usize].p[a]));
+    // halves at the median along the longest axis (the children order their own halves)
     let mid = idx.len() / 2;
+    idx.select_nth_unstable_by(mid, |&p, &q| {
+        gps[p as usize].p[a].total_cmp(&gps[q as usize].p[a])
+    });
     let (l, r) = idx.split_at_mut(mid);
     let li = build_gather(gps, l, base, out, seed);
     let ri = build_gather(gps, r, base + mid as u32, out, seed);
@@ -135,9 +138,10 @@ struct Pair {
     gpos: u32,
     tree: u16,
     l: u32,
-    /// L(rep gather, rep light) with visibility, and the pair's estimate.
+    /// L(rep gather, rep light) with visibility; the pair's estimate is the gather weight ⊙
+    /// that ⊙ the light intensity (recomputed when popped: a smaller entry moves faster
+    /// through the heap).
     value: Rgb,
-    estimate: Rgb,
 }
 
 super::order_by_bound!(Pair);
@@ -254,10 +258,24 @@ impl Mdlc<'_> {
             cum.push(cum.last().unwrap() + w);
         }
         let pick = |g: &GNode, key: u64| -> u32 {
-            let (a, b) = (cum[g.lo as usize], cum[g.hi as usize]);
+            let (lo, hi) = (g.lo as usize, g.hi as usize);
+            let (a, b) = (cum[lo], cum[hi]);
             let u = (hash3(key, g.lo as u64, g.hi as u64) >> 40) as f32 / (1u64 << 24) as f32;
             let t = a + u * (b - a);
-            let k = cum[g.lo as usize + 1..=g.hi as usize].partition_point(|&c| c <= t);
+            // the point k with cum[k] <= t < cum[k + 1]. Where the weights are equal (a box
+            // filter, first hits) cum is linear and u itself says where: start there and
+            // walk; a binary search only if that is more than a few points off
+            let mut k = lo + ((u * (hi - lo) as f32) as usize).min(hi - lo - 1);
+            for _ in 0..4 {
+                if k + 1 < hi && cum[k + 1] <= t {
+                    k += 1;
+                } else if k > lo && cum[k] > t {
+                    k -= 1;
+                } else {
+                    return k as u32;
+                }
+            }
+            let k = cum[lo + 1..=hi].partition_point(|&c| c <= t);
             g.lo + (k as u32).min(g.hi - g.lo - 1)
         };
         let point = |pos: u32| &diffuse[order[pos as usize] as usize];
@@ -291,7 +309,6 @@ impl Mdlc<'_> {
                 tree,
                 l,
                 value,
-                estimate: est,
             });
         };
         for (ti, t) in trees.trees.iter().enumerate() {
@@ -315,11 +332,11 @@ impl Mdlc<'_> {
                 break;
             }
             let p = heap.pop().unwrap();
-            est_total -= p.estimate;
-            pairs -= 1;
             let gn = nodes[p.g as usize];
             let t = &trees.trees[p.tree as usize];
             let ln = &t.nodes[p.l as usize];
+            est_total -= gn.weight * p.value * ln.intensity();
+            pairs -= 1;
             // refine the side whose box is larger (a leaf cannot be refined)
             let refine_light = if gn.right == u32::MAX {
                 true
