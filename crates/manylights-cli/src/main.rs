@@ -186,9 +186,10 @@ struct IrArgs {
     /// Lightcuts: relative error threshold of a cut (Weber's law).
     #[arg(long, default_value_t = 0.02, help_heading = "Lightcuts")]
     error: f32,
-    /// Lightcuts: largest cut (clusters per gather point).
-    #[arg(long, default_value_t = 1000, help_heading = "Lightcuts")]
-    max_cut: usize,
+    /// Lightcuts: largest cut (clusters per gather point) [default: 1000; slc: 64, where a
+    /// small cut gives about the same error in a quarter to a half of the time].
+    #[arg(long, help_heading = "Lightcuts")]
+    max_cut: Option<usize>,
     /// Matrix methods: sampled rows (LightSlice: slices of the image, one row each).
     #[arg(long, default_value_t = 300, help_heading = "Matrix methods")]
     rows: usize,
@@ -209,22 +210,29 @@ impl IrArgs {
         if !(self.error > 0.0 && self.error < 1.0) {
             bail!("--error must be in (0, 1), got {}", self.error);
         }
-        if self.max_cut == 0 {
+        if self.max_cut == Some(0) {
             bail!("--max-cut must be at least 1");
         }
+        // stochastic lightcuts draw a light per cluster: cost grows with the cut, while the
+        // error is mostly the light set's. 10k lights, relMSE against the references: cbox
+        // 4 spp, cut ≤ 1000 (mean 304) 39.8 s 9.5e-4; 8 spp, cut ≤ 64: 21.7 s 8.9e-4.
+        // Interior 128×96, 16 spp: cut ≤ 1000, 21.0 s 7.6e-3; cut ≤ 64, 5.8 s 8.2e-3
+        let max_cut = self
+            .max_cut
+            .unwrap_or(if integrator == "slc" { 64 } else { 1000 });
         let solver = match integrator {
             "ir" => SolverChoice::Brute,
             "lightcuts" => SolverChoice::Lightcuts {
                 error: self.error,
-                max_cut: self.max_cut,
+                max_cut,
             },
             "slc" => SolverChoice::Stochastic {
                 error: self.error,
-                max_cut: self.max_cut,
+                max_cut,
             },
             "mdlc" => SolverChoice::Mdlc {
                 error: self.error,
-                max_cut: self.max_cut,
+                max_cut,
             },
             "mrcs" | "lightslice" | "visclust" | "kmeans-vis" => {
                 use manylights::solve::matrix::{Method, Settings};

@@ -410,6 +410,7 @@ fn every_many_light_integrator_renders_and_bad_options_are_refused() {
     expect_error(&with(&["lightslice", "--budget", "time:1"]), &["mrcs only"]);
     expect_error(&with(&["mrcs", "--compensate"]), &["--compensate"]);
     expect_error(&with(&["visclust", "--columns", "0"]), &["--columns"]);
+    expect_error(&with(&["slc", "--max-cut", "0"]), &["--max-cut"]);
     assert!(leftovers(&d).is_empty());
 }
 
