@@ -63,8 +63,18 @@ fn methods() -> Vec<(&'static str, Vec<&'static str>)> {
             vec!["--integrator", "lightcuts", "--vpls", "2000", "--spp", "1"],
         ),
         (
+            // the cut its tolerance was measured with (slc's default is 64 clusters since)
             "slc",
-            vec!["--integrator", "slc", "--vpls", "2000", "--spp", "1"],
+            vec![
+                "--integrator",
+                "slc",
+                "--vpls",
+                "2000",
+                "--spp",
+                "1",
+                "--max-cut",
+                "1000",
+            ],
         ),
         (
             "mdlc",
