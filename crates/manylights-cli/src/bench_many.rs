@@ -407,11 +407,10 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
     Ok(())
 }
 
-/// Equal-time comparison on the anchor scenes: our path tracer, IR with lightcuts, against
-/// the anchors' own recorded figures (and Mitsuba run live when `mitsuba_rows` has them).
-/// `py`: a Python with Mitsuba 3, which then renders the Mitsuba anchors again in this run
-/// (their time is the budget, their error the one to beat); without it, or with `quick`, the
-/// recorded figures stand in.
+/// Equal-time comparison on the anchor scenes: our path tracer, IR with lightcuts and with
+/// MDLC, each given the anchor's time. `py`: a Python with Mitsuba 3, which then renders the
+/// Mitsuba anchors again in this run (their time is the budget, their error the one to
+/// beat); without it, or with `quick`, the recorded figures stand in.
 pub fn bench_equal_time(
     root: &Path,
     quick: bool,
@@ -457,6 +456,7 @@ pub fn bench_equal_time(
         ),
     ];
     for (rel, budget, anchor_err, anchor, mts_spp) in cases {
+        let file = rel.rsplit('/').next().unwrap_or(rel);
         let sc = load_at(root, rel, 256, 256)?;
         let reference = Image::read(
             &root.join(rel.replace("cbox/", "cbox/ref/").replace(".xml", ".exr")),
@@ -467,10 +467,7 @@ pub fn bench_equal_time(
         if let (Some(py), Some(spp), false) = (py, mts_spp, quick) {
             let img = out.join(format!(
                 "equal-time-mitsuba-{}-{spp}.exr",
-                rel.rsplit('/')
-                    .next()
-                    .unwrap_or(rel)
-                    .trim_end_matches(".xml")
+                file.trim_end_matches(".xml")
             ));
             let measured = crate::bench::mitsuba_render(
                 py,
@@ -529,7 +526,7 @@ pub fn bench_equal_time(
         let e = compare(&r.image, &reference)?.rel_mse;
         s += &format!(
             "| {} | manylights path | {} spp | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
-            rel.rsplit('/').next().unwrap_or(rel),
+            file,
             spp,
             r.seconds,
             e,
@@ -562,7 +559,7 @@ pub fn bench_equal_time(
         let e = compare(&r.image, &reference)?.rel_mse;
         s += &format!(
             "| {} | manylights lightcuts | 10k lights × {} passes, 2 gather/pixel, error 8% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
-            rel.rsplit('/').next().unwrap_or(rel),
+            file,
             passes,
             r.seconds,
             e,
@@ -626,7 +623,7 @@ pub fn bench_equal_time(
             let e = compare(&r.image, &reference)?.rel_mse;
             s += &format!(
             "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
-            rel.rsplit('/').next().unwrap_or(rel),
+            file,
             vpls / 1000,
             spp,
             error * 100.0,

@@ -144,6 +144,13 @@ struct Pair {
     value: Rgb,
 }
 
+/// A pair's estimate: gather weight ⊙ representative response ⊙ light intensity (the same
+/// expression when a pair is pushed and popped, so the running total cancels exactly).
+#[inline]
+fn pair_estimate(g: &GNode, value: Rgb, l: &LtNode) -> Rgb {
+    g.weight * value * l.intensity()
+}
+
 super::order_by_bound!(Pair);
 
 /// Share of the pixel error target each pair's bound may take. Pairs are many more per pixel
@@ -260,7 +267,7 @@ impl Mdlc<'_> {
         let pick = |g: &GNode, key: u64| -> u32 {
             let (lo, hi) = (g.lo as usize, g.hi as usize);
             let (a, b) = (cum[lo], cum[hi]);
-            let u = (hash3(key, g.lo as u64, g.hi as u64) >> 40) as f32 / (1u64 << 24) as f32;
+            let u = (hash3(key, lo as u64, hi as u64) >> 40) as f32 / (1u64 << 24) as f32;
             let t = a + u * (b - a);
             // the point k with cum[k] <= t < cum[k + 1]. Where the weights are equal (a box
             // filter, first hits) cum is linear and u itself says where: start there and
@@ -276,7 +283,7 @@ impl Mdlc<'_> {
                 }
             }
             let k = cum[lo + 1..=hi].partition_point(|&c| c <= t);
-            g.lo + (k as u32).min(g.hi - g.lo - 1)
+            (lo + k.min(hi - lo - 1)) as u32
         };
         let point = |pos: u32| &diffuse[order[pos as usize] as usize];
         let trees = &self.lc.trees;
@@ -294,8 +301,7 @@ impl Mdlc<'_> {
             let gn = &nodes[g as usize];
             let t = &trees.trees[tree as usize];
             let ln = &t.nodes[l as usize];
-            let est = gn.weight * value * ln.intensity();
-            *est_total += est;
+            *est_total += pair_estimate(gn, value, ln);
             *pairs += 1;
             let leaf = gn.right == u32::MAX && ln.is_leaf();
             heap.push(Pair {
@@ -335,7 +341,7 @@ impl Mdlc<'_> {
             let gn = nodes[p.g as usize];
             let t = &trees.trees[p.tree as usize];
             let ln = &t.nodes[p.l as usize];
-            est_total -= gn.weight * p.value * ln.intensity();
+            est_total -= pair_estimate(&gn, p.value, ln);
             pairs -= 1;
             // refine the side whose box is larger (a leaf cannot be refined)
             let refine_light = if gn.right == u32::MAX {
