@@ -398,7 +398,7 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
     let ours_o = n_rays as f64 / median(t_occl);
     let mut s = format!(
         "## BVH\n\nDisplaced sphere, {nt} triangles; {n_rays} incoherent rays, one thread; median of {} runs.\n\n\
-         | | manylights (obvhs CWBVH + our node test) | Embree 4 (embreex) | ours ÷ Embree |\n|---|---|---|---|\n",
+         | | manylights (obvhs CWBVH, our node test, prefetching) | Embree 4 (embreex) | ours ÷ Embree |\n|---|---|---|---|\n",
         args.repeats
     );
     let py = python(args);

@@ -49,7 +49,7 @@ pub struct Hit {
 /// Precomputed triangle for intersection, in BVH order (64 bytes: the unnormalised normal is
 /// kept, which saves a cross product per test — measured 8% more closest-hit rays/s).
 #[derive(Clone, Copy, Debug)]
-#[repr(C)]
+#[repr(C, align(64))]
 struct TriRecord {
     v0: Vec3A,
     e1: Vec3A,
@@ -89,6 +89,75 @@ fn intersect_tri(tri: &TriRecord, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32,
 /// This test starts at t = 0 (ray origins are already pushed off their surfaces).
 #[inline(always)]
 fn intersect_node(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4: u32) -> u32 {
+    child_mask(node, node_hits(node, o, inv_d, tmax), oct_inv4)
+}
+
+/// [`intersect_node`] in a BLAS: with `prefetch`, it also starts loading the children hit
+/// (inner nodes and leaf triangles), whose cache misses otherwise stall traversal one after
+/// another (see [`PREFETCH_BYTES`]).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)] // the ray, the node and the BLAS's arrays
+fn intersect_node_prefetch(
+    node: &CwBvhNode,
+    o: Vec3A,
+    inv_d: Vec3A,
+    tmax: f32,
+    oct_inv4: u32,
+    prefetch: bool,
+    nodes: &[CwBvhNode],
+    tris: &[TriRecord],
+) -> u32 {
+    let hits = node_hits(node, o, inv_d, tmax);
+    if prefetch {
+        prefetch_children(node, hits, nodes, tris);
+    }
+    child_mask(node, hits, oct_inv4)
+}
+
+/// A BLAS this large (nodes and triangles) prefetches the children its node tests hit.
+/// On a 1M-triangle mesh (84 MB) that is 1.4–1.5× the rays/s, closest and any-hit; on the
+/// Cornell box, whose BVH stays in cache, prefetching cost 2–3% of a path-traced render.
+pub const PREFETCH_BYTES: usize = 2 << 20;
+
+#[inline(always)]
+fn prefetch_children(node: &CwBvhNode, hits: u32, nodes: &[CwBvhNode], tris: &[TriRecord]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let imask = node.imask as u32;
+        let mut inner = hits & imask;
+        while inner != 0 {
+            let c = inner.trailing_zeros();
+            inner &= inner - 1;
+            let i = node.child_base_idx + (imask & ((1u32 << c) - 1)).count_ones();
+            let p = nodes.as_ptr().wrapping_add(i as usize) as *const i8;
+            // SAFETY: a prefetch never faults, whatever the address
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(p);
+                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
+            }
+        }
+        let mut leaves = hits & !imask;
+        while leaves != 0 {
+            let c = leaves.trailing_zeros();
+            leaves &= leaves - 1;
+            let meta = node.child_meta[c as usize];
+            let i = node.primitive_base_idx + (meta & 0x1f) as u32;
+            let p = tris.as_ptr().wrapping_add(i as usize);
+            // (the leaf's triangles, one cache line each: `meta`'s top bits count them)
+            for k in 0..(meta >> 5).count_ones() as usize {
+                // SAFETY: as above
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(k) as *const i8) };
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (node, hits, nodes, tris);
+}
+
+/// Which of a node's eight children (bit per child slot) the ray meets within `[0, tmax]`.
+#[inline(always)]
+fn node_hits(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 {
     #[cfg(all(
         target_arch = "x86_64",
         target_feature = "avx2",
@@ -96,7 +165,7 @@ fn intersect_node(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4:
     ))]
     {
         // SAFETY: the target features this block needs are enabled at compile time.
-        unsafe { intersect_node_avx2(node, o, inv_d, tmax, oct_inv4) }
+        unsafe { node_hits_avx2(node, o, inv_d, tmax) }
     }
     #[cfg(not(all(
         target_arch = "x86_64",
@@ -104,7 +173,7 @@ fn intersect_node(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4:
         target_feature = "fma"
     )))]
     {
-        intersect_node_scalar(node, o, inv_d, tmax, oct_inv4)
+        node_hits_scalar(node, o, inv_d, tmax)
     }
 }
 
@@ -134,13 +203,7 @@ fn child_mask(node: &CwBvhNode, hits: u32, oct_inv4: u32) -> u32 {
     ),
     allow(dead_code)
 )]
-fn intersect_node_scalar(
-    node: &CwBvhNode,
-    o: Vec3A,
-    inv_d: Vec3A,
-    tmax: f32,
-    oct_inv4: u32,
-) -> u32 {
+fn node_hits_scalar(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 {
     let adj_inv = node.compute_extent() * inv_d;
     let adj_o = (Vec3A::from(node.p) - o) * inv_d;
     let pick = |neg: bool, lo: &[u8; 8], hi: &[u8; 8]| if neg { (*hi, *lo) } else { (*lo, *hi) };
@@ -161,7 +224,7 @@ fn intersect_node_scalar(
             hits |= 1 << c;
         }
     }
-    child_mask(node, hits, oct_inv4)
+    hits
 }
 
 /// The node test on all eight children at once (AVX2 + FMA).
@@ -171,13 +234,7 @@ fn intersect_node_scalar(
     target_feature = "fma"
 ))]
 #[inline(always)]
-unsafe fn intersect_node_avx2(
-    node: &CwBvhNode,
-    o: Vec3A,
-    inv_d: Vec3A,
-    tmax: f32,
-    oct_inv4: u32,
-) -> u32 {
+unsafe fn node_hits_avx2(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 {
     use std::arch::x86_64::*;
     let adj_inv = node.compute_extent() * inv_d;
     let adj_o = (Vec3A::from(node.p) - o) * inv_d;
@@ -225,8 +282,7 @@ unsafe fn intersect_node_avx2(
         _mm256_min_ps(tx1, ty1),
         _mm256_min_ps(tz1, _mm256_set1_ps(tmax)),
     );
-    let hits = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32;
-    child_mask(node, hits, oct_inv4)
+    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32
 }
 
 /// Bottom-level acceleration structure over the triangles of some meshes.
@@ -240,6 +296,8 @@ pub struct Blas {
     /// Some of its meshes are cut out (alpha-tested): traversal asks the filter about
     /// each triangle hit. Off for every other BLAS, whose loop stays the plain one.
     pub alpha_tested: bool,
+    /// Prefetch in traversal: the BLAS is over [`PREFETCH_BYTES`].
+    prefetch: bool,
 }
 
 impl Blas {
@@ -289,13 +347,16 @@ impl Blas {
             .iter()
             .map(|&i| prims[i as usize])
             .collect();
-        Blas {
+        let mut blas = Blas {
             bvh,
             tris: records,
             prims,
             bounds,
             alpha_tested: false,
-        }
+            prefetch: false,
+        };
+        blas.prefetch = blas.memory_bytes() > PREFETCH_BYTES;
+        blas
     }
 
     pub fn triangle_count(&self) -> usize {
@@ -360,7 +421,16 @@ impl Blas {
             self.bvh,
             node,
             state,
-            intersect_node(node, o, ray.inv_direction, tray.tmax, state.oct_inv4),
+            intersect_node_prefetch(
+                node,
+                o,
+                ray.inv_direction,
+                tray.tmax,
+                state.oct_inv4,
+                self.prefetch,
+                &self.bvh.nodes,
+                &self.tris
+            ),
             {
                 let i = state.primitive_id as usize;
                 if let Some((t, u, v)) = intersect_tri(&self.tris[i], o, d, tray.tmax) {
@@ -441,7 +511,16 @@ impl Blas {
                 self.bvh,
                 node,
                 state,
-                intersect_node(node, o, ray.inv_direction, tmax, state.oct_inv4),
+                intersect_node_prefetch(
+                    node,
+                    o,
+                    ray.inv_direction,
+                    tmax,
+                    state.oct_inv4,
+                    self.prefetch,
+                    &self.bvh.nodes,
+                    &self.tris
+                ),
                 {
                     let i = state.primitive_id as usize;
                     if let Some((_, u, v)) = intersect_tri(&self.tris[i], o, d, tmax) {
@@ -667,6 +746,56 @@ mod tests {
     use super::*;
     use crate::sampling::Pcg32;
 
+    /// Prefetching (on for large BLASes only) changes no query's answer.
+    #[test]
+    fn prefetching_traversal_finds_the_same_hits() {
+        let m = crate::geometry::shapes::sphere(Vec3::ZERO, 1.0, 64);
+        let plain = Blas::build(&[(&m, 0)]);
+        assert!(
+            !plain.prefetch,
+            "a small BLAS traverses without prefetching"
+        );
+        let fetching = Blas {
+            prefetch: true,
+            ..plain.clone()
+        };
+        let mut rng = Pcg32::new(3, 9);
+        let (mut hits, mut blocked) = (0, 0);
+        for _ in 0..20_000 {
+            let o = Vec3A::new(
+                rng.next_f32() * 4.0 - 2.0,
+                rng.next_f32() * 4.0 - 2.0,
+                rng.next_f32() * 4.0 - 2.0,
+            );
+            let d = Vec3A::new(
+                rng.next_f32() - 0.5,
+                rng.next_f32() - 0.5,
+                rng.next_f32() - 0.5,
+            )
+            .normalize();
+            let tmax = rng.next_f32() * 3.0;
+            let miss = Hit {
+                t: f32::INFINITY,
+                instance: 0,
+                mesh: 0,
+                tri: 0,
+                b: Vec2::ZERO,
+            };
+            let (mut a, mut b) = (miss, miss);
+            let found = plain.intersect(o, d, &mut a, 0);
+            assert_eq!(found, fetching.intersect(o, d, &mut b, 0));
+            assert_eq!(a, b);
+            let occluded = plain.occluded(o, d, tmax);
+            assert_eq!(occluded, fetching.occluded(o, d, tmax));
+            hits += found as u32;
+            blocked += occluded as u32;
+        }
+        assert!(
+            hits > 2000 && blocked > 1000,
+            "{hits} hits, {blocked} blocked"
+        );
+    }
+
     /// The SIMD node test agrees with the scalar one on random rays through a real BVH.
     #[test]
     fn simd_node_test_matches_scalar() {
@@ -690,7 +819,11 @@ mod tests {
             let oct = r.direction;
             let state = b.bvh.new_traversal(oct);
             for node in &b.bvh.nodes {
-                let a = intersect_node_scalar(node, o, r.inv_direction, r.tmax, state.oct_inv4);
+                let a = child_mask(
+                    node,
+                    node_hits_scalar(node, o, r.inv_direction, r.tmax),
+                    state.oct_inv4,
+                );
                 let c = intersect_node(node, o, r.inv_direction, r.tmax, state.oct_inv4);
                 assert_eq!(a, c);
                 checked += 1;
