@@ -5,7 +5,7 @@
 //! one contiguous 48-byte record (measured ~15% faster than looking through
 //! `primitive_indices` on the Cornell box and the bunny).
 
-use crate::math::{Bounds3, Transform};
+use crate::math::{prefetch, Bounds3, Transform};
 use glam::{UVec2, Vec2, Vec3, Vec3A};
 use obvhs::{
     aabb::Aabb,
@@ -121,38 +121,29 @@ pub const PREFETCH_BYTES: usize = 2 << 20;
 
 #[inline(always)]
 fn prefetch_children(node: &CwBvhNode, hits: u32, nodes: &[CwBvhNode], tris: &[TriRecord]) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        let imask = node.imask as u32;
-        let mut inner = hits & imask;
-        while inner != 0 {
-            let c = inner.trailing_zeros();
-            inner &= inner - 1;
-            let i = node.child_base_idx + (imask & ((1u32 << c) - 1)).count_ones();
-            let p = nodes.as_ptr().wrapping_add(i as usize) as *const i8;
-            // SAFETY: a prefetch never faults, whatever the address
-            unsafe {
-                _mm_prefetch::<_MM_HINT_T0>(p);
-                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64));
-            }
-        }
-        let mut leaves = hits & !imask;
-        while leaves != 0 {
-            let c = leaves.trailing_zeros();
-            leaves &= leaves - 1;
-            let meta = node.child_meta[c as usize];
-            let i = node.primitive_base_idx + (meta & 0x1f) as u32;
-            let p = tris.as_ptr().wrapping_add(i as usize);
-            // (the leaf's triangles, one cache line each: `meta`'s top bits count them)
-            for k in 0..(meta >> 5).count_ones() as usize {
-                // SAFETY: as above
-                unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(k) as *const i8) };
-            }
+    let imask = node.imask as u32;
+    let mut inner = hits & imask;
+    while inner != 0 {
+        let c = inner.trailing_zeros();
+        inner &= inner - 1;
+        let i = node.child_base_idx + (imask & ((1u32 << c) - 1)).count_ones();
+        // (an 80-byte node spans two cache lines)
+        let p = nodes.as_ptr().wrapping_add(i as usize) as *const u8;
+        prefetch(p);
+        prefetch(p.wrapping_add(64));
+    }
+    let mut leaves = hits & !imask;
+    while leaves != 0 {
+        let c = leaves.trailing_zeros();
+        leaves &= leaves - 1;
+        let meta = node.child_meta[c as usize];
+        let i = node.primitive_base_idx + (meta & 0x1f) as u32;
+        let p = tris.as_ptr().wrapping_add(i as usize);
+        // (the leaf's triangles, one cache line each: `meta`'s top bits count them)
+        for k in 0..(meta >> 5).count_ones() as usize {
+            prefetch(p.wrapping_add(k));
         }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = (node, hits, nodes, tris);
 }
 
 /// Which of a node's eight children (bit per child slot) the ray meets within `[0, tmax]`.

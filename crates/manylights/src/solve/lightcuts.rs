@@ -21,7 +21,7 @@ use super::{Shade, SolveCtx, Solver, Subset};
 use crate::geometry::patches::PyramidCache;
 use crate::geometry::Hit;
 use crate::material::bound::{cos_sub_clamped, max_cos_box};
-use crate::math::{luminance, Rgb};
+use crate::math::{luminance, prefetch, Rgb};
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
 use crate::vpl::{diffuse_point_response, element_response, GatherPoint};
@@ -405,6 +405,9 @@ impl Lightcuts {
                 {
                     let bound = self.bound(gp, t.kind, c, ctx.clamp.bound());
                     push_cluster(&mut heap, &mut slots, bound, e.tree, ci as u32, v, occ);
+                    // its children are read when it is refined: most clusters pushed are
+                    prefetch(t.nodes.as_ptr().wrapping_add(ci + 1));
+                    prefetch(t.nodes.as_ptr().wrapping_add(c.right as usize));
                 }
             }
         }

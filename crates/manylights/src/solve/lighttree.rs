@@ -23,9 +23,9 @@ pub enum TreeKind {
     Directional,
 }
 
-/// Light-tree node (64 bytes: one cache line).
+/// Light-tree node (64 bytes, aligned: one cache line).
 #[derive(Clone, Copy, Debug, PartialEq)]
-#[repr(C)]
+#[repr(C, align(64))]
 pub struct LtNode {
     /// Bounds of the lights' positions (directional: of their unit directions).
     pub bmin: [f32; 3],

@@ -15,7 +15,7 @@ use super::lighttree::{LtNode, TreeKind};
 use super::{SolveCtx, Solver, Subset};
 use crate::material::bound::{cos_sub_clamped, max_cos_box_in};
 use crate::material::Bsdf;
-use crate::math::{luminance, Bounds3, Frame, Rgb};
+use crate::math::{luminance, prefetch, Bounds3, Frame, Rgb};
 use crate::render::RayStats;
 use crate::sampling::rng::hash3;
 use crate::sampling::Pcg32;
@@ -304,6 +304,11 @@ impl Mdlc<'_> {
             *est_total += pair_estimate(gn, value, ln);
             *pairs += 1;
             let leaf = gn.right == u32::MAX && ln.is_leaf();
+            if !ln.is_leaf() {
+                // read if the pair is refined on its light side
+                prefetch(t.nodes.as_ptr().wrapping_add(l as usize + 1));
+                prefetch(t.nodes.as_ptr().wrapping_add(ln.right as usize));
+            }
             heap.push(Pair {
                 bound: if leaf {
                     0.0
