@@ -459,13 +459,16 @@ pub fn render(
             if let Some(md) = &mdlc {
                 // all of the pixel's gather points at once
                 let mut rng = Pcg32::new(hash3(rs.seed, (y * w + x) as u64, pass as u64), 7);
+                // (what the camera sees emitted is averaged over the emission samples, the
+                // gather points' own shading over `spp`)
+                let mut emitted = Rgb::ZERO;
                 let mut l = Rgb::ZERO;
                 let mut pts = Vec::new();
                 for k in 0..spp {
                     let ray = camera_sample(scene, x, y, pass * spp + k, rs.seed, sampler);
                     st.camera_rays += 1;
                     let g = gather::trace(scene, &ray, sampler, st, scene.integrator.hide_emitters);
-                    l += g.emitted;
+                    emitted += g.emitted;
                     for mut gp in g.points {
                         if s.direct == DirectMode::Emitters {
                             l +=
@@ -481,7 +484,7 @@ pub fn render(
                 let (v, pairs) = md.shade_pixel(&ctx, &pts, &mut rng, st);
                 aov[0] = 0.0;
                 aov[1] = pairs as f32;
-                return emission_only(l, spp, x, y, sampler, st) + v;
+                return l / spp as f32 + emission_only(emitted, spp, x, y, sampler, st) + v;
             }
             let mut acc = Rgb::ZERO;
             let mut clamped = 0f32;

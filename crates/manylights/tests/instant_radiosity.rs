@@ -6,7 +6,7 @@ mod common;
 use common::*;
 use glam::Vec3;
 use manylights::image::compare;
-use manylights::ir::{self, ClampSetting, IrSettings};
+use manylights::ir::{self, ClampSetting, IrSettings, SolverChoice};
 use manylights::render::RenderSettings;
 use manylights::scene::desc::{FilmDesc, SceneDesc};
 use manylights::vpl::DirectMode;
@@ -373,4 +373,47 @@ fn vpl_rejection_keeps_the_lights_the_image_needs() {
     // (unclamped, the image mean is heavy-tailed: 3.6% off without rejection here; the
     // furnace checks unbiasedness to 0.2%)
     assert!((m_kept / m_ref - 1.0).abs() < 0.03, "{m_kept} vs {m_ref}");
+}
+
+/// The shading that is not a virtual light's — direct light from the emitters, clamping
+/// compensation — is averaged over the pixel's samples whatever the solver, and the
+/// emission the camera sees over its own, larger sample count: multidimensional lightcuts
+/// once divided the first by the second too, and lost three quarters of the direct light
+/// at 4 spp. Image means of brute force, lightcuts and MDLC on the same lights agree.
+#[test]
+fn solvers_agree_with_direct_light_from_the_emitters_and_compensation() {
+    let s = small("scenes/cbox/cbox.xml", 32);
+    let mean = |solver: SolverChoice, compensate: bool| {
+        let settings = IrSettings {
+            vpls: 2000,
+            direct: DirectMode::Emitters,
+            compensate,
+            solver,
+            ..Default::default()
+        };
+        assert!(settings.emission_spp > 4);
+        let (r, _) = ir_render(&s, &settings, 4, 3);
+        manylights::math::luminance(r.image.mean())
+    };
+    for compensate in [false, true] {
+        let brute = mean(SolverChoice::Brute, compensate);
+        for solver in [
+            SolverChoice::Lightcuts {
+                error: 0.02,
+                max_cut: 1000,
+            },
+            SolverChoice::Mdlc {
+                error: 0.02,
+                max_cut: 1000,
+            },
+        ] {
+            let name = format!("{solver:?}");
+            let m = mean(solver, compensate);
+            eprintln!("compensate {compensate}: brute {brute:.5}, {name} {m:.5}");
+            assert!(
+                (m / brute - 1.0).abs() < 0.02,
+                "compensate {compensate}: {name} mean {m} against brute force {brute}"
+            );
+        }
+    }
 }
