@@ -253,7 +253,8 @@ fn matrix_pass(
             emitted += g.emitted;
             for mut gp in g.points {
                 if s.direct == DirectMode::Emitters {
-                    direct += gp.weight * direct_light(ctx, &gp, s.direct_samples, &mut rng, st);
+                    gp.known = direct_light(ctx, &gp, s.direct_samples, &mut rng, st);
+                    direct += gp.weight * gp.known;
                 }
                 gp.weight /= spp as f32;
                 pts.push(gp);
@@ -471,8 +472,8 @@ pub fn render(
                     emitted += g.emitted;
                     for mut gp in g.points {
                         if s.direct == DirectMode::Emitters {
-                            l +=
-                                gp.weight * direct_light(&ctx, &gp, s.direct_samples, &mut rng, st);
+                            gp.known = direct_light(&ctx, &gp, s.direct_samples, &mut rng, st);
+                            l += gp.weight * gp.known;
                         }
                         if s.compensate {
                             l += gp.weight * comp.estimate(&ctx, &gp, Subset::ALL, &mut rng, st, 0);
@@ -502,11 +503,13 @@ pub fn render(
                     k: k % n_sub,
                     n: n_sub,
                 };
-                for gp in &g.points {
+                for mut gp in g.points {
                     let mut lg = Rgb::ZERO;
                     if s.direct == DirectMode::Emitters {
-                        lg += direct_light(&ctx, gp, s.direct_samples, &mut rng, st);
+                        gp.known = direct_light(&ctx, &gp, s.direct_samples, &mut rng, st);
+                        lg += gp.known;
                     }
+                    let gp = &gp;
                     let sh = solver.shade(&ctx, gp, subset, &mut rng, st);
                     cut += sh.evaluated;
                     n_gp += 1;

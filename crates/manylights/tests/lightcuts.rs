@@ -694,3 +694,52 @@ fn check_occluders(s: &Scene) {
         "{cones} cones ({two} across two), {boxes} boxes"
     );
 }
+
+/// Radiance a gather point already has from elsewhere (direct light sampled from the
+/// emitters: [`GatherPoint::known`]) counts in the total a cut refines against: with as much
+/// again known, the cut is smaller, and the pixel's error stays within 2% of everything it
+/// sees in ≥ 99% of pixels.
+#[test]
+fn known_radiance_loosens_the_cut_within_the_threshold_of_the_total() {
+    let s = scene("scenes/cbox/cbox.xml", 48, 36);
+    let vls = lights(&s, 2000, false);
+    let cache = LightCache::new(&s, &vls);
+    let ctx = SolveCtx {
+        scene: &s,
+        vls: &vls,
+        cache: &cache,
+        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
+        relative_clamp: None,
+        vsl: Default::default(),
+    };
+    let lc = Lightcuts {
+        trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
+        error: 0.02,
+        max_cut: 100_000,
+        stochastic: false,
+        cull_blocked: true,
+    };
+    let mut st = RayStats::default();
+    let (mut cut_plain, mut cut_known, mut ok, mut total) = (0u64, 0u64, 0, 0);
+    for (px, gp) in gather_points(&s) {
+        let rng = || Pcg32::new(px as u64, 1);
+        let b = Brute
+            .shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st)
+            .value;
+        cut_plain += lc
+            .shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st)
+            .evaluated as u64;
+        let known = GatherPoint { known: b, ..gp };
+        let sh = lc.shade(&ctx, &known, Subset::ALL, &mut rng(), &mut st);
+        cut_known += sh.evaluated as u64;
+        let seen = luminance(b + known.known);
+        if seen > 0.0 {
+            total += 1;
+            ok += ((luminance(sh.value) - luminance(b)).abs() <= 0.02 * seen) as u32;
+        }
+    }
+    let frac = ok as f64 / total as f64;
+    eprintln!("cut {cut_plain} -> {cut_known} with known radiance; {frac:.4} within 2%");
+    assert!(cut_known * 10 < cut_plain * 9, "{cut_plain} -> {cut_known}");
+    assert!(frac >= 0.99, "{frac}");
+}

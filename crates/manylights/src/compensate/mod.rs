@@ -109,16 +109,18 @@ impl Compensation<'_> {
             }
         }
         if !bsdf.bsdf.is_delta() && depth < MAX_SPECULAR {
-            let y = GatherPoint {
+            let mut y = GatherPoint {
                 p: si.p,
                 ng: si.ng,
                 offset: si.offset,
                 wo: si.wo,
                 bsdf,
                 weight: Rgb::ONE,
+                known: Rgb::ZERO,
             };
             if self.direct == DirectMode::Emitters {
-                l += direct_light(ctx, &y, self.direct_samples, rng, stats);
+                y.known = direct_light(ctx, &y, self.direct_samples, rng, stats);
+                l += y.known;
             }
             l += self.solver.shade(ctx, &y, subset, rng, stats).value;
             // Russian roulette on the recursion: continue in proportion to the factor

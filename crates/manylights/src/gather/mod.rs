@@ -61,6 +61,7 @@ pub fn trace<'a>(
                 wo: si.wo,
                 bsdf,
                 weight: w,
+                known: Rgb::ZERO,
             });
             out.hits.push(si);
             if !bsdf.bsdf.has_delta() {

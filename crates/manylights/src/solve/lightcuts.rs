@@ -369,7 +369,7 @@ impl Lightcuts {
         let mut cut = heap.len() as u32 + exact;
         let eps = self.error * CLUSTER_SHARE;
         while let Some(top) = heap.peek() {
-            if top.bound <= eps * luminance(total) || cut as usize >= self.max_cut {
+            if top.bound <= eps * luminance(total + gp.known) || cut as usize >= self.max_cut {
                 break;
             }
             let e = slots[heap.pop().unwrap().slot as usize];

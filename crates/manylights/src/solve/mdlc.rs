@@ -338,8 +338,12 @@ impl Mdlc<'_> {
             );
         }
         let eps = self.lc.error * MDLC_SHARE;
+        // the pixel's radiance from elsewhere (see [`GatherPoint::known`])
+        let known: Rgb = diffuse.iter().map(|g| g.weight * g.known).sum();
         while let Some(top) = heap.peek() {
-            if top.bound <= eps * luminance(est_total) || pairs as usize >= self.lc.max_cut * 4 {
+            if top.bound <= eps * luminance(est_total + known)
+                || pairs as usize >= self.lc.max_cut * 4
+            {
                 break;
             }
             let p = heap.pop().unwrap();

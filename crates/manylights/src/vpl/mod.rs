@@ -252,6 +252,10 @@ pub struct GatherPoint<'a> {
     pub bsdf: SurfaceBsdf<'a>,
     /// Throughput from the camera to here (delta bounces, filter weights).
     pub weight: Rgb,
+    /// Radiance towards `wo` estimated apart from the virtual lights (direct light sampled
+    /// from the emitters), zero when there is none. Cut solvers refine to a share of the
+    /// total this and their own estimate make: Weber's law is about all that the eye sees.
+    pub known: Rgb,
 }
 
 impl GatherPoint<'_> {
