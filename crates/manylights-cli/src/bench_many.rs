@@ -12,7 +12,7 @@ use manylights::scene::{self, Scene};
 use manylights::solve::lightcuts::Lightcuts;
 use manylights::solve::lighttree::build_trees;
 use manylights::solve::{brute::Brute, SolveCtx, Solver, Subset};
-use manylights::vpl::{DirectMode, GatherPoint, LightCache};
+use manylights::vpl::{GatherPoint, LightCache};
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -574,19 +574,8 @@ pub fn bench_equal_time(
         // the tree, the first cut) and little per gather point, and lower the light set's
         // own noise: a million wins wherever it fits, 100k fits the shortest budgets. Two
         // cluster thresholds: a loose one (error 0.32, 2% of the pixel per pair) pays for
-        // many gather points, a tighter one (0.16) for less correlated error between them.
-        // On the one-light box (its two triangles), direct light sampled from the emitter
-        // (its noise falls with the gather points; the lights carry only the smoother
-        // indirect light) is a fourth
-        let mut configs = vec![
-            (100_000, 0.32f32, DirectMode::Vpl),
-            (1_000_000, 0.32, DirectMode::Vpl),
-            (1_000_000, 0.16, DirectMode::Vpl),
-        ];
-        if sc.lights.len() <= 2 {
-            configs.push((300_000, 0.32, DirectMode::Emitters));
-        }
-        for (vpls, error, direct) in configs {
+        // many gather points, a tighter one (0.16) for less correlated error between them
+        for (vpls, error) in [(100_000, 0.32f32), (1_000_000, 0.32), (1_000_000, 0.16)] {
             let irs = IrSettings {
                 solver: SolverChoice::Mdlc {
                     error,
@@ -594,7 +583,6 @@ pub fn bench_equal_time(
                 },
                 vpls,
                 compensate: true,
-                direct,
                 ..Default::default()
             };
             let (c2, _) = render_ir(&sc, &irs, 2, 1)?;
@@ -634,16 +622,11 @@ pub fn bench_equal_time(
             };
             let e = compare(&r.image, &reference)?.rel_mse;
             s += &format!(
-            "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error {:.0}%{} | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
+            "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
             file,
             vpls / 1000,
             spp,
             error * 100.0,
-            if direct == DirectMode::Emitters {
-                ", direct light from the emitter"
-            } else {
-                ""
-            },
             r.seconds,
             e,
             anchor,
