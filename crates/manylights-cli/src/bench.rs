@@ -369,35 +369,38 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
     let mut t_closest = Vec::new();
     let mut t_occl = Vec::new();
     let (mut hits, mut occluded) = (0usize, 0usize);
-    for _ in 0..args.repeats {
-        let t = Instant::now();
-        hits = 0;
-        for (o, d, _) in &rays {
-            let mut h = manylights::geometry::Hit {
-                t: f32::INFINITY,
-                instance: 0,
-                mesh: 0,
-                tri: 0,
-                b: Vec2::ZERO,
-            };
-            if blas.intersect(Vec3A::from(*o), Vec3A::from(*d), &mut h, 0) {
-                hits += 1;
+    // our timings are taken before Embree's and again after them, and the medians are over
+    // both: this machine's speed drifts by 10–20% within minutes
+    let mut time_ours = |t_closest: &mut Vec<f64>, t_occl: &mut Vec<f64>| {
+        for _ in 0..args.repeats {
+            let t = Instant::now();
+            hits = 0;
+            for (o, d, _) in &rays {
+                let mut h = manylights::geometry::Hit {
+                    t: f32::INFINITY,
+                    instance: 0,
+                    mesh: 0,
+                    tri: 0,
+                    b: Vec2::ZERO,
+                };
+                if blas.intersect(Vec3A::from(*o), Vec3A::from(*d), &mut h, 0) {
+                    hits += 1;
+                }
             }
-        }
-        t_closest.push(t.elapsed().as_secs_f64());
-        let t = Instant::now();
-        occluded = 0;
-        for (o, d, tmax) in &rays {
-            if blas.occluded(Vec3A::from(*o), Vec3A::from(*d), *tmax) {
-                occluded += 1;
+            t_closest.push(t.elapsed().as_secs_f64());
+            let t = Instant::now();
+            occluded = 0;
+            for (o, d, tmax) in &rays {
+                if blas.occluded(Vec3A::from(*o), Vec3A::from(*d), *tmax) {
+                    occluded += 1;
+                }
             }
+            t_occl.push(t.elapsed().as_secs_f64());
         }
-        t_occl.push(t.elapsed().as_secs_f64());
-    }
-    let ours_c = n_rays as f64 / median(t_closest);
-    let ours_o = n_rays as f64 / median(t_occl);
+    };
+    time_ours(&mut t_closest, &mut t_occl);
     let mut s = format!(
-        "## BVH\n\nDisplaced sphere, {nt} triangles; {n_rays} incoherent rays, one thread; median of {} runs.\n\n\
+        "## BVH\n\nDisplaced sphere, {nt} triangles; {n_rays} incoherent rays, one thread; median of {} runs (ours: as many again after Embree's, when it runs).\n\n\
          | | manylights (obvhs CWBVH, our node test, prefetching) | Embree 4 (embreex) | ours ÷ Embree |\n|---|---|---|---|\n",
         args.repeats
     );
@@ -463,6 +466,11 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
             }
         }
     };
+    if embree.is_some() {
+        time_ours(&mut t_closest, &mut t_occl);
+    }
+    let ours_c = n_rays as f64 / median(t_closest);
+    let ours_o = n_rays as f64 / median(t_occl);
     let ef = |k: &str| embree.as_ref().and_then(|j| j[k].as_f64());
     let ratio = |ours: f64, k: &str| ef(k).map_or("–".into(), |e| format!("{:.2}", ours / e));
     s += &format!(
