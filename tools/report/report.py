@@ -116,7 +116,7 @@ def suite(quick, out):
          (256, 256), "1024 small emitters"),
         ("interior", "scenes/interior/interior.xml", None, (res_small[0], res_small[1] * 3 // 4),
          "textured interior, sun, sky and a lamp"),
-        ("highpoly", highpoly, None, res_small, "Cornell box with a 130k-triangle sphere"),
+        ("highpoly", highpoly, None, res_small, "Cornell box with a 261k-triangle sphere"),
     ]
 
 

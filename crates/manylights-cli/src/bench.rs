@@ -185,7 +185,7 @@ fn write_ply(path: &Path, m: &manylights::geometry::Mesh) -> Result<()> {
     std::fs::write(path, out).with_context(|| format!("writing {}", path.display()))
 }
 
-/// The Cornell box with its short box replaced by a ~130k-triangle displaced sphere.
+/// The Cornell box with its short box replaced by a ~261k-triangle displaced sphere.
 fn highpoly_scene(root: &Path, out: &Path) -> Result<PathBuf> {
     let dir = out.join("highpoly");
     std::fs::create_dir_all(&dir)?;
@@ -230,7 +230,7 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             Some(root.join("scenes/cbox/ref/cbox.exr")),
         ),
         (
-            "cbox-highpoly (130k tris)".to_string(),
+            "cbox-highpoly (261k tris)".to_string(),
             highpoly_scene(root, &args.out)?,
             None,
         ),
