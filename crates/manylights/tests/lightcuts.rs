@@ -742,4 +742,19 @@ fn known_radiance_loosens_the_cut_within_the_threshold_of_the_total() {
     eprintln!("cut {cut_plain} -> {cut_known} with known radiance; {frac:.4} within 2%");
     assert!(cut_known * 10 < cut_plain * 9, "{cut_plain} -> {cut_known}");
     assert!(frac >= 0.99, "{frac}");
+    // stochastic lightcuts: their cut from the bounds shrinks the same way
+    let slc = Lightcuts {
+        stochastic: true,
+        ..lc
+    };
+    let (mut slc_plain, mut slc_known) = (0u64, 0u64);
+    for (px, gp) in gather_points(&s) {
+        let rng = || Pcg32::new(px as u64, 1);
+        let b = Brute.shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st).value;
+        slc_plain += slc.shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st).evaluated as u64;
+        let known = GatherPoint { known: b, ..gp };
+        slc_known += slc.shade(&ctx, &known, Subset::ALL, &mut rng(), &mut st).evaluated as u64;
+    }
+    eprintln!("stochastic cut {slc_plain} -> {slc_known} with known radiance");
+    assert!(slc_known * 10 < slc_plain * 9, "{slc_plain} -> {slc_known}");
 }

@@ -431,7 +431,9 @@ impl Lightcuts {
         // cut at once and leave huge clusters to one sample each (fireflies)
         let mut heap = BinaryHeap::new();
         let mut cut: Vec<(u16, u32)> = Vec::new();
-        let mut total_bound = 0.0f32;
+        // (radiance the point has from elsewhere counts in the total: see
+        // [`GatherPoint::known`])
+        let mut total_bound = luminance(gp.known);
         let finite = |b: f32| if b.is_finite() { b } else { 0.0 };
         for (ti, t) in self.trees.trees.iter().enumerate() {
             let b = self.bound(gp, t.kind, &t.nodes[0], ctx.clamp.bound());
