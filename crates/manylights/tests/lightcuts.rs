@@ -750,10 +750,16 @@ fn known_radiance_loosens_the_cut_within_the_threshold_of_the_total() {
     let (mut slc_plain, mut slc_known) = (0u64, 0u64);
     for (px, gp) in gather_points(&s) {
         let rng = || Pcg32::new(px as u64, 1);
-        let b = Brute.shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st).value;
-        slc_plain += slc.shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st).evaluated as u64;
+        let b = Brute
+            .shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st)
+            .value;
+        slc_plain += slc
+            .shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st)
+            .evaluated as u64;
         let known = GatherPoint { known: b, ..gp };
-        slc_known += slc.shade(&ctx, &known, Subset::ALL, &mut rng(), &mut st).evaluated as u64;
+        slc_known += slc
+            .shade(&ctx, &known, Subset::ALL, &mut rng(), &mut st)
+            .evaluated as u64;
     }
     eprintln!("stochastic cut {slc_plain} -> {slc_known} with known radiance");
     assert!(slc_known * 10 < slc_plain * 9, "{slc_plain} -> {slc_known}");
