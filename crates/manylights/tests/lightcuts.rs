@@ -53,6 +53,18 @@ fn lights(s: &Scene, n: usize, vsl: bool) -> VirtualLights {
     )
 }
 
+/// The solvers' context with the geometry clamp `auto` and nothing else set.
+fn auto_clamp_ctx<'a>(s: &'a Scene, vls: &'a VirtualLights, cache: &'a LightCache) -> SolveCtx<'a> {
+    SolveCtx {
+        scene: s,
+        vls,
+        cache,
+        clamp: ir::make_clamp(ClampSetting::Auto, s, vls),
+        relative_clamp: None,
+        vsl: Default::default(),
+    }
+}
+
 /// Per-pixel relative error of lightcuts vs brute force is within the 2% threshold in at
 /// least 99% of the pixels that have non-negligible radiance — with blocked clusters culled
 /// and without. Returns the mean cut of each (culled first).
@@ -62,14 +74,7 @@ fn check_against_brute(path: &str, n: usize, vsl: bool) -> (f64, f64) {
     let cache = LightCache::new(&s, &vls);
     let trees = build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1);
     trees.validate(&vls).unwrap();
-    let ctx = SolveCtx {
-        scene: &s,
-        vls: &vls,
-        cache: &cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
-        relative_clamp: None,
-        vsl: Default::default(),
-    };
+    let ctx = auto_clamp_ctx(&s, &vls, &cache);
     let mut lc = Lightcuts {
         trees,
         error: 0.02,
@@ -295,14 +300,7 @@ fn stochastic_lightcuts_is_unbiased() {
     let s = scene("scenes/cbox/cbox.xml", 16, 12);
     let vls = lights(&s, 4000, false);
     let cache = LightCache::new(&s, &vls);
-    let ctx = SolveCtx {
-        scene: &s,
-        vls: &vls,
-        cache: &cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
-        relative_clamp: None,
-        vsl: Default::default(),
-    };
+    let ctx = auto_clamp_ctx(&s, &vls, &cache);
     let slc = Lightcuts {
         trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
         error: 0.02,
@@ -387,14 +385,7 @@ fn mdlc_matches_brute_force_over_all_pairs() {
         let s = scene(path, 32, 24);
         let vls = lights(&s, 6000, false);
         let cache = LightCache::new(&s, &vls);
-        let ctx = SolveCtx {
-            scene: &s,
-            vls: &vls,
-            cache: &cache,
-            clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
-            relative_clamp: None,
-            vsl: Default::default(),
-        };
+        let ctx = auto_clamp_ctx(&s, &vls, &cache);
         let lc = Lightcuts {
             trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
             error: 0.02,
@@ -464,12 +455,8 @@ fn stochastic_lightcuts_has_no_fireflies_on_glossy_receivers() {
     let vls = lights(&s, 1000, false);
     let cache = LightCache::new(&s, &vls);
     let ctx = SolveCtx {
-        scene: &s,
-        vls: &vls,
-        cache: &cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
         relative_clamp: Some(manylights::solve::RelativeClamp { scale: 4.0 }),
-        vsl: Default::default(),
+        ..auto_clamp_ctx(&s, &vls, &cache)
     };
     let slc = Lightcuts {
         trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
@@ -704,14 +691,7 @@ fn known_radiance_loosens_the_cut_within_the_threshold_of_the_total() {
     let s = scene("scenes/cbox/cbox.xml", 48, 36);
     let vls = lights(&s, 2000, false);
     let cache = LightCache::new(&s, &vls);
-    let ctx = SolveCtx {
-        scene: &s,
-        vls: &vls,
-        cache: &cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
-        relative_clamp: None,
-        vsl: Default::default(),
-    };
+    let ctx = auto_clamp_ctx(&s, &vls, &cache);
     let lc = Lightcuts {
         trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
         error: 0.02,
@@ -719,48 +699,40 @@ fn known_radiance_loosens_the_cut_within_the_threshold_of_the_total() {
         stochastic: false,
         cull_blocked: true,
     };
-    let mut st = RayStats::default();
-    let (mut cut_plain, mut cut_known, mut ok, mut total) = (0u64, 0u64, 0, 0);
-    for (px, gp) in gather_points(&s) {
-        let rng = || Pcg32::new(px as u64, 1);
-        let b = Brute
-            .shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st)
-            .value;
-        cut_plain += lc
-            .shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st)
-            .evaluated as u64;
-        let known = GatherPoint { known: b, ..gp };
-        let sh = lc.shade(&ctx, &known, Subset::ALL, &mut rng(), &mut st);
-        cut_known += sh.evaluated as u64;
-        let seen = luminance(b + known.known);
-        if seen > 0.0 {
-            total += 1;
-            ok += ((luminance(sh.value) - luminance(b)).abs() <= 0.02 * seen) as u32;
-        }
-    }
-    let frac = ok as f64 / total as f64;
-    eprintln!("cut {cut_plain} -> {cut_known} with known radiance; {frac:.4} within 2%");
-    assert!(cut_known * 10 < cut_plain * 9, "{cut_plain} -> {cut_known}");
-    assert!(frac >= 0.99, "{frac}");
     // stochastic lightcuts: their cut from the bounds shrinks the same way
     let slc = Lightcuts {
         stochastic: true,
+        trees: lc.trees.clone(),
         ..lc
     };
+    let mut st = RayStats::default();
+    let (mut cut_plain, mut cut_known, mut ok, mut total) = (0u64, 0u64, 0, 0);
     let (mut slc_plain, mut slc_known) = (0u64, 0u64);
     for (px, gp) in gather_points(&s) {
         let rng = || Pcg32::new(px as u64, 1);
         let b = Brute
             .shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st)
             .value;
-        slc_plain += slc
-            .shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st)
-            .evaluated as u64;
+        let mut cut = |solver: &Lightcuts, gp: &GatherPoint| {
+            let sh = solver.shade(&ctx, gp, Subset::ALL, &mut rng(), &mut st);
+            (sh.evaluated as u64, sh.value)
+        };
         let known = GatherPoint { known: b, ..gp };
-        slc_known += slc
-            .shade(&ctx, &known, Subset::ALL, &mut rng(), &mut st)
-            .evaluated as u64;
+        cut_plain += cut(&lc, &gp).0;
+        let (n, value) = cut(&lc, &known);
+        cut_known += n;
+        slc_plain += cut(&slc, &gp).0;
+        slc_known += cut(&slc, &known).0;
+        let seen = luminance(b + known.known);
+        if seen > 0.0 {
+            total += 1;
+            ok += ((luminance(value) - luminance(b)).abs() <= 0.02 * seen) as u32;
+        }
     }
+    let frac = ok as f64 / total as f64;
+    eprintln!("cut {cut_plain} -> {cut_known} with known radiance; {frac:.4} within 2%");
     eprintln!("stochastic cut {slc_plain} -> {slc_known} with known radiance");
+    assert!(cut_known * 10 < cut_plain * 9, "{cut_plain} -> {cut_known}");
+    assert!(frac >= 0.99, "{frac}");
     assert!(slc_known * 10 < slc_plain * 9, "{slc_plain} -> {slc_known}");
 }

@@ -117,7 +117,7 @@ fn intersect_node_prefetch(
 /// A BLAS this large (nodes and triangles) prefetches the children its node tests hit.
 /// On a 1M-triangle mesh (84 MB) that is 1.4–1.5× the rays/s, closest and any-hit; on the
 /// Cornell box, whose BVH stays in cache, prefetching cost 2–3% of a path-traced render.
-pub const PREFETCH_BYTES: usize = 2 << 20;
+const PREFETCH_BYTES: usize = 2 << 20;
 
 #[inline(always)]
 fn prefetch_children(node: &CwBvhNode, hits: u32, nodes: &[CwBvhNode], tris: &[TriRecord]) {
@@ -737,6 +737,14 @@ mod tests {
     use super::*;
     use crate::sampling::Pcg32;
 
+    /// A ray from the cube [-2, 2]³ in a random direction.
+    fn random_ray(rng: &mut Pcg32) -> (Vec3A, Vec3A) {
+        let mut v = || rng.next_f32();
+        let o = Vec3A::new(v() * 4.0 - 2.0, v() * 4.0 - 2.0, v() * 4.0 - 2.0);
+        let d = Vec3A::new(v() - 0.5, v() - 0.5, v() - 0.5).normalize();
+        (o, d)
+    }
+
     /// Prefetching (on for large BLASes only) changes no query's answer.
     #[test]
     fn prefetching_traversal_finds_the_same_hits() {
@@ -753,17 +761,7 @@ mod tests {
         let mut rng = Pcg32::new(3, 9);
         let (mut hits, mut blocked) = (0, 0);
         for _ in 0..20_000 {
-            let o = Vec3A::new(
-                rng.next_f32() * 4.0 - 2.0,
-                rng.next_f32() * 4.0 - 2.0,
-                rng.next_f32() * 4.0 - 2.0,
-            );
-            let d = Vec3A::new(
-                rng.next_f32() - 0.5,
-                rng.next_f32() - 0.5,
-                rng.next_f32() - 0.5,
-            )
-            .normalize();
+            let (o, d) = random_ray(&mut rng);
             let tmax = rng.next_f32() * 3.0;
             let miss = Hit {
                 t: f32::INFINITY,
@@ -795,17 +793,7 @@ mod tests {
         let mut rng = Pcg32::new(7, 7);
         let mut checked = 0;
         for _ in 0..20_000 {
-            let o = Vec3A::new(
-                rng.next_f32() * 4.0 - 2.0,
-                rng.next_f32() * 4.0 - 2.0,
-                rng.next_f32() * 4.0 - 2.0,
-            );
-            let d = Vec3A::new(
-                rng.next_f32() - 0.5,
-                rng.next_f32() - 0.5,
-                rng.next_f32() - 0.5,
-            )
-            .normalize();
+            let (o, d) = random_ray(&mut rng);
             let r = BvhRay::new(o, d, 0.0, rng.next_f32() * 5.0);
             let oct = r.direction;
             let state = b.bvh.new_traversal(oct);

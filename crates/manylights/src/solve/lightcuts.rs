@@ -405,7 +405,7 @@ impl Lightcuts {
                 {
                     let bound = self.bound(gp, t.kind, c, ctx.clamp.bound());
                     push_cluster(&mut heap, &mut slots, bound, e.tree, ci as u32, v, occ);
-                    // its children are read when it is refined: most clusters pushed are
+                    // (its children are read if it is refined: start loading them now)
                     prefetch(t.nodes.as_ptr().wrapping_add(ci + 1));
                     prefetch(t.nodes.as_ptr().wrapping_add(c.right as usize));
                 }
