@@ -37,6 +37,14 @@ pub struct BenchArgs {
     /// Fewer samples and rays: a smoke run.
     #[arg(long)]
     pub quick: bool,
+    /// lightcuts: only the scenes whose path contains this (cbox, interior); skips the
+    /// MDLC table.
+    #[arg(long)]
+    pub scene: Option<String>,
+    /// lightcuts: only these virtual-light counts (comma-separated, e.g. 100000); skips
+    /// the MDLC table.
+    #[arg(long, value_delimiter = ',')]
+    pub lights: Option<Vec<usize>>,
 }
 
 fn repo_root() -> PathBuf {
@@ -538,7 +546,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "pt" => bench_pt(&args, &root, &mut report)?,
         "bvh" => bench_bvh(&args, &mut report)?,
         "ir" => crate::bench_many::bench_ir(&root, &args.out, args.quick, &mut report)?,
-        "lightcuts" => crate::bench_many::bench_lightcuts(&root, args.quick, &mut report)?,
+        "lightcuts" => crate::bench_many::bench_lightcuts(&root, &args, &mut report)?,
         "equal-time" => crate::bench_many::bench_equal_time(
             &root,
             args.quick,
@@ -556,7 +564,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "all" => {
             bench_bvh(&args, &mut report)?;
             bench_pt(&args, &root, &mut report)?;
-            crate::bench_many::bench_lightcuts(&root, args.quick, &mut report)?;
+            crate::bench_many::bench_lightcuts(&root, &args, &mut report)?;
             crate::bench_many::bench_equal_time(
                 &root,
                 args.quick,

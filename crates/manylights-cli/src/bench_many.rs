@@ -1,7 +1,8 @@
 //! Many-light benchmarks: instant radiosity (issue 4), lightcuts scaling (issue 5), and
 //! equal-time comparisons against the path tracers on the anchor scenes.
 
-use anyhow::Result;
+use crate::bench::BenchArgs;
+use anyhow::{bail, Result};
 use glam::Vec3;
 use manylights::image::{compare, Image};
 use manylights::ir::{self, ClampSetting, IrSettings, SolverChoice};
@@ -347,16 +348,23 @@ fn bench_mdlc(root: &Path, quick: bool) -> Result<String> {
     Ok(s)
 }
 
-pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<()> {
-    let counts: Vec<usize> = if quick {
-        vec![1000, 10_000]
-    } else {
-        vec![1000, 10_000, 100_000, 1_000_000]
+pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Result<()> {
+    let quick = args.quick;
+    let counts: Vec<usize> = match &args.lights {
+        Some(l) => l.clone(),
+        None if quick => vec![1000, 10_000],
+        None => vec![1000, 10_000, 100_000, 1_000_000],
     };
-    let scenes = [
+    let scenes: Vec<_> = [
         ("scenes/cbox/cbox.xml", 128usize, 128usize),
         ("scenes/interior/interior.xml", 160, 120),
-    ];
+    ]
+    .into_iter()
+    .filter(|(rel, _, _)| args.scene.as_ref().is_none_or(|f| rel.contains(f.as_str())))
+    .collect();
+    if scenes.is_empty() {
+        bail!("--scene matches neither cbox nor interior");
+    }
     let reps = if quick { 1 } else { 3 };
     let mut s = String::from(
         "## Lightcuts scaling (issue 5)\n\nTimes are medians of 3 runs (1 with --quick). One gather point per pixel, error target 2% (cluster bound share 1/4), max cut 1000, \
@@ -470,7 +478,9 @@ pub fn bench_lightcuts(root: &Path, quick: bool, report: &mut String) -> Result<
           | scene | lights | spacing | mean cut | s | speedup vs brute | vs full lightcuts | relMSE vs brute | within 2% | lightcuts relMSE | lightcuts within 2% |\n\
           |---|---|---|---|---|---|---|---|---|---|---|\n";
     s += &recon_rows;
-    s += &bench_mdlc(root, quick)?;
+    if args.scene.is_none() && args.lights.is_none() {
+        s += &bench_mdlc(root, quick)?;
+    }
     out!("{s}");
     report.push_str(&s);
     Ok(())

@@ -9,11 +9,14 @@
 //! - all four saw it dark (occluded, culled, facing away): as dark;
 //! - the four disagree: with a shadow ray, as a lightcut would.
 //!
-//! Two checks keep the trust from costing accuracy. A cluster bright enough to matter on its
-//! own (over the share of the total each lightcut cluster's error bound may take) gets its
-//! shadow ray anyway. And the brightest few clusters taken as lit, and as dark, are checked
-//! by shadow rays: if one is not as the neighbours saw it, the point lies in a crevice or a
-//! shadow they do not share, and it gets a seeded lightcut instead (below).
+//! Two checks keep the trust from costing accuracy. A cluster taken as dark that would be
+//! bright enough to matter on its own if lit (over the share of the total each lightcut
+//! cluster's error bound may take) gets its shadow ray anyway: light leaking through a gap
+//! the four samples miss. And a few clusters are checked by shadow rays — of those taken as lit,
+//! some drawn in proportion to their values (so that the more of the lit value the point
+//! does not see, the surer a check finds it); of those taken as dark, the brightest: if one
+//! is not as the neighbours saw it, the point lies in a crevice or a shadow they do not
+//! share, and it gets a seeded lightcut instead (below).
 //!
 //! No bounds, no priority queue and few shadow rays: such a point costs about a quarter of
 //! a full cut (interior, 100k lights). The price is in what the grid does not see: a shadow or a light smaller than
@@ -29,7 +32,6 @@
 
 use super::lightcuts::Lightcuts;
 use super::{Shade, SolveCtx};
-use crate::geometry::Ray;
 use crate::math::{luminance, prefetch, Rgb};
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
@@ -68,34 +70,56 @@ enum Trust {
     None,
 }
 
-/// Clusters whose visibility a reconstruction cut checks, among those it takes as lit and
-/// among those it takes as dark.
-pub const SPOT_CHECKS: usize = 4;
+/// Clusters taken as lit whose visibility a reconstruction cut checks, chosen in
+/// proportion to their values (stratified): a share f of the lit value that the point does
+/// not in fact see is caught with probability about min(1, f × this), and every cluster
+/// worth more than 1/this of it is always checked.
+pub const LIT_CHECKS: usize = 8;
 
-/// The shadow rays of the [`SPOT_CHECKS`] brightest clusters offered.
+/// Clusters taken as dark whose visibility a reconstruction cut checks: the brightest.
+pub const DARK_CHECKS: usize = 4;
+
+/// The [`DARK_CHECKS`] brightest clusters offered: (value, stop index).
 #[derive(Default)]
 struct Brightest {
-    best: [(f32, Option<Ray>); SPOT_CHECKS],
+    best: [(f32, Option<u32>); DARK_CHECKS],
 }
 
 impl Brightest {
     #[inline]
-    fn offer(&mut self, value: f32, ray: Ray) {
+    fn offer(&mut self, value: f32, stop: usize) {
         // (the dimmest kept is replaced)
         let (k, dimmest) = self
             .best
             .iter()
             .enumerate()
             .min_by(|a, b| a.1 .0.total_cmp(&b.1 .0))
-            .expect("SPOT_CHECKS > 0");
+            .expect("DARK_CHECKS > 0");
         if value > dimmest.0 {
-            self.best[k] = (value, Some(ray));
+            self.best[k] = (value, Some(stop as u32));
         }
     }
 
-    fn rays(&self) -> impl Iterator<Item = &Ray> {
-        self.best.iter().filter_map(|(_, r)| r.as_ref())
+    fn stops(&self) -> impl Iterator<Item = usize> + '_ {
+        self.best.iter().filter_map(|(_, s)| s.map(|s| s as usize))
     }
+}
+
+/// [`LIT_CHECKS`] stops drawn from `cumulative` (running sums of the lit clusters' values,
+/// with their stop indices) in proportion to value, stratified with offset `u`.
+fn stratified(cumulative: &[(f32, u32)], u: f32) -> impl Iterator<Item = usize> + '_ {
+    let total = cumulative.last().map_or(0.0, |c| c.0);
+    let mut j = 0;
+    (0..LIT_CHECKS).filter_map(move |i| {
+        if total <= 0.0 {
+            return None;
+        }
+        let target = (i as f32 + u) / LIT_CHECKS as f32 * total;
+        while j + 1 < cumulative.len() && cumulative[j].0 < target {
+            j += 1;
+        }
+        Some(cumulative[j].1 as usize)
+    })
 }
 
 impl CutRecord {
@@ -241,12 +265,13 @@ impl Lightcuts {
     }
 
     /// The cut of a gather point all four of whose neighbours are like it, guided by their
-    /// `cuts`, with their visibility (see the module docs). Clusters whose unshadowed
-    /// value is over the cut's threshold share of the neighbours' mean total (the share
-    /// lightcuts bound each cluster's error to) are not taken on trust: their shadow rays
-    /// are traced. So are the [`SPOT_CHECKS`] brightest clusters taken as lit and as dark;
-    /// `None` if one of those is not as the neighbours saw it (the point lies in a crevice,
-    /// a shadow or a spot of light they do not share).
+    /// `cuts`, with their visibility (see the module docs). Clusters all four saw dark whose
+    /// unshadowed value is over the cut's threshold share of the neighbours' mean total
+    /// (the share lightcuts bound each cluster's error to) are not taken on trust: their
+    /// shadow rays are traced. [`LIT_CHECKS`] of those taken as lit, drawn in proportion
+    /// to their values, and the [`DARK_CHECKS`] brightest taken as dark are checked;
+    /// `None` if one of those is not as the neighbours saw it (the point lies in a
+    /// crevice, a shadow or a spot of light they do not share).
     pub fn shade_reconstructed(
         &self,
         ctx: &SolveCtx,
@@ -278,12 +303,17 @@ impl Lightcuts {
         for k in 0..stops.len().min(AHEAD) {
             self.prefetch_light(ctx, node(k).rep as usize);
         }
-        // a cluster whose unshadowed value is over the threshold share of the total (the
-        // neighbours' mean: about the point's own) is not taken on trust
+        // a cluster taken as dark whose unshadowed value is over the threshold share of the
+        // total (the neighbours' mean: about the point's own) is not taken on trust; those
+        // taken as lit are checked by the draw below, which finds any such cluster that is
+        // dark (it holds more than 1/LIT_CHECKS of the lit value) or is unlikely to miss
+        // many small ones
         let near = cuts.iter().map(|c| luminance(c.shade.value)).sum::<f32>() / NEIGHBOURS as f32;
         let eps = self.error * super::lightcuts::CLUSTER_SHARE * (near + luminance(gp.known));
-        let mut lit_checks = Brightest::default();
         let mut dark_checks = Brightest::default();
+        // (running sums of the values taken as lit, for the checks drawn from them)
+        let mut lit: Vec<(f32, u32)> = Vec::with_capacity(stops.len());
+        let mut lit_sum = 0f32;
         for k in 0..stops.len() {
             if k + AHEAD < stops.len() {
                 self.prefetch_light(ctx, node(k + AHEAD).rep as usize);
@@ -302,28 +332,34 @@ impl Lightcuts {
             };
             let (v, c) = (e.value * r * i, e.clamped_away * r * i);
             let l = luminance(v);
-            let lit = if l > eps {
+            let seen = if trust == Trust::Lit {
+                lit_sum += l;
+                lit.push((lit_sum, k as u32));
+                true
+            } else if l > eps {
                 stats.shadow_rays += 1;
                 !ctx.scene.occluded(&e.shadow)
-            } else if trust == Trust::Lit {
-                lit_checks.offer(l, e.shadow);
-                true
             } else {
-                dark_checks.offer(l, e.shadow);
+                dark_checks.offer(l, k);
                 false
             };
-            if lit {
+            if seen {
                 total += v;
                 clamped += c;
             }
         }
         let evaluated = stops.len() as u32;
-        for (rays, lit) in [(&lit_checks, true), (&dark_checks, false)] {
-            for ray in rays.rays() {
-                stats.shadow_rays += 1;
-                if ctx.scene.occluded(ray) == lit {
-                    return None;
-                }
+        let checks = stratified(&lit, rng.next_f32())
+            .map(|k| (k, true))
+            .chain(dark_checks.stops().map(|k| (k, false)));
+        for (k, taken_lit) in checks {
+            // (the element again: only the clusters checked need their rays)
+            let Some((e, _)) = self.element(ctx, gp, node(k).rep as usize, rng) else {
+                continue;
+            };
+            stats.shadow_rays += 1;
+            if ctx.scene.occluded(&e.shadow) == taken_lit {
+                return None;
             }
         }
         Some(Shade {
