@@ -560,7 +560,8 @@ fn diffuse_point_response_is_the_element_per_unit_intensity() {
 /// instanced, rotated and non-uniformly scaled cubes with gaps between them, over random
 /// points, cones of directions and boxes of positions that the test calls blocked, every
 /// sampled ray or segment is indeed occluded — and the test does call many blocked,
-/// floor-and-wall corners included.
+/// floor-and-wall corners included. A box behind one patch from four origins is behind it
+/// from every point between them (what reconstruction cuts rely on).
 #[test]
 fn occluder_culling_is_conservative() {
     check_occluders(&scene("scenes/interior/interior.xml", 8, 6));
@@ -605,7 +606,7 @@ fn check_occluders(s: &Scene) {
     let far = 100.0;
     let mut rng = Pcg32::new(3, 9);
     let mut u = || rng.next_f32();
-    let (mut cones, mut boxes, mut two) = (0, 0, 0);
+    let (mut cones, mut boxes, mut two, mut between) = (0, 0, 0, 0);
     let mut cache = PyramidCache::default();
     for i in 0..3000 {
         cache.clear();
@@ -661,12 +662,51 @@ fn check_occluders(s: &Scene) {
                     "box {bmin:?}–{bmax:?} called behind a wall from {o:?}, but {q:?} is visible"
                 );
             }
+            // reconstruction cuts take a box behind one patch from four origins as behind
+            // it from every point between them (the origins that see it so are convex)
+            let key = g.patch_key(&hit);
+            let mut corners = vec![o];
+            for _ in 0..3 {
+                let c = o + Vec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 0.6;
+                let d = 0.5 * (bmin + bmax) - c;
+                let ray = Ray::new(c, d.normalize(), d.length() * (1.0 - 1e-4));
+                let Some(h) = g.occluder(&ray).filter(|h| g.patch_key(h) == key) else {
+                    break;
+                };
+                if !g.box_behind_patch(&mut cache, &h, c, bmin, bmax) {
+                    break;
+                }
+                corners.push(c);
+            }
+            if corners.len() < 4 {
+                continue;
+            }
+            between += 1;
+            for _ in 0..50 {
+                let w = [u(), u(), u(), u()];
+                let sum: f32 = w.iter().sum();
+                let p = corners
+                    .iter()
+                    .zip(w)
+                    .fold(Vec3::ZERO, |acc, (c, wk)| acc + *c * (wk / sum));
+                let q = bmin + (bmax - bmin) * Vec3::new(u(), u(), u());
+                let d = q - p;
+                let ray = Ray::new(p, d.normalize(), d.length() * (1.0 - 1e-4));
+                assert!(
+                    g.occluded(&ray),
+                    "box {bmin:?}–{bmax:?} behind one patch from {corners:?}, but {q:?} is \
+                     visible from {p:?} between them"
+                );
+            }
         }
     }
-    eprintln!("{cones} cones ({two} across two patches) and {boxes} boxes called blocked");
+    eprintln!(
+        "{cones} cones ({two} across two patches) and {boxes} boxes called blocked, \
+         {between} of them from four origins"
+    );
     assert!(
-        cones > 300 && two > 30 && boxes > 100,
-        "{cones} cones ({two} across two), {boxes} boxes"
+        cones > 300 && two > 30 && boxes > 100 && between > 20,
+        "{cones} cones ({two} across two), {boxes} boxes ({between} from four origins)"
     );
 }
 

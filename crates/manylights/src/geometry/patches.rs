@@ -177,10 +177,12 @@ impl PyramidCache {
     }
 }
 
+/// Which patch a triangle is on: instance, mesh, and polygon (or the triangle, flagged).
+pub type PatchKey = [u32; 3];
+
 impl Geometry {
-    /// The pyramid from `o` through the opaque patch of the triangle `hit` is on, from
-    /// `cache` or built into it.
-    fn pyramid(&self, cache: &mut PyramidCache, hit: &Hit, o: Vec3) -> Option<Pyramid> {
+    /// The patch the triangle `hit` is on.
+    pub fn patch_key(&self, hit: &Hit) -> PatchKey {
         let mp = &self.patches().meshes[hit.mesh as usize];
         let patch = mp.tri_patch.get(hit.tri as usize).copied().unwrap_or(NONE);
         let id = if patch != NONE {
@@ -188,7 +190,16 @@ impl Geometry {
         } else {
             hit.tri | 0x8000_0000
         };
-        let key = (hit.instance, hit.mesh, id, o);
+        [hit.instance, hit.mesh, id]
+    }
+
+    /// The pyramid from `o` through the opaque patch of the triangle `hit` is on, from
+    /// `cache` or built into it.
+    fn pyramid(&self, cache: &mut PyramidCache, hit: &Hit, o: Vec3) -> Option<Pyramid> {
+        let mp = &self.patches().meshes[hit.mesh as usize];
+        let patch = mp.tri_patch.get(hit.tri as usize).copied().unwrap_or(NONE);
+        let [instance, mesh, id] = self.patch_key(hit);
+        let key = (instance, mesh, id, o);
         if let Some(i) = cache.keys.iter().position(|k| *k == key) {
             return cache.pyramids[i];
         }
@@ -275,40 +286,55 @@ impl Geometry {
         cos_half: f32,
         tmax: f32,
     ) -> bool {
+        self.cone_meets_patches(cache, hit, o, axis, cos_half, tmax) > 0
+    }
+
+    /// [`Self::cone_meets_patch`], as the number of patches that block the cone: 0 (it is
+    /// not blocked), 1 (the one `hit` is on) or 2 (that one and the next).
+    #[allow(clippy::too_many_arguments)] // the cone, the ray and the cache, each used
+    pub fn cone_meets_patches(
+        &self,
+        cache: &mut PyramidCache,
+        hit: &Hit,
+        o: Vec3,
+        axis: Vec3,
+        cos_half: f32,
+        tmax: f32,
+    ) -> u8 {
         if !(cos_half > 0.0) {
-            return false;
+            return 0;
         }
         let sin_half = (1.0 - cos_half * cos_half).max(0.0).sqrt();
         // a margin for rounding: the test may only err towards "not blocked"
         let need = sin_half + 1e-5;
         let Some(k1) = self.pyramid(cache, hit, o) else {
-            return false;
+            return 0;
         };
         let mut crossed: Option<Vec3> = None;
         for &n in &cache.sides[k1.sides.0 as usize..k1.sides.1 as usize] {
             if n.dot(axis) < need {
                 if crossed.is_some() {
-                    return false;
+                    return 0;
                 }
                 crossed = Some(n);
             }
         }
         let Some(h) = crossed else {
-            return true;
+            return 1;
         };
         // the cone's direction farthest past H finds the second patch
         let perp = (h - axis * h.dot(axis)).normalize_or_zero();
         let w = (axis * cos_half - perp * sin_half).normalize_or_zero();
         let Some(hit2) = self.intersect(&super::Ray::new(o, w, tmax)) else {
-            return false;
+            return 0;
         };
         let Some(k2) = self.pyramid(cache, &hit2, o) else {
-            return false;
+            return 0;
         };
         if k2.sides == k1.sides {
-            return false; // the same patch
+            return 0; // the same patch
         }
-        cache.sides[k2.sides.0 as usize..k2.sides.1 as usize]
+        let inside = cache.sides[k2.sides.0 as usize..k2.sides.1 as usize]
             .iter()
             .all(|&n| {
                 if n.dot(axis) >= need {
@@ -317,7 +343,12 @@ impl Geometry {
                 let m = h + n;
                 let len = m.length();
                 len < 1e-5 || m.dot(axis) >= need * len
-            })
+            });
+        if inside {
+            2
+        } else {
+            0
+        }
     }
 
     /// Whether every segment from `o` to a point of the box meets the patch `hit` is on:

@@ -19,13 +19,13 @@
 use super::lighttree::{LightTrees, LtNode, TreeKind};
 use super::reconstruct::CutRecord;
 use super::{Shade, SolveCtx, Solver, Subset};
-use crate::geometry::patches::PyramidCache;
+use crate::geometry::patches::{PatchKey, PyramidCache};
 use crate::geometry::Hit;
 use crate::material::bound::{cos_sub_clamped, max_cos_box};
 use crate::math::{luminance, prefetch, Rgb};
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
-use crate::vpl::{diffuse_point_response, element_response, GatherPoint};
+use crate::vpl::{diffuse_point_response, diffuse_point_value, element_response, GatherPoint};
 use glam::Vec3;
 use std::collections::BinaryHeap;
 
@@ -61,6 +61,10 @@ struct Entry {
 }
 
 const NO_OCCLUDER: u32 = u32::MAX;
+
+/// What [`Lightcuts::blocked`] gives for a cluster two patches block together (a room's
+/// corner), and a cut's record for a dark cluster no patch blocked.
+pub(crate) const TWO_PATCHES: PatchKey = [u32::MAX; 3];
 
 /// What blocks a cluster's representative: a triangle its shadow ray meets, and the
 /// ray's origin and length. A cluster all of whose lights lie behind the same opaque planar
@@ -236,6 +240,26 @@ impl Lightcuts {
         }
     }
 
+    /// [`Self::element`]'s response and clamped-away response per unit intensity, without
+    /// its shadow ray (for a diffuse point light, not even built).
+    #[inline]
+    pub(crate) fn response(
+        &self,
+        ctx: &SolveCtx,
+        gp: &GatherPoint,
+        j: usize,
+        rng: &mut Pcg32,
+    ) -> Option<(Rgb, Rgb)> {
+        if self.trees.is_diffuse_point(j) {
+            let lp = self.trees.point[j];
+            let n = crate::math::decode_octahedral(lp.normal);
+            diffuse_point_value(gp, Vec3::from_array(lp.p), n, ctx.clamp).map(|(v, c, _)| (v, c))
+        } else {
+            let (e, r) = self.element(ctx, gp, j, rng)?;
+            Some((e.value * r, e.clamped_away * r))
+        }
+    }
+
     /// [`Self::eval`], and whether the light faces the point at all (visible or not: what
     /// brute force's share bound counts).
     #[inline]
@@ -315,6 +339,8 @@ impl Lightcuts {
     /// it and beyond its plane. Lights on the other side of the surface leave from another
     /// origin: the cluster must lie on the representative's side, unless the surface only
     /// reflects and shades with its geometric normal (then those lights add nothing).
+    /// Gives the patch that blocks it ([`TWO_PATCHES`] when a directional cluster's cone
+    /// needs two), `None` if it is not blocked.
     fn blocked(
         &self,
         ctx: &SolveCtx,
@@ -323,7 +349,7 @@ impl Lightcuts {
         n: &LtNode,
         occ: &Occluder,
         cache: &mut PyramidCache,
-    ) -> bool {
+    ) -> Option<PatchKey> {
         let side = if (occ.o - gp.p).dot(gp.ng) >= 0.0 {
             gp.ng
         } else {
@@ -336,15 +362,21 @@ impl Lightcuts {
             let (dir, cos_half) = n.direction_cone();
             let wi = -dir;
             let sin_half = (1.0 - cos_half * cos_half).max(0.0).sqrt();
-            cos_half > 0.0
-                && (one_sided || wi.dot(side) >= sin_half + 1e-5)
-                && geometry.cone_meets_patch(cache, &occ.hit, occ.o, wi, cos_half, occ.tmax)
+            if !(cos_half > 0.0 && (one_sided || wi.dot(side) >= sin_half + 1e-5)) {
+                return None;
+            }
+            match geometry.cone_meets_patches(cache, &occ.hit, occ.o, wi, cos_half, occ.tmax) {
+                0 => None,
+                1 => Some(geometry.patch_key(&occ.hit)),
+                _ => Some(TWO_PATCHES),
+            }
         } else {
             let b = n.bounds();
             // the box's nearest point to the tangent plane, on the origin's side
             let near = Vec3::select(side.cmpge(Vec3::ZERO), b.min, b.max);
-            (one_sided || (near - gp.p).dot(side) > 0.0)
-                && geometry.box_behind_patch(cache, &occ.hit, occ.o, b.min, b.max)
+            ((one_sided || (near - gp.p).dot(side) > 0.0)
+                && geometry.box_behind_patch(cache, &occ.hit, occ.o, b.min, b.max))
+            .then(|| geometry.patch_key(&occ.hit))
         }
     }
 
@@ -397,13 +429,13 @@ impl Lightcuts {
             clamped += c * root.intensity();
             let est = v * root.intensity();
             total += est;
-            if root.is_leaf()
-                || (occ != NO_OCCLUDER
-                    && self.blocked(ctx, gp, t.kind, root, &occluders[occ as usize], &mut cache))
-            {
+            let by = (!root.is_leaf() && occ != NO_OCCLUDER)
+                .then(|| self.blocked(ctx, gp, t.kind, root, &occluders[occ as usize], &mut cache))
+                .flatten();
+            if root.is_leaf() || by.is_some() {
                 exact += 1;
                 if let Some(r) = record.as_deref_mut() {
-                    r.push(ti, ni, v);
+                    r.push(ti, ni, v, by);
                 }
                 continue;
             }
@@ -443,24 +475,24 @@ impl Lightcuts {
                 };
                 let est = v * c.intensity();
                 total += est;
-                if !c.is_leaf()
-                    && (occ == NO_OCCLUDER
-                        || !self.blocked(ctx, gp, t.kind, c, &occluders[occ as usize], &mut cache))
-                {
+                let by = (!c.is_leaf() && occ != NO_OCCLUDER)
+                    .then(|| self.blocked(ctx, gp, t.kind, c, &occluders[occ as usize], &mut cache))
+                    .flatten();
+                if !c.is_leaf() && by.is_none() {
                     let bound = self.bound(gp, t.kind, c, ctx.clamp.bound());
                     push_cluster(&mut heap, &mut slots, bound, e.tree, ci as u32, v, occ);
                     // (its children are read if it is refined: start loading them now)
                     prefetch(t.nodes.as_ptr().wrapping_add(ci + 1));
                     prefetch(t.nodes.as_ptr().wrapping_add(c.right as usize));
                 } else if let Some(r) = record.as_deref_mut() {
-                    r.push(e.tree, ci as u32, v);
+                    r.push(e.tree, ci as u32, v, by);
                 }
             }
         }
         if let Some(r) = record {
             for k in heap.iter() {
                 let e = &slots[k.slot as usize];
-                r.push(e.tree, e.node, e.rep_value);
+                r.push(e.tree, e.node, e.rep_value, None);
             }
             r.finish();
         }

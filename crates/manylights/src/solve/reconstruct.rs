@@ -7,9 +7,12 @@
 //! all four cuts is shaded by its representative as follows:
 //! - all four saw their cluster containing it lit: without a shadow ray;
 //! - all four saw it dark (occluded, culled, facing away): as dark;
+//! - all four found it wholly behind the same opaque patch (lightcuts' blocked test): as
+//!   dark, for certain — the points from which a box, or a cone of directions, lies behind
+//!   a convex polygon form a convex set, and the point lies inside the four's quadrilateral;
 //! - the four disagree: with a shadow ray, as a lightcut would.
 //!
-//! Two checks keep the trust from costing accuracy. A cluster taken as dark that would be
+//! Two checks keep the trust in the rest from costing accuracy. A cluster taken as dark that would be
 //! bright enough to matter on its own if lit (over the share of the total each lightcut
 //! cluster's error bound may take) gets its shadow ray anyway: light leaking through a gap
 //! the four samples miss. And a few clusters are checked by shadow rays — of those taken as lit,
@@ -30,33 +33,41 @@
 //! shadow rays as usual: the error bound holds, at about half the cost. Where none is (a
 //! glossy surface, a thin object), the point gets a full cut of its own.
 
-use super::lightcuts::Lightcuts;
+use super::lightcuts::{Lightcuts, TWO_PATCHES};
 use super::{Shade, SolveCtx};
+use crate::geometry::patches::PatchKey;
 use crate::math::{luminance, prefetch, Rgb};
 use crate::render::RayStats;
 use crate::sampling::Pcg32;
 use crate::vpl::GatherPoint;
 
-/// The clusters of one gather point's cut: (tree << 32 | node) keys, sorted, and whether
-/// the cluster's representative was lit there (a nonzero response with visibility).
+/// The clusters of one gather point's cut: (tree << 32 | node) keys, sorted, and how the
+/// cluster's representative was seen there: lit (a nonzero response with visibility), dark,
+/// or dark with the whole cluster behind one opaque patch.
 #[derive(Clone, Debug, Default)]
 pub struct CutRecord {
     keys: Vec<u64>,
-    lit: Vec<bool>,
+    seen: Vec<Seen>,
     /// The cut's own result.
     shade: Shade,
     stats: RayStats,
 }
 
-/// Where a tree node lies relative to a sample's cut.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Side {
-    /// The sample refined it.
-    Above,
-    /// At or below the sample's cut, in a cluster that was lit there (or dark).
+/// How a cut's cluster was seen: lit, dark, or blocked whole by one patch (the cluster's
+/// lights all lie behind it: the blocked test of lightcuts).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Seen {
     Lit,
     Dark,
+    Behind(PatchKey),
 }
+
+/// Where a tree node lies relative to a sample's cut: the index of the sample's cluster it
+/// is at or below, or [`ABOVE`] (the sample refined it). (An index, not the [`Seen`]
+/// itself: the walk's stack copies four of these per node.)
+type Side = u32;
+
+const ABOVE: Side = u32::MAX;
 
 const NEIGHBOURS: usize = 4;
 
@@ -66,6 +77,11 @@ enum Trust {
     /// All four saw it lit, or all dark.
     Lit,
     Dark,
+    /// All four saw it behind the same patch. The points from which a convex box (or a
+    /// cone of directions) lies wholly behind a convex polygon form a convex set, so a
+    /// point between the four — on their plane, inside their quadrilateral — sees it so
+    /// too: dark, without a check.
+    Behind,
     /// They disagree: its shadow ray is traced.
     None,
 }
@@ -123,9 +139,15 @@ fn stratified(cumulative: &[(f32, u32)], u: f32) -> impl Iterator<Item = usize> 
 }
 
 impl CutRecord {
-    pub(crate) fn push(&mut self, tree: u16, node: u32, response: Rgb) {
+    /// Records a cluster of the cut, with its representative's `response` and, when it
+    /// was resolved as blocked, the patch `behind` which it lies.
+    pub(crate) fn push(&mut self, tree: u16, node: u32, response: Rgb, behind: Option<PatchKey>) {
         self.keys.push(key(tree, node));
-        self.lit.push(luminance(response) > 0.0);
+        self.seen.push(match behind {
+            Some(p) if p != TWO_PATCHES => Seen::Behind(p),
+            _ if luminance(response) > 0.0 => Seen::Lit,
+            _ => Seen::Dark,
+        });
     }
 
     /// Sorts the clusters by key (after the cut is complete).
@@ -133,7 +155,7 @@ impl CutRecord {
         let mut order: Vec<u32> = (0..self.keys.len() as u32).collect();
         order.sort_unstable_by_key(|&i| self.keys[i as usize]);
         self.keys = order.iter().map(|&i| self.keys[i as usize]).collect();
-        self.lit = order.iter().map(|&i| self.lit[i as usize]).collect();
+        self.seen = order.iter().map(|&i| self.seen[i as usize]).collect();
     }
 
     pub fn len(&self) -> usize {
@@ -158,13 +180,9 @@ impl CutRecord {
         match self.keys.get(*cursor) {
             Some(&c) if c == k => {
                 *cursor += 1;
-                if self.lit[*cursor - 1] {
-                    Side::Lit
-                } else {
-                    Side::Dark
-                }
+                (*cursor - 1) as Side
             }
-            _ => Side::Above,
+            _ => ABOVE,
         }
     }
 }
@@ -243,15 +261,15 @@ impl Lightcuts {
         let mut cursors = [0usize; NEIGHBOURS];
         for (ti, t) in self.trees.trees.iter().enumerate() {
             let ti = ti as u16;
-            stack.push((0, [Side::Above; NEIGHBOURS]));
+            stack.push((0, [ABOVE; NEIGHBOURS]));
             while let Some((ni, mut sides)) = stack.pop() {
                 for ((s, c), cur) in sides.iter_mut().zip(&cuts).zip(&mut cursors) {
-                    if *s == Side::Above {
+                    if *s == ABOVE {
                         *s = c.side(ti, ni, cur);
                     }
                 }
                 let n = &t.nodes[ni as usize];
-                if !n.is_leaf() && sides.contains(&Side::Above) {
+                if !n.is_leaf() && sides.contains(&ABOVE) {
                     // (the left child, next in preorder, on top)
                     stack.push((n.right, sides));
                     stack.push((ni + 1, sides));
@@ -286,12 +304,19 @@ impl Lightcuts {
         // memory) are loaded a few clusters ahead
         let mut stops: Vec<(u16, u32, Trust)> = Vec::with_capacity(cuts[0].len() + 16);
         self.guided_walk(cuts, |ti, ni, sides| {
-            let trust = if sides.iter().all(|&s| s == Side::Lit) {
-                Trust::Lit
-            } else if sides.iter().all(|&s| s == Side::Dark) {
-                Trust::Dark
-            } else {
-                Trust::None
+            let seen: [Seen; NEIGHBOURS] = std::array::from_fn(|k| cuts[k].seen[sides[k] as usize]);
+            let trust = match seen {
+                _ if seen.iter().all(|&s| s == Seen::Lit) => Trust::Lit,
+                [Seen::Behind(p), ..] if seen.iter().all(|&s| s == Seen::Behind(p)) => {
+                    Trust::Behind
+                }
+                _ if seen
+                    .iter()
+                    .all(|s| matches!(s, Seen::Dark | Seen::Behind(_))) =>
+                {
+                    Trust::Dark
+                }
+                _ => Trust::None,
             };
             stops.push((ti, ni, trust));
         });
@@ -321,24 +346,28 @@ impl Lightcuts {
             let n = node(k);
             let i = n.intensity();
             let trust = stops[k].2;
+            if trust == Trust::Behind {
+                continue;
+            }
             if trust == Trust::None {
                 let (v, c, _, _) = self.shadowed(ctx, gp, n.rep as usize, rng, stats, None);
                 total += v * i;
                 clamped += c * i;
                 continue;
             }
-            let Some((e, r)) = self.element(ctx, gp, n.rep as usize, rng) else {
+            let Some((v, c)) = self.response(ctx, gp, n.rep as usize, rng) else {
                 continue;
             };
-            let (v, c) = (e.value * r * i, e.clamped_away * r * i);
+            let (v, c) = (v * i, c * i);
             let l = luminance(v);
             let seen = if trust == Trust::Lit {
                 lit_sum += l;
                 lit.push((lit_sum, k as u32));
                 true
             } else if l > eps {
-                stats.shadow_rays += 1;
-                !ctx.scene.occluded(&e.shadow)
+                // (its value is nonzero unshadowed: a zero one is a shadow)
+                let (sv, ..) = self.shadowed(ctx, gp, n.rep as usize, rng, stats, None);
+                sv != Rgb::ZERO
             } else {
                 dark_checks.offer(l, k);
                 false

@@ -434,6 +434,23 @@ pub fn diffuse_point_response(
     n: Vec3,
     clamp: Clamp,
 ) -> Option<Element> {
+    let (value, clamped_away, w) = diffuse_point_value(gp, pl, n, clamp)?;
+    Some(Element {
+        value,
+        clamped_away,
+        shadow: shadow_to(gp, surface_target(pl, w)),
+    })
+}
+
+/// [`diffuse_point_response`] without its shadow ray: (value, clamped-away value, unit
+/// direction to the light), for a cut that takes the light's visibility from elsewhere.
+#[inline]
+pub fn diffuse_point_value(
+    gp: &GatherPoint,
+    pl: Vec3,
+    n: Vec3,
+    clamp: Clamp,
+) -> Option<(Rgb, Rgb, Vec3)> {
     let to = pl - gp.p;
     let d2 = to.length_squared();
     if !(d2 > 0.0) {
@@ -444,17 +461,27 @@ pub fn diffuse_point_response(
     if !(cos_l > 0.0) {
         return None;
     }
-    let fx = gp.bsdf.eval(gp.wo, w, TransportMode::Radiance); // includes |cos θ_x|
-    if fx == Rgb::ZERO {
-        return None;
-    }
-    let cos_x = gp.shading_normal().dot(w).abs();
+    // f_x |cos θ_x| and |cos θ_x|; a diffuse receiver's without leaving world space (the
+    // values of SurfaceBsdf::eval, which is two frame products more)
+    let (fx, cos_x) = if let crate::material::Bsdf::Diffuse { reflectance } = gp.bsdf.bsdf {
+        let ns = gp.bsdf.frame.n;
+        let (mut co, mut ci) = (ns.dot(gp.wo), ns.dot(w));
+        if gp.bsdf.two_sided && co < 0.0 {
+            (co, ci) = (-co, -ci);
+        }
+        if !(ci > 0.0 && co > 0.0) {
+            return None;
+        }
+        (reflectance * (crate::math::FRAC_1_PI * ci), ci)
+    } else {
+        let fx = gp.bsdf.eval(gp.wo, w, TransportMode::Radiance);
+        if fx == Rgb::ZERO {
+            return None;
+        }
+        (fx, gp.shading_normal().dot(w).abs())
+    };
     let (value, clamped_away) = clamp.apply(fx * (cos_l / d2), cos_l * cos_x / d2);
-    Some(Element {
-        value,
-        clamped_away,
-        shadow: shadow_to(gp, surface_target(pl, w)),
-    })
+    Some((value, clamped_away, w))
 }
 
 #[inline(always)]
