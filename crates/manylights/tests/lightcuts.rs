@@ -606,7 +606,16 @@ fn check_occluders(s: &Scene) {
     let far = 100.0;
     let mut rng = Pcg32::new(3, 9);
     let mut u = || rng.next_f32();
-    let (mut cones, mut boxes, mut two, mut between) = (0, 0, 0, 0);
+    let (mut cones, mut boxes, mut two) = (0, 0, 0);
+    let (mut between_cones, mut between_boxes) = (0, 0);
+    // a point between `corners` with weights `w`
+    let between = |corners: &[Vec3], w: [f32; 4]| {
+        let sum: f32 = w.iter().sum();
+        corners
+            .iter()
+            .zip(w)
+            .fold(Vec3::ZERO, |acc, (c, wk)| acc + *c * (wk / sum))
+    };
     let mut cache = PyramidCache::default();
     for i in 0..3000 {
         cache.clear();
@@ -630,14 +639,47 @@ fn check_occluders(s: &Scene) {
                 two += 1;
             }
             let f = manylights::math::Frame::from_normal(axis);
-            for _ in 0..200 {
-                let ct = 1.0 - u() * (1.0 - half.cos());
+            let dir = |a: f32, b: f32| {
+                let ct = 1.0 - a * (1.0 - half.cos());
                 let st = (1.0 - ct * ct).max(0.0).sqrt();
-                let ph = std::f32::consts::TAU * u();
-                let w = f.to_world(Vec3::new(st * ph.cos(), st * ph.sin(), ct));
+                let ph = std::f32::consts::TAU * b;
+                f.to_world(Vec3::new(st * ph.cos(), st * ph.sin(), ct))
+            };
+            for _ in 0..200 {
+                let w = dir(u(), u());
                 assert!(
                     g.occluded(&Ray::new(o, w, far)),
                     "cone at {o:?} around {axis:?} ({half} rad) called blocked, but {w:?} escapes"
+                );
+            }
+            // as for boxes below: blocked by one patch from four origins, blocked from
+            // every point between them
+            let key = g.patch_key(&hit);
+            let mut corners = vec![o];
+            while corners.len() < 4 {
+                let c = o + Vec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 0.6;
+                let Some(h) = g
+                    .occluder(&Ray::new(c, axis, far))
+                    .filter(|h| g.patch_key(h) == key)
+                else {
+                    break;
+                };
+                if g.cone_meets_patches(&mut cache, &h, c, axis, half.cos(), far) != 1 {
+                    break;
+                }
+                corners.push(c);
+            }
+            if corners.len() < 4 {
+                continue;
+            }
+            between_cones += 1;
+            for _ in 0..50 {
+                let p = between(&corners, [u(), u(), u(), u()]);
+                let w = dir(u(), u());
+                assert!(
+                    g.occluded(&Ray::new(p, w, far)),
+                    "cone around {axis:?} ({half} rad) blocked by one patch from {corners:?}, \
+                     but {w:?} escapes from {p:?} between them"
                 );
             }
         } else {
@@ -666,7 +708,7 @@ fn check_occluders(s: &Scene) {
             // it from every point between them (the origins that see it so are convex)
             let key = g.patch_key(&hit);
             let mut corners = vec![o];
-            for _ in 0..3 {
+            while corners.len() < 4 {
                 let c = o + Vec3::new(u() - 0.5, u() - 0.5, u() - 0.5) * 0.6;
                 let d = 0.5 * (bmin + bmax) - c;
                 let ray = Ray::new(c, d.normalize(), d.length() * (1.0 - 1e-4));
@@ -681,14 +723,9 @@ fn check_occluders(s: &Scene) {
             if corners.len() < 4 {
                 continue;
             }
-            between += 1;
+            between_boxes += 1;
             for _ in 0..50 {
-                let w = [u(), u(), u(), u()];
-                let sum: f32 = w.iter().sum();
-                let p = corners
-                    .iter()
-                    .zip(w)
-                    .fold(Vec3::ZERO, |acc, (c, wk)| acc + *c * (wk / sum));
+                let p = between(&corners, [u(), u(), u(), u()]);
                 let q = bmin + (bmax - bmin) * Vec3::new(u(), u(), u());
                 let d = q - p;
                 let ray = Ray::new(p, d.normalize(), d.length() * (1.0 - 1e-4));
@@ -701,12 +738,13 @@ fn check_occluders(s: &Scene) {
         }
     }
     eprintln!(
-        "{cones} cones ({two} across two patches) and {boxes} boxes called blocked, \
-         {between} of them from four origins"
+        "{cones} cones ({two} across two patches) and {boxes} boxes called blocked; \
+         {between_cones} cones and {between_boxes} boxes from four origins"
     );
     assert!(
-        cones > 300 && two > 30 && boxes > 100 && between > 20,
-        "{cones} cones ({two} across two), {boxes} boxes ({between} from four origins)"
+        cones > 300 && two > 30 && boxes > 100 && between_cones > 20 && between_boxes > 20,
+        "{cones} cones ({two} across two), {boxes} boxes; from four origins \
+         {between_cones} cones, {between_boxes} boxes"
     );
 }
 
