@@ -402,10 +402,14 @@ pub fn element_response(
 }
 
 /// A diffuse point VPL's emission normal (turned to the side it was lit from) and its
-/// intensity Φ·ρ/π: what [`diffuse_point_response`] needs. None for every other light, and
-/// for one lit from behind a one-sided surface (it reflects nothing).
+/// intensity Φ·ρ/π: what [`diffuse_point_response`] needs. A one-sided emitter's point
+/// light (a cosine lobe, Φ·cos θ) is one too, with its emitted intensity. None for every
+/// other light, and for one lit from behind a one-sided surface (it reflects nothing).
 pub fn diffuse_point(vls: &VirtualLights, cache: &LightCache, j: usize) -> Option<(Vec3, Rgb)> {
     let l = &vls.lights[j];
+    if l.kind == VlKind::Emitter && l.flags & 1 == 0 {
+        return Some((l.normal(), l.power()));
+    }
     if l.kind != VlKind::Surface || l.radius != 0.0 {
         return None;
     }
