@@ -230,35 +230,28 @@ fn solve_once(
 }
 
 /// Lightcuts with reconstruction cuts between full cuts every `spacing` pixels
-/// ([`Lightcuts::shade_image`]), `repeats` times: the image, the median seconds and the
-/// mean cut. Pixels with several gather points (specular chains) get full cuts for each.
+/// ([`Lightcuts::shade_image`]): the image, the seconds and the mean cut. Pixels with
+/// several gather points (specular chains) get full cuts for each.
 fn solve_reconstructed(
     ctx: &SolveCtx,
     lc: &Lightcuts,
     gps: &[(usize, GatherPoint)],
     (w, h): (usize, usize),
     spacing: usize,
-    repeats: usize,
 ) -> (Vec<Rgb>, f64, f64) {
     let (grid, others) = one_per_pixel(w * h, gps.iter().copied());
-    let mut times = Vec::new();
-    let mut out = (vec![Rgb::ZERO; w * h], 0.0);
-    for _ in 0..repeats.max(1) {
-        let t = Instant::now();
-        let (shades, _) =
-            lc.shade_image(ctx, &grid, (w, h), spacing, &|px| Pcg32::new(px as u64, 3));
-        let (mut img, _, _, _) = solve_once(ctx, lc, &others, w * h);
-        times.push(t.elapsed().as_secs_f64());
-        let mut cut = 0.0;
-        for (px, sh) in shades.iter().enumerate() {
-            if let Some(gp) = &grid[px] {
-                img[px] += gp.weight * sh.value;
-                cut += sh.evaluated as f64;
-            }
+    let t = Instant::now();
+    let (shades, _) = lc.shade_image(ctx, &grid, (w, h), spacing, &|px| Pcg32::new(px as u64, 3));
+    let (mut img, _, _, _) = solve_once(ctx, lc, &others, w * h);
+    let secs = t.elapsed().as_secs_f64();
+    let mut cut = 0.0;
+    for (px, sh) in shades.iter().enumerate() {
+        if let Some(gp) = &grid[px] {
+            img[px] += gp.weight * sh.value;
+            cut += sh.evaluated as f64;
         }
-        out = (img, cut / grid.iter().flatten().count().max(1) as f64);
     }
-    (out.0, crate::bench::median(times), out.1)
+    (img, secs, cut / grid.iter().flatten().count().max(1) as f64)
 }
 
 /// Share of the pixels (of those `pick` keeps with more than 1% of the mean luminance)
@@ -367,7 +360,7 @@ pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Re
     }
     let reps = if quick { 1 } else { 3 };
     let mut s = String::from(
-        "## Lightcuts scaling (issue 5)\n\nTimes are medians of 3 runs (1 with --quick). One gather point per pixel, error target 2% (cluster bound share 1/4), max cut 1000, \
+        "## Lightcuts scaling (issue 5)\n\nTimes are medians of 3 runs (1 with --quick); lightcuts, brute force and reconstruction cuts take turns, so that the machine's drift falls on all alike. One gather point per pixel, error target 2% (cluster bound share 1/4), max cut 1000, \
          geometry clamp auto. Brute force runs on the same lights and gather points: on every pixel up to 10k lights, on 1 pixel in 64 \
          (8×8 subsampling) above, its time scaled by 64. relMSE is lightcuts against brute force on the pixels brute force computed.\n\n\
          | scene | lights | mean cut | cut % of lights | max cut | lightcuts s | brute s | speedup | relMSE vs brute | tree build s | tree MiB | node bytes |\n\
@@ -401,20 +394,40 @@ pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Re
                 vsl: Default::default(),
             };
             let lc = Lightcuts::new(trees, 0.02, 1000);
-            let (img_lc, t_lc, mean_cut, max_cut) = solve_all(&ctx, &lc, &gps, npx, reps);
             let sub = n > 10_000;
             // (off the reconstruction grids, whose pixels have full cuts)
             let pick = |px: usize| !sub || (px % w % 8 == 3 && px / w % 8 == 5);
             let sub_gps: Vec<(usize, GatherPoint)> =
                 gps.iter().filter(|(p, _)| pick(*p)).cloned().collect();
-            let (img_b, t_b, _, _) = solve_all(&ctx, &Brute, &sub_gps, npx, reps);
+            // the timed runs take turns (lightcuts, brute force, reconstruction at each
+            // spacing), so that the machine's drift over minutes falls on all alike
+            const SPACINGS: [usize; 2] = [4, 8];
+            let (mut t_lc, mut t_b) = (Vec::new(), Vec::new());
+            let mut t_r: [Vec<f64>; 2] = Default::default();
+            let (mut last_lc, mut last_b, mut last_r) = (None, None, [None, None]);
+            for _ in 0..reps.max(1) {
+                let r = solve_once(&ctx, &lc, &gps, npx);
+                t_lc.push(r.1);
+                last_lc = Some(r);
+                let r = solve_once(&ctx, &Brute, &sub_gps, npx);
+                t_b.push(r.1);
+                last_b = Some(r);
+                for (k, spacing) in SPACINGS.into_iter().enumerate() {
+                    let r = solve_reconstructed(&ctx, &lc, &gps, (w, h), spacing);
+                    t_r[k].push(r.1);
+                    last_r[k] = Some(r);
+                }
+            }
+            let (img_lc, _, mean_cut, max_cut) = last_lc.expect("at least one run");
+            let t_lc = crate::bench::median(t_lc);
+            let img_b = last_b.expect("at least one run").0;
             let scale = gps.len() as f64 / sub_gps.len().max(1) as f64;
-            let t_brute = t_b * scale;
+            let t_brute = crate::bench::median(t_b) * scale;
             let e = rel_mse(&img_lc, &img_b, &pick);
             let ok_lc = within_2pct(&img_lc, &img_b, &pick);
-            for spacing in [4usize, 8] {
-                let (img_r, t_r, cut_r) =
-                    solve_reconstructed(&ctx, &lc, &gps, (w, h), spacing, reps);
+            for (k, spacing) in SPACINGS.into_iter().enumerate() {
+                let (img_r, _, cut_r) = last_r[k].take().expect("at least one run");
+                let t_r = crate::bench::median(std::mem::take(&mut t_r[k]));
                 recon_rows += &format!(
                     "| {} | {} | {spacing} | {cut_r:.1} | {t_r:.2} | {:.0}× | {:.2}× | {:.2e} | {:.2}% | {:.2e} | {:.2}% |\n",
                     rel.rsplit('/').next().unwrap_or(rel),
