@@ -191,8 +191,8 @@ struct IrArgs {
     #[arg(long, help_heading = "Lightcuts")]
     max_cut: Option<usize>,
     /// Lightcuts: full cuts every 4 pixels only, cheaper cuts guided by theirs between them
-    /// (reconstruction cuts, Walter et al. 2005): 2-3× faster, but shadows and lights
-    /// smaller than 4 pixels can be missed.
+    /// (reconstruction cuts, Walter et al. 2005): about 2× faster (1.7–2.4× in `bench
+    /// lightcuts`), but shadows and lights smaller than 4 pixels can be missed.
     #[arg(long, help_heading = "Lightcuts")]
     reconstruct: bool,
     /// Matrix methods: sampled rows (LightSlice: slices of the image, one row each).
