@@ -12,14 +12,14 @@
 //!   a convex polygon form a convex set, and the point lies inside the four's quadrilateral;
 //! - the four disagree: with a shadow ray, as a lightcut would.
 //!
-//! Two checks keep the trust in the rest from costing accuracy. A cluster taken as dark that would be
-//! bright enough to matter on its own if lit (over the share of the total each lightcut
-//! cluster's error bound may take) gets its shadow ray anyway: light leaking through a gap
-//! the four samples miss. And a few clusters are checked by shadow rays — of those taken as lit,
-//! some drawn in proportion to their values (so that the more of the lit value the point
-//! does not see, the surer a check finds it); of those taken as dark, the brightest: if one
-//! is not as the neighbours saw it, the point lies in a crevice or a shadow they do not
-//! share, and it gets a seeded lightcut instead (below).
+//! Two checks keep the trust in the rest from costing accuracy. A cluster taken as dark
+//! that would be bright enough to matter on its own if lit (over the share of the total
+//! each lightcut cluster's error bound may take) gets its shadow ray anyway: light leaking
+//! through a gap the four samples miss. And a few clusters are checked by shadow rays — of
+//! those taken as lit, some drawn in proportion to their values (so that the more of the
+//! lit value the point does not see, the surer a check finds it); of those taken as dark,
+//! the brightest: if one is not as the neighbours saw it, the point lies in a crevice or a
+//! shadow they do not share, and it gets a seeded lightcut instead (below).
 //!
 //! No bounds, no priority queue and few shadow rays: such a point costs about a quarter of
 //! a full cut (interior, 100k lights). The price is in what the grid does not see: a shadow or a light smaller than
@@ -355,19 +355,28 @@ impl Lightcuts {
                 clamped += c * i;
                 continue;
             }
-            let Some((v, c)) = self.response(ctx, gp, n.rep as usize, rng) else {
-                continue;
+            // (a lit one's ray is only built if it is drawn for a check; a dark one's is
+            // traced when it is bright)
+            let (v, c, ray) = if trust == Trust::Lit {
+                let Some((v, c)) = self.response(ctx, gp, n.rep as usize, rng) else {
+                    continue;
+                };
+                (v, c, None)
+            } else {
+                let Some((e, r)) = self.element(ctx, gp, n.rep as usize, rng) else {
+                    continue;
+                };
+                (e.value * r, e.clamped_away * r, Some(e.shadow))
             };
             let (v, c) = (v * i, c * i);
             let l = luminance(v);
-            let seen = if trust == Trust::Lit {
+            let seen = if let (Some(ray), true) = (ray, l > eps) {
+                stats.shadow_rays += 1;
+                !ctx.scene.occluded(&ray)
+            } else if trust == Trust::Lit {
                 lit_sum += l;
                 lit.push((lit_sum, k as u32));
                 true
-            } else if l > eps {
-                // (its value is nonzero unshadowed: a zero one is a shadow)
-                let (sv, ..) = self.shadowed(ctx, gp, n.rep as usize, rng, stats, None);
-                sv != Rgb::ZERO
             } else {
                 dark_checks.offer(l, k);
                 false
