@@ -37,8 +37,8 @@ pub struct BenchArgs {
     /// Fewer samples and rays: a smoke run.
     #[arg(long)]
     pub quick: bool,
-    /// lightcuts: only the scenes whose path contains this (cbox, interior); skips the
-    /// MDLC table.
+    /// lightcuts, equal-time: only the scenes whose path contains this (lightcuts: cbox,
+    /// interior; equal-time: cbox.xml, manylights); lightcuts then skips the MDLC table.
     #[arg(long)]
     pub scene: Option<String>,
     /// lightcuts: only these virtual-light counts (comma-separated, e.g. 100000); skips
@@ -550,6 +550,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "equal-time" => crate::bench_many::bench_equal_time(
             &root,
             args.quick,
+            args.scene.as_deref(),
             mitsuba_python(&args).as_deref(),
             &args.out,
             &mut report,
@@ -568,6 +569,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             crate::bench_many::bench_equal_time(
                 &root,
                 args.quick,
+                args.scene.as_deref(),
                 mitsuba_python(&args).as_deref(),
                 &args.out,
                 &mut report,

@@ -506,6 +506,7 @@ pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Re
 pub fn bench_equal_time(
     root: &Path,
     quick: bool,
+    scene: Option<&str>,
     py: Option<&str>,
     out: &Path,
     report: &mut String,
@@ -547,6 +548,9 @@ pub fn bench_equal_time(
             Some(1024),
         ),
     ];
+    let cases = cases
+        .into_iter()
+        .filter(|c| scene.is_none_or(|f| c.0.contains(f)));
     for (rel, budget, anchor_err, anchor, mts_spp) in cases {
         let file = rel.rsplit('/').next().unwrap_or(rel);
         let sc = load_at(root, rel, 256, 256)?;
@@ -666,15 +670,23 @@ pub fn bench_equal_time(
         // the tree, the first cut) and little per gather point, and lower the light set's
         // own noise: a million wins wherever it fits, 100k fits the shortest budgets. Two
         // cluster thresholds: a loose one (error 0.32, 2% of the pixel per pair) pays for
-        // many gather points, a tighter one (0.16) for less correlated error between them
-        for (vpls, error) in [(100_000, 0.32f32), (1_000_000, 0.32), (1_000_000, 0.16)] {
+        // many gather points, a tighter one (0.16) for less correlated error between them.
+        // 300k lights at 0.2 without compensation: on the diffuse box the clamp removes
+        // under 0.01% of the image there, while compensation's rays take a fifth of the
+        // time; their cut error, not the gather points, is then the floor (32 and 64 per
+        // pixel cost nearly the same), so a tighter threshold pays
+        for (vpls, error, compensate) in [
+            (100_000, 0.32f32, true),
+            (300_000, 0.2, false),
+            (1_000_000, 0.16, true),
+        ] {
             let irs = IrSettings {
                 solver: SolverChoice::Mdlc {
                     error,
                     max_cut: 1000,
                 },
                 vpls,
-                compensate: true,
+                compensate,
                 ..Default::default()
             };
             let (c2, _) = render_ir(&sc, &irs, 2, 1)?;
@@ -714,8 +726,9 @@ pub fn bench_equal_time(
             };
             let e = compare(&r.image, &reference)?.rel_mse;
             s += &format!(
-            "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
+            "| {} | manylights mdlc{} | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
             file,
+            if compensate { " + compensation" } else { ", clamped" },
             vpls / 1000,
             spp,
             error * 100.0,

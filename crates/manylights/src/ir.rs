@@ -66,7 +66,8 @@ pub struct IrSettings {
     pub interleave: bool,
     /// Camera samples per pixel for what the camera sees emit directly (light sources,
     /// through mirrors): cheap, and small bright emitters need many to be anti-aliased. The
-    /// shading uses `spp` of them; both averages are unbiased, so the sum is too.
+    /// shading uses `spp` of them; both averages are unbiased, so the sum is too. A pixel
+    /// whose samples disagree (an emitter's edge crosses it) takes [`EDGE_EMISSION_SPP`].
     pub emission_spp: u32,
     /// Longest particle path; further limited by the scene's `max_depth`.
     pub max_bounces: u32,
@@ -224,6 +225,15 @@ pub fn pass_lights(scene: &Scene, s: &IrSettings, seed: u64, pass: u32) -> Virtu
     }
     vls
 }
+
+/// Camera samples for what a pixel sees emit directly where an emitter's edge crosses it
+/// (its first [`IrSettings::emission_spp`] samples disagree). A bright light's edge pixel
+/// is otherwise the image's worst: at 32 samples one sample of a ceiling light is 0.6 of
+/// radiance on a pixel of 0.3 (the cbox's light, 19 units of radiance). A power of two,
+/// where the Sobol points are stratified.
+pub const EDGE_EMISSION_SPP: u32 = 1024;
+/// Samples past the shaded ones that always look for an edge (when `spp` ≥ `emission_spp`).
+const EDGE_PROBES: u32 = 8;
 
 /// The emission average of a pixel given the sum over the camera samples shaded so far.
 type EmissionFn<'a> =
@@ -573,15 +583,34 @@ pub fn render(
                              sampler: &mut crate::sampling::Sampler,
                              st: &mut RayStats|
          -> Rgb {
-            let total = s.emission_spp.max(n);
+            // a few samples past the shaded ones always, to tell an edge pixel
+            let first = s.emission_spp.max(n + EDGE_PROBES.min(s.emission_spp));
             let mut acc = sum;
-            for k in n..total {
-                // sample indices past the ones passes use for shading
-                let index = passes * spp + pass * total + k;
+            let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+            let mut k = n;
+            let mut total = first;
+            while k < total {
+                // sample indices past the ones passes use for shading (a fixed stride per
+                // pass, as the count varies between pixels)
+                let index = passes * spp + pass * EDGE_EMISSION_SPP.max(first) + k;
                 let ray = camera_sample(scene, x, y, index, rs.seed, sampler);
                 st.camera_rays += 1;
-                acc +=
+                let e =
                     gather::trace(scene, &ray, sampler, st, scene.integrator.hide_emitters).emitted;
+                acc += e;
+                (lo, hi) = (lo.min(luminance(e)), hi.max(luminance(e)));
+                k += 1;
+                if k == first && total < EDGE_EMISSION_SPP {
+                    // the samples disagree among themselves or with the shaded ones' mean:
+                    // an emitter's edge crosses the pixel, and its coverage times a bright
+                    // emission needs many more samples than the shading
+                    // (by a quarter of the brightest: a sky's gentle gradient is no edge)
+                    let mean = if n > 0 { luminance(sum) / n as f32 } else { lo };
+                    let (top, bottom) = (hi.max(mean), lo.min(mean));
+                    if top > 0.0 && top - bottom > 0.25 * top {
+                        total = EDGE_EMISSION_SPP;
+                    }
+                }
             }
             acc / total as f32
         };

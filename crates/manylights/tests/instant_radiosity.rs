@@ -457,3 +457,49 @@ fn reconstruction_cuts_render_the_lightcuts_image() {
         assert!(rr.mean_cut > 0.0);
     }
 }
+
+/// A pixel an emitter's edge crosses takes `EDGE_EMISSION_SPP` camera samples for what it
+/// sees emit: the cbox light's edge pixels (partly covered, 0.4 to 11 of the light's 13.5 in
+/// the reference) come within 0.06 of the reference on average, where 64 samples leave
+/// them 0.12 off (one sample of the light is 0.2). The other pixels keep their 64.
+#[test]
+fn emitter_edges_take_more_emission_samples() {
+    let s = small("scenes/cbox/cbox.xml", 256);
+    let reference = reference("scenes/cbox/ref/cbox.exr");
+    let settings = IrSettings {
+        vpls: 1000,
+        solver: SolverChoice::Lightcuts {
+            error: 0.1,
+            max_cut: 1000,
+        },
+        ..Default::default()
+    };
+    let (r, _) = ir_render(&s, &settings, 1, 1);
+    let lum = |img: &manylights::image::Image, x: usize, y: usize| {
+        manylights::math::luminance(img.pixels[y * 256 + x])
+    };
+    let (mut err, mut n) = (0.0f64, 0usize);
+    for y in 1..255 {
+        for x in 1..255 {
+            // partly covered: beside a pixel inside the light
+            let lq = lum(&reference, x, y);
+            let beside = (0..9).any(|k| lum(&reference, x + k % 3 - 1, y + k / 3 - 1) > 12.0);
+            if (0.4..11.0).contains(&lq) && beside {
+                err += (lum(&r.image, x, y) - lq).abs() as f64;
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 40, "{n} edge pixels");
+    eprintln!("{n} edge pixels, {} off on average", err / n as f64);
+    let mae = err / n as f64;
+    assert!(mae < 0.06, "edge pixels {mae} off on average");
+    let pixels = 256 * 256u64;
+    let base = pixels * settings.emission_spp as u64;
+    let extra = r.stats.camera_rays - base;
+    // each edge pixel takes up to 1024 − 64 more; no other pixel does
+    assert!(
+        extra >= n as u64 * 500 && extra <= 3 * n as u64 * ir::EDGE_EMISSION_SPP as u64,
+        "{extra} extra camera rays for {n} edge pixels"
+    );
+}
