@@ -499,6 +499,44 @@ pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Re
     Ok(())
 }
 
+/// Secant steps on a render parameter `x` (from `start`, with a calibration `(x, seconds)`)
+/// until a render lands within 90–102% of `budget`, at most four: the longest render within
+/// the budget, if any. `render(x)` returns the parameter it used (rounded,
+/// clamped) and the render.
+fn fit_to_budget(
+    budget: f64,
+    start: f64,
+    calibration: (f64, f64),
+    mut render: impl FnMut(f64) -> Result<(f64, manylights::render::RenderResult)>,
+) -> Result<Option<(f64, manylights::render::RenderResult)>> {
+    let (mut x, mut last) = (start, calibration);
+    let mut kept: Option<(f64, manylights::render::RenderResult)> = None;
+    for _ in 0..4 {
+        let (used, r) = render(x)?;
+        let t = r.seconds;
+        let done = (0.9 * budget..=1.02 * budget).contains(&t);
+        let next = if used == last.0 {
+            used
+        } else {
+            let slope = (t - last.1) / (used - last.0);
+            if slope.abs() < 1e-9 {
+                used
+            } else {
+                used + (budget - t) / slope
+            }
+        };
+        last = (used, t);
+        if t <= 1.02 * budget && kept.as_ref().is_none_or(|(_, k)| t > k.seconds) {
+            kept = Some((used, r));
+        }
+        if done || next == used {
+            break;
+        }
+        x = next;
+    }
+    Ok(kept)
+}
+
 /// Equal-time comparison on the anchor scenes: our path tracer, IR with lightcuts and with
 /// MDLC, each given the anchor's time. `py`: a Python with Mitsuba 3, which then renders the
 /// Mitsuba anchors again in this run (their time is the budget, their error the one to
@@ -671,24 +709,37 @@ pub fn bench_equal_time(
         // own noise: a million wins wherever it fits, 100k fits the shortest budgets. Two
         // cluster thresholds: a loose one (error 0.32, 2% of the pixel per pair) pays for
         // many gather points, a tighter one (0.16) for less correlated error between them.
-        // 300k lights at 0.2 without compensation: on the diffuse box the clamp removes
-        // under 0.01% of the image there, while compensation's rays take a fifth of the
-        // time; their cut error, not the gather points, is then the floor (32 and 64 per
-        // pixel cost nearly the same), so a tighter threshold pays
-        for (vpls, error, compensate) in [
-            (100_000, 0.32f32, true),
-            (300_000, 0.2, false),
-            (1_000_000, 0.16, true),
-        ] {
-            let irs = IrSettings {
-                solver: SolverChoice::Mdlc {
-                    error,
-                    max_cut: 1000,
-                },
-                vpls,
-                compensate,
-                ..Default::default()
+        let mdlc = |vpls: usize, error: f32, compensate: bool| IrSettings {
+            solver: SolverChoice::Mdlc {
+                error,
+                max_cut: 1000,
+            },
+            vpls,
+            compensate,
+            ..Default::default()
+        };
+        let mut row = |irs: &IrSettings, spp: u32, r: &manylights::render::RenderResult| {
+            let SolverChoice::Mdlc { error, .. } = irs.solver else {
+                return Ok::<(), anyhow::Error>(());
             };
+            let e = compare(&r.image, &reference)?.rel_mse;
+            s += &format!(
+                "| {} | manylights mdlc{} | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
+                file,
+                if irs.compensate { " + compensation" } else { ", clamped" },
+                irs.vpls / 1000,
+                spp,
+                error * 100.0,
+                r.seconds,
+                e,
+                anchor,
+                anchor_err,
+                budget,
+                anchor_err / e
+            );
+            Ok(())
+        };
+        for irs in [mdlc(100_000, 0.32, true), mdlc(1_000_000, 0.16, true)] {
             let (c2, _) = render_ir(&sc, &irs, 2, 1)?;
             let (c8, _) = render_ir(&sc, &irs, 8, 1)?;
             let b = ((c8.seconds - c2.seconds) / 6.0).max(1e-3);
@@ -697,48 +748,31 @@ pub fn bench_equal_time(
                 continue; // the light set alone takes the budget
             }
             // the line through the calibrations overestimates the cost of many gather
-            // points: secant steps from the renders themselves until one lands within 90–102%
-            // of the budget; the largest one within it is reported
-            let mut spp = (((budget - a) / b) as u32).clamp(1, 2048);
-            let mut last = (8u32, c8.seconds);
-            let mut kept = None;
-            for _ in 0..4 {
-                let (r, _) = render_ir(&sc, &irs, spp, 2)?;
-                let t = r.seconds;
-                let done = (0.9 * budget..=1.02 * budget).contains(&t);
-                let next = if spp == last.0 {
-                    spp
-                } else {
-                    let slope = ((t - last.1) / (spp as f64 - last.0 as f64)).max(1e-4);
-                    ((spp as f64 + (budget - t) / slope) as u32).clamp(1, 2048)
-                };
-                last = (spp, t);
-                if t <= 1.02 * budget && kept.as_ref().is_none_or(|(s, _)| spp > *s) {
-                    kept = Some((spp, r));
-                }
-                if done || next == spp {
-                    break;
-                }
-                spp = next;
+            // points: secant steps from the renders themselves
+            let spp = (((budget - a) / b) as u32).clamp(1, 2048);
+            let fit = fit_to_budget(budget, spp as f64, (8.0, c8.seconds), |spp| {
+                let spp = (spp as u32).clamp(1, 2048);
+                Ok((spp as f64, render_ir(&sc, &irs, spp, 2)?.0))
+            })?;
+            if let Some((spp, r)) = fit {
+                row(&irs, spp as u32, &r)?;
             }
-            let Some((spp, r)) = kept else {
-                continue; // every try ran over the budget
-            };
-            let e = compare(&r.image, &reference)?.rel_mse;
-            s += &format!(
-            "| {} | manylights mdlc{} | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
-            file,
-            if compensate { " + compensation" } else { ", clamped" },
-            vpls / 1000,
-            spp,
-            error * 100.0,
-            r.seconds,
-            e,
-            anchor,
-            anchor_err,
-            budget,
-            anchor_err / e
-        );
+        }
+        // 300k lights without compensation, 64 gather points, the cluster threshold fitted
+        // to the budget: on the diffuse box the clamp removes under 0.01% of the image there
+        // while compensation's rays take a fifth of the time, and past ~32 gather points
+        // more cost little and gain little — the cut error is the floor, so the budget goes
+        // to a tighter threshold (its cost grows about as 1/error)
+        let at = |error: f64| mdlc(300_000, error.clamp(0.01, 1.0) as f32, false);
+        let (c, _) = render_ir(&sc, &at(0.32), 64, 1)?;
+        // cost ∝ 1/error from the calibration, then secant steps in log error
+        let guess = (0.32 * c.seconds / budget).clamp(0.01, 1.0);
+        let fit = fit_to_budget(budget, guess.ln(), (0.32f64.ln(), c.seconds), |le| {
+            let error = le.exp().clamp(0.01, 1.0);
+            Ok((error.ln(), render_ir(&sc, &at(error), 64, 2)?.0))
+        })?;
+        if let Some((le, r)) = fit {
+            row(&at(le.exp()), 64, &r)?;
         }
         eprint!(".");
     }
