@@ -758,12 +758,10 @@ pub fn bench_equal_time(
                 row(&irs, spp as u32, &r)?;
             }
         }
-        // 300k lights without compensation, 64 gather points, the cluster threshold fitted
-        // to the budget: on the diffuse box the clamp removes under 0.01% of the image there
-        // while compensation's rays take a fifth of the time, and past ~32 gather points
-        // more cost little and gain little — the cut error is the floor, so the budget goes
-        // to a tighter threshold (its cost grows about as 1/error)
-        let at = |error: f64| mdlc(300_000, error.clamp(0.01, 1.0) as f32, false);
+        // 300k lights, 64 gather points, the cluster threshold fitted to the budget: past
+        // ~32 gather points more cost little and gain little there — the cut error is the
+        // floor, so the budget goes to a tighter threshold (its cost grows about as 1/error)
+        let at = |error: f64| mdlc(300_000, error.clamp(0.01, 1.0) as f32, true);
         let (c, _) = render_ir(&sc, &at(0.32), 64, 1)?;
         // cost ∝ 1/error from the calibration, then secant steps in log error
         let guess = (0.32 * c.seconds / budget).clamp(0.01, 1.0);

@@ -175,6 +175,15 @@ pub fn make_clamp(setting: ClampSetting, scene: &Scene, vls: &VirtualLights) -> 
     }
 }
 
+/// With compensation, `--clamp auto` bounds the geometry term by 1/32 of the light density
+/// (clamping connections closer than about 5.7 times the lights' spacing): compensation's
+/// paths restore what that removes, and averaged over a pixel's gather points they are
+/// less noisy than the nearest lights' 1/d² spikes — most of all in corners. Measured with
+/// MDLC (docs/bench-ir.md): relMSE 2.0e-4 → 1.3e-4 on the cbox (300k lights, 64 gather
+/// points, +15% time), 1.85e-4 → 1.61e-4 on the many-light box (1M, 128, +10%),
+/// 2.5e-3/3.8e-3 → 1.6e-3/1.7e-3 on the interior (100k, 16, two seeds, +8%).
+pub const COMPENSATED_CLAMP_DIVISOR: f32 = 32.0;
+
 /// The contribution clamp that goes with a clamp setting: on unless clamping is off
 /// (scale 4: a light may carry up to 4/√n of its gather point's total).
 pub fn relative_clamp(setting: ClampSetting) -> Option<crate::solve::RelativeClamp> {
@@ -543,7 +552,12 @@ pub fn render(
             None => &brute,
             Some(c) => c,
         };
-        let clamp = make_clamp(s.clamp, scene, &vls);
+        let clamp = match (make_clamp(s.clamp, scene, &vls), s.clamp, s.compensate) {
+            (Clamp::Geometry(b), ClampSetting::Auto, true) => {
+                Clamp::Geometry(b / COMPENSATED_CLAMP_DIVISOR)
+            }
+            (c, _, _) => c,
+        };
         report.clamp_bound = clamp.bound();
         let ctx = SolveCtx {
             scene,
