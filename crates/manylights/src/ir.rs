@@ -164,25 +164,35 @@ pub fn make_clamp(setting: ClampSetting, scene: &Scene, vls: &VirtualLights) -> 
     match setting {
         ClampSetting::Off => Clamp::Off,
         ClampSetting::Value(b) => Clamp::Geometry(b),
-        ClampSetting::Auto => {
-            let n = vls
-                .lights
-                .iter()
-                .filter(|l| l.depth > 0 || l.kind == VlKind::Emitter)
-                .count();
-            Clamp::Geometry(auto_clamp(scene, n))
-        }
+        ClampSetting::Auto => Clamp::Geometry(auto_clamp(scene, clamped_lights(vls))),
     }
 }
 
-/// With compensation, `--clamp auto` bounds the geometry term by 1/32 of the light density
-/// (clamping connections closer than about 5.7 times the lights' spacing): compensation's
-/// paths restore what that removes, and averaged over a pixel's gather points they are
-/// less noisy than the nearest lights' 1/d² spikes — most of all in corners. Measured with
-/// MDLC (docs/bench-ir.md): relMSE 2.0e-4 → 1.3e-4 on the cbox (300k lights, 64 gather
-/// points, +15% time), 1.85e-4 → 1.61e-4 on the many-light box (1M, 128, +10%),
-/// 2.5e-3/3.8e-3 → 1.6e-3/1.7e-3 on the interior (100k, 16, two seeds, +8%).
-pub const COMPENSATED_CLAMP_DIVISOR: f32 = 32.0;
+/// With compensation, `--clamp auto` bounds the geometry term by the light density divided
+/// by this: 1 up to 10k lights, growing with their number to 32 at 320k (clamping
+/// connections closer than up to about 5.7 times the lights' spacing). Compensation's paths
+/// restore what that removes, and averaged over a pixel's gather points they are less noisy
+/// than the nearest lights' 1/d² spikes, most of all in corners. Measured with MDLC
+/// (docs/bench-ir.md), at a divisor of 32:
+/// - cbox, 300k lights, 64 gather points: relMSE 2.0e-4 → 1.3e-4, +15% time;
+/// - many-light box, 1M lights, 128 gather points: 1.85e-4 → 1.61e-4, +10%;
+/// - interior, 100k lights, 16 gather points, two seeds: 2.5e-3/3.8e-3 → 1.6e-3/1.7e-3,
+///   +8%.
+///
+/// Few lights are spaced far apart, and there 32 would clamp most of the light: the quick
+/// suite's 500-light interior went from 3.8e-2 to 2.0e-1, compensation's paths carrying
+/// nearly all of it.
+pub fn compensated_clamp_divisor(lights: usize) -> f32 {
+    (lights as f32 / 10_000.0).clamp(1.0, 32.0)
+}
+
+/// Lights the geometry clamp counts in the density (surface lights and emitter points).
+fn clamped_lights(vls: &VirtualLights) -> usize {
+    vls.lights
+        .iter()
+        .filter(|l| l.depth > 0 || l.kind == VlKind::Emitter)
+        .count()
+}
 
 /// The contribution clamp that goes with a clamp setting: on unless clamping is off
 /// (scale 4: a light may carry up to 4/√n of its gather point's total).
@@ -554,7 +564,7 @@ pub fn render(
         };
         let clamp = match (make_clamp(s.clamp, scene, &vls), s.clamp, s.compensate) {
             (Clamp::Geometry(b), ClampSetting::Auto, true) => {
-                Clamp::Geometry(b / COMPENSATED_CLAMP_DIVISOR)
+                Clamp::Geometry(b / compensated_clamp_divisor(clamped_lights(&vls)))
             }
             (c, _, _) => c,
         };
