@@ -389,7 +389,7 @@ pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Re
                 scene: &sc,
                 vls: &vls,
                 cache: &cache,
-                clamp: ir::make_clamp(ClampSetting::Auto, &sc, &vls),
+                clamp: ir::make_clamp(ClampSetting::Auto, &sc, &vls, false),
                 relative_clamp: None,
                 vsl: Default::default(),
             };
@@ -709,25 +709,21 @@ pub fn bench_equal_time(
         // own noise: a million wins wherever it fits, 100k fits the shortest budgets. Two
         // cluster thresholds: a loose one (error 0.32, 2% of the pixel per pair) pays for
         // many gather points, a tighter one (0.16) for less correlated error between them.
-        let mdlc = |vpls: usize, error: f32, compensate: bool| IrSettings {
+        let mdlc = |vpls: usize, error: f32| IrSettings {
             solver: SolverChoice::Mdlc {
                 error,
                 max_cut: 1000,
             },
             vpls,
-            compensate,
+            compensate: true,
             ..Default::default()
         };
-        let mut row = |irs: &IrSettings, spp: u32, r: &manylights::render::RenderResult| {
-            let SolverChoice::Mdlc { error, .. } = irs.solver else {
-                return Ok::<(), anyhow::Error>(());
-            };
+        let mut row = |vpls: usize, error: f32, spp: u32, r: &manylights::render::RenderResult| {
             let e = compare(&r.image, &reference)?.rel_mse;
             s += &format!(
-                "| {} | manylights mdlc{} | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
+                "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
                 file,
-                if irs.compensate { " + compensation" } else { ", clamped" },
-                irs.vpls / 1000,
+                vpls / 1000,
                 spp,
                 error * 100.0,
                 r.seconds,
@@ -737,9 +733,10 @@ pub fn bench_equal_time(
                 budget,
                 anchor_err / e
             );
-            Ok(())
+            Ok::<(), anyhow::Error>(())
         };
-        for irs in [mdlc(100_000, 0.32, true), mdlc(1_000_000, 0.16, true)] {
+        for (vpls, error) in [(100_000, 0.32), (1_000_000, 0.16)] {
+            let irs = mdlc(vpls, error);
             let (c2, _) = render_ir(&sc, &irs, 2, 1)?;
             let (c8, _) = render_ir(&sc, &irs, 8, 1)?;
             let b = ((c8.seconds - c2.seconds) / 6.0).max(1e-3);
@@ -755,13 +752,13 @@ pub fn bench_equal_time(
                 Ok((spp as f64, render_ir(&sc, &irs, spp, 2)?.0))
             })?;
             if let Some((spp, r)) = fit {
-                row(&irs, spp as u32, &r)?;
+                row(vpls, error, spp as u32, &r)?;
             }
         }
         // 300k lights, 64 gather points, the cluster threshold fitted to the budget: past
         // ~32 gather points more cost little and gain little there — the cut error is the
         // floor, so the budget goes to a tighter threshold (its cost grows about as 1/error)
-        let at = |error: f64| mdlc(300_000, error.clamp(0.01, 1.0) as f32, true);
+        let at = |error: f64| mdlc(300_000, error.clamp(0.01, 1.0) as f32);
         let (c, _) = render_ir(&sc, &at(0.32), 64, 1)?;
         // cost ∝ 1/error from the calibration, then secant steps in log error
         let guess = (0.32 * c.seconds / budget).clamp(0.01, 1.0);
@@ -770,7 +767,7 @@ pub fn bench_equal_time(
             Ok((error.ln(), render_ir(&sc, &at(error), 64, 2)?.0))
         })?;
         if let Some((le, r)) = fit {
-            row(&at(le.exp()), 64, &r)?;
+            row(300_000, le.exp().clamp(0.01, 1.0) as f32, 64, &r)?;
         }
         eprint!(".");
     }

@@ -190,7 +190,7 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
             scene: &sc,
             vls: &vls,
             cache: &cache,
-            clamp: ir::make_clamp(ClampSetting::Auto, &sc, &vls),
+            clamp: ir::make_clamp(ClampSetting::Auto, &sc, &vls, false),
             relative_clamp: share.then_some(RelativeClamp { scale: 4.0 }),
             vsl: Default::default(),
         };

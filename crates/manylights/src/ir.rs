@@ -160,11 +160,26 @@ pub fn auto_clamp(scene: &Scene, n_surface: usize) -> f32 {
     (n_surface.max(1) as f32 / a).max(1e-6)
 }
 
-pub fn make_clamp(setting: ClampSetting, scene: &Scene, vls: &VirtualLights) -> Clamp {
+/// The clamp for a setting and a light set; `compensate`: compensation will restore what
+/// it removes (then `Auto` is tighter, see [`compensated_clamp_divisor`]).
+pub fn make_clamp(
+    setting: ClampSetting,
+    scene: &Scene,
+    vls: &VirtualLights,
+    compensate: bool,
+) -> Clamp {
     match setting {
         ClampSetting::Off => Clamp::Off,
         ClampSetting::Value(b) => Clamp::Geometry(b),
-        ClampSetting::Auto => Clamp::Geometry(auto_clamp(scene, clamped_lights(vls))),
+        ClampSetting::Auto => {
+            let n = clamped_lights(vls);
+            let divisor = if compensate {
+                compensated_clamp_divisor(n)
+            } else {
+                1.0
+            };
+            Clamp::Geometry(auto_clamp(scene, n) / divisor)
+        }
     }
 }
 
@@ -247,9 +262,9 @@ pub fn pass_lights(scene: &Scene, s: &IrSettings, seed: u64, pass: u32) -> Virtu
 
 /// Camera samples for what a pixel sees emit directly where an emitter's edge crosses it
 /// (its first [`IrSettings::emission_spp`] samples disagree). A bright light's edge pixel
-/// is otherwise the image's worst: at 32 samples one sample of a ceiling light is 0.6 of
-/// radiance on a pixel of 0.3 (the cbox's light, 19 units of radiance). A power of two,
-/// where the Sobol points are stratified.
+/// is otherwise the image's worst: at 32 samples one sample of the cbox's light (13.5 in
+/// luminance) is worth 0.4, on a pixel under 1. A power of two, where the Sobol points are
+/// stratified.
 pub const EDGE_EMISSION_SPP: u32 = 1024;
 /// Samples past the shaded ones that always look for an edge (when `spp` ≥ `emission_spp`).
 const EDGE_PROBES: u32 = 8;
@@ -562,12 +577,7 @@ pub fn render(
             None => &brute,
             Some(c) => c,
         };
-        let clamp = match (make_clamp(s.clamp, scene, &vls), s.clamp, s.compensate) {
-            (Clamp::Geometry(b), ClampSetting::Auto, true) => {
-                Clamp::Geometry(b / compensated_clamp_divisor(clamped_lights(&vls)))
-            }
-            (c, _, _) => c,
-        };
+        let clamp = make_clamp(s.clamp, scene, &vls, s.compensate);
         report.clamp_bound = clamp.bound();
         let ctx = SolveCtx {
             scene,
@@ -609,34 +619,34 @@ pub fn render(
          -> Rgb {
             // a few samples past the shaded ones always, to tell an edge pixel
             let first = s.emission_spp.max(n + EDGE_PROBES.min(s.emission_spp));
+            // sample indices past the ones passes use for shading (a fixed stride per pass,
+            // as the count varies between pixels)
+            let base = passes * spp + pass * EDGE_EMISSION_SPP.max(first);
+            let mut emitted = |k: u32, st: &mut RayStats| {
+                let ray = camera_sample(scene, x, y, base + k, rs.seed, sampler);
+                st.camera_rays += 1;
+                gather::trace(scene, &ray, sampler, st, scene.integrator.hide_emitters).emitted
+            };
             let mut acc = sum;
             let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-            let mut k = n;
-            let mut total = first;
-            while k < total {
-                // sample indices past the ones passes use for shading (a fixed stride per
-                // pass, as the count varies between pixels)
-                let index = passes * spp + pass * EDGE_EMISSION_SPP.max(first) + k;
-                let ray = camera_sample(scene, x, y, index, rs.seed, sampler);
-                st.camera_rays += 1;
-                let e =
-                    gather::trace(scene, &ray, sampler, st, scene.integrator.hide_emitters).emitted;
+            for k in n..first {
+                let e = emitted(k, st);
                 acc += e;
                 (lo, hi) = (lo.min(luminance(e)), hi.max(luminance(e)));
-                k += 1;
-                if k == first && total < EDGE_EMISSION_SPP {
-                    // the samples disagree among themselves or with the shaded ones' mean:
-                    // an emitter's edge crosses the pixel, and its coverage times a bright
-                    // emission needs many more samples than the shading
-                    // (by a quarter of the brightest: a sky's gentle gradient is no edge)
-                    let mean = if n > 0 { luminance(sum) / n as f32 } else { lo };
-                    let (top, bottom) = (hi.max(mean), lo.min(mean));
-                    if top > 0.0 && top - bottom > 0.25 * top {
-                        total = EDGE_EMISSION_SPP;
-                    }
-                }
             }
-            acc / total as f32
+            // the samples disagree among themselves or with the shaded ones' mean (by a
+            // quarter of the brightest: a sky's gentle gradient is no edge): an emitter's
+            // edge crosses the pixel, and its coverage times a bright emission needs many
+            // more samples than the shading
+            let mean = if n > 0 { luminance(sum) / n as f32 } else { lo };
+            let (top, bottom) = (hi.max(mean), lo.min(mean));
+            if first >= EDGE_EMISSION_SPP || top <= 0.0 || top - bottom <= 0.25 * top {
+                return acc / first as f32;
+            }
+            for k in first..EDGE_EMISSION_SPP {
+                acc += emitted(k, st);
+            }
+            acc / EDGE_EMISSION_SPP as f32
         };
         // each pass fills the image and its AOVs (clamped-away luminance, cut size)
         let r = if let SolverChoice::Matrix(ms) = &s.solver {

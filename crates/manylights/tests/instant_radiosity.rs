@@ -255,7 +255,7 @@ fn brute_row_sums_to_its_shade() {
         scene: &s,
         vls: &vls,
         cache: &cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls),
+        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls, false),
         relative_clamp: None,
         vsl: Default::default(),
     };
@@ -491,8 +491,8 @@ fn emitter_edges_take_more_emission_samples() {
         }
     }
     assert!(n > 40, "{n} edge pixels");
-    eprintln!("{n} edge pixels, {} off on average", err / n as f64);
     let mae = err / n as f64;
+    eprintln!("{n} edge pixels, {mae} off on average");
     assert!(mae < 0.06, "edge pixels {mae} off on average");
     let pixels = 256 * 256u64;
     let base = pixels * settings.emission_spp as u64;

@@ -59,7 +59,7 @@ fn auto_clamp_ctx<'a>(s: &'a Scene, vls: &'a VirtualLights, cache: &'a LightCach
         scene: s,
         vls,
         cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, s, vls),
+        clamp: ir::make_clamp(ClampSetting::Auto, s, vls, false),
         relative_clamp: None,
         vsl: Default::default(),
     }
@@ -498,7 +498,7 @@ fn diffuse_point_response_is_the_element_per_unit_intensity() {
         let (mut compared, mut clamped) = (0, 0);
         // the auto clamp, and one that cuts most elements
         let clamps = [
-            ir::make_clamp(ClampSetting::Auto, &s, &vls),
+            ir::make_clamp(ClampSetting::Auto, &s, &vls, false),
             manylights::vpl::Clamp::Geometry(0.5),
         ];
         for (clamp, j) in clamps

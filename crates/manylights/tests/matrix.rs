@@ -48,7 +48,7 @@ fn with_ctx<R>(s: &Scene, case: &Case, f: impl FnOnce(&SolveCtx, &GatherSet) -> 
         scene: s,
         vls: &case.vls,
         cache: &cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, s, &case.vls),
+        clamp: ir::make_clamp(ClampSetting::Auto, s, &case.vls, false),
         relative_clamp: None,
         vsl: Default::default(),
     };
@@ -339,7 +339,7 @@ fn share_clamped_estimate_matches_clamped_brute_force() {
         scene: &s,
         vls: &case.vls,
         cache: &cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, &s, &case.vls),
+        clamp: ir::make_clamp(ClampSetting::Auto, &s, &case.vls, false),
         relative_clamp: share.then_some(manylights::solve::RelativeClamp { scale: 4.0 }),
         vsl: Default::default(),
     };

@@ -501,42 +501,14 @@ impl<'a> SurfaceBsdf<'a> {
         (lo, li)
     }
 
-    /// The cosines of wo and wi to the normal, mirrored like [`Self::local`]: all a
-    /// diffuse lobe reads (two dot products instead of a frame's six).
-    #[inline]
-    fn cosines(&self, wo: Vec3, wi: Vec3) -> (f32, f32) {
-        let (co, ci) = (wo.dot(self.frame.n), wi.dot(self.frame.n));
-        if self.two_sided && co < 0.0 {
-            (-co, -ci)
-        } else {
-            (co, ci)
-        }
-    }
-
     #[inline]
     pub fn eval(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> Rgb {
-        if let Bsdf::Diffuse { reflectance } = self.bsdf {
-            let (co, ci) = self.cosines(wo, wi);
-            return if ci > 0.0 && co > 0.0 {
-                reflectance * (crate::math::FRAC_1_PI * ci)
-            } else {
-                Vec3::ZERO
-            };
-        }
         let (lo, li) = self.local(wo, wi);
         self.bsdf.eval(lo, li, mode)
     }
 
     #[inline]
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
-        if let Bsdf::Diffuse { .. } = self.bsdf {
-            let (co, ci) = self.cosines(wo, wi);
-            return if co > 0.0 && ci > 0.0 {
-                ci * crate::math::FRAC_1_PI
-            } else {
-                0.0
-            };
-        }
         let (lo, li) = self.local(wo, wi);
         self.bsdf.pdf(lo, li)
     }
