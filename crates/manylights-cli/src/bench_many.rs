@@ -755,19 +755,21 @@ pub fn bench_equal_time(
                 row(vpls, error, spp as u32, &r)?;
             }
         }
-        // 300k lights, 64 gather points, the cluster threshold fitted to the budget: past
+        // 300k lights, 32 gather points, the cluster threshold fitted to the budget: past
         // ~32 gather points more cost little and gain little there — the cut error is the
-        // floor, so the budget goes to a tighter threshold (its cost grows about as 1/error)
+        // floor, so the budget goes to a tighter threshold (its cost grows about as 1/error;
+        // loose thresholds take more samples per pair, see `Mdlc::samples_for`)
+        const GATHER: u32 = 32;
         let at = |error: f64| mdlc(300_000, error.clamp(0.01, 1.0) as f32);
-        let (c, _) = render_ir(&sc, &at(0.32), 64, 1)?;
+        let (c, _) = render_ir(&sc, &at(0.5), GATHER, 1)?;
         // cost ∝ 1/error from the calibration, then secant steps in log error
-        let guess = (0.32 * c.seconds / budget).clamp(0.01, 1.0);
-        let fit = fit_to_budget(budget, guess.ln(), (0.32f64.ln(), c.seconds), |le| {
+        let guess = (0.5 * c.seconds / budget).clamp(0.01, 1.0);
+        let fit = fit_to_budget(budget, guess.ln(), (0.5f64.ln(), c.seconds), |le| {
             let error = le.exp().clamp(0.01, 1.0);
-            Ok((error.ln(), render_ir(&sc, &at(error), 64, 2)?.0))
+            Ok((error.ln(), render_ir(&sc, &at(error), GATHER, 2)?.0))
         })?;
         if let Some((le, r)) = fit {
-            row(300_000, le.exp().clamp(0.01, 1.0) as f32, 64, &r)?;
+            row(300_000, le.exp().clamp(0.01, 1.0) as f32, GATHER, &r)?;
         }
         eprint!(".");
     }

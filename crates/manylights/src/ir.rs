@@ -684,7 +684,7 @@ pub fn render(
             )?
         } else {
             let mdlc = match (&s.solver, &cuts) {
-                (SolverChoice::Mdlc { .. }, Some(c)) => Some(crate::solve::mdlc::Mdlc { lc: c }),
+                (SolverChoice::Mdlc { .. }, Some(c)) => Some(crate::solve::mdlc::Mdlc::new(c)),
                 _ => None,
             };
             render_pixels(w, h, 2, rs, &prog, cancel, &|x, y, aov, sampler, st| {

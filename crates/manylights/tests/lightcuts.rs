@@ -381,7 +381,7 @@ fn mdlc_matches_brute_force_over_all_pairs() {
             stochastic: false,
             cull_blocked: true,
         };
-        let md = manylights::solve::mdlc::Mdlc { lc: &lc };
+        let md = manylights::solve::mdlc::Mdlc::new(&lc);
         let mut sampler = Sampler::new(SamplerKind::Sobol);
         let mut st = RayStats::default();
         let (mut vals, mut pairs) = (Vec::new(), 0u64);
@@ -432,6 +432,90 @@ fn mdlc_matches_brute_force_over_all_pairs() {
         );
         assert!(frac >= 0.99, "{path}: {:.2}%", frac * 100.0);
     }
+}
+
+/// At a loose threshold (the equal-time renders' 0.5), MDLC's further samples per final
+/// pair (other light representatives, other gather points) keep it unbiased against brute
+/// force over all pairs, and cut its per-pixel error well below that of one sample.
+#[test]
+fn mdlc_samples_per_pair_lower_the_error_of_loose_cuts() {
+    let s = scene("scenes/cbox/cbox.xml", 24, 18);
+    let vls = lights(&s, 20_000, false);
+    let cache = LightCache::new(&s, &vls);
+    let ctx = auto_clamp_ctx(&s, &vls, &cache);
+    let lc = Lightcuts {
+        trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
+        error: 0.5,
+        max_cut: 100_000,
+        stochastic: false,
+        cull_blocked: true,
+    };
+    let md = manylights::solve::mdlc::Mdlc::new(&lc);
+    assert_eq!(md.samples, 4.0);
+    let one = manylights::solve::mdlc::Mdlc { samples: 1.0, ..md };
+    let mut sampler = Sampler::new(SamplerKind::Sobol);
+    let mut st = RayStats::default();
+    // per pixel: brute force, then MDLC with 4 samples and with 1, each over 4 seeds
+    let mut rows: Vec<(f32, [f32; 4], [f32; 4])> = Vec::new();
+    for y in 0..s.camera.height {
+        for x in 0..s.camera.width {
+            let mut pts = Vec::new();
+            for k in 0..8 {
+                let ray = manylights::render::camera_sample(&s, x, y, k, 0, &mut sampler);
+                for mut gp in
+                    manylights::gather::trace(&s, &ray, &mut sampler, &mut st, false).points
+                {
+                    gp.weight /= 8.0;
+                    pts.push(gp);
+                }
+            }
+            let b: Vec3 = pts
+                .iter()
+                .map(|gp| {
+                    gp.weight
+                        * Brute
+                            .shade(&ctx, gp, Subset::ALL, &mut Pcg32::new(0, 0), &mut st)
+                            .value
+                })
+                .sum();
+            let (mut four, mut single) = ([0f32; 4], [0f32; 4]);
+            for seed in 0..4u64 {
+                let key = (y as u64 * 1000 + x as u64) * 4 + seed;
+                four[seed as usize] = luminance(
+                    md.shade_pixel(&ctx, &pts, &mut Pcg32::new(key, 7), &mut st)
+                        .0,
+                );
+                single[seed as usize] = luminance(
+                    one.shade_pixel(&ctx, &pts, &mut Pcg32::new(key, 7), &mut st)
+                        .0,
+                );
+            }
+            rows.push((luminance(b), four, single));
+        }
+    }
+    let mean_b = rows.iter().map(|r| r.0 as f64).sum::<f64>() / rows.len() as f64;
+    let sig: Vec<_> = rows
+        .iter()
+        .filter(|r| r.0 as f64 >= 0.01 * mean_b)
+        .collect();
+    let rel_mse = |pick: &dyn Fn(&(f32, [f32; 4], [f32; 4])) -> [f32; 4]| {
+        sig.iter()
+            .map(|r| {
+                pick(r)
+                    .iter()
+                    .map(|&v| ((v - r.0) / r.0).powi(2) as f64)
+                    .sum::<f64>()
+                    / 4.0
+            })
+            .sum::<f64>()
+            / sig.len() as f64
+    };
+    let (e4, e1) = (rel_mse(&|r| r.1), rel_mse(&|r| r.2));
+    let sum = |pick: &dyn Fn(&(f32, [f32; 4], [f32; 4])) -> f64| rows.iter().map(pick).sum::<f64>();
+    let bias4 = sum(&|r| r.1.iter().sum::<f32>() as f64 / 4.0) / sum(&|r| r.0 as f64) - 1.0;
+    eprintln!("error 0.5: relMSE against brute force {e4:.3e} with 4 samples per pair, {e1:.3e} with 1; image mean off by {:.3}%", bias4 * 100.0);
+    assert!(e4 < 0.6 * e1, "4 samples {e4:.3e}, 1 sample {e1:.3e}");
+    assert!(bias4.abs() < 0.01, "mean off by {:.3}%", bias4 * 100.0);
 }
 
 /// Stochastic lightcuts on a glossy receiver: clusters whose box holds the point have an

@@ -87,10 +87,60 @@ impl LtNode {
     }
 }
 
+/// Representatives per node beyond [`LtNode::rep`]: each chosen like it, among the
+/// node's lights in proportion to intensity, independently of it (see [`LightTree::rep`]).
+pub const ALT_REPS: usize = 3;
+
 #[derive(Clone, Debug)]
 pub struct LightTree {
     pub kind: TreeKind,
     pub nodes: Vec<LtNode>,
+    /// Per node, its other representatives. Representative k of a node is representative k
+    /// of one of its children, so a cut that refines the node keeps every one of them
+    /// evaluated.
+    pub alt: Vec<[u32; ALT_REPS]>,
+}
+
+impl LightTree {
+    /// Representative `k` (0 ..= [`ALT_REPS`]) of node `i`: 0 is the node's own.
+    #[inline]
+    pub fn rep(&self, i: usize, k: usize) -> u32 {
+        if k == 0 {
+            self.nodes[i].rep
+        } else {
+            self.alt[i][k - 1]
+        }
+    }
+}
+
+/// The other representatives of every node, children before parents (nodes are stored
+/// depth first, so in reverse order): a leaf's are its light, an inner node's the left
+/// child's k-th with probability I_l / (I_l + I_r), each k with its own hash.
+fn alt_reps(nodes: &[LtNode], seed: u64) -> Vec<[u32; ALT_REPS]> {
+    let mut alt = vec![[0u32; ALT_REPS]; nodes.len()];
+    for i in (0..nodes.len()).rev() {
+        let n = &nodes[i];
+        if n.is_leaf() {
+            alt[i] = [n.rep; ALT_REPS];
+            continue;
+        }
+        let (a, b) = (i + 1, n.right as usize);
+        let (il, ir) = (
+            luminance(nodes[a].intensity()),
+            luminance(nodes[b].intensity()),
+        );
+        for k in 0..ALT_REPS {
+            let (ra, rb) = (alt[a][k], alt[b][k]);
+            let h = hash3(seed ^ (0xa17 + k as u64) << 32, ra as u64, rb as u64);
+            let u = (h >> 40) as f32 / (1u64 << 24) as f32;
+            alt[i][k] = if il + ir <= 0.0 || u * (il + ir) < il {
+                ra
+            } else {
+                rb
+            };
+        }
+    }
+    alt
 }
 
 /// The trees over one set of virtual lights, and each light's intensity.
@@ -132,7 +182,7 @@ impl LightTrees {
         self.trees.iter().map(|t| t.nodes.len()).sum()
     }
     pub fn bytes(&self) -> usize {
-        self.node_count() * std::mem::size_of::<LtNode>()
+        self.node_count() * (std::mem::size_of::<LtNode>() + std::mem::size_of::<[u32; ALT_REPS]>())
     }
 }
 
@@ -596,7 +646,8 @@ pub fn build_trees(
         };
         let mut nodes = vec![PLACEHOLDER; 2 * items.len() - 1];
         build(items, &mut nodes, 0, kind, c, seed ^ k as u64, 0);
-        trees.push(LightTree { kind, nodes });
+        let alt = alt_reps(&nodes, seed ^ k as u64);
+        trees.push(LightTree { kind, nodes, alt });
     }
     let response_scale = (0..vls.len())
         .map(|j| {
@@ -654,6 +705,9 @@ impl LightTrees {
                     if d > 1e-5 * lt.intensity[j].max_element().max(1e-12) {
                         return Err(format!("leaf {i} intensity differs from its light's"));
                     }
+                    if t.alt[i] != [n.rep; ALT_REPS] {
+                        return Err(format!("leaf {i}: a representative is not its light"));
+                    }
                     return Ok(vec![n.rep]);
                 }
                 let (a, b) = (i + 1, n.right as usize);
@@ -692,11 +746,16 @@ impl LightTrees {
                         }
                     }
                 }
-                if !la.contains(&n.rep) {
-                    return Err(format!(
-                        "node {i}: representative {} is not below it",
-                        n.rep
-                    ));
+                for k in 0..=ALT_REPS {
+                    let r = t.rep(i, k);
+                    if !la.contains(&r) {
+                        return Err(format!(
+                            "node {i}: representative {k} ({r}) is not below it"
+                        ));
+                    }
+                    if r != t.rep(a, k) && r != t.rep(b, k) {
+                        return Err(format!("node {i}: representative {k} is neither child's"));
+                    }
                 }
                 Ok(la)
             }

@@ -11,7 +11,7 @@
 //! gather points are shaded on their own by lightcuts.
 
 use super::lightcuts::{Lightcuts, CLUSTER_SHARE};
-use super::lighttree::{LtNode, TreeKind};
+use super::lighttree::{LtNode, TreeKind, ALT_REPS};
 use super::{SolveCtx, Solver, Subset};
 use crate::material::bound::{cos_sub_clamped, max_cos_box_in};
 use crate::material::Bsdf;
@@ -162,9 +162,36 @@ pub const MDLC_SHARE: f32 = CLUSTER_SHARE * 0.25;
 /// Per-pixel shading with multidimensional lightcuts.
 pub struct Mdlc<'a> {
     pub lc: &'a Lightcuts,
+    /// Samples per pair of the final cut, 1 ..= 1 + [`ALT_REPS`]: each shades another of
+    /// the light node's representatives (drawn, like the first, in proportion to intensity;
+    /// see [`super::lighttree::LightTree::rep`]) at a gather point of its own. One pair of
+    /// representatives per pair lets a light cluster's deviation repeat over every gather
+    /// point of the pixel that meets it (and over the neighbouring pixels whose cuts hold the
+    /// same cluster); the samples average it down for one shadow ray each, without the
+    /// heap's work of more pairs. [`Mdlc::new`] picks them by the threshold.
+    pub samples: f32,
 }
 
-impl Mdlc<'_> {
+impl<'a> Mdlc<'a> {
+    /// MDLC over `lc`'s trees, with [`Mdlc::samples_for`] its threshold.
+    pub fn new(lc: &'a Lightcuts) -> Mdlc<'a> {
+        Mdlc {
+            lc,
+            samples: Self::samples_for(lc.error),
+        }
+    }
+
+    /// Samples per final pair for a cut threshold, on average: 1 up to 0.125, then 8 × the
+    /// threshold, 4 from 0.5 (a pair takes the floor or the ceiling of a fractional count at
+    /// random, so that the cost grows smoothly with the threshold). Measured on the cbox
+    /// (300k lights, 32 gather points per pixel, error × seconds at equal images): at
+    /// 0.5–0.7, 4 samples do 20% better than one sample does at its best threshold
+    /// (0.16–0.24); at 0.16 one or two samples are best, four 16% worse; at 0.02 four samples
+    /// double the time for no gain — the cut is near exact there.
+    pub fn samples_for(error: f32) -> f32 {
+        (error * 8.0).clamp(1.0, (1 + ALT_REPS) as f32)
+    }
+
     /// Bound on Σ over the pair's gather points (weighted) and lights of the contributions.
     fn bound(&self, ctx: &SolveCtx, g: &GNode, kind: TreeKind, l: &LtNode) -> f32 {
         let i = l.intensity();
@@ -405,6 +432,33 @@ impl Mdlc<'_> {
                 }
             }
         }
+        // the final pairs' further samples (see [`Mdlc::samples`]): light representative k
+        // of the pair's light node at a gather point of its own, drawn like the first
+        let ns = self.samples.clamp(1.0, (1 + ALT_REPS) as f32);
+        if ns > 1.0 {
+            for p in heap.into_vec() {
+                if !(p.bound > 0.0) {
+                    continue;
+                }
+                key = key.wrapping_add(1);
+                let u = (hash3(key, p.l as u64, 0x5a) >> 40) as f32 / (1u64 << 24) as f32;
+                let ns = ((ns + u) as usize).min(1 + ALT_REPS);
+                let t = &trees.trees[p.tree as usize];
+                for k in 1..ns {
+                    self.lc.prefetch_light(ctx, t.rep(p.l as usize, k) as usize);
+                }
+                let gn = &nodes[p.g as usize];
+                let mut sum = p.value;
+                for k in 1..ns {
+                    key = key.wrapping_add(1);
+                    let gpos = pick(gn, key);
+                    sum += self.eval(ctx, point(gpos), t.rep(p.l as usize, k) as usize, stats);
+                }
+                let ln = &t.nodes[p.l as usize];
+                est_total += pair_estimate(gn, sum / ns as f32 - p.value, ln);
+                pairs += (ns - 1) as u32;
+            }
+        }
         (total + est_total, pairs)
     }
 }
@@ -450,7 +504,7 @@ mod tests {
             stochastic: false,
             cull_blocked: true,
         };
-        let md = Mdlc { lc: &lc };
+        let md = Mdlc::new(&lc);
         let mut sampler = crate::sampling::Sampler::new(crate::sampling::SamplerKind::Sobol);
         let mut st = RayStats::default();
         let mut rng = Pcg32::new(3, 3);
