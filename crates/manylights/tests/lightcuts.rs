@@ -498,11 +498,11 @@ fn mdlc_samples_per_pair_lower_the_error_of_loose_cuts() {
         .iter()
         .filter(|r| r.0 as f64 >= 0.01 * mean_b)
         .collect();
-    let rel_mse = |pick: &dyn Fn(&(f32, [f32; 4], [f32; 4])) -> [f32; 4]| {
+    let rel_mse = |four: bool| {
         sig.iter()
             .map(|r| {
-                pick(r)
-                    .iter()
+                let v = if four { &r.1 } else { &r.2 };
+                v.iter()
                     .map(|&v| ((v - r.0) / r.0).powi(2) as f64)
                     .sum::<f64>()
                     / 4.0
@@ -510,9 +510,13 @@ fn mdlc_samples_per_pair_lower_the_error_of_loose_cuts() {
             .sum::<f64>()
             / sig.len() as f64
     };
-    let (e4, e1) = (rel_mse(&|r| r.1), rel_mse(&|r| r.2));
-    let sum = |pick: &dyn Fn(&(f32, [f32; 4], [f32; 4])) -> f64| rows.iter().map(pick).sum::<f64>();
-    let bias4 = sum(&|r| r.1.iter().sum::<f32>() as f64 / 4.0) / sum(&|r| r.0 as f64) - 1.0;
+    let (e4, e1) = (rel_mse(true), rel_mse(false));
+    let mean4: f64 = rows
+        .iter()
+        .map(|r| r.1.iter().sum::<f32>() as f64 / 4.0)
+        .sum();
+    let brute: f64 = rows.iter().map(|r| r.0 as f64).sum();
+    let bias4 = mean4 / brute - 1.0;
     eprintln!("error 0.5: relMSE against brute force {e4:.3e} with 4 samples per pair, {e1:.3e} with 1; image mean off by {:.3}%", bias4 * 100.0);
     assert!(e4 < 0.6 * e1, "4 samples {e4:.3e}, 1 sample {e1:.3e}");
     assert!(bias4.abs() < 0.01, "mean off by {:.3}%", bias4 * 100.0);

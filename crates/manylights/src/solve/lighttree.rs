@@ -129,16 +129,20 @@ fn alt_reps(nodes: &[LtNode], seed: u64) -> Vec<[u32; ALT_REPS]> {
             luminance(nodes[a].intensity()),
             luminance(nodes[b].intensity()),
         );
-        for k in 0..ALT_REPS {
-            let (ra, rb) = (alt[a][k], alt[b][k]);
-            let h = hash3(seed ^ (0xa17 + k as u64) << 32, ra as u64, rb as u64);
+        let (ka, kb) = (alt[a], alt[b]);
+        alt[i] = std::array::from_fn(|k| {
+            let h = hash3(
+                seed ^ ((0xa17 + k as u64) << 32),
+                ka[k] as u64,
+                kb[k] as u64,
+            );
             let u = (h >> 40) as f32 / (1u64 << 24) as f32;
-            alt[i][k] = if il + ir <= 0.0 || u * (il + ir) < il {
-                ra
+            if il + ir <= 0.0 || u * (il + ir) < il {
+                ka[k]
             } else {
-                rb
-            };
-        }
+                kb[k]
+            }
+        });
     }
     alt
 }
