@@ -551,7 +551,7 @@ pub fn bench_equal_time(
 ) -> Result<()> {
     let mut s = String::from(
         "## Equal time on the anchor scenes (issues 4, 5)\n\n256x256, relMSE against the bundled Mitsuba 3 references (their own noise: \
-         cbox 3.3e-5, many-light box 5.9e-5). Anchors marked 'this run' were rendered by Mitsuba 3.9.1 (llvm_ad_rgb, the machine's own time and error); \
+         cbox about 3.7e-6 (Mitsuba 73,728 spp), many-light box 5.9e-5). Anchors marked 'this run' were rendered by Mitsuba 3.9.1 (llvm_ad_rgb, the machine's own time and error); \
          'recorded' ones are the figures in scenes/cbox/PROVENANCE.md (another machine of the same kind). Ours measured now.\n\n\
          | scene | renderer | settings | seconds | relMSE | anchor at its time | ratio (anchor ÷ ours) |\n|---|---|---|---|---|---|---|\n",
     );
@@ -755,11 +755,13 @@ pub fn bench_equal_time(
                 row(vpls, error, spp as u32, &r)?;
             }
         }
-        // 300k lights, 32 gather points, the cluster threshold fitted to the budget: past
-        // ~32 gather points more cost little and gain little there — the cut error is the
-        // floor, so the budget goes to a tighter threshold (its cost grows about as 1/error;
-        // loose thresholds take more samples per pair, see `Mdlc::samples_for`)
-        const GATHER: u32 = 32;
+        // 300k lights, 16 gather points, the cluster threshold fitted to the budget: more
+        // gather points cost more and gain little there (at Mitsuba's 256-spp time, 16, 24
+        // and 32 gave relMSE × seconds of 4.8e-4, 5.0e-4 and 4.9e-4; 12 and 8 did worse) —
+        // the cut error is the floor, so the budget goes to a tighter threshold (its cost
+        // grows about as 1/error; loose thresholds take more samples per pair, see
+        // `Mdlc::samples_for`)
+        const GATHER: u32 = 16;
         let at = |error: f64| mdlc(300_000, error.clamp(0.01, 1.0) as f32);
         let (c, _) = render_ir(&sc, &at(0.5), GATHER, 1)?;
         // cost ∝ 1/error from the calibration, then secant steps in log error
