@@ -365,6 +365,36 @@ fn light_tree_builds_a_million_lights_and_validates() {
     );
 }
 
+/// Pixel (x, y)'s gather points from 8 camera samples (weights shared among them), and
+/// brute force's sum over all their pairs with the lights.
+fn pixel_and_brute<'a>(
+    s: &'a Scene,
+    ctx: &SolveCtx,
+    x: usize,
+    y: usize,
+    sampler: &mut Sampler,
+    st: &mut RayStats,
+) -> (Vec<GatherPoint<'a>>, Vec3) {
+    let mut pts = Vec::new();
+    for k in 0..8 {
+        let ray = manylights::render::camera_sample(s, x, y, k, 0, sampler);
+        for mut gp in manylights::gather::trace(s, &ray, sampler, st, false).points {
+            gp.weight /= 8.0;
+            pts.push(gp);
+        }
+    }
+    let b = pts
+        .iter()
+        .map(|gp| {
+            gp.weight
+                * Brute
+                    .shade(ctx, gp, Subset::ALL, &mut Pcg32::new(0, 0), st)
+                    .value
+        })
+        .sum();
+    (pts, b)
+}
+
 /// Multidimensional lightcuts against brute force over all gather × light pairs of each
 /// pixel (8 gather points per pixel): within the 2% target in ≥ 99% of the pixels.
 #[test]
@@ -387,28 +417,10 @@ fn mdlc_matches_brute_force_over_all_pairs() {
         let (mut vals, mut pairs) = (Vec::new(), 0u64);
         for y in 0..s.camera.height {
             for x in 0..s.camera.width {
-                let mut pts = Vec::new();
-                for k in 0..8 {
-                    let ray = manylights::render::camera_sample(&s, x, y, k, 0, &mut sampler);
-                    for mut gp in
-                        manylights::gather::trace(&s, &ray, &mut sampler, &mut st, false).points
-                    {
-                        gp.weight /= 8.0;
-                        pts.push(gp);
-                    }
-                }
+                let (pts, b) = pixel_and_brute(&s, &ctx, x, y, &mut sampler, &mut st);
                 let (v, p) =
                     md.shade_pixel(&ctx, &pts, &mut Pcg32::new(x as u64, y as u64), &mut st);
                 pairs += p as u64;
-                let b: Vec3 = pts
-                    .iter()
-                    .map(|gp| {
-                        gp.weight
-                            * Brute
-                                .shade(&ctx, gp, Subset::ALL, &mut Pcg32::new(0, 0), &mut st)
-                                .value
-                    })
-                    .sum();
                 vals.push((luminance(v), luminance(b)));
             }
         }
@@ -459,25 +471,7 @@ fn mdlc_samples_per_pair_lower_the_error_of_loose_cuts() {
     let mut rows: Vec<(f32, [f32; 4], [f32; 4])> = Vec::new();
     for y in 0..s.camera.height {
         for x in 0..s.camera.width {
-            let mut pts = Vec::new();
-            for k in 0..8 {
-                let ray = manylights::render::camera_sample(&s, x, y, k, 0, &mut sampler);
-                for mut gp in
-                    manylights::gather::trace(&s, &ray, &mut sampler, &mut st, false).points
-                {
-                    gp.weight /= 8.0;
-                    pts.push(gp);
-                }
-            }
-            let b: Vec3 = pts
-                .iter()
-                .map(|gp| {
-                    gp.weight
-                        * Brute
-                            .shade(&ctx, gp, Subset::ALL, &mut Pcg32::new(0, 0), &mut st)
-                            .value
-                })
-                .sum();
+            let (pts, b) = pixel_and_brute(&s, &ctx, x, y, &mut sampler, &mut st);
             let (mut four, mut single) = ([0f32; 4], [0f32; 4]);
             for seed in 0..4u64 {
                 let key = (y as u64 * 1000 + x as u64) * 4 + seed;

@@ -114,8 +114,8 @@ impl LightTree {
 }
 
 /// The other representatives of every node, children before parents (nodes are stored
-/// depth first, so in reverse order): a leaf's are its light, an inner node's the left
-/// child's k-th with probability I_l / (I_l + I_r), each k with its own hash.
+/// depth first, so in reverse order): a leaf's are its light, an inner node's chosen from
+/// its children's k-th as [`build`] chooses the first, each k with its own hash.
 fn alt_reps(nodes: &[LtNode], seed: u64) -> Vec<[u32; ALT_REPS]> {
     let mut alt = vec![[0u32; ALT_REPS]; nodes.len()];
     for i in (0..nodes.len()).rev() {
@@ -125,23 +125,10 @@ fn alt_reps(nodes: &[LtNode], seed: u64) -> Vec<[u32; ALT_REPS]> {
             continue;
         }
         let (a, b) = (i + 1, n.right as usize);
-        let (il, ir) = (
-            luminance(nodes[a].intensity()),
-            luminance(nodes[b].intensity()),
-        );
         let (ka, kb) = (alt[a], alt[b]);
         alt[i] = std::array::from_fn(|k| {
-            let h = hash3(
-                seed ^ ((0xa17 + k as u64) << 32),
-                ka[k] as u64,
-                kb[k] as u64,
-            );
-            let u = (h >> 40) as f32 / (1u64 << 24) as f32;
-            if il + ir <= 0.0 || u * (il + ir) < il {
-                ka[k]
-            } else {
-                kb[k]
-            }
+            let seed = seed ^ ((0xa17 + k as u64) << 32);
+            choose_rep(seed, &nodes[a], &nodes[b], ka[k], kb[k])
         });
     }
     alt
@@ -428,16 +415,21 @@ fn build(
         build(l, lo, base + 1, kind, c2, seed, depth + 1);
         build(r, ro, right, kind, c2, seed, depth + 1);
     }
-    // representative: the left child's with probability I_l / (I_l + I_r)
     let (ln, rn) = (&lo[0], &ro[0]);
-    let (il, ir) = (luminance(ln.intensity()), luminance(rn.intensity()));
-    let u = (hash3(seed, ln.rep as u64, rn.rep as u64) >> 40) as f32 / (1u64 << 24) as f32;
-    let rep = if il + ir <= 0.0 || u * (il + ir) < il {
-        ln.rep
-    } else {
-        rn.rep
-    };
+    let rep = choose_rep(seed, ln, rn, ln.rep, rn.rep);
     node[0] = make_node(&s, rep, right);
+}
+
+/// A parent's representative from its children's (`a` of node `l`, `b` of node `r`): `a`
+/// with probability I_l / (I_l + I_r), by a hash of `seed` and both.
+fn choose_rep(seed: u64, l: &LtNode, r: &LtNode, a: u32, b: u32) -> u32 {
+    let (il, ir) = (luminance(l.intensity()), luminance(r.intensity()));
+    let u = (hash3(seed, a as u64, b as u64) >> 40) as f32 / (1u64 << 24) as f32;
+    if il + ir <= 0.0 || u * (il + ir) < il {
+        a
+    } else {
+        b
+    }
 }
 
 /// Where to split `items`: the cheapest split by Walter's metric among binned positions
