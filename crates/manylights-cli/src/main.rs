@@ -167,7 +167,7 @@ struct IrArgs {
     #[arg(long, default_value_t = 1, help_heading = "Instant radiosity")]
     passes: u32,
     /// Bound on the geometry term: auto (the virtual-light density, relaxing as lights
-    /// grow; with --compensate down to 1/32 of it from 10k lights on, as compensation
+    /// grow; with --compensate down to 1/80 of it from 4k lights on, as compensation
     /// restores what is cut), off, or a value in 1/m².
     #[arg(long, default_value = "auto", help_heading = "Instant radiosity")]
     clamp: String,

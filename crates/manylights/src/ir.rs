@@ -184,21 +184,30 @@ pub fn make_clamp(
 }
 
 /// With compensation, `--clamp auto` bounds the geometry term by the light density divided
-/// by this: 1 up to 10k lights, growing with their number to 32 at 320k (clamping
-/// connections closer than up to about 5.7 times the lights' spacing). Compensation's paths
+/// by this: 1 up to 4k lights, growing with their number to 80 at 320k (clamping
+/// connections closer than up to about 9 times the lights' spacing). Compensation's paths
 /// restore what that removes, and averaged over a pixel's gather points they are less noisy
 /// than the nearest lights' 1/d² spikes, most of all in corners. Measured with MDLC
-/// (docs/bench-ir.md), at a divisor of 32:
+/// (docs/bench-ir.md), at a divisor of 32 against none:
 /// - cbox, 300k lights, 64 gather points: relMSE 2.0e-4 → 1.3e-4, +15% time;
 /// - many-light box, 1M lights, 128 gather points: 1.85e-4 → 1.61e-4, +10%;
 /// - interior, 100k lights, 16 gather points, two seeds: 2.5e-3/3.8e-3 → 1.6e-3/1.7e-3,
 ///   +8%.
 ///
-/// Few lights are spaced far apart, and there 32 would clamp most of the light: the quick
-/// suite's 500-light interior went from 3.8e-2 to 2.0e-1, compensation's paths carrying
-/// nearly all of it.
+/// Since compensation's first bounce is stratified over the pixel's gather points
+/// ([`compensation_sample`]) its noise is lower, and clamping harder pays (two seeds each):
+/// - cbox, 300k lights, 16 gather points, error 0.63: divisor 32 → 82, relMSE 9.2e-5/1.09e-4
+///   → 8.5e-5/1.05e-4;
+/// - interior, 100k lights, 16 gather points, error 0.16 (128×96): divisor 10 → 25,
+///   2.0e-3/2.1e-3 → 1.7e-3/1.7e-3, +8% time;
+/// - many-light box, 1M lights, 64 gather points, error 0.16: divisor 32 → 80, 2.24e-4 →
+///   2.18e-4.
+///
+/// Few lights are spaced far apart, and there a large divisor would clamp most of the
+/// light: the quick suite's 500-light interior went from 3.8e-2 to 2.0e-1 at 32,
+/// compensation's paths carrying nearly all of it.
 pub fn compensated_clamp_divisor(lights: usize) -> f32 {
-    (lights as f32 / 10_000.0).clamp(1.0, 32.0)
+    (lights as f32 / 4_000.0).clamp(1.0, 80.0)
 }
 
 /// Lights the geometry clamp counts in the density (surface lights and emitter points).
@@ -305,7 +314,8 @@ fn gather_pixel<'s>(
                 l += gp.weight * gp.known;
             }
             if let Some(comp) = comp {
-                l += gp.weight * comp.estimate(ctx, &gp, Subset::ALL, rng, st, 0);
+                let u = compensation_sample(sampler);
+                l += gp.weight * comp.estimate(ctx, &gp, Subset::ALL, rng, st, 0, u);
             }
             gp.weight /= spp as f32;
             pts.push((k, gp));
@@ -313,6 +323,18 @@ fn gather_pixel<'s>(
     }
     (emitted, l / spp as f32, pts)
 }
+
+/// The first compensation bounce's random numbers from the camera sample's sequence (past
+/// the dimensions the camera and the gather path use): the pixel's gather points then
+/// stratify the hemisphere between them.
+fn compensation_sample(sampler: &mut crate::sampling::Sampler) -> Option<(f32, glam::Vec2)> {
+    let u2 = sampler.get_2d(COMPENSATION_DIM);
+    Some((sampler.get_1d(COMPENSATION_DIM + 2), u2))
+}
+
+/// First sampler dimension of [`compensation_sample`]: after the camera's four and the
+/// gather path's glass choices, at the start of a group of four.
+const COMPENSATION_DIM: u32 = (4 + crate::gather::MAX_SPECULAR).div_ceil(4) * 4;
 
 /// Per pixel, its gather points and the camera sample each came from.
 type PixelPoints<'s> = Vec<Vec<(u32, vpl::GatherPoint<'s>)>>;
@@ -741,7 +763,8 @@ pub fn render(
                         lg += sh.value;
                         clamped += luminance(gp.weight * sh.clamped_away);
                         if s.compensate {
-                            lg += comp.estimate(&ctx, gp, subset, &mut rng, st, 0);
+                            let u = compensation_sample(sampler);
+                            lg += comp.estimate(&ctx, gp, subset, &mut rng, st, 0, u);
                         }
                         l += gp.weight * lg;
                     }

@@ -58,7 +58,12 @@ pub struct Compensation<'a> {
 }
 
 impl Compensation<'_> {
-    /// The missing transport at `gp` (visible energy the clamp removed, restored).
+    /// The missing transport at `gp` (visible energy the clamp removed, restored). `u`:
+    /// the first BSDF sample's random numbers (lobe, direction), when the caller has
+    /// stratified ones — a pixel's gather points from one sampler sequence share the
+    /// hemisphere between them, where independent draws would cluster; `None` draws them
+    /// from `rng`.
+    #[allow(clippy::too_many_arguments)] // the shading state, each used
     pub fn estimate(
         &self,
         ctx: &SolveCtx,
@@ -67,17 +72,19 @@ impl Compensation<'_> {
         rng: &mut Pcg32,
         stats: &mut RayStats,
         depth: u32,
+        u: Option<(f32, Vec2)>,
     ) -> Rgb {
         let b = ctx.clamp.bound();
         if !b.is_finite() || depth >= self.max_depth {
             return Rgb::ZERO;
         }
-        let Some(bs) = gp.bsdf.sample(
-            gp.wo,
-            rng.next_f32(),
-            Vec2::new(rng.next_f32(), rng.next_f32()),
-            TransportMode::Radiance,
-        ) else {
+        let (uc, u2) = u.unwrap_or_else(|| {
+            (
+                rng.next_f32(),
+                Vec2::new(rng.next_f32(), rng.next_f32()),
+            )
+        });
+        let Some(bs) = gp.bsdf.sample(gp.wo, uc, u2, TransportMode::Radiance) else {
             return Rgb::ZERO;
         };
         if bs.delta {
@@ -126,7 +133,7 @@ impl Compensation<'_> {
             // Russian roulette on the recursion: continue in proportion to the factor
             let q = factor.clamp(0.05, 1.0);
             if rng.next_f32() < q {
-                l += self.estimate(ctx, &y, subset, rng, stats, depth + 1) / q;
+                l += self.estimate(ctx, &y, subset, rng, stats, depth + 1, None) / q;
             }
         }
         bs.weight * factor * l

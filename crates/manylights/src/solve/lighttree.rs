@@ -88,16 +88,15 @@ impl LtNode {
 }
 
 /// Representatives per node beyond [`LtNode::rep`]: each chosen like it, among the
-/// node's lights in proportion to intensity, independently of it (see [`LightTree::rep`]).
+/// node's lights in proportion to intensity, and together with it a systematic sample of
+/// them (see [`LightTree::rep`]).
 pub const ALT_REPS: usize = 3;
 
 #[derive(Clone, Debug)]
 pub struct LightTree {
     pub kind: TreeKind,
     pub nodes: Vec<LtNode>,
-    /// Per node, its other representatives. Representative k of a node is representative k
-    /// of one of its children, so a cut that refines the node keeps every one of them
-    /// evaluated.
+    /// Per node, its other representatives (see `alt_reps`): for a leaf, its light.
     pub alt: Vec<[u32; ALT_REPS]>,
 }
 
@@ -113,25 +112,66 @@ impl LightTree {
     }
 }
 
-/// The other representatives of every node, children before parents (nodes are stored
-/// depth first, so in reverse order): a leaf's are its light, an inner node's chosen from
-/// its children's k-th as [`build`] chooses the first, each k with its own hash.
+/// The other representatives of every node: with the first, a systematic sample of the
+/// node's lights in proportion to intensity. Lights in depth-first order lay the node's
+/// intensity out on [0, 1); the first representative sits at some t₀ there (uniform, as it
+/// was drawn in proportion to intensity), representative k at t₀ plus the radical inverse of k
+/// (mod 1; 1 + [`ALT_REPS`] a power of two). Each is drawn in proportion to intensity like the first, but together they
+/// spread over the cluster (depth-first order keeps neighbours together) instead of
+/// falling where they will: the cbox's further samples per pair vary less.
 fn alt_reps(nodes: &[LtNode], seed: u64) -> Vec<[u32; ALT_REPS]> {
-    let mut alt = vec![[0u32; ALT_REPS]; nodes.len()];
+    let share = |i: usize| {
+        let n = &nodes[i];
+        let (il, ir) = (
+            luminance(nodes[i + 1].intensity()),
+            luminance(nodes[n.right as usize].intensity()),
+        );
+        // as [`choose_rep`]: all to the first child when both are dark
+        if il + ir <= 0.0 {
+            1.0
+        } else {
+            il / (il + ir)
+        }
+    };
+    // t₀ of every node, children before parents (nodes are stored depth first)
+    let mut t0 = vec![0f32; nodes.len()];
     for i in (0..nodes.len()).rev() {
         let n = &nodes[i];
-        if n.is_leaf() {
-            alt[i] = [n.rep; ALT_REPS];
-            continue;
-        }
-        let (a, b) = (i + 1, n.right as usize);
-        let (ka, kb) = (alt[a], alt[b]);
-        alt[i] = std::array::from_fn(|k| {
-            let seed = seed ^ ((0xa17 + k as u64) << 32);
-            choose_rep(seed, &nodes[a], &nodes[b], ka[k], kb[k])
-        });
+        t0[i] = if n.is_leaf() {
+            (hash3(seed, n.rep as u64, 0x7a11) >> 40) as f32 / (1u64 << 24) as f32
+        } else {
+            let (a, b, p) = (i + 1, n.right as usize, share(i));
+            if n.rep == nodes[a].rep {
+                p * t0[a]
+            } else {
+                p + (1.0 - p) * t0[b]
+            }
+        };
     }
-    alt
+    let find = |mut i: usize, mut t: f32| {
+        while !nodes[i].is_leaf() {
+            let p = share(i);
+            if t < p {
+                t /= p;
+                i += 1;
+            } else {
+                t = (t - p) / (1.0 - p);
+                i = nodes[i].right as usize;
+            }
+            t = t.clamp(0.0, 1.0 - f32::EPSILON / 2.0);
+        }
+        nodes[i].rep
+    };
+    (0..nodes.len())
+        .map(|i| {
+            std::array::from_fn(|k| {
+                // offsets in bit-reversed order (1/2, 1/4, 3/4, …): the first few are
+                // stratified too, for pairs that take fewer samples
+                let t = t0[i] + ((k as u32 + 1).reverse_bits() as f32 / 2f32.powi(32));
+                find(i, t - t.floor())
+            })
+        })
+        .collect()
 }
 
 /// The trees over one set of virtual lights, and each light's intensity.
@@ -748,9 +788,6 @@ impl LightTrees {
                         return Err(format!(
                             "node {i}: representative {k} ({r}) is not below it"
                         ));
-                    }
-                    if r != t.rep(a, k) && r != t.rep(b, k) {
-                        return Err(format!("node {i}: representative {k} is neither child's"));
                     }
                 }
                 Ok(la)
