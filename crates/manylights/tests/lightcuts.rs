@@ -985,3 +985,80 @@ fn a_cut_guided_by_itself_is_the_same_cut() {
     }
     assert!(checked > 1000);
 }
+
+/// Every representative of a node (the first and the further ones MDLC's samples use) is
+/// drawn among its lights in proportion to intensity (chi-square over tree seeds), and
+/// together they are a systematic sample: where no light holds a quarter of a node's
+/// intensity, its four representatives are four different lights.
+#[test]
+fn representatives_are_drawn_in_proportion_to_intensity_and_spread() {
+    use manylights::sampling::chi2::chi2_discrete;
+    use manylights::solve::lighttree::ALT_REPS;
+    let s = scene("scenes/cbox/cbox.xml", 8, 8);
+    let vls = lights(&s, 60, false);
+    let cache = LightCache::new(&s, &vls);
+    let oriented = |seed: u64| {
+        let t = build_trees(&vls, &cache, 3.5, seed);
+        let ti = t
+            .trees
+            .iter()
+            .position(|t| t.kind == TreeKind::Oriented)
+            .unwrap();
+        (t, ti)
+    };
+    let (t, ti) = oriented(0);
+    let root = &t.trees[ti].nodes[0];
+    let total = luminance(root.intensity());
+    let leaves: Vec<usize> = t.trees[ti]
+        .nodes
+        .iter()
+        .filter(|n| n.is_leaf())
+        .map(|n| n.rep as usize)
+        .collect();
+    let slot: std::collections::HashMap<usize, usize> =
+        leaves.iter().enumerate().map(|(i, &j)| (j, i)).collect();
+    let seeds = 6000;
+    let trees: Vec<_> = (0..seeds as u64).map(|k| oriented(1000 + k)).collect();
+    for k in 0..=ALT_REPS {
+        let p = chi2_discrete(
+            leaves.len(),
+            seeds,
+            |i| {
+                let (t, ti) = &trees[i];
+                slot[&(t.trees[*ti].rep(0, k) as usize)]
+            },
+            |i| (luminance(t.intensity[leaves[i]]) / total) as f64,
+        );
+        assert!(p > 1e-3, "representative {k} of the root: chi-square p = {p:.2e}");
+    }
+    // the root and every node whose brightest light holds under a quarter of it
+    let mut checked = 0;
+    for (t, ti) in &trees[..200] {
+        let tree = &t.trees[*ti];
+        for i in 0..tree.nodes.len() {
+            let n = &tree.nodes[i];
+            if n.is_leaf() {
+                continue;
+            }
+            let mut stack = vec![i];
+            let mut brightest = 0f32;
+            while let Some(j) = stack.pop() {
+                let m = &tree.nodes[j];
+                if m.is_leaf() {
+                    brightest = brightest.max(luminance(m.intensity()));
+                } else {
+                    stack.extend([j + 1, m.right as usize]);
+                }
+            }
+            if brightest >= 0.24 * luminance(n.intensity()) {
+                continue;
+            }
+            let mut r: Vec<u32> = (0..=ALT_REPS).map(|k| tree.rep(i, k)).collect();
+            r.sort_unstable();
+            r.dedup();
+            assert_eq!(r.len(), 1 + ALT_REPS, "node {i}: representatives repeat");
+            checked += 1;
+        }
+    }
+    assert!(checked > 1000, "{checked}");
+}
