@@ -1029,7 +1029,10 @@ fn representatives_are_drawn_in_proportion_to_intensity_and_spread() {
             },
             |i| (luminance(t.intensity[leaves[i]]) / total) as f64,
         );
-        assert!(p > 1e-3, "representative {k} of the root: chi-square p = {p:.2e}");
+        assert!(
+            p > 1e-3,
+            "representative {k} of the root: chi-square p = {p:.2e}"
+        );
     }
     // the root and every node whose brightest light holds under a quarter of it
     let mut checked = 0;

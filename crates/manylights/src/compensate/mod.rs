@@ -78,12 +78,8 @@ impl Compensation<'_> {
         if !b.is_finite() || depth >= self.max_depth {
             return Rgb::ZERO;
         }
-        let (uc, u2) = u.unwrap_or_else(|| {
-            (
-                rng.next_f32(),
-                Vec2::new(rng.next_f32(), rng.next_f32()),
-            )
-        });
+        let (uc, u2) =
+            u.unwrap_or_else(|| (rng.next_f32(), Vec2::new(rng.next_f32(), rng.next_f32())));
         let Some(bs) = gp.bsdf.sample(gp.wo, uc, u2, TransportMode::Radiance) else {
             return Rgb::ZERO;
         };

@@ -115,10 +115,11 @@ impl LightTree {
 /// The other representatives of every node: with the first, a systematic sample of the
 /// node's lights in proportion to intensity. Lights in depth-first order lay the node's
 /// intensity out on [0, 1); the first representative sits at some t₀ there (uniform, as it
-/// was drawn in proportion to intensity), representative k at t₀ plus the radical inverse of k
-/// (mod 1; 1 + [`ALT_REPS`] a power of two). Each is drawn in proportion to intensity like the first, but together they
-/// spread over the cluster (depth-first order keeps neighbours together) instead of
-/// falling where they will: the cbox's further samples per pair vary less.
+/// was drawn in proportion to intensity), representative k at t₀ plus the radical inverse
+/// of k (mod 1; 1 + [`ALT_REPS`] a power of two). Each is drawn in proportion to intensity
+/// like the first, but together they spread over the cluster (depth-first order keeps
+/// neighbours together) instead of falling where they will: the cbox's further samples per
+/// pair vary less.
 fn alt_reps(nodes: &[LtNode], seed: u64) -> Vec<[u32; ALT_REPS]> {
     let share = |i: usize| {
         let n = &nodes[i];
