@@ -196,8 +196,8 @@ pub fn make_clamp(
 ///
 /// Since compensation's first bounce is stratified over the pixel's gather points
 /// ([`compensation_sample`]) its noise is lower, and clamping harder pays (two seeds each):
-/// - cbox, 300k lights, 16 gather points, error 0.63: divisor 32 → 82, relMSE 9.2e-5/1.09e-4
-///   → 8.5e-5/1.05e-4;
+/// - cbox, 300k lights, 16 gather points, error 0.63: divisor 32 → 82 (a clamp of 150 /m²;
+///   this rule gives 75), relMSE 9.2e-5/1.09e-4 → 8.5e-5/1.05e-4;
 /// - interior, 100k lights, 16 gather points, error 0.16 (128×96): divisor 10 → 25,
 ///   2.0e-3/2.1e-3 → 1.7e-3/1.7e-3, +8% time;
 /// - many-light box, 1M lights, 64 gather points, error 0.16: divisor 32 → 80, 2.24e-4 →
@@ -314,7 +314,7 @@ fn gather_pixel<'s>(
                 l += gp.weight * gp.known;
             }
             if let Some(comp) = comp {
-                let u = compensation_sample(sampler);
+                let u = Some(compensation_sample(sampler));
                 l += gp.weight * comp.estimate(ctx, &gp, Subset::ALL, rng, st, 0, u);
             }
             gp.weight /= spp as f32;
@@ -327,9 +327,9 @@ fn gather_pixel<'s>(
 /// The first compensation bounce's random numbers from the camera sample's sequence (past
 /// the dimensions the camera and the gather path use): the pixel's gather points then
 /// stratify the hemisphere between them.
-fn compensation_sample(sampler: &mut crate::sampling::Sampler) -> Option<(f32, glam::Vec2)> {
+fn compensation_sample(sampler: &mut crate::sampling::Sampler) -> (f32, glam::Vec2) {
     let u2 = sampler.get_2d(COMPENSATION_DIM);
-    Some((sampler.get_1d(COMPENSATION_DIM + 2), u2))
+    (sampler.get_1d(COMPENSATION_DIM + 2), u2)
 }
 
 /// First sampler dimension of [`compensation_sample`]: after the camera's four and the
@@ -763,7 +763,7 @@ pub fn render(
                         lg += sh.value;
                         clamped += luminance(gp.weight * sh.clamped_away);
                         if s.compensate {
-                            let u = compensation_sample(sampler);
+                            let u = Some(compensation_sample(sampler));
                             lg += comp.estimate(&ctx, gp, subset, &mut rng, st, 0, u);
                         }
                         l += gp.weight * lg;

@@ -91,6 +91,8 @@ impl LtNode {
 /// node's lights in proportion to intensity, and together with it a systematic sample of
 /// them (see [`LightTree::rep`]).
 pub const ALT_REPS: usize = 3;
+// the offsets of `alt_reps` stratify [0, 1) only for a power of two of representatives
+const _: () = assert!((1 + ALT_REPS).is_power_of_two());
 
 #[derive(Clone, Debug)]
 pub struct LightTree {
