@@ -143,9 +143,10 @@ struct LightNode {
     cos_theta_o: f32,
     sin_theta_o: f32,
     cos_theta_e: f32,
-    /// Leaf: the light index; interior: index of the second child (the first follows).
+    /// Leaf: the light index (a group leaf: the index of its first entry in
+    /// [`LightSampler::groups`]); interior: index of the second child (the first follows).
     child_or_light: u32,
-    /// bit 0: leaf; bit 1: two-sided
+    /// bit 0: leaf; bit 1: two-sided; bits 8..: lights in a group leaf (0: a single light)
     flags: u32,
     _pad: [u32; 2],
 }
@@ -210,6 +211,37 @@ impl LightNode {
     fn is_leaf(&self) -> bool {
         self.flags & 1 != 0
     }
+
+    /// Lights in a group leaf; 0 for a single-light leaf or an interior node.
+    #[inline]
+    fn group_len(&self) -> usize {
+        (self.flags >> 8) as usize
+    }
+}
+
+/// Most lights one group leaf holds.
+const GROUP_MAX: usize = 8;
+
+/// Whether these lights may share one leaf, chosen among by power. When their bounds agree
+/// (box within 1e-4 of its diagonal, one emission cone, the same spread and sidedness), the
+/// importance of each is its power times one common factor, so descending to each through
+/// interior nodes would pick it with its power share anyway; the leaf saves those
+/// importance tests. The two triangles of an axis-aligned rectangular emitter are the common
+/// case.
+fn groupable(items: &[(u32, LightBounds)]) -> bool {
+    if items.len() < 2 || items.len() > GROUP_MAX {
+        return false;
+    }
+    let a = &items[0].1;
+    let tol = a.bounds.diagonal().length() * 1e-4;
+    items[1..].iter().all(|(_, b)| {
+        (b.bounds.min - a.bounds.min).abs().max_element() <= tol
+            && (b.bounds.max - a.bounds.max).abs().max_element() <= tol
+            && b.w.dot(a.w) >= 1.0 - 1e-6
+            && (b.cos_theta_o - a.cos_theta_o).abs() <= 1e-6
+            && (b.cos_theta_e - a.cos_theta_e).abs() <= 1e-6
+            && b.two_sided == a.two_sided
+    })
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -224,6 +256,8 @@ pub enum LightSamplerKind {
 pub struct LightSampler {
     pub kind: LightSamplerKind,
     nodes: Vec<LightNode>,
+    /// Entries of the group leaves: a light and its share of its group's power.
+    groups: Vec<(LightId, f32)>,
     /// Per light: path from the root (bit k = went to the second child at depth k), or
     /// u64::MAX if the light is not in the tree.
     trails: Vec<u64>,
@@ -247,6 +281,7 @@ impl LightSampler {
         let mut s = LightSampler {
             kind,
             nodes: Vec::new(),
+            groups: Vec::new(),
             trails: vec![u64::MAX; n],
             infinite,
             alias: AliasTable::new(powers),
@@ -276,6 +311,18 @@ impl LightSampler {
             self.nodes.push(LightNode::new(&lb, id, true));
             self.trails[id as usize] = trail;
             return lb;
+        }
+        if groupable(items) {
+            let u = items[1..].iter().fold(items[0].1, |u, (_, b)| u.union(b));
+            let start = self.groups.len() as u32;
+            for &(id, b) in items.iter() {
+                self.groups.push((LightId(id), b.phi / u.phi));
+                self.trails[id as usize] = trail;
+            }
+            let mut node = LightNode::new(&u, start, true);
+            node.flags |= (items.len() as u32) << 8;
+            self.nodes.push(node);
+            return u;
         }
         // trails hold 64 levels: past depth 40 split at the median, which bounds the depth
         // by 40 + log2(n) whatever the cost function does with degenerate input
@@ -340,7 +387,7 @@ impl LightSampler {
                 loop {
                     let node = &self.nodes[i];
                     if node.is_leaf() {
-                        return Some((LightId(node.child_or_light), pmf));
+                        return Some(self.pick_in_leaf(node, u, pmf));
                     }
                     let (a, b) = (i + 1, node.child_or_light as usize);
                     let ia = self.nodes[a].importance(ctx.p, ctx.n);
@@ -397,9 +444,35 @@ impl LightSampler {
                     }
                     depth += 1;
                 }
-                pmf
+                let node = &self.nodes[i];
+                match node.group_len() {
+                    0 => pmf,
+                    n => self.groups[node.child_or_light as usize..][..n]
+                        .iter()
+                        .find(|(l, _)| *l == id)
+                        .map_or(0.0, |(_, share)| pmf * share),
+                }
             }
         }
+    }
+
+    /// The light a leaf gives for `u` (a group leaf: by power share), and its probability.
+    #[inline]
+    fn pick_in_leaf(&self, node: &LightNode, u: f32, pmf: f32) -> (LightId, f32) {
+        let n = node.group_len();
+        if n == 0 {
+            return (LightId(node.child_or_light), pmf);
+        }
+        let group = &self.groups[node.child_or_light as usize..][..n];
+        let mut acc = 0.0;
+        for &(id, share) in &group[..n - 1] {
+            acc += share;
+            if u < acc {
+                return (id, pmf * share);
+            }
+        }
+        let (id, share) = group[n - 1];
+        (id, pmf * share)
     }
 }
 

@@ -189,12 +189,37 @@ fn light_samplers_match_their_pmfs() {
                 emission: (k % 2) as u32,
             });
         }
+        // and axis-aligned rectangles, each three triangles with the rectangle's box (a group
+        // leaf of the BVH): two halves and a smaller third, so their powers differ
+        for k in 0..6 {
+            let (x, z) = (k as f32 * 0.5 - 1.5, 0.7);
+            let c = |dx: f32, dz: f32| Vec3::new(x + dx, 1.8, z + dz);
+            for (tri, area) in [
+                ([c(0.0, 0.0), c(0.3, 0.0), c(0.3, 0.2)], 0.03),
+                ([c(0.0, 0.0), c(0.3, 0.2), c(0.0, 0.2)], 0.03),
+                ([c(0.0, 0.0), c(0.3, 0.1), c(0.3, 0.2)], 0.015),
+            ] {
+                lights.lights.push(Light::Triangle {
+                    v: tri,
+                    uv: [Vec2::ZERO; 3],
+                    n: Vec3::NEG_Y,
+                    area,
+                    emission: k % 2,
+                });
+            }
+        }
         lights.rebuild_sampler(kind);
         let n = lights.len();
+        if kind == LightSamplerKind::Bvh {
+            // one leaf per rectangle: 12 fewer leaves, so 24 fewer nodes than a leaf per light
+            let finite = (0..n).filter(|&i| !lights.lights[i].is_infinite()).count();
+            assert_eq!(lights.sampler.node_count(), 2 * finite - 1 - 24);
+        }
         for (p, nrm) in [
             (Vec3::new(0.1, 0.2, 0.3), Vec3::Y),
             (Vec3::new(-1.5, 2.4, 0.0), Vec3::ZERO),
             (Vec3::new(1.9, 0.5, 0.5), Vec3::NEG_X),
+            (Vec3::new(-0.4, 1.2, 0.8), Vec3::Y),
         ] {
             let ctx = LightCtx { p, n: nrm };
             let total: f64 = (0..n)

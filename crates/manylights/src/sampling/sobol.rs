@@ -52,7 +52,30 @@ static BYTE_TABLES: [[[u32; 256]; 4]; 4] = byte_tables(false);
 /// The same tables in the bit-reversed domain Owen scrambling works in: indexed by the
 /// bytes of the reversed index, holding reversed values. Scrambling then needs one bit
 /// reversal per value instead of three (see [`sobol4`]).
+#[cfg(test)]
 static REVERSED_TABLES: [[[u32; 256]; 4]; 4] = byte_tables(true);
+
+/// The reversed byte tables with the four dimensions side by side, so that one 16-byte load per
+/// index byte gives all four (the sampler evaluates a group of four dimensions at once).
+static REVERSED_TABLES_4: [[[u32; 4]; 256]; 4] = interleave(&byte_tables(true));
+
+const fn interleave(t: &[[[u32; 256]; 4]; 4]) -> [[[u32; 4]; 256]; 4] {
+    let mut out = [[[0u32; 4]; 256]; 4];
+    let mut byte = 0;
+    while byte < 4 {
+        let mut v = 0;
+        while v < 256 {
+            let mut d = 0;
+            while d < 4 {
+                out[byte][v][d] = t[d][byte][v];
+                d += 1;
+            }
+            v += 1;
+        }
+        byte += 1;
+    }
+    out
+}
 
 const fn reverse8(v: usize) -> usize {
     let mut r = 0;
@@ -115,9 +138,30 @@ pub fn sobol_u32(index: u32, dim: usize) -> u32 {
 /// Owen-scrambled value in dimension `dim` of the sample whose *reversed* shuffled index is
 /// `rev_index`, for a dimension seed: equal to
 /// `nested_uniform_scramble(sobol_u32(reverse(rev_index), dim), seed)`.
-#[inline]
+#[cfg(test)]
 fn scrambled_from_reversed(rev_index: u32, dim: usize, seed: u32) -> u32 {
     laine_karras_permutation(lookup(&REVERSED_TABLES[dim], rev_index), seed).reverse_bits()
+}
+
+/// All four dimensions of a group at once: `scrambled_from_reversed(rev_index, d,
+/// hash_combine(set_seed, d))` for d = 0..3, as unit floats. Written lane-wise over arrays so
+/// that it compiles to 4-wide SIMD (bit reversal included).
+#[inline]
+fn group_from_reversed(rev_index: u32, set_seed: u32) -> [f32; 4] {
+    let t = &REVERSED_TABLES_4;
+    let b = rev_index.to_le_bytes();
+    let rows = [
+        t[0][b[0] as usize],
+        t[1][b[1] as usize],
+        t[2][b[2] as usize],
+        t[3][b[3] as usize],
+    ];
+    let mut x = [0u32; 4];
+    for (d, x) in x.iter_mut().enumerate() {
+        let v = rows[0][d] ^ rows[1][d] ^ rows[2][d] ^ rows[3][d];
+        *x = laine_karras_permutation(v, hash_combine(set_seed, d as u32)).reverse_bits();
+    }
+    x.map(crate::sampling::rng::u32_to_unit)
 }
 
 #[inline]
@@ -177,9 +221,9 @@ pub struct Sampler {
     pixel_seed: u32,
     index: u32,
     dim: u32,
-    set_seed: u32,
-    shuffled: u32,
+    /// The current group of four dimensions (`dim / 4`) and its values.
     cache_set: u32,
+    cache: [f32; 4],
     rng: crate::sampling::rng::Pcg32,
 }
 
@@ -198,9 +242,8 @@ impl Sampler {
             pixel_seed: 0,
             index: 0,
             dim: 0,
-            set_seed: 0,
-            shuffled: 0,
             cache_set: u32::MAX,
+            cache: [0.0; 4],
             rng: crate::sampling::rng::Pcg32::new(0, 0),
         }
     }
@@ -234,16 +277,11 @@ impl Sampler {
                 if set != self.cache_set {
                     // per group of four: its seed and the shuffled index (kept bit-reversed)
                     let seed = hash_u32(self.pixel_seed ^ hash_u32(set));
-                    self.set_seed = seed;
-                    self.shuffled = laine_karras_permutation(self.index.reverse_bits(), seed);
+                    let shuffled = laine_karras_permutation(self.index.reverse_bits(), seed);
+                    self.cache = group_from_reversed(shuffled, seed);
                     self.cache_set = set;
                 }
-                let x = scrambled_from_reversed(
-                    self.shuffled,
-                    d,
-                    hash_combine(self.set_seed, d as u32),
-                );
-                crate::sampling::rng::u32_to_unit(x)
+                self.cache[d]
             }
         }
     }
@@ -327,6 +365,14 @@ mod tests {
                 let a = scrambled_from_reversed(rev, d, seed ^ 77);
                 let b = nested_uniform_scramble(sobol_u32(shuffled, d), seed ^ 77);
                 assert_eq!(a, b);
+            }
+        }
+        for _ in 0..1000 {
+            let (rev, seed) = (rng.next_u32(), rng.next_u32());
+            let g = group_from_reversed(rev, seed);
+            for (d, g) in g.iter().enumerate() {
+                let x = scrambled_from_reversed(rev, d, hash_combine(seed, d as u32));
+                assert_eq!(*g, crate::sampling::rng::u32_to_unit(x));
             }
         }
         // and the sampler produces exactly sobol4's values
