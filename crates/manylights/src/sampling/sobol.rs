@@ -143,23 +143,30 @@ fn scrambled_from_reversed(rev_index: u32, dim: usize, seed: u32) -> u32 {
     laine_karras_permutation(lookup(&REVERSED_TABLES[dim], rev_index), seed).reverse_bits()
 }
 
-/// All four dimensions of a group at once: `scrambled_from_reversed(rev_index, d,
-/// hash_combine(set_seed, d))` for d = 0..3, as unit floats. Written lane-wise over arrays so
-/// that it compiles to 4-wide SIMD (bit reversal included).
+/// Two groups of four dimensions at once: lane `4g + d` is
+/// `scrambled_from_reversed(rev_index[g], d, hash_combine(set_seed[g], d))`, as a unit float.
+/// Written lane-wise over arrays so that it compiles to 8-wide SIMD (bit reversal included).
 #[inline]
-fn group_from_reversed(rev_index: u32, set_seed: u32) -> [f32; 4] {
+fn groups_from_reversed(rev_index: [u32; 2], set_seed: [u32; 2]) -> [f32; 8] {
     let t = &REVERSED_TABLES_4;
-    let b = rev_index.to_le_bytes();
-    let rows = [
-        t[0][b[0] as usize],
-        t[1][b[1] as usize],
-        t[2][b[2] as usize],
-        t[3][b[3] as usize],
-    ];
-    let mut x = [0u32; 4];
-    for (d, x) in x.iter_mut().enumerate() {
-        let v = rows[0][d] ^ rows[1][d] ^ rows[2][d] ^ rows[3][d];
-        *x = laine_karras_permutation(v, hash_combine(set_seed, d as u32)).reverse_bits();
+    let mut v = [0u32; 8];
+    let mut seeds = [0u32; 8];
+    for g in 0..2 {
+        let b = rev_index[g].to_le_bytes();
+        let rows = [
+            t[0][b[0] as usize],
+            t[1][b[1] as usize],
+            t[2][b[2] as usize],
+            t[3][b[3] as usize],
+        ];
+        for d in 0..4 {
+            v[4 * g + d] = rows[0][d] ^ rows[1][d] ^ rows[2][d] ^ rows[3][d];
+            seeds[4 * g + d] = hash_combine(set_seed[g], d as u32);
+        }
+    }
+    let mut x = [0u32; 8];
+    for k in 0..8 {
+        x[k] = laine_karras_permutation(v[k], seeds[k]).reverse_bits();
     }
     x.map(crate::sampling::rng::u32_to_unit)
 }
@@ -221,9 +228,10 @@ pub struct Sampler {
     pixel_seed: u32,
     index: u32,
     dim: u32,
-    /// The current group of four dimensions (`dim / 4`) and its values.
-    cache_set: u32,
-    cache: [f32; 4],
+    /// The current pair of groups of four dimensions, `p = (dim / 4 + 1) / 2` (groups 2p − 1
+    /// and 2p: a bounce's eight dimensions, see `reference::bounce_dim`), and their values.
+    cache_pair: u32,
+    cache: [f32; 8],
     rng: crate::sampling::rng::Pcg32,
 }
 
@@ -242,8 +250,8 @@ impl Sampler {
             pixel_seed: 0,
             index: 0,
             dim: 0,
-            cache_set: u32::MAX,
-            cache: [0.0; 4],
+            cache_pair: u32::MAX,
+            cache: [0.0; 8],
             rng: crate::sampling::rng::Pcg32::new(0, 0),
         }
     }
@@ -254,7 +262,7 @@ impl Sampler {
         self.pixel_seed = h as u32;
         self.index = index;
         self.dim = 0;
-        self.cache_set = u32::MAX;
+        self.cache_pair = u32::MAX;
         if self.kind == SamplerKind::Independent {
             self.rng = crate::sampling::rng::Pcg32::new(h, index as u64);
         }
@@ -268,20 +276,34 @@ impl Sampler {
 
     #[inline]
     pub fn next_1d(&mut self) -> f32 {
+        if self.kind == SamplerKind::Sobol {
+            // lane of dimension `dim` in the cached pair of groups
+            let lane = (self.dim + 4) & 7;
+            if (self.dim >> 2).wrapping_add(1) >> 1 == self.cache_pair {
+                self.dim += 1;
+                return self.cache[lane as usize];
+            }
+        }
+        self.next_1d_uncached()
+    }
+
+    #[inline(never)]
+    fn next_1d_uncached(&mut self) -> f32 {
         match self.kind {
             SamplerKind::Independent => self.rng.next_f32(),
             SamplerKind::Sobol => {
-                let set = self.dim >> 2;
-                let d = (self.dim & 3) as usize;
+                let pair = (self.dim >> 2).wrapping_add(1) >> 1;
+                // per group of four: its seed and the shuffled index (kept bit-reversed); for
+                // pair 0 the first group (number -1) is computed and never read
+                let sets = [(2 * pair).wrapping_sub(1), 2 * pair];
+                let seeds = sets.map(|set| hash_u32(self.pixel_seed ^ hash_u32(set)));
+                let rev = self.index.reverse_bits();
+                let shuffled = seeds.map(|seed| laine_karras_permutation(rev, seed));
+                self.cache = groups_from_reversed(shuffled, seeds);
+                self.cache_pair = pair;
+                let lane = (self.dim + 4) & 7;
                 self.dim += 1;
-                if set != self.cache_set {
-                    // per group of four: its seed and the shuffled index (kept bit-reversed)
-                    let seed = hash_u32(self.pixel_seed ^ hash_u32(set));
-                    let shuffled = laine_karras_permutation(self.index.reverse_bits(), seed);
-                    self.cache = group_from_reversed(shuffled, seed);
-                    self.cache_set = set;
-                }
-                self.cache[d]
+                self.cache[lane as usize]
             }
         }
     }
@@ -368,10 +390,12 @@ mod tests {
             }
         }
         for _ in 0..1000 {
-            let (rev, seed) = (rng.next_u32(), rng.next_u32());
-            let g = group_from_reversed(rev, seed);
-            for (d, g) in g.iter().enumerate() {
-                let x = scrambled_from_reversed(rev, d, hash_combine(seed, d as u32));
+            let rev = [rng.next_u32(), rng.next_u32()];
+            let seed = [rng.next_u32(), rng.next_u32()];
+            let g = groups_from_reversed(rev, seed);
+            for (k, g) in g.iter().enumerate() {
+                let (i, d) = (k / 4, k % 4);
+                let x = scrambled_from_reversed(rev[i], d, hash_combine(seed[i], d as u32));
                 assert_eq!(*g, crate::sampling::rng::u32_to_unit(x));
             }
         }
@@ -382,6 +406,11 @@ mod tests {
         let want = sobol4(37, seed);
         for (d, w) in want.iter().enumerate() {
             assert_eq!(s.get_1d(d as u32), *w);
+        }
+        // in every group, whatever order the dimensions are asked for in
+        for d in [13u32, 5, 22, 4, 0, 31, 12, 7, 17, 2, 40, 9] {
+            let seed = hash_u32(s.pixel_seed ^ hash_u32(d / 4));
+            assert_eq!(s.get_1d(d), sobol4(37, seed)[d as usize % 4], "dimension {d}");
         }
     }
 

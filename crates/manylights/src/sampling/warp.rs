@@ -10,13 +10,27 @@ pub fn square_to_disk_concentric(u: Vec2) -> Vec2 {
     if o.x == 0.0 && o.y == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, theta) = if o.x.abs() > o.y.abs() {
-        (o.x, (PI / 4.0) * (o.y / o.x))
+    // the angle is π/4·(y/x), or π/2 minus π/4·(x/y): sine and cosine of an angle within
+    // ±π/4 either way, where short series are exact to f32 precision
+    if o.x.abs() > o.y.abs() {
+        let (s, c) = sin_cos_quarter(PI / 4.0 * (o.y / o.x));
+        Vec2::new(o.x * c, o.x * s)
     } else {
-        (o.y, PI / 2.0 - (PI / 4.0) * (o.x / o.y))
-    };
-    let (s, c) = theta.sin_cos();
-    Vec2::new(r * c, r * s)
+        let (s, c) = sin_cos_quarter(PI / 4.0 * (o.x / o.y));
+        Vec2::new(o.y * s, o.y * c)
+    }
+}
+
+/// Sine and cosine of `a` in [-π/4, π/4], by their Taylor series to degrees 9 and 10
+/// (truncation below 3e-8; libm's `sin_cos` was 2–3% of a path-traced render).
+#[inline]
+fn sin_cos_quarter(a: f32) -> (f32, f32) {
+    let a2 = a * a;
+    let s = a * (1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 / 362_880.0))));
+    let c = 1.0
+        + a2 * (-0.5
+            + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40_320.0 - a2 / 3_628_800.0))));
+    (s, c)
 }
 
 #[inline]
@@ -124,5 +138,37 @@ pub fn mis_balance(a: f32, b: f32) -> f32 {
         a / (a + b)
     } else {
         0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quarter_sin_cos_matches_libm() {
+        let mut worst = 0.0f32;
+        for i in 0..=100_000 {
+            let a = (i as f32 / 50_000.0 - 1.0) * (PI / 4.0);
+            let (s, c) = sin_cos_quarter(a);
+            let (s0, c0) = a.sin_cos();
+            worst = worst.max((s - s0).abs()).max((c - c0).abs());
+        }
+        assert!(worst < 2e-7, "{worst}");
+    }
+
+    #[test]
+    fn concentric_map_keeps_both_branches() {
+        // (r cos θ, r sin θ) with θ = π/2 − π/4·(x/y) in the second branch
+        for u in [Vec2::new(0.9, 0.6), Vec2::new(0.6, 0.95), Vec2::new(0.1, 0.3)] {
+            let o = 2.0 * u - Vec2::ONE;
+            let (r, theta) = if o.x.abs() > o.y.abs() {
+                (o.x, PI / 4.0 * (o.y / o.x))
+            } else {
+                (o.y, PI / 2.0 - PI / 4.0 * (o.x / o.y))
+            };
+            let want = Vec2::new(r * theta.cos(), r * theta.sin());
+            assert!((square_to_disk_concentric(u) - want).length() < 1e-6, "{u}");
+        }
     }
 }
