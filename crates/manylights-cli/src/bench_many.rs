@@ -1,7 +1,7 @@
 //! Many-light benchmarks: instant radiosity (issue 4), lightcuts scaling (issue 5), and
 //! equal-time comparisons against the path tracers on the anchor scenes.
 
-use crate::bench::BenchArgs;
+use crate::bench::{median, BenchArgs};
 use anyhow::{bail, Result};
 use glam::Vec3;
 use manylights::image::{compare, Image};
@@ -537,6 +537,29 @@ fn fit_to_budget(
     Ok(kept)
 }
 
+/// Seeds each equal-time row is rendered with (one seed's relMSE moves ±20% on the cbox).
+const EQUAL_TIME_SEEDS: u64 = 3;
+
+/// A row's figures over seeds: `first` is the render at `seed`; `render(s)` renders the same
+/// settings at seed `s`. Median seconds and mean relMSE against `reference` over
+/// `seeds` seeds from `seed` on.
+fn over_seeds(
+    first: manylights::render::RenderResult,
+    seed: u64,
+    seeds: u64,
+    reference: &Image,
+    mut render: impl FnMut(u64) -> Result<manylights::render::RenderResult>,
+) -> Result<(f64, f64)> {
+    let mut times = vec![first.seconds];
+    let mut err = compare(&first.image, reference)?.rel_mse;
+    for k in 1..seeds.max(1) {
+        let r = render(seed + k)?;
+        times.push(r.seconds);
+        err += compare(&r.image, reference)?.rel_mse;
+    }
+    Ok((median(times), err / seeds.max(1) as f64))
+}
+
 /// Equal-time comparison on the anchor scenes: our path tracer, IR with lightcuts and with
 /// MDLC, each given the anchor's time. `py`: a Python with Mitsuba 3, which then renders the
 /// Mitsuba anchors again in this run (their time is the budget, their error the one to
@@ -549,8 +572,9 @@ pub fn bench_equal_time(
     out: &Path,
     report: &mut String,
 ) -> Result<()> {
-    let mut s = String::from(
-        "## Equal time on the anchor scenes (issues 4, 5)\n\n256x256, relMSE against the bundled Mitsuba 3 references (their own noise: \
+    let seeds = if quick { 1 } else { EQUAL_TIME_SEEDS };
+    let mut s = format!(
+        "## Equal time on the anchor scenes (issues 4, 5)\n\n256x256; each of our rows is the median time and mean relMSE of {seeds} seeds, relMSE against the bundled Mitsuba 3 references (their own noise: \
          cbox about 3.7e-6 (Mitsuba 73,728 spp), many-light box 5.9e-5). Anchors marked 'this run' were rendered by Mitsuba 3.9.1 (llvm_ad_rgb, the machine's own time and error); \
          'recorded' ones are the figures in scenes/cbox/PROVENANCE.md (another machine of the same kind). Ours measured now.\n\n\
          | scene | renderer | settings | seconds | relMSE | anchor at its time | ratio (anchor ÷ ours) |\n|---|---|---|---|---|---|---|\n",
@@ -646,23 +670,25 @@ pub fn bench_equal_time(
         let (t8, t32) = (cal(8)?, cal(32)?);
         let per = ((t32 - t8) / 24.0).max(1e-4);
         let spp = (((budget - (t8 - 8.0 * per)) / per) as u32).max(1);
-        let r = manylights::render::render(
-            &sc,
-            &pt,
-            &RenderSettings {
-                spp,
-                seed: 3,
-                ..Default::default()
-            },
-            &|_, _| {},
-            &AtomicBool::new(false),
-        )?;
-        let e = compare(&r.image, &reference)?.rel_mse;
+        let pt_at = |seed: u64| {
+            Ok(manylights::render::render(
+                &sc,
+                &pt,
+                &RenderSettings {
+                    spp,
+                    seed,
+                    ..Default::default()
+                },
+                &|_, _| {},
+                &AtomicBool::new(false),
+            )?)
+        };
+        let (t, e) = over_seeds(pt_at(3)?, 3, seeds, &reference, pt_at)?;
         s += &format!(
             "| {} | manylights path | {} spp | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
             file,
             spp,
-            r.seconds,
+            t,
             e,
             anchor,
             anchor_err,
@@ -681,21 +707,17 @@ pub fn bench_equal_time(
         };
         let (cal, _) = render_ir(&sc, &irs, 2, 1)?;
         let passes = ((budget / cal.seconds) as u32).max(1);
-        let (r, _) = render_ir(
-            &sc,
-            &IrSettings {
-                passes,
-                ..irs.clone()
-            },
-            2,
-            2,
-        )?;
-        let e = compare(&r.image, &reference)?.rel_mse;
+        let lc = IrSettings {
+            passes,
+            ..irs.clone()
+        };
+        let lc_at = |seed: u64| Ok(render_ir(&sc, &lc, 2, seed)?.0);
+        let (t, e) = over_seeds(lc_at(2)?, 2, seeds, &reference, lc_at)?;
         s += &format!(
             "| {} | manylights lightcuts | 10k lights × {} passes, 2 gather/pixel, error 8% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
             file,
             passes,
-            r.seconds,
+            t,
             e,
             anchor,
             anchor_err,
@@ -718,15 +740,18 @@ pub fn bench_equal_time(
             compensate: true,
             ..Default::default()
         };
-        let mut row = |vpls: usize, error: f32, spp: u32, r: &manylights::render::RenderResult| {
-            let e = compare(&r.image, &reference)?.rel_mse;
+        // the fitted render is seed 2; the row adds seeds 3, 4, ...
+        let mut row = |vpls: usize, error: f32, spp: u32, r: manylights::render::RenderResult| {
+            let irs = mdlc(vpls, error);
+            let at = |seed: u64| Ok(render_ir(&sc, &irs, spp, seed)?.0);
+            let (t, e) = over_seeds(r, 2, seeds, &reference, at)?;
             s += &format!(
                 "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
                 file,
                 vpls / 1000,
                 spp,
                 error * 100.0,
-                r.seconds,
+                t,
                 e,
                 anchor,
                 anchor_err,
@@ -751,8 +776,17 @@ pub fn bench_equal_time(
                 let spp = (spp as u32).clamp(1, 2048);
                 Ok((spp as f64, render_ir(&sc, &irs, spp, 2)?.0))
             })?;
-            if let Some((spp, r)) = fit {
-                row(vpls, error, spp as u32, &r)?;
+            match fit {
+                // a light set that leaves room for only a few gather points per pixel is
+                // not this row's method (one calibration run's noise can put it there)
+                Some((spp, _)) if spp < 4.0 => {
+                    eprintln!(
+                        "{file}: {}k lights leave room for {spp} gather points: row skipped",
+                        vpls / 1000
+                    )
+                }
+                Some((spp, r)) => row(vpls, error, spp as u32, r)?,
+                None => {}
             }
         }
         // 300k lights, 16 gather points, the cluster threshold fitted to the budget: more
@@ -771,7 +805,7 @@ pub fn bench_equal_time(
             Ok((error.ln(), render_ir(&sc, &at(error), GATHER, 2)?.0))
         })?;
         if let Some((le, r)) = fit {
-            row(300_000, le.exp().clamp(0.01, 1.0) as f32, GATHER, &r)?;
+            row(300_000, le.exp().clamp(0.01, 1.0) as f32, GATHER, r)?;
         }
         eprint!(".");
     }

@@ -410,7 +410,11 @@ mod tests {
         // in every group, whatever order the dimensions are asked for in
         for d in [13u32, 5, 22, 4, 0, 31, 12, 7, 17, 2, 40, 9] {
             let seed = hash_u32(s.pixel_seed ^ hash_u32(d / 4));
-            assert_eq!(s.get_1d(d), sobol4(37, seed)[d as usize % 4], "dimension {d}");
+            assert_eq!(
+                s.get_1d(d),
+                sobol4(37, seed)[d as usize % 4],
+                "dimension {d}"
+            );
         }
     }
 

@@ -26,7 +26,8 @@ pub fn square_to_disk_concentric(u: Vec2) -> Vec2 {
 #[inline]
 fn sin_cos_quarter(a: f32) -> (f32, f32) {
     let a2 = a * a;
-    let s = a * (1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 / 362_880.0))));
+    let s =
+        a * (1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 / 362_880.0))));
     let c = 1.0
         + a2 * (-0.5
             + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40_320.0 - a2 / 3_628_800.0))));
@@ -160,7 +161,11 @@ mod tests {
     #[test]
     fn concentric_map_keeps_both_branches() {
         // (r cos θ, r sin θ) with θ = π/2 − π/4·(x/y) in the second branch
-        for u in [Vec2::new(0.9, 0.6), Vec2::new(0.6, 0.95), Vec2::new(0.1, 0.3)] {
+        for u in [
+            Vec2::new(0.9, 0.6),
+            Vec2::new(0.6, 0.95),
+            Vec2::new(0.1, 0.3),
+        ] {
             let o = 2.0 * u - Vec2::ONE;
             let (r, theta) = if o.x.abs() > o.y.abs() {
                 (o.x, PI / 4.0 * (o.y / o.x))
