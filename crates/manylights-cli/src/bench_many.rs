@@ -670,7 +670,8 @@ pub fn bench_equal_time(
         let (t8, t32) = (cal(8)?, cal(32)?);
         let per = ((t32 - t8) / 24.0).max(1e-4);
         let spp = (((budget - (t8 - 8.0 * per)) / per) as u32).max(1);
-        let pt_at = |seed: u64| {
+        // (the line alone overshot a 47 s budget by 14%: secant steps from the renders)
+        let pt_at = |spp: u32, seed: u64| {
             Ok(manylights::render::render(
                 &sc,
                 &pt,
@@ -683,18 +684,25 @@ pub fn bench_equal_time(
                 &AtomicBool::new(false),
             )?)
         };
-        let (t, e) = over_seeds(pt_at(3)?, 3, seeds, &reference, pt_at)?;
-        s += &format!(
-            "| {} | manylights path | {} spp | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
-            file,
-            spp,
-            t,
-            e,
-            anchor,
-            anchor_err,
-            budget,
-            anchor_err / e
-        );
+        let fit = fit_to_budget(budget, spp as f64, (32.0, t32), |x| {
+            let spp = (x as u32).max(1);
+            Ok((spp as f64, pt_at(spp, 3)?))
+        })?;
+        if let Some((spp, r)) = fit {
+            let spp = spp as u32;
+            let (t, e) = over_seeds(r, 3, seeds, &reference, |seed| pt_at(spp, seed))?;
+            s += &format!(
+                "| {} | manylights path | {} spp | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
+                file,
+                spp,
+                t,
+                e,
+                anchor,
+                anchor_err,
+                budget,
+                anchor_err / e
+            );
+        }
         // IR + lightcuts: passes of 10k lights at 2 gather points per pixel until the budget
         let irs = IrSettings {
             solver: SolverChoice::Lightcuts {
