@@ -227,7 +227,8 @@ const GROUP_MAX: usize = 8;
 /// importance of each is its power times one common factor, so descending to each through
 /// interior nodes would pick it with its power share anyway; the leaf saves those
 /// importance tests. The two triangles of an axis-aligned rectangular emitter are the common
-/// case.
+/// case. (Where every importance is zero the tree picks none and the leaf still picks one;
+/// such a light gives nothing there, and `pmf` agrees with `sample` either way.)
 fn groupable(items: &[(u32, LightBounds)]) -> bool {
     if items.len() < 2 || items.len() > GROUP_MAX {
         return false;
