@@ -654,23 +654,6 @@ pub fn bench_equal_time(
         // path tracer: spp fitted to the budget from two calibration runs (a fixed cost
         // plus one per sample: scaling one short run left a third of the budget unused)
         let pt = manylights::reference::PathTracer::from_scene(&sc);
-        let cal = |spp: u32| {
-            manylights::render::render(
-                &sc,
-                &pt,
-                &RenderSettings {
-                    spp,
-                    ..Default::default()
-                },
-                &|_, _| {},
-                &AtomicBool::new(false),
-            )
-            .map(|r| r.seconds)
-        };
-        let (t8, t32) = (cal(8)?, cal(32)?);
-        let per = ((t32 - t8) / 24.0).max(1e-4);
-        let spp = (((budget - (t8 - 8.0 * per)) / per) as u32).max(1);
-        // (the line alone overshot a 47 s budget by 14%: secant steps from the renders)
         let pt_at = |spp: u32, seed: u64| {
             Ok(manylights::render::render(
                 &sc,
@@ -684,6 +667,11 @@ pub fn bench_equal_time(
                 &AtomicBool::new(false),
             )?)
         };
+        let cal = |spp: u32| pt_at(spp, RenderSettings::default().seed).map(|r| r.seconds);
+        let (t8, t32) = (cal(8)?, cal(32)?);
+        let per = ((t32 - t8) / 24.0).max(1e-4);
+        let spp = (((budget - (t8 - 8.0 * per)) / per) as u32).max(1);
+        // (the line alone overshot a 47 s budget by 14%: secant steps from the renders)
         let fit = fit_to_budget(budget, spp as f64, (32.0, t32), |x| {
             let spp = (x as u32).max(1);
             Ok((spp as f64, pt_at(spp, 3)?))

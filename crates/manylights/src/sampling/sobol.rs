@@ -217,6 +217,19 @@ pub fn sobol4(index: u32, seed: u32) -> [f32; 4] {
     out
 }
 
+/// The pair of groups of four that holds dimension `dim`: pair p is groups 2p − 1 and 2p,
+/// so that a bounce's eight dimensions (`reference::bounce_dim`) are one pair.
+#[inline]
+fn pair_of(dim: u32) -> u32 {
+    (dim >> 2).wrapping_add(1) >> 1
+}
+
+/// Where dimension `dim` sits in its pair's eight cached values.
+#[inline]
+fn lane_of(dim: u32) -> usize {
+    ((dim + 4) & 7) as usize
+}
+
 /// Per-sample source of well-distributed numbers.
 ///
 /// The integrator positions the stream with [`Sampler::set_dimension`] at fixed offsets (the
@@ -228,8 +241,7 @@ pub struct Sampler {
     pixel_seed: u32,
     index: u32,
     dim: u32,
-    /// The current pair of groups of four dimensions, `p = (dim / 4 + 1) / 2` (groups 2p − 1
-    /// and 2p: a bounce's eight dimensions, see `reference::bounce_dim`), and their values.
+    /// The pair of groups of four dimensions last computed ([`pair_of`]), and its values.
     cache_pair: u32,
     cache: [f32; 8],
     rng: crate::sampling::rng::Pcg32,
@@ -276,13 +288,10 @@ impl Sampler {
 
     #[inline]
     pub fn next_1d(&mut self) -> f32 {
-        if self.kind == SamplerKind::Sobol {
-            // lane of dimension `dim` in the cached pair of groups
-            let lane = (self.dim + 4) & 7;
-            if (self.dim >> 2).wrapping_add(1) >> 1 == self.cache_pair {
-                self.dim += 1;
-                return self.cache[lane as usize];
-            }
+        if self.kind == SamplerKind::Sobol && pair_of(self.dim) == self.cache_pair {
+            let v = self.cache[lane_of(self.dim)];
+            self.dim += 1;
+            return v;
         }
         self.next_1d_uncached()
     }
@@ -292,7 +301,7 @@ impl Sampler {
         match self.kind {
             SamplerKind::Independent => self.rng.next_f32(),
             SamplerKind::Sobol => {
-                let pair = (self.dim >> 2).wrapping_add(1) >> 1;
+                let pair = pair_of(self.dim);
                 // per group of four: its seed and the shuffled index (kept bit-reversed); for
                 // pair 0 the first group (number -1) is computed and never read
                 let sets = [(2 * pair).wrapping_sub(1), 2 * pair];
@@ -301,9 +310,9 @@ impl Sampler {
                 let shuffled = seeds.map(|seed| laine_karras_permutation(rev, seed));
                 self.cache = groups_from_reversed(shuffled, seeds);
                 self.cache_pair = pair;
-                let lane = (self.dim + 4) & 7;
+                let v = self.cache[lane_of(self.dim)];
                 self.dim += 1;
-                self.cache[lane as usize]
+                v
             }
         }
     }
