@@ -166,12 +166,12 @@ impl Camera {
             let lens = warp::square_to_disk_concentric(u_lens) * self.lens_radius;
             let o = Vec3::new(lens.x, lens.y, 0.0);
             let focus = d * self.focus_distance;
-            (o, (focus - o).normalize())
+            (o, crate::math::normalize(focus - o))
         } else {
-            (Vec3::ZERO, d.normalize())
+            (Vec3::ZERO, crate::math::normalize(d))
         };
         let o = self.to_world.point(o_local);
-        let dir = self.to_world.vector(d_local).normalize();
+        let dir = crate::math::normalize(self.to_world.vector(d_local));
         // near clip is measured along the optical axis, as in Mitsuba
         let near_t = self.near_clip / d_local.z;
         let far_t = self.far_clip / d_local.z;

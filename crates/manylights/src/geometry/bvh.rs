@@ -89,7 +89,7 @@ fn intersect_tri(tri: &TriRecord, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32,
 /// This test starts at t = 0 (ray origins are already pushed off their surfaces).
 #[inline(always)]
 fn intersect_node(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4: u32) -> u32 {
-    child_mask(node, node_hits(node, o, inv_d, tmax), oct_inv4)
+    node_hits_and_mask(node, o, inv_d, tmax, oct_inv4).1
 }
 
 /// [`intersect_node`] in a BLAS: with `prefetch`, it also starts loading the children hit
@@ -107,11 +107,11 @@ fn intersect_node_prefetch(
     nodes: &[CwBvhNode],
     tris: &[TriRecord],
 ) -> u32 {
-    let hits = node_hits(node, o, inv_d, tmax);
+    let (hits, mask) = node_hits_and_mask(node, o, inv_d, tmax, oct_inv4);
     if prefetch {
         prefetch_children(node, hits, nodes, tris);
     }
-    child_mask(node, hits, oct_inv4)
+    mask
 }
 
 /// A BLAS this large (nodes and triangles) prefetches the children its node tests hit.
@@ -147,8 +147,16 @@ fn prefetch_children(node: &CwBvhNode, hits: u32, nodes: &[CwBvhNode], tris: &[T
 }
 
 /// Which of a node's eight children (bit per child slot) the ray meets within `[0, tmax]`.
+/// The children a ray enters: as 8 bits (child c at bit c) and as obvhs' traversal hit mask
+/// ([`child_mask`]).
 #[inline(always)]
-fn node_hits(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 {
+fn node_hits_and_mask(
+    node: &CwBvhNode,
+    o: Vec3A,
+    inv_d: Vec3A,
+    tmax: f32,
+    oct_inv4: u32,
+) -> (u32, u32) {
     #[cfg(all(
         target_arch = "x86_64",
         target_feature = "avx2",
@@ -156,7 +164,7 @@ fn node_hits(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 {
     ))]
     {
         // SAFETY: the target features this block needs are enabled at compile time.
-        unsafe { node_hits_avx2(node, o, inv_d, tmax) }
+        unsafe { node_hits_avx2(node, o, inv_d, tmax, oct_inv4) }
     }
     #[cfg(not(all(
         target_arch = "x86_64",
@@ -164,12 +172,22 @@ fn node_hits(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 {
         target_feature = "fma"
     )))]
     {
-        node_hits_scalar(node, o, inv_d, tmax)
+        let hits = node_hits_scalar(node, o, inv_d, tmax);
+        (hits, child_mask(node, hits, oct_inv4))
     }
 }
 
-/// Turns the 8-bit mask of children hit into obvhs' traversal hit mask.
+/// Turns the 8-bit mask of children hit into obvhs' traversal hit mask (one step per child
+/// hit; the AVX2 node test does all eight lanes at once).
 #[inline(always)]
+#[cfg_attr(
+    all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ),
+    allow(dead_code)
+)]
 fn child_mask(node: &CwBvhNode, hits: u32, oct_inv4: u32) -> u32 {
     let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
     let mut mask = 0u32;
@@ -218,14 +236,23 @@ fn node_hits_scalar(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 
     hits
 }
 
-/// The node test on all eight children at once (AVX2 + FMA).
+/// The node test on all eight children at once (AVX2 + FMA), and the traversal hit mask
+/// built from it lane by lane, without a branch per child: each child's contribution is
+/// its metadata's child bits shifted by its bit index (as in obvhs'
+/// `get_child_and_index_bits`), kept where the ray enters the child and or-ed together.
 #[cfg(all(
     target_arch = "x86_64",
     target_feature = "avx2",
     target_feature = "fma"
 ))]
 #[inline(always)]
-unsafe fn node_hits_avx2(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 {
+unsafe fn node_hits_avx2(
+    node: &CwBvhNode,
+    o: Vec3A,
+    inv_d: Vec3A,
+    tmax: f32,
+    oct_inv4: u32,
+) -> (u32, u32) {
     use std::arch::x86_64::*;
     let adj_inv = node.compute_extent() * inv_d;
     let adj_o = (Vec3A::from(node.p) - o) * inv_d;
@@ -273,7 +300,29 @@ unsafe fn node_hits_avx2(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) ->
         _mm256_min_ps(tx1, ty1),
         _mm256_min_ps(tz1, _mm256_set1_ps(tmax)),
     );
-    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32
+    let hit = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf));
+    let meta = _mm256_cvtepu8_epi32(_mm_loadl_epi64(node.child_meta.as_ptr() as *const __m128i));
+    // inner children have metadata bits 3 and 4 both set; their bit index is their slot
+    // in the ray's octant order, a leaf's is its first triangle's offset
+    let inner = _mm256_and_si256(
+        _mm256_and_si256(meta, _mm256_slli_epi32::<1>(meta)),
+        _mm256_set1_epi32(0x10),
+    );
+    let inner = _mm256_cmpeq_epi32(inner, _mm256_set1_epi32(0x10));
+    let oct = _mm256_set1_epi32((oct_inv4 & 0xff) as i32);
+    let bit_index = _mm256_and_si256(
+        _mm256_xor_si256(meta, _mm256_and_si256(oct, inner)),
+        _mm256_set1_epi32(0x1f),
+    );
+    let child_bits = _mm256_and_si256(_mm256_srli_epi32::<5>(meta), _mm256_set1_epi32(7));
+    let m = _mm256_and_si256(_mm256_sllv_epi32(child_bits, bit_index), hit);
+    let m = _mm_or_si128(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
+    let m = _mm_or_si128(m, _mm_shuffle_epi32::<0b01_00_11_10>(m));
+    let m = _mm_or_si128(m, _mm_shuffle_epi32::<0b10_11_00_01>(m));
+    (
+        _mm256_movemask_ps(_mm256_castsi256_ps(hit)) as u32,
+        _mm_cvtsi128_si32(m) as u32,
+    )
 }
 
 /// Bottom-level acceleration structure over the triangles of some meshes.
@@ -803,8 +852,9 @@ mod tests {
                     node_hits_scalar(node, o, r.inv_direction, r.tmax),
                     state.oct_inv4,
                 );
-                let c = intersect_node(node, o, r.inv_direction, r.tmax, state.oct_inv4);
-                assert_eq!(a, c);
+                let hits = node_hits_scalar(node, o, r.inv_direction, r.tmax);
+                let (h, c) = node_hits_and_mask(node, o, r.inv_direction, r.tmax, state.oct_inv4);
+                assert_eq!((hits, a), (h, c));
                 checked += 1;
             }
         }

@@ -15,7 +15,7 @@ pub use mesh::{MaterialId, Mesh, MeshId, SanitizeReport};
 
 use crate::material::{AlphaCutout, NormalMap};
 use crate::math::{Bounds3, Frame, Transform};
-use glam::{UVec2, Vec2, Vec3};
+use glam::{UVec2, Vec2, Vec3, Vec3A};
 
 /// Index of a light in the scene's light list.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -114,8 +114,8 @@ impl SurfaceInteraction {
     pub fn spawn_ray_to(&self, target: Vec3) -> Ray {
         let o = self.spawn_origin(target - self.p);
         let v = target - o;
-        let dist = v.length();
-        Ray::new(o, v / dist, dist * (1.0 - 1e-4))
+        let (dist, d) = crate::math::length_and_direction(v);
+        Ray::new(o, d, dist * (1.0 - 1e-4))
     }
 }
 
@@ -141,7 +141,7 @@ fn alpha_hash(ray: &Ray, p: UVec2) -> f32 {
 
 /// Offset of a sampled surface point (on a light) towards the side of `ng` facing `towards`.
 #[inline]
-pub fn offset_point(p: Vec3, ng: Vec3, offset: f32, towards: Vec3) -> Vec3 {
+pub fn offset_point(p: Vec3A, ng: Vec3A, offset: f32, towards: Vec3A) -> Vec3A {
     if (towards - p).dot(ng) >= 0.0 {
         p + ng * offset
     } else {
@@ -152,6 +152,12 @@ pub fn offset_point(p: Vec3, ng: Vec3, offset: f32, towards: Vec3) -> Vec3 {
 /// Error bound of a point interpolated from three vertices by barycentrics.
 #[inline]
 pub fn interpolation_offset(ng: Vec3, b: [f32; 3], v: [Vec3; 3]) -> f32 {
+    interpolation_offset_a(ng.into(), b, v.map(Vec3A::from))
+}
+
+/// [`interpolation_offset`] in 4-wide vectors.
+#[inline(always)]
+pub fn interpolation_offset_a(ng: Vec3A, b: [f32; 3], v: [Vec3A; 3]) -> f32 {
     let err = (b[0] * v[0]).abs() + (b[1] * v[1]).abs() + (b[2] * v[2]).abs();
     // 4× the first-order bound: cheap insurance against the intersector's own error
     (4.0 * gamma(7) * ng.abs().dot(err)).max(1e-9)
@@ -305,14 +311,27 @@ impl Geometry {
         let xf = &inst.to_world;
         let identity = self.accel.instances[hit.instance as usize].identity;
         let idx = m.indices[hit.tri as usize];
-        let v = self.world_vertices(hit.instance, hit.mesh, hit.tri);
+        // the geometry in 4-wide vectors (a third of the instructions of glam's Vec3)
+        let v = self
+            .world_vertices(hit.instance, hit.mesh, hit.tri)
+            .map(Vec3A::from);
         let b = [1.0 - hit.b.x - hit.b.y, hit.b.x, hit.b.y];
         let p = v[0] * b[0] + v[1] * b[1] + v[2] * b[2];
         let e1 = v[1] - v[0];
         let e2 = v[2] - v[0];
-        let ng = e1.cross(e2).normalize_or_zero();
-        let ng = if ng == Vec3::ZERO { -ray.d } else { ng };
-        let offset = interpolation_offset(ng, b, v);
+        let ng = crate::math::normalize_or_zero_a(e1.cross(e2));
+        let ng = if ng == Vec3A::ZERO {
+            -Vec3A::from(ray.d)
+        } else {
+            ng
+        };
+        let offset = interpolation_offset_a(ng, b, v);
+        let (p, ng, e1, e2) = (
+            Vec3::from(p),
+            Vec3::from(ng),
+            Vec3::from(e1),
+            Vec3::from(e2),
+        );
 
         let (uv, dpdu) = if m.uvs.is_empty() {
             (hit.b, e1)
@@ -336,7 +355,7 @@ impl Geometry {
             if !identity {
                 s = xf.normal(s);
             }
-            let s = s.normalize_or_zero();
+            let s = crate::math::normalize_or_zero(s);
             if s != Vec3::ZERO && s.is_finite() {
                 n = s;
             }

@@ -25,7 +25,7 @@ use crate::geometry::{offset_point, LightId};
 use crate::material::Texture;
 use crate::math::{Bounds3, Frame, Rgb, PI};
 use crate::sampling::warp;
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec3A};
 
 /// Emission of a diffuse area light, shared by the triangles of one emitting shape.
 #[derive(Clone, Debug)]
@@ -282,26 +282,29 @@ impl Lights {
                 area,
                 emission,
             } => {
+                // the geometry in 4-wide vectors (a third of the instructions of Vec3)
                 let b = warp::square_to_triangle(u);
-                let p = v[0] * (1.0 - b.x - b.y) + v[1] * b.x + v[2] * b.y;
-                let to = p - ctx.p;
+                let bs = [1.0 - b.x - b.y, b.x, b.y];
+                let va = v.map(Vec3A::from);
+                let na = Vec3A::from(*n);
+                let p = va[0] * bs[0] + va[1] * bs[1] + va[2] * bs[2];
+                let to = p - Vec3A::from(ctx.p);
                 let d2 = to.length_squared();
                 if d2 <= 0.0 {
                     return None;
                 }
-                let dist = d2.sqrt();
-                let wi = to / dist;
-                let cos_l = n.dot(-wi);
+                let (dist, wi) = crate::math::length_and_direction_a(to);
+                let cos_l = -na.dot(wi);
+                let wi = Vec3::from(wi);
                 let le = self.triangle_le(*emission, *uv, b, *n, -wi);
                 if le == Vec3::ZERO || cos_l == 0.0 {
                     return None;
                 }
                 let pdf = d2 / (cos_l.abs() * area);
-                let offset =
-                    crate::geometry::interpolation_offset(*n, [1.0 - b.x - b.y, b.x, b.y], *v);
+                let offset = crate::geometry::interpolation_offset_a(na, bs, va);
                 Some(LightSample {
                     wi,
-                    p: offset_point(p, *n, offset, ctx.p),
+                    p: offset_point(p, na, offset, ctx.p.into()).into(),
                     dist,
                     li: le,
                     pdf,

@@ -81,8 +81,19 @@ impl Texture {
     }
 
     /// Value at texture coordinates `uv` (v pointing down the image, row 0 at v = 0).
-    #[inline]
+    ///
+    /// A constant is read inline; the lookups are a call (every BSDF evaluates its textures
+    /// at every hit, and most are constants).
+    #[inline(always)]
     pub fn eval(&self, uv: Vec2) -> Rgb {
+        match self {
+            Texture::Constant(c) => *c,
+            _ => self.eval_varying(uv),
+        }
+    }
+
+    #[inline(never)]
+    fn eval_varying(&self, uv: Vec2) -> Rgb {
         match self {
             Texture::Constant(c) => *c,
             Texture::Bitmap {
