@@ -143,15 +143,15 @@ fn scrambled_from_reversed(rev_index: u32, dim: usize, seed: u32) -> u32 {
     laine_karras_permutation(lookup(&REVERSED_TABLES[dim], rev_index), seed).reverse_bits()
 }
 
-/// Two groups of four dimensions at once: lane `4g + d` is
+/// `G` groups of four dimensions at once: `[g][d]` is
 /// `scrambled_from_reversed(rev_index[g], d, hash_combine(set_seed[g], d))`, as a unit float.
 /// Written lane-wise over arrays so that it compiles to 8-wide SIMD (bit reversal included).
 #[inline]
-fn groups_from_reversed(rev_index: [u32; 2], set_seed: [u32; 2]) -> [f32; 8] {
+fn groups_from_reversed<const G: usize>(rev_index: [u32; G], set_seed: [u32; G]) -> [[f32; 4]; G] {
     let t = &REVERSED_TABLES_4;
-    let mut v = [0u32; 8];
-    let mut seeds = [0u32; 8];
-    for g in 0..2 {
+    let mut v = [[0u32; 4]; G];
+    let mut seeds = [[0u32; 4]; G];
+    for g in 0..G {
         let b = rev_index[g].to_le_bytes();
         let rows = [
             t[0][b[0] as usize],
@@ -160,15 +160,19 @@ fn groups_from_reversed(rev_index: [u32; 2], set_seed: [u32; 2]) -> [f32; 8] {
             t[3][b[3] as usize],
         ];
         for d in 0..4 {
-            v[4 * g + d] = rows[0][d] ^ rows[1][d] ^ rows[2][d] ^ rows[3][d];
-            seeds[4 * g + d] = hash_combine(set_seed[g], d as u32);
+            v[g][d] = rows[0][d] ^ rows[1][d] ^ rows[2][d] ^ rows[3][d];
+            seeds[g][d] = hash_combine(set_seed[g], d as u32);
         }
     }
-    let mut x = [0u32; 8];
-    for k in 0..8 {
-        x[k] = laine_karras_permutation(v[k], seeds[k]).reverse_bits();
+    let mut x = [[0f32; 4]; G];
+    for g in 0..G {
+        for d in 0..4 {
+            x[g][d] = crate::sampling::rng::u32_to_unit(
+                laine_karras_permutation(v[g][d], seeds[g][d]).reverse_bits(),
+            );
+        }
     }
-    x.map(crate::sampling::rng::u32_to_unit)
+    x
 }
 
 #[inline]
@@ -217,17 +221,18 @@ pub fn sobol4(index: u32, seed: u32) -> [f32; 4] {
     out
 }
 
-/// The pair of groups of four that holds dimension `dim`: pair p is groups 2p − 1 and 2p,
-/// so that a bounce's eight dimensions (`reference::bounce_dim`) are one pair.
+/// The block of four groups of four that holds dimension `dim`: block b is groups 4b − 1 to
+/// 4b + 2, so that it holds two bounces' eight dimensions each (`reference::bounce_dim`;
+/// block 0 holds the camera's group and the first bounce).
 #[inline]
-fn pair_of(dim: u32) -> u32 {
-    (dim >> 2).wrapping_add(1) >> 1
+fn block_of(dim: u32) -> u32 {
+    (dim + 4) >> 4
 }
 
-/// Where dimension `dim` sits in its pair's eight cached values.
+/// Where dimension `dim` sits in its block's sixteen cached values.
 #[inline]
 fn lane_of(dim: u32) -> usize {
-    ((dim + 4) & 7) as usize
+    ((dim + 4) & 15) as usize
 }
 
 /// Per-sample source of well-distributed numbers.
@@ -241,9 +246,12 @@ pub struct Sampler {
     pixel_seed: u32,
     index: u32,
     dim: u32,
-    /// The pair of groups of four dimensions last computed ([`pair_of`]), and its values.
-    cache_pair: u32,
-    cache: [f32; 8],
+    /// The block of groups of four dimensions last computed ([`block_of`]), and its values.
+    /// Two bounces at a time: the two computations overlap, and the call is made half as
+    /// often (the Cornell box rendered 3% faster than with one bounce at a time, and 3%
+    /// slower with four, most of whose values a path ends before using).
+    cache_block: u32,
+    cache: [f32; 16],
     rng: crate::sampling::rng::Pcg32,
 }
 
@@ -262,8 +270,8 @@ impl Sampler {
             pixel_seed: 0,
             index: 0,
             dim: 0,
-            cache_pair: u32::MAX,
-            cache: [0.0; 8],
+            cache_block: u32::MAX,
+            cache: [0.0; 16],
             rng: crate::sampling::rng::Pcg32::new(0, 0),
         }
     }
@@ -274,7 +282,7 @@ impl Sampler {
         self.pixel_seed = h as u32;
         self.index = index;
         self.dim = 0;
-        self.cache_pair = u32::MAX;
+        self.cache_block = u32::MAX;
         if self.kind == SamplerKind::Independent {
             self.rng = crate::sampling::rng::Pcg32::new(h, index as u64);
         }
@@ -288,7 +296,7 @@ impl Sampler {
 
     #[inline]
     pub fn next_1d(&mut self) -> f32 {
-        if self.kind == SamplerKind::Sobol && pair_of(self.dim) == self.cache_pair {
+        if self.kind == SamplerKind::Sobol && block_of(self.dim) == self.cache_block {
             let v = self.cache[lane_of(self.dim)];
             self.dim += 1;
             return v;
@@ -301,15 +309,17 @@ impl Sampler {
         match self.kind {
             SamplerKind::Independent => self.rng.next_f32(),
             SamplerKind::Sobol => {
-                let pair = pair_of(self.dim);
+                let block = block_of(self.dim);
                 // per group of four: its seed and the shuffled index (kept bit-reversed); for
-                // pair 0 the first group (number -1) is computed and never read
-                let sets = [(2 * pair).wrapping_sub(1), 2 * pair];
+                // block 0 the first group (number -1) is computed and never read
+                let first = (4 * block).wrapping_sub(1);
+                let sets = [0, 1, 2, 3].map(|k| first.wrapping_add(k));
                 let seeds = sets.map(|set| hash_u32(self.pixel_seed ^ hash_u32(set)));
                 let rev = self.index.reverse_bits();
                 let shuffled = seeds.map(|seed| laine_karras_permutation(rev, seed));
-                self.cache = groups_from_reversed(shuffled, seeds);
-                self.cache_pair = pair;
+                self.cache
+                    .copy_from_slice(groups_from_reversed(shuffled, seeds).as_flattened());
+                self.cache_block = block;
                 let v = self.cache[lane_of(self.dim)];
                 self.dim += 1;
                 v
@@ -402,7 +412,7 @@ mod tests {
             let rev = [rng.next_u32(), rng.next_u32()];
             let seed = [rng.next_u32(), rng.next_u32()];
             let g = groups_from_reversed(rev, seed);
-            for (k, g) in g.iter().enumerate() {
+            for (k, g) in g.iter().flatten().enumerate() {
                 let (i, d) = (k / 4, k % 4);
                 let x = scrambled_from_reversed(rev[i], d, hash_combine(seed[i], d as u32));
                 assert_eq!(*g, crate::sampling::rng::u32_to_unit(x));
