@@ -396,6 +396,7 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
                     mesh: 0,
                     tri: 0,
                     b: Vec2::ZERO,
+                    prim: u32::MAX,
                 };
                 if blas.intersect(Vec3A::from(*o), Vec3A::from(*d), &mut h, 0) {
                     hits += 1;

@@ -44,6 +44,9 @@ pub struct Hit {
     pub mesh: u32,
     pub tri: u32,
     pub b: Vec2,
+    /// The triangle's place in its BLAS ([`Blas::triangle`]): the intersector's own copy of
+    /// it, still in cache after the hit. `u32::MAX` where not set (occluder hits).
+    pub prim: u32,
 }
 
 /// Precomputed triangle for intersection, in BVH order (64 bytes: the unnormalised normal is
@@ -492,8 +495,17 @@ impl Blas {
             mesh: p.x,
             tri: p.y,
             b: bary,
+            prim: best,
         };
         true
+    }
+
+    /// Triangle `prim` (a [`Hit::prim`]) as the intersector holds it, in object space:
+    /// vertex 0, the edges to vertices 1 and 2, and their cross product.
+    #[inline]
+    pub fn triangle(&self, prim: u32) -> [Vec3A; 4] {
+        let t = &self.tris[prim as usize];
+        [t.v0, t.e1, t.e2, t.ng]
     }
 
     /// Whether anything lies along `ray` before `tmax`.
@@ -662,6 +674,17 @@ impl Accel {
         self.intersect_filtered(ray, &|_, _| true)
     }
 
+    /// The triangle of a closest hit as its BLAS holds it ([`Blas::triangle`], object space);
+    /// `None` for a hit without one ([`Hit::prim`] unset).
+    #[inline]
+    pub fn triangle(&self, instance: u32, prim: u32) -> Option<[Vec3A; 4]> {
+        if prim == u32::MAX {
+            return None;
+        }
+        let inst = self.instances.get(instance as usize)?;
+        Some(self.blas[inst.blas as usize].triangle(prim))
+    }
+
     /// Closest hit, skipping triangles of alpha-tested BLASes that `filter` rejects (see
     /// [`Blas::intersect_filtered`]).
     pub fn intersect_filtered<F: Fn(UVec2, Vec2) -> bool>(
@@ -675,6 +698,7 @@ impl Accel {
             mesh: 0,
             tri: 0,
             b: Vec2::ZERO,
+            prim: u32::MAX,
         };
         match &self.tlas {
             None => {
@@ -729,6 +753,7 @@ impl Accel {
             mesh: p.x,
             tri: p.y,
             b: Vec2::ZERO,
+            prim: u32::MAX,
         };
         match &self.tlas {
             None => {
@@ -818,6 +843,7 @@ mod tests {
                 mesh: 0,
                 tri: 0,
                 b: Vec2::ZERO,
+                prim: u32::MAX,
             };
             let (mut a, mut b) = (miss, miss);
             let found = plain.intersect(o, d, &mut a, 0);

@@ -310,22 +310,41 @@ impl Geometry {
         let inst = &self.instances[hit.instance as usize];
         let xf = &inst.to_world;
         let identity = self.accel.instances[hit.instance as usize].identity;
-        let idx = m.indices[hit.tri as usize];
-        // the geometry in 4-wide vectors (a third of the instructions of glam's Vec3)
-        let v = self
-            .world_vertices(hit.instance, hit.mesh, hit.tri)
-            .map(Vec3A::from);
+        // The triangle as the intersector holds it (vertex 0, both edges and their cross
+        // product, still in cache after the hit) rather than the mesh's indices and vertices:
+        // on a 261k-triangle mesh those loads were a fifth of this function's time. In 4-wide
+        // vectors (a third of the instructions of glam's Vec3).
         let b = [1.0 - hit.b.x - hit.b.y, hit.b.x, hit.b.y];
-        let p = v[0] * b[0] + v[1] * b[1] + v[2] * b[2];
-        let e1 = v[1] - v[0];
-        let e2 = v[2] - v[0];
-        let ng = crate::math::normalize_or_zero_a(e1.cross(e2));
+        let [v0, e1, e2, n_obj] = match self.accel.triangle(hit.instance, hit.prim) {
+            Some(t) => t,
+            None => {
+                let v = self
+                    .world_vertices(hit.instance, hit.mesh, hit.tri)
+                    .map(Vec3A::from);
+                let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
+                [v[0], e1, e2, e1.cross(e2)]
+            }
+        };
+        let (v0, e1, e2, n_cross) = if identity {
+            (v0, e1, e2, n_obj)
+        } else {
+            let (e1, e2) = (
+                Vec3A::from(xf.vector(e1.into())),
+                Vec3A::from(xf.vector(e2.into())),
+            );
+            (Vec3A::from(xf.point(v0.into())), e1, e2, e1.cross(e2))
+        };
+        let (be1, be2) = (e1 * b[1], e2 * b[2]);
+        let p = v0 + be1 + be2;
+        let ng = crate::math::normalize_or_zero_a(n_cross);
         let ng = if ng == Vec3A::ZERO {
             -Vec3A::from(ray.d)
         } else {
             ng
         };
-        let offset = interpolation_offset_a(ng, b, v);
+        // the rounding bound of p = v0 + b1 e1 + b2 e2 (as interpolation_offset's)
+        let err = v0.abs() + be1.abs() + be2.abs();
+        let offset = (4.0 * gamma(7) * ng.abs().dot(err)).max(1e-9);
         let (p, ng, e1, e2) = (
             Vec3::from(p),
             Vec3::from(ng),
@@ -336,7 +355,7 @@ impl Geometry {
         let (uv, dpdu) = if m.uvs.is_empty() {
             (hit.b, e1)
         } else {
-            let t = idx.map(|i| m.uvs[i as usize]);
+            let t = m.indices[hit.tri as usize].map(|i| m.uvs[i as usize]);
             let uv = t[0] * b[0] + t[1] * b[1] + t[2] * b[2];
             let (du1, du2) = (t[1] - t[0], t[2] - t[0]);
             let det = du1.x * du2.y - du1.y * du2.x;
@@ -350,7 +369,7 @@ impl Geometry {
 
         let mut n = ng;
         if !m.normals.is_empty() {
-            let ns = idx.map(|i| m.normals[i as usize]);
+            let ns = m.indices[hit.tri as usize].map(|i| m.normals[i as usize]);
             let mut s = ns[0] * b[0] + ns[1] * b[1] + ns[2] * b[2];
             if !identity {
                 s = xf.normal(s);
