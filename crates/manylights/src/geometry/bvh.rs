@@ -110,11 +110,18 @@ fn intersect_node_prefetch(
     nodes: &[CwBvhNode],
     tris: &[TriRecord],
 ) -> u32 {
-    let (hits, mask) = node_hits_and_mask(node, o, inv_d, tmax, oct_inv4);
     if prefetch {
+        // A BLAS too large for the cache waits on memory, not on lost branch guesses: the
+        // mask is built by a loop over the children hit, whose predicted exit lets the core
+        // run ahead to the next node's loads (the lane-wise mask, a longer chain of
+        // dependent steps before the next address, cost 8–10% of the rays/s of a
+        // 1M-triangle mesh, while it made the Cornell box render 2.5% faster).
+        let (hits, _) = node_hits_and_mask(node, o, inv_d, tmax, oct_inv4);
         prefetch_children(node, hits, nodes, tris);
+        child_mask(node, hits, oct_inv4)
+    } else {
+        node_hits_and_mask(node, o, inv_d, tmax, oct_inv4).1
     }
-    mask
 }
 
 /// A BLAS this large (nodes and triangles) prefetches the children its node tests hit.
@@ -180,17 +187,9 @@ fn node_hits_and_mask(
     }
 }
 
-/// Turns the 8-bit mask of children hit into obvhs' traversal hit mask (one step per child
-/// hit; the AVX2 node test does all eight lanes at once).
+/// Turns the 8-bit mask of children hit into obvhs' traversal hit mask, one step per child
+/// hit (the AVX2 node test also does it for all eight lanes at once, without the loop).
 #[inline(always)]
-#[cfg_attr(
-    all(
-        target_arch = "x86_64",
-        target_feature = "avx2",
-        target_feature = "fma"
-    ),
-    allow(dead_code)
-)]
 fn child_mask(node: &CwBvhNode, hits: u32, oct_inv4: u32) -> u32 {
     let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
     let mut mask = 0u32;
