@@ -261,8 +261,20 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             spp,
             ..Default::default()
         };
+        // Rounds alternate the renderers (ours, then each Mitsuba variant, one render each),
+        // so that the machine's drift over minutes — up to 15% here — lands on all of them
+        // alike instead of on whichever ran during a slow spell.
+        const VARIANTS: [&str; 2] = ["scalar_rgb", "llvm_ad_rgb"];
         let mut times = Vec::new();
         let mut img = None;
+        let mut mts_times: [Vec<f64>; 2] = Default::default();
+        let mut mts_skip: [Option<String>; 2] = Default::default();
+        let mts_img = |variant: &str| {
+            args.out.join(format!(
+                "mitsuba-{variant}-{}.exr",
+                path.file_stem().unwrap().to_string_lossy()
+            ))
+        };
         for k in 0..args.repeats {
             let st = RenderSettings {
                 seed: k as u64,
@@ -271,6 +283,16 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             let r = render(&s, &pt, &st, &|_, _| {}, &AtomicBool::new(false))?;
             times.push(r.seconds);
             img = Some(r.image);
+            let Some(py) = &mts else { continue };
+            for (v, variant) in VARIANTS.iter().enumerate() {
+                if mts_skip[v].is_some() {
+                    continue;
+                }
+                match mitsuba_render(py, root, path, variant, spp, 1, &mts_img(variant)) {
+                    Ok(t) => mts_times[v].push(t),
+                    Err(why) => mts_skip[v] = Some(why),
+                }
+            }
         }
         let t = median(times);
         let refimg = reference
@@ -290,28 +312,26 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             samples_per_s: pixels * spp as f64 / t,
             rel_mse: img.as_ref().and_then(err),
         });
-        if let Some(py) = &mts {
-            for variant in ["scalar_rgb", "llvm_ad_rgb"] {
-                let out_img = args.out.join(format!(
-                    "mitsuba-{variant}-{}.exr",
-                    path.file_stem().unwrap().to_string_lossy()
-                ));
-                let t = match mitsuba_render(py, root, path, variant, spp, args.repeats, &out_img) {
-                    Ok(t) => t,
-                    Err(why) => {
-                        eprintln!("skipping Mitsuba {variant}: {why}");
-                        continue;
-                    }
-                };
-                let e = Image::read(&out_img, false).ok().as_ref().and_then(err);
-                rows.push(PtRow {
-                    scene: name.clone(),
-                    renderer: format!("mitsuba {variant}"),
-                    seconds: t,
-                    samples_per_s: pixels * spp as f64 / t,
-                    rel_mse: e,
-                });
+        if mts.is_none() {
+            continue;
+        }
+        for (v, variant) in VARIANTS.iter().enumerate() {
+            if let Some(why) = &mts_skip[v] {
+                eprintln!("skipping Mitsuba {variant}: {why}");
+                continue;
             }
+            let t = median(std::mem::take(&mut mts_times[v]));
+            let e = Image::read(&mts_img(variant), false)
+                .ok()
+                .as_ref()
+                .and_then(err);
+            rows.push(PtRow {
+                scene: name.clone(),
+                renderer: format!("mitsuba {variant}"),
+                seconds: t,
+                samples_per_s: pixels * spp as f64 / t,
+                rel_mse: e,
+            });
         }
     }
     let mut s = format!(
