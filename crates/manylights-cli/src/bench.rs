@@ -267,8 +267,8 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
         const VARIANTS: [&str; 2] = ["scalar_rgb", "llvm_ad_rgb"];
         let mut times = Vec::new();
         let mut img = None;
-        let mut mts_times: [Vec<f64>; 2] = Default::default();
-        let mut mts_skip: [Option<String>; 2] = Default::default();
+        let mut mts_times: [Vec<f64>; VARIANTS.len()] = Default::default();
+        let mut mts_skip: [Option<String>; VARIANTS.len()] = Default::default();
         let mts_img = |variant: &str| {
             args.out.join(format!(
                 "mitsuba-{variant}-{}.exr",

@@ -156,9 +156,8 @@ fn prefetch_children(node: &CwBvhNode, hits: u32, nodes: &[CwBvhNode], tris: &[T
     }
 }
 
-/// Which of a node's eight children (bit per child slot) the ray meets within `[0, tmax]`.
-/// The children a ray enters: as 8 bits (child c at bit c) and as obvhs' traversal hit mask
-/// ([`child_mask`]).
+/// Which of a node's eight children the ray meets within `[0, tmax]`: as 8 bits (child c at
+/// bit c) and as obvhs' traversal hit mask ([`child_mask`]).
 #[inline(always)]
 fn node_hits_and_mask(
     node: &CwBvhNode,

@@ -158,7 +158,16 @@ pub fn interpolation_offset(ng: Vec3, b: [f32; 3], v: [Vec3; 3]) -> f32 {
 /// [`interpolation_offset`] in 4-wide vectors.
 #[inline(always)]
 pub fn interpolation_offset_a(ng: Vec3A, b: [f32; 3], v: [Vec3A; 3]) -> f32 {
-    let err = (b[0] * v[0]).abs() + (b[1] * v[1]).abs() + (b[2] * v[2]).abs();
+    rounding_offset(
+        ng,
+        (b[0] * v[0]).abs() + (b[1] * v[1]).abs() + (b[2] * v[2]).abs(),
+    )
+}
+
+/// Offset along `ng` that clears the rounding of a point summed from terms whose absolute
+/// values add up to `err` (per axis).
+#[inline(always)]
+fn rounding_offset(ng: Vec3A, err: Vec3A) -> f32 {
     // 4× the first-order bound: cheap insurance against the intersector's own error
     (4.0 * gamma(7) * ng.abs().dot(err)).max(1e-9)
 }
@@ -289,21 +298,6 @@ impl Geometry {
         ))
     }
 
-    /// World-space vertices of a triangle of a placed mesh.
-    #[inline]
-    pub fn world_vertices(&self, instance: u32, mesh: u32, tri: u32) -> [Vec3; 3] {
-        let m = &self.meshes[mesh as usize];
-        let v = m.vertices(tri as usize);
-        // (the accelerator keeps whether each instance is the identity: comparing the
-        // transform itself is 32 floats per hit)
-        if self.accel.instances[instance as usize].identity {
-            v
-        } else {
-            let xf = &self.instances[instance as usize].to_world;
-            v.map(|p| xf.point(p))
-        }
-    }
-
     /// Builds the full surface interaction for a hit of `ray`.
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> SurfaceInteraction {
         let m = &self.meshes[hit.mesh as usize];
@@ -317,10 +311,9 @@ impl Geometry {
         let b = [1.0 - hit.b.x - hit.b.y, hit.b.x, hit.b.y];
         let [v0, e1, e2, n_obj] = match self.accel.triangle(hit.instance, hit.prim) {
             Some(t) => t,
+            // (object space, as the BLAS's copy: placed below)
             None => {
-                let v = self
-                    .world_vertices(hit.instance, hit.mesh, hit.tri)
-                    .map(Vec3A::from);
+                let v = m.vertices(hit.tri as usize).map(Vec3A::from);
                 let (e1, e2) = (v[1] - v[0], v[2] - v[0]);
                 [v[0], e1, e2, e1.cross(e2)]
             }
@@ -342,9 +335,8 @@ impl Geometry {
         } else {
             ng
         };
-        // the rounding bound of p = v0 + b1 e1 + b2 e2 (as interpolation_offset's)
-        let err = v0.abs() + be1.abs() + be2.abs();
-        let offset = (4.0 * gamma(7) * ng.abs().dot(err)).max(1e-9);
+        // the rounding bound of p = v0 + b1 e1 + b2 e2
+        let offset = rounding_offset(ng, v0.abs() + be1.abs() + be2.abs());
         let (p, ng, e1, e2) = (
             Vec3::from(p),
             Vec3::from(ng),
