@@ -13,7 +13,7 @@ use crate::math::Rgb;
 use crate::render::{Integrator, RayStats};
 use crate::sampling::{warp::mis_power, Sampler};
 use crate::scene::Scene;
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 #[derive(Clone, Debug)]
 pub struct PathTracer {
@@ -117,13 +117,14 @@ impl Integrator for PathTracer {
                 break;
             }
             let bsdf = scene.bsdf(&si);
-            let base = bounce_dim(depth);
+            // this bounce's eight sampler dimensions, fetched at once (see `bounce_dim`)
+            let u = sampler.get_8(bounce_dim(depth));
             let ctx = light_ctx(si.p, si.sh.n, bsdf.bsdf.transmits());
 
             // next-event estimation
             if !bsdf.bsdf.is_delta() {
-                let ul = sampler.get_2d(base);
-                let usel = sampler.get_1d(base + 2);
+                let ul = Vec2::new(u[0], u[1]);
+                let usel = u[2];
                 if let Some((id, pmf)) = lights.sampler.sample(&ctx, usel) {
                     if let Some(ls) = lights.sample_li(id, &ctx, ul) {
                         let f = bsdf.eval(si.wo, ls.wi, TransportMode::Radiance);
@@ -144,8 +145,8 @@ impl Integrator for PathTracer {
             }
 
             // continue the path
-            let uc = sampler.get_1d(base + 3);
-            let ub = sampler.get_2d(base + 4);
+            let uc = u[3];
+            let ub = Vec2::new(u[4], u[5]);
             let Some(bs) = bsdf.sample(si.wo, uc, ub, TransportMode::Radiance) else {
                 break;
             };
@@ -160,7 +161,7 @@ impl Integrator for PathTracer {
             }
             if depth as i32 >= self.rr_depth {
                 let q = (bmax * eta * eta).min(0.95);
-                if sampler.get_1d(base + 6) >= q {
+                if u[6] >= q {
                     break;
                 }
                 beta /= q;

@@ -144,13 +144,16 @@ fn scrambled_from_reversed(rev_index: u32, dim: usize, seed: u32) -> u32 {
 }
 
 /// `G` groups of four dimensions at once: `[g][d]` is
-/// `scrambled_from_reversed(rev_index[g], d, hash_combine(set_seed[g], d))`, as a unit float.
+/// `scrambled_from_reversed(rev_index[g], d, dim_seed[g][d])`, as a unit float (the
+/// dimension seeds are [`dimension_seeds`] of the group's seed).
 /// Written lane-wise over arrays so that it compiles to 8-wide SIMD (bit reversal included).
 #[inline]
-fn groups_from_reversed<const G: usize>(rev_index: [u32; G], set_seed: [u32; G]) -> [[f32; 4]; G] {
+fn groups_from_reversed<const G: usize>(
+    rev_index: [u32; G],
+    dim_seed: &[[u32; 4]; G],
+) -> [[f32; 4]; G] {
     let t = &REVERSED_TABLES_4;
     let mut v = [[0u32; 4]; G];
-    let mut seeds = [[0u32; 4]; G];
     for g in 0..G {
         let b = rev_index[g].to_le_bytes();
         let rows = [
@@ -161,18 +164,23 @@ fn groups_from_reversed<const G: usize>(rev_index: [u32; G], set_seed: [u32; G])
         ];
         for d in 0..4 {
             v[g][d] = rows[0][d] ^ rows[1][d] ^ rows[2][d] ^ rows[3][d];
-            seeds[g][d] = hash_combine(set_seed[g], d as u32);
         }
     }
     let mut x = [[0f32; 4]; G];
     for g in 0..G {
         for d in 0..4 {
             x[g][d] = crate::sampling::rng::u32_to_unit(
-                laine_karras_permutation(v[g][d], seeds[g][d]).reverse_bits(),
+                laine_karras_permutation(v[g][d], dim_seed[g][d]).reverse_bits(),
             );
         }
     }
     x
+}
+
+/// The Owen-scrambling seeds of a group's four dimensions, from the group's seed.
+#[inline]
+fn dimension_seeds(set_seed: u32) -> [u32; 4] {
+    [0, 1, 2, 3].map(|d| hash_combine(set_seed, d))
 }
 
 #[inline]
@@ -235,6 +243,10 @@ fn lane_of(dim: u32) -> usize {
     ((dim + 4) & 15) as usize
 }
 
+/// Blocks whose group seeds a sampler keeps for its pixel ([`Sampler::start`]): the first
+/// four hold the camera and eight bounces, which most paths do not outlive.
+const SEEDED_BLOCKS: usize = 4;
+
 /// Per-sample source of well-distributed numbers.
 ///
 /// The integrator positions the stream with [`Sampler::set_dimension`] at fixed offsets (the
@@ -243,6 +255,9 @@ fn lane_of(dim: u32) -> usize {
 #[derive(Clone, Debug)]
 pub struct Sampler {
     kind: SamplerKind,
+    /// The (seed, stream) of the pixel being sampled, and its hash.
+    stream: Option<(u64, u64)>,
+    stream_hash: u64,
     pixel_seed: u32,
     index: u32,
     dim: u32,
@@ -252,6 +267,12 @@ pub struct Sampler {
     /// slower with four, most of whose values a path ends before using).
     cache_block: u32,
     cache: [f32; 16],
+    /// Per block below [`SEEDED_BLOCKS`]: its groups' seeds and their dimension seeds,
+    /// which depend on the pixel only and so are hashed once for all its samples; bit `b`
+    /// of `seeded` says block `b`'s are set for the current pixel.
+    group_seeds: [[u32; 4]; SEEDED_BLOCKS],
+    dim_seeds: [[[u32; 4]; 4]; SEEDED_BLOCKS],
+    seeded: u32,
     rng: crate::sampling::rng::Pcg32,
 }
 
@@ -267,24 +288,33 @@ impl Sampler {
     pub fn new(kind: SamplerKind) -> Sampler {
         Sampler {
             kind,
+            stream: None,
+            stream_hash: 0,
             pixel_seed: 0,
             index: 0,
             dim: 0,
             cache_block: u32::MAX,
             cache: [0.0; 16],
+            group_seeds: [[0; 4]; SEEDED_BLOCKS],
+            dim_seeds: [[[0; 4]; 4]; SEEDED_BLOCKS],
+            seeded: 0,
             rng: crate::sampling::rng::Pcg32::new(0, 0),
         }
     }
 
     /// Starts sample `index` of the pixel (or other stream) identified by `stream` under `seed`.
     pub fn start(&mut self, seed: u64, stream: u64, index: u32) {
-        let h = crate::sampling::rng::hash3(seed, stream, 0x5eed);
-        self.pixel_seed = h as u32;
+        if self.stream != Some((seed, stream)) {
+            self.stream_hash = crate::sampling::rng::hash3(seed, stream, 0x5eed);
+            self.stream = Some((seed, stream));
+            self.pixel_seed = self.stream_hash as u32;
+            self.seeded = 0;
+        }
         self.index = index;
         self.dim = 0;
         self.cache_block = u32::MAX;
         if self.kind == SamplerKind::Independent {
-            self.rng = crate::sampling::rng::Pcg32::new(h, index as u64);
+            self.rng = crate::sampling::rng::Pcg32::new(self.stream_hash, index as u64);
         }
     }
 
@@ -309,22 +339,80 @@ impl Sampler {
         match self.kind {
             SamplerKind::Independent => self.rng.next_f32(),
             SamplerKind::Sobol => {
-                let block = block_of(self.dim);
-                // per group of four: its seed and the shuffled index (kept bit-reversed); for
-                // block 0 the first group (number -1) is computed and never read
-                let first = (4 * block).wrapping_sub(1);
-                let sets = [0, 1, 2, 3].map(|k| first.wrapping_add(k));
-                let seeds = sets.map(|set| hash_u32(self.pixel_seed ^ hash_u32(set)));
-                let rev = self.index.reverse_bits();
-                let shuffled = seeds.map(|seed| laine_karras_permutation(rev, seed));
-                self.cache
-                    .copy_from_slice(groups_from_reversed(shuffled, seeds).as_flattened());
-                self.cache_block = block;
+                self.fill_block(block_of(self.dim));
                 let v = self.cache[lane_of(self.dim)];
                 self.dim += 1;
                 v
             }
         }
+    }
+
+    /// Computes block `block` of the current sample into the cache.
+    #[inline(always)]
+    fn fill_block(&mut self, block: u32) {
+        // per group of four: its seed and the shuffled index (kept bit-reversed); for
+        // block 0 the first group (number -1) is computed and never read
+        let (seeds, dim_seeds) = match self.seeds_of(block) {
+            Some(b) => (self.group_seeds[b], self.dim_seeds[b]),
+            None => {
+                let s = Self::hash_group_seeds(self.pixel_seed, block);
+                (s, s.map(dimension_seeds))
+            }
+        };
+        let rev = self.index.reverse_bits();
+        let shuffled = seeds.map(|seed| laine_karras_permutation(rev, seed));
+        self.cache
+            .copy_from_slice(groups_from_reversed(shuffled, &dim_seeds).as_flattened());
+        self.cache_block = block;
+    }
+
+    /// The seeds of block `block`'s four groups.
+    #[inline(always)]
+    fn hash_group_seeds(pixel_seed: u32, block: u32) -> [u32; 4] {
+        let first = (4 * block).wrapping_sub(1);
+        [0, 1, 2, 3].map(|k| hash_u32(pixel_seed ^ hash_u32(first.wrapping_add(k))))
+    }
+
+    /// Where the current pixel's seeds of `block` are kept (hashing them on first use), or
+    /// `None` for a block past [`SEEDED_BLOCKS`].
+    #[inline(always)]
+    fn seeds_of(&mut self, block: u32) -> Option<usize> {
+        let b = block as usize;
+        if b >= SEEDED_BLOCKS {
+            return None;
+        }
+        if self.seeded & (1 << b) == 0 {
+            let s = Self::hash_group_seeds(self.pixel_seed, block);
+            self.group_seeds[b] = s;
+            self.dim_seeds[b] = s.map(dimension_seeds);
+            self.seeded |= 1 << b;
+        }
+        Some(b)
+    }
+
+    /// Dimensions `d` to `d + 7` of the current sample, where `d` is a bounce's first
+    /// dimension (4 + 8k, `reference::bounce_dim`): one block holds all eight, so one check
+    /// replaces eight [`Sampler::get_1d`]s. The independent sampler draws eight numbers.
+    #[inline]
+    pub fn get_8(&mut self, d: u32) -> [f32; 8] {
+        debug_assert_eq!(d % 8, 4, "not a bounce's first dimension");
+        if self.kind == SamplerKind::Independent {
+            return [(); 8].map(|_| self.rng.next_f32());
+        }
+        let block = block_of(d);
+        if block != self.cache_block {
+            self.fill_block_cold(block);
+        }
+        self.dim = d + 8;
+        let lane = lane_of(d);
+        let mut out = [0.0; 8];
+        out.copy_from_slice(&self.cache[lane..lane + 8]);
+        out
+    }
+
+    #[inline(never)]
+    fn fill_block_cold(&mut self, block: u32) {
+        self.fill_block(block)
     }
 
     /// Dimension `d` of the current sample.
@@ -411,7 +499,7 @@ mod tests {
         for _ in 0..1000 {
             let rev = [rng.next_u32(), rng.next_u32()];
             let seed = [rng.next_u32(), rng.next_u32()];
-            let g = groups_from_reversed(rev, seed);
+            let g = groups_from_reversed(rev, &seed.map(dimension_seeds));
             for (k, g) in g.iter().flatten().enumerate() {
                 let (i, d) = (k / 4, k % 4);
                 let x = scrambled_from_reversed(rev[i], d, hash_combine(seed[i], d as u32));
@@ -434,6 +522,30 @@ mod tests {
                 sobol4(37, seed)[d as usize % 4],
                 "dimension {d}"
             );
+        }
+    }
+
+    /// `get_8` gives what eight `get_1d`s give, and the seeds a sampler keeps per pixel
+    /// give what a fresh sampler computes, whatever pixels came before.
+    #[test]
+    fn bounce_fetch_and_kept_seeds_agree_with_fresh_values() {
+        let fresh = |stream: u64, index: u32, d: u32| {
+            let mut s = Sampler::new(SamplerKind::Sobol);
+            s.start(9, stream, index);
+            s.get_1d(d)
+        };
+        let mut s = Sampler::new(SamplerKind::Sobol);
+        for (stream, index) in [(5u64, 0u32), (5, 1), (6, 1), (5, 7), (6, 3), (6, 3)] {
+            s.start(9, stream, index);
+            for bounce in [0u32, 3, 1, 2, 7, 12] {
+                let base = 4 + 8 * bounce;
+                let got = s.get_8(base);
+                for (k, g) in got.iter().enumerate() {
+                    let d = base + k as u32;
+                    assert_eq!(*g, fresh(stream, index, d), "stream {stream} dim {d}");
+                }
+            }
+            assert_eq!(s.get_1d(2), fresh(stream, index, 2));
         }
     }
 
