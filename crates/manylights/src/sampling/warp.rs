@@ -1,7 +1,7 @@
 //! Warps from the unit square to common domains, each with its density beside it.
 
 use crate::math::{FRAC_1_PI, INV_2PI, INV_4PI, PI};
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 
 /// Shirley–Chiu concentric map of the square onto the unit disk.
 #[inline]
@@ -10,27 +10,44 @@ pub fn square_to_disk_concentric(u: Vec2) -> Vec2 {
     if o.x == 0.0 && o.y == 0.0 {
         return Vec2::ZERO;
     }
-    // the angle is π/4·(y/x), or π/2 minus π/4·(x/y): sine and cosine of an angle within
-    // ±π/4 either way, where short series are exact to f32 precision
-    if o.x.abs() > o.y.abs() {
-        let (s, c) = sin_cos_quarter(PI / 4.0 * (o.y / o.x));
-        Vec2::new(o.x * c, o.x * s)
-    } else {
-        let (s, c) = sin_cos_quarter(PI / 4.0 * (o.x / o.y));
-        Vec2::new(o.y * s, o.y * c)
-    }
+    // The angle is π/4·(y/x), or π/2 minus π/4·(x/y): sine and cosine of an angle within
+    // ±π/4 either way, where short series are exact to f32 precision. Which of the two
+    // holds is a coin toss for random u, so it is chosen by vector selects, not by a
+    // branch that would be mispredicted half the time (as scalar selects, LLVM makes them
+    // a branch again).
+    let x_major = Vec4::splat(o.x.abs()).cmpgt(Vec4::splat(o.y.abs()));
+    let nd = Vec4::select(
+        x_major,
+        Vec4::new(o.y, o.x, 0.0, 0.0),
+        Vec4::new(o.x, o.y, 0.0, 0.0),
+    );
+    let (num, r) = (nd.x, nd.y);
+    let (s, c) = sin_cos_quarter(PI / 4.0 * (num / r));
+    let sc = Vec4::select(
+        x_major,
+        Vec4::new(c, s, 0.0, 0.0),
+        Vec4::new(s, c, 0.0, 0.0),
+    );
+    (sc * r).truncate().truncate()
 }
 
 /// Sine and cosine of `a` in [-π/4, π/4], by their Taylor series to degrees 9 and 10
 /// (truncation below 3e-8; libm's `sin_cos` was 2–3% of a path-traced render).
 #[inline]
 fn sin_cos_quarter(a: f32) -> (f32, f32) {
+    // Horner steps as fused multiply-adds, by reciprocals rather than divisions: the
+    // chain is on the path of every diffuse bounce (its divisions and separate adds were
+    // the hot spots of BSDF sampling)
     let a2 = a * a;
-    let s =
-        a * (1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0 + a2 / 362_880.0))));
-    let c = 1.0
-        + a2 * (-0.5
-            + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40_320.0 - a2 / 3_628_800.0))));
+    let s = a2.mul_add(1.0 / 362_880.0, -1.0 / 5040.0);
+    let s = a2.mul_add(s, 1.0 / 120.0);
+    let s = a2.mul_add(s, -1.0 / 6.0);
+    let s = a * a2.mul_add(s, 1.0);
+    let c = a2.mul_add(-1.0 / 3_628_800.0, 1.0 / 40_320.0);
+    let c = a2.mul_add(c, -1.0 / 720.0);
+    let c = a2.mul_add(c, 1.0 / 24.0);
+    let c = a2.mul_add(c, -0.5);
+    let c = a2.mul_add(c, 1.0);
     (s, c)
 }
 
