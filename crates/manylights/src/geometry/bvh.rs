@@ -668,6 +668,7 @@ impl Accel {
         }
     }
 
+    #[inline(always)]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         self.intersect_filtered(ray, &|_, _| true)
     }
@@ -685,6 +686,7 @@ impl Accel {
 
     /// Closest hit, skipping triangles of alpha-tested BLASes that `filter` rejects (see
     /// [`Blas::intersect_filtered`]).
+    #[inline(always)]
     pub fn intersect_filtered<F: Fn(UVec2, Vec2) -> bool>(
         &self,
         ray: &Ray,

@@ -197,7 +197,7 @@ impl Geometry {
             .sum()
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         if self.alpha.is_empty() {
             self.accel.intersect(ray)
@@ -299,6 +299,7 @@ impl Geometry {
     }
 
     /// Builds the full surface interaction for a hit of `ray`.
+    #[inline(always)]
     pub fn interaction(&self, ray: &Ray, hit: &Hit) -> SurfaceInteraction {
         let m = &self.meshes[hit.mesh as usize];
         let inst = &self.instances[hit.instance as usize];

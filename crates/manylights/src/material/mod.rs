@@ -297,7 +297,9 @@ impl Material {
         }
     }
 
-    /// Resolves textures at `uv` into a concrete BSDF.
+    /// Resolves textures at `uv` into a concrete BSDF. Inlined: returned through memory, the
+    /// BSDF was copied on with wide loads that waited on this function's narrow stores.
+    #[inline(always)]
     pub fn bsdf_at(&self, uv: Vec2) -> Bsdf<'_> {
         match &self.kind {
             MaterialKind::Diffuse { reflectance } => Bsdf::Diffuse {

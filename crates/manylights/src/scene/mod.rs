@@ -154,15 +154,29 @@ pub struct Scene {
 }
 
 impl Scene {
-    #[inline]
+    #[inline(always)]
     pub fn intersect(&self, ray: &Ray) -> Option<SurfaceInteraction> {
         let hit = self.geometry.intersect(ray)?;
         let mut si = self.geometry.interaction(ray, &hit);
         // normal maps change the shading frame here, where every integrator's hits pass
         if let Some(nm) = &self.materials[si.material.0 as usize].normal_map {
-            self.geometry.apply_normal_map(&mut si, nm);
+            si.sh = self.normal_mapped_frame(si, nm);
         }
         Some(si)
+    }
+
+    /// The shading frame of `si` with its normal map applied. Out of line and on a copy,
+    /// so that no reference to the caller's interaction is taken: the inlined path tracer
+    /// then keeps it in registers, instead of copying it from slot to slot with wide loads
+    /// that wait on the narrow stores just made (failed store-to-load forwardings).
+    #[inline(never)]
+    fn normal_mapped_frame(
+        &self,
+        mut si: SurfaceInteraction,
+        nm: &crate::material::NormalMap,
+    ) -> crate::math::Frame {
+        self.geometry.apply_normal_map(&mut si, nm);
+        si.sh
     }
 
     #[inline]
