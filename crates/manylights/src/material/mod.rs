@@ -303,7 +303,7 @@ impl Material {
     pub fn bsdf_at(&self, uv: Vec2) -> Bsdf<'_> {
         match &self.kind {
             MaterialKind::Diffuse { reflectance } => Bsdf::Diffuse {
-                reflectance: reflectance.eval(uv).clamp(Vec3::ZERO, Vec3::ONE),
+                reflectance: reflectance.eval_unit(uv),
             },
             MaterialKind::Conductor { eta, k, specular } => Bsdf::Conductor {
                 eta: *eta,
@@ -329,10 +329,7 @@ impl Material {
                 specular,
                 nonlinear,
             } => {
-                let (d, s) = (
-                    diffuse.eval(uv).clamp(Vec3::ZERO, Vec3::ONE),
-                    specular.eval(uv),
-                );
+                let (d, s) = (diffuse.eval_unit(uv), specular.eval(uv));
                 Bsdf::Plastic {
                     eta: *eta,
                     diffuse: d,
@@ -353,7 +350,7 @@ impl Material {
             } => Bsdf::RoughPlastic {
                 mf: Microfacet::new(*distribution, *alpha, *alpha),
                 eta: *eta,
-                diffuse: diffuse.eval(uv).clamp(Vec3::ZERO, Vec3::ONE),
+                diffuse: diffuse.eval_unit(uv),
                 specular: specular.eval(uv),
                 tables,
                 nonlinear: *nonlinear,
@@ -399,7 +396,7 @@ impl Material {
                 tables,
             } => {
                 let a = alpha.eval_f(uv).clamp(1e-3, 1.0);
-                let b = base.eval(uv).clamp(Vec3::ZERO, Vec3::ONE);
+                let b = base.eval_unit(uv);
                 Bsdf::MetallicRoughness {
                     metal_mf: Microfacet::new(MicrofacetType::Ggx, a, a),
                     plastic_mf: Microfacet::new(
@@ -515,7 +512,10 @@ impl<'a> SurfaceBsdf<'a> {
         self.bsdf.pdf(lo, li)
     }
 
-    #[inline]
+    /// Inlined into its callers, which then read the sample's fields where [`Bsdf::sample`]
+    /// left them: copied on to a returned value, they were reloaded with wide loads that
+    /// straddled the narrow stores just made, and waited for them.
+    #[inline(always)]
     pub fn sample(&self, wo: Vec3, uc: f32, u: Vec2, mode: TransportMode) -> Option<BsdfSample> {
         let mut lo = self.frame.to_local(wo);
         let flip = self.two_sided && lo.z < 0.0;

@@ -92,6 +92,16 @@ impl Texture {
         }
     }
 
+    /// [`Texture::eval`] clamped to [0, 1] (reflectances), in a 4-wide vector: clamped as
+    /// glam's `Vec3`, the value went through a stack slot whose 8-byte reload straddled two
+    /// stores and waited for them (a failed store-to-load forwarding at every hit).
+    #[inline(always)]
+    pub fn eval_unit(&self, uv: Vec2) -> Rgb {
+        glam::Vec3A::from(self.eval(uv))
+            .clamp(glam::Vec3A::ZERO, glam::Vec3A::ONE)
+            .into()
+    }
+
     #[inline(never)]
     fn eval_varying(&self, uv: Vec2) -> Rgb {
         match self {

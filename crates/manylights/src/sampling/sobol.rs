@@ -147,7 +147,8 @@ fn scrambled_from_reversed(rev_index: u32, dim: usize, seed: u32) -> u32 {
 /// `scrambled_from_reversed(rev_index[g], d, dim_seed[g][d])`, as a unit float (the
 /// dimension seeds are [`dimension_seeds`] of the group's seed).
 /// Written lane-wise over arrays so that it compiles to 8-wide SIMD (bit reversal included).
-#[inline]
+/// Inlined, so that its values go to the sampler's cache from registers.
+#[inline(always)]
 fn groups_from_reversed<const G: usize>(
     rev_index: [u32; G],
     dim_seed: &[[u32; 4]; G],

@@ -190,7 +190,7 @@ impl Scene {
     }
 
     /// The BSDF at a hit, in its shading frame.
-    #[inline]
+    #[inline(always)]
     pub fn bsdf(&self, si: &SurfaceInteraction) -> crate::material::SurfaceBsdf<'_> {
         let m = self.material(si);
         crate::material::SurfaceBsdf::new(si.sh, m.bsdf_at(si.uv), m.two_sided)
