@@ -382,7 +382,13 @@ impl LightSampler {
                 if self.nodes.is_empty() {
                     return None;
                 }
-                let mut u = ((u - pinf) / (1.0 - pinf)).min(1.0 - f32::EPSILON);
+                // (without infinite lights u is already what the tree needs: the division
+                // was a dependency on the path of every light choice)
+                let mut u = if pinf > 0.0 {
+                    ((u - pinf) / (1.0 - pinf)).min(1.0 - f32::EPSILON)
+                } else {
+                    u.min(1.0 - f32::EPSILON)
+                };
                 let mut pmf = 1.0 - pinf;
                 let mut i = 0usize;
                 loop {
