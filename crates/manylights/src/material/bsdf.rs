@@ -397,6 +397,24 @@ impl Bsdf<'_> {
         }
     }
 
+    /// [`Self::eval`] and [`Self::pdf`] of one pair at once (next-event estimation needs
+    /// both): a diffuse lobe reads its cosines once, without a second dispatch.
+    #[inline]
+    pub fn eval_pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32) {
+        match *self {
+            Bsdf::Diffuse { reflectance } => {
+                let (ci, co) = (wi.z, wo.z);
+                if ci > 0.0 && co > 0.0 {
+                    (reflectance * (FRAC_1_PI * ci), FRAC_1_PI * ci)
+                } else {
+                    // (the pdf of a direction below is 0 too: `cosine_hemisphere_pdf`)
+                    (Vec3::ZERO, 0.0)
+                }
+            }
+            _ => (self.eval(wo, wi, mode), self.pdf(wo, wi)),
+        }
+    }
+
     /// Solid-angle density of [`Self::sample`] producing `wi` (0 for delta lobes).
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         let (ci, co) = (wi.z, wo.z);

@@ -512,6 +512,13 @@ impl<'a> SurfaceBsdf<'a> {
         self.bsdf.pdf(lo, li)
     }
 
+    /// [`Self::eval`] and [`Self::pdf`] at once, the directions made local once.
+    #[inline]
+    pub fn eval_pdf(&self, wo: Vec3, wi: Vec3, mode: TransportMode) -> (Rgb, f32) {
+        let (lo, li) = self.local(wo, wi);
+        self.bsdf.eval_pdf(lo, li, mode)
+    }
+
     /// Inlined into its callers, which then read the sample's fields where [`Bsdf::sample`]
     /// left them: copied on to a returned value, they were reloaded with wide loads that
     /// straddled the narrow stores just made, and waited for them.

@@ -221,6 +221,36 @@ fn sample_weight_is_eval_over_pdf() {
     }
 }
 
+/// `eval_pdf` is `eval` and `pdf` together, for every material and for directions on
+/// both sides, with and without the two-sided mirroring of `SurfaceBsdf`.
+#[test]
+fn eval_pdf_is_eval_and_pdf() {
+    let frame = crate::math::Frame::from_normal(Vec3::new(0.3, -0.2, 0.93).normalize());
+    for (name, mat) in all_materials() {
+        let bsdf = mat.bsdf_at(Vec2::ZERO);
+        let mut rng = Pcg32::new(8, 1);
+        for two_sided in [false, true] {
+            let sb = SurfaceBsdf::new(frame, bsdf, two_sided);
+            for wo in wos() {
+                for _ in 0..200 {
+                    let wi = crate::sampling::warp::square_to_uniform_sphere(Vec2::new(
+                        rng.next_f32(),
+                        rng.next_f32(),
+                    ));
+                    for mode in [TransportMode::Radiance, TransportMode::Importance] {
+                        let (f, p) = bsdf.eval_pdf(wo, wi, mode);
+                        assert_eq!(f, bsdf.eval(wo, wi, mode), "{name}");
+                        assert_eq!(p, bsdf.pdf(wo, wi), "{name}");
+                        let (f, p) = sb.eval_pdf(wo, wi, mode);
+                        assert_eq!(f, sb.eval(wo, wi, mode), "{name}");
+                        assert_eq!(p, sb.pdf(wo, wi), "{name}");
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Directional albedo ∫ f cosθ dωi must not exceed 1 (and equals 1 for lossless
 /// dielectrics, up to the energy the single-scattering microfacet model loses).
 #[test]

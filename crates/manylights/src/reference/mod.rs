@@ -127,7 +127,7 @@ impl Integrator for PathTracer {
                 let usel = u[2];
                 if let Some((id, pmf)) = lights.sampler.sample(&ctx, usel) {
                     if let Some(ls) = lights.sample_li(id, &ctx, ul) {
-                        let f = bsdf.eval(si.wo, ls.wi, TransportMode::Radiance);
+                        let (f, bsdf_pdf) = bsdf.eval_pdf(si.wo, ls.wi, TransportMode::Radiance);
                         if f != Rgb::ZERO && ls.li != Rgb::ZERO {
                             stats.shadow_rays += 1;
                             if !scene.occluded(&si.spawn_ray_to(ls.p)) {
@@ -135,7 +135,7 @@ impl Integrator for PathTracer {
                                 let w = if ls.delta {
                                     1.0
                                 } else {
-                                    mis_power(lp, bsdf.pdf(si.wo, ls.wi))
+                                    mis_power(lp, bsdf_pdf)
                                 };
                                 l += beta * f * ls.li * (w / lp);
                             }
