@@ -120,6 +120,12 @@ impl Integrator for PathTracer {
             // this bounce's eight sampler dimensions, fetched at once (see `bounce_dim`)
             let u = sampler.get_8(bounce_dim(depth));
             let ctx = light_ctx(si.p, si.sh.n, bsdf.bsdf.transmits());
+            // the continuation is sampled first, though used last: its chain of dependent
+            // steps (a division, a series, a square root) then runs while the shadow ray is
+            // traced, not after it
+            let uc = u[3];
+            let ub = Vec2::new(u[4], u[5]);
+            let continued = bsdf.sample(si.wo, uc, ub, TransportMode::Radiance);
 
             // next-event estimation
             if !bsdf.bsdf.is_delta() {
@@ -145,9 +151,7 @@ impl Integrator for PathTracer {
             }
 
             // continue the path
-            let uc = u[3];
-            let ub = Vec2::new(u[4], u[5]);
-            let Some(bs) = bsdf.sample(si.wo, uc, ub, TransportMode::Radiance) else {
+            let Some(bs) = continued else {
                 break;
             };
             beta *= bs.weight;
