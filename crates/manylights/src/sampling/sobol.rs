@@ -259,7 +259,6 @@ pub struct Sampler {
     /// The (seed, stream) of the pixel being sampled, and its hash.
     stream: Option<(u64, u64)>,
     stream_hash: u64,
-    pixel_seed: u32,
     index: u32,
     dim: u32,
     /// The block of groups of four dimensions last computed ([`block_of`]), and its values.
@@ -291,7 +290,6 @@ impl Sampler {
             kind,
             stream: None,
             stream_hash: 0,
-            pixel_seed: 0,
             index: 0,
             dim: 0,
             cache_block: u32::MAX,
@@ -308,7 +306,6 @@ impl Sampler {
         if self.stream != Some((seed, stream)) {
             self.stream_hash = crate::sampling::rng::hash3(seed, stream, 0x5eed);
             self.stream = Some((seed, stream));
-            self.pixel_seed = self.stream_hash as u32;
             self.seeded = 0;
         }
         self.index = index;
@@ -353,13 +350,7 @@ impl Sampler {
     fn fill_block(&mut self, block: u32) {
         // per group of four: its seed and the shuffled index (kept bit-reversed); for
         // block 0 the first group (number -1) is computed and never read
-        let (seeds, dim_seeds) = match self.seeds_of(block) {
-            Some(b) => (self.group_seeds[b], self.dim_seeds[b]),
-            None => {
-                let s = Self::hash_group_seeds(self.pixel_seed, block);
-                (s, s.map(dimension_seeds))
-            }
-        };
+        let (seeds, dim_seeds) = self.seeds_of(block);
         let rev = self.index.reverse_bits();
         let shuffled = seeds.map(|seed| laine_karras_permutation(rev, seed));
         self.cache
@@ -367,28 +358,31 @@ impl Sampler {
         self.cache_block = block;
     }
 
-    /// The seeds of block `block`'s four groups.
+    /// The current pixel's seed, from which its groups' seeds are hashed.
     #[inline(always)]
-    fn hash_group_seeds(pixel_seed: u32, block: u32) -> [u32; 4] {
-        let first = (4 * block).wrapping_sub(1);
-        [0, 1, 2, 3].map(|k| hash_u32(pixel_seed ^ hash_u32(first.wrapping_add(k))))
+    fn pixel_seed(&self) -> u32 {
+        self.stream_hash as u32
     }
 
-    /// Where the current pixel's seeds of `block` are kept (hashing them on first use), or
-    /// `None` for a block past [`SEEDED_BLOCKS`].
+    /// The seeds of block `block`'s four groups and of their dimensions: kept for the
+    /// pixel (hashed on first use) below [`SEEDED_BLOCKS`], hashed each time past it.
     #[inline(always)]
-    fn seeds_of(&mut self, block: u32) -> Option<usize> {
+    fn seeds_of(&mut self, block: u32) -> ([u32; 4], [[u32; 4]; 4]) {
+        let first = (4 * block).wrapping_sub(1);
+        let seed = self.pixel_seed();
+        let hash = || {
+            let s = [0, 1, 2, 3].map(|k| hash_u32(seed ^ hash_u32(first.wrapping_add(k))));
+            (s, s.map(dimension_seeds))
+        };
         let b = block as usize;
         if b >= SEEDED_BLOCKS {
-            return None;
+            return hash();
         }
         if self.seeded & (1 << b) == 0 {
-            let s = Self::hash_group_seeds(self.pixel_seed, block);
-            self.group_seeds[b] = s;
-            self.dim_seeds[b] = s.map(dimension_seeds);
+            (self.group_seeds[b], self.dim_seeds[b]) = hash();
             self.seeded |= 1 << b;
         }
-        Some(b)
+        (self.group_seeds[b], self.dim_seeds[b])
     }
 
     /// Dimensions `d` to `d + 7` of the current sample, where `d` is a bounce's first
@@ -510,14 +504,14 @@ mod tests {
         // and the sampler produces exactly sobol4's values
         let mut s = Sampler::new(SamplerKind::Sobol);
         s.start(1, 2, 37);
-        let seed = hash_u32(s.pixel_seed ^ hash_u32(0));
+        let seed = hash_u32(s.pixel_seed() ^ hash_u32(0));
         let want = sobol4(37, seed);
         for (d, w) in want.iter().enumerate() {
             assert_eq!(s.get_1d(d as u32), *w);
         }
         // in every group, whatever order the dimensions are asked for in
         for d in [13u32, 5, 22, 4, 0, 31, 12, 7, 17, 2, 40, 9] {
-            let seed = hash_u32(s.pixel_seed ^ hash_u32(d / 4));
+            let seed = hash_u32(s.pixel_seed() ^ hash_u32(d / 4));
             assert_eq!(
                 s.get_1d(d),
                 sobol4(37, seed)[d as usize % 4],
