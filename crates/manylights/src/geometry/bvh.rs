@@ -85,42 +85,109 @@ fn intersect_tri(tri: &TriRecord, o: Vec3A, d: Vec3A, tmax: f32) -> Option<(f32,
     }
 }
 
-/// Child hit mask of a CWBVH node for a ray, in obvhs' traversal encoding.
-///
-/// obvhs' own node test clamps the entry distance to 1e-4 world units, which drops boxes a
-/// ray leaves within 0.1 mm of its origin — light leaks at the corners where walls meet.
-/// This test starts at t = 0 (ray origins are already pushed off their surfaces).
-#[inline(always)]
-fn intersect_node(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32, oct_inv4: u32) -> u32 {
-    node_hits_and_mask(node, o, inv_d, tmax, oct_inv4).1
-}
+/// Entries of the traversal stack. Each keeps its node's entry distance in the high half
+/// (distances are ≥ 0, so their bits order as integers) above the node's index, so that
+/// entries sort by distance and a popped node the ray can no longer reach closer than its
+/// best hit is skipped without testing it.
+const STACK_ENTRIES: usize = 128;
 
-/// [`intersect_node`] in a BLAS: with `prefetch`, it also starts loading the children hit
-/// (inner nodes and leaf triangles), whose cache misses otherwise stall traversal one after
-/// another (see [`PREFETCH_BYTES`]).
+/// Walks a CWBVH front to back and calls `leaf(first, count, tmax)` for each leaf the ray
+/// meets within `[0, tmax]`: `count` primitives from `first` in the BVH's primitive order.
+/// `leaf` may shorten `tmax` (a closest hit) and returns `true` to end the walk (an any-hit
+/// query), which `walk` then returns.
+///
+/// obvhs' own walk (`traverse!`) keeps groups of children on its stack, in the GPU form of
+/// Ylitie et al.; this one, in the CPU form of Embree, pushes each inner child hit with its
+/// distance, nearest on top, for closest-hit and any-hit queries alike (nearer boxes are
+/// likelier to hold an occluder). It made closest-hit rays 1.4× as fast on `bench bvh`'s
+/// 1M-triangle mesh and the Cornell box's render 6.6% fewer instructions.
+///
+/// obvhs' node test clamps the entry distance to 1e-4 world units, which drops boxes a ray
+/// leaves within 0.1 mm of its origin — light leaks at the corners where walls meet. This
+/// walk starts at t = 0 (ray origins are already pushed off their surfaces).
+///
+/// With `prefetch`, each node test also starts loading the children hit (inner nodes and
+/// leaf triangles), whose cache misses otherwise stall traversal one after another (see
+/// [`PREFETCH_BYTES`]).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)] // the ray, the node and the BLAS's arrays
-fn intersect_node_prefetch(
-    node: &CwBvhNode,
+fn walk(
+    nodes: &[CwBvhNode],
     o: Vec3A,
     inv_d: Vec3A,
-    tmax: f32,
-    oct_inv4: u32,
-    prefetch: bool,
-    nodes: &[CwBvhNode],
-    tris: &[TriRecord],
-) -> u32 {
-    if prefetch {
-        // A BLAS too large for the cache waits on memory, not on lost branch guesses: the
-        // mask is built by a loop over the children hit, whose predicted exit lets the core
-        // run ahead to the next node's loads (the lane-wise mask, a longer chain of
-        // dependent steps before the next address, cost 8–10% of the rays/s of a
-        // 1M-triangle mesh, while it made the Cornell box render 2.5% faster).
-        let (hits, _) = node_hits_and_mask(node, o, inv_d, tmax, oct_inv4);
-        prefetch_children(node, hits, nodes, tris);
-        child_mask(node, hits, oct_inv4)
-    } else {
-        node_hits_and_mask(node, o, inv_d, tmax, oct_inv4).1
+    tmax: &mut f32,
+    prefetch: Option<&[TriRecord]>,
+    mut leaf: impl FnMut(u32, u32, &mut f32) -> bool,
+) -> bool {
+    if nodes.is_empty() {
+        return false;
+    }
+    let mut stack = [std::mem::MaybeUninit::<u64>::uninit(); STACK_ENTRIES];
+    let mut sp = 0usize;
+    let mut idx = 0u32;
+    loop {
+        let node = &nodes[idx as usize];
+        let (hits, tn) = node_hits(node, o, inv_d, *tmax);
+        if let Some(tris) = prefetch {
+            prefetch_children(node, hits, nodes, tris);
+        }
+        let imask = node.imask as u32;
+        let mut leaves = hits & !imask;
+        while leaves != 0 {
+            let c = leaves.trailing_zeros();
+            leaves &= leaves - 1;
+            // a leaf's metadata: its first primitive's offset, and its count in unary
+            let meta = node.child_meta[c as usize] as u32;
+            let first = node.primitive_base_idx + (meta & 0x1f);
+            if leaf(first, (meta >> 5).count_ones(), tmax) {
+                return true;
+            }
+        }
+        let inner = hits & imask;
+        // an inner child's node follows those of the inner children before it
+        let child = |c: u32| node.child_base_idx + (imask & ((1 << c) - 1)).count_ones();
+        if inner.is_power_of_two() {
+            // one child hit: straight down, past the stack
+            let c = inner.trailing_zeros();
+            if tn[c as usize] <= *tmax {
+                idx = child(c);
+                continue;
+            }
+        } else if inner != 0 {
+            let base = sp;
+            let mut m = inner;
+            while m != 0 {
+                let c = m.trailing_zeros();
+                m &= m - 1;
+                let key = (u64::from(tn[c as usize].to_bits()) << 32) | u64::from(child(c));
+                stack[sp].write(key);
+                // a BVH too deep for the stack (a pathological one: more than 18 levels
+                // of eight-way nodes) loses nodes rather than memory safety
+                sp = (sp + 1).min(STACK_ENTRIES - 1);
+            }
+            // nearest last (on top): an insertion sort of the two to eight pushed
+            for i in base + 1..sp {
+                // SAFETY: entries below `sp` are written
+                let key = unsafe { stack[i].assume_init() };
+                let mut j = i;
+                while j > base && unsafe { stack[j - 1].assume_init() } < key {
+                    stack[j] = stack[j - 1];
+                    j -= 1;
+                }
+                stack[j].write(key);
+            }
+        }
+        loop {
+            if sp == 0 {
+                return false;
+            }
+            sp -= 1;
+            // SAFETY: entries below the pushed count are written
+            let e = unsafe { stack[sp].assume_init() };
+            if f32::from_bits((e >> 32) as u32) <= *tmax {
+                idx = e as u32;
+                break;
+            }
+        }
     }
 }
 
@@ -156,16 +223,10 @@ fn prefetch_children(node: &CwBvhNode, hits: u32, nodes: &[CwBvhNode], tris: &[T
     }
 }
 
-/// Which of a node's eight children the ray meets within `[0, tmax]`: as 8 bits (child c at
-/// bit c) and as obvhs' traversal hit mask ([`child_mask`]).
+/// Which of a node's eight children the ray meets within `[0, tmax]` (child c at bit c;
+/// empty slots never), and the distance at which it enters each (at least 0).
 #[inline(always)]
-fn node_hits_and_mask(
-    node: &CwBvhNode,
-    o: Vec3A,
-    inv_d: Vec3A,
-    tmax: f32,
-    oct_inv4: u32,
-) -> (u32, u32) {
+fn node_hits(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> (u32, [f32; 8]) {
     #[cfg(all(
         target_arch = "x86_64",
         target_feature = "avx2",
@@ -173,7 +234,7 @@ fn node_hits_and_mask(
     ))]
     {
         // SAFETY: the target features this block needs are enabled at compile time.
-        unsafe { node_hits_avx2(node, o, inv_d, tmax, oct_inv4) }
+        unsafe { node_hits_avx2(node, o, inv_d, tmax) }
     }
     #[cfg(not(all(
         target_arch = "x86_64",
@@ -181,26 +242,8 @@ fn node_hits_and_mask(
         target_feature = "fma"
     )))]
     {
-        let hits = node_hits_scalar(node, o, inv_d, tmax);
-        (hits, child_mask(node, hits, oct_inv4))
+        node_hits_scalar(node, o, inv_d, tmax)
     }
-}
-
-/// Turns the 8-bit mask of children hit into obvhs' traversal hit mask, one step per child
-/// hit (the AVX2 node test also does it for all eight lanes at once, without the loop).
-#[inline(always)]
-fn child_mask(node: &CwBvhNode, hits: u32, oct_inv4: u32) -> u32 {
-    let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
-    let mut mask = 0u32;
-    let mut h = hits;
-    while h != 0 {
-        let c = h.trailing_zeros() as u64;
-        h &= h - 1;
-        let bits = ((child_bits8 >> (c * 8)) & 0xff) as u32;
-        let shift = ((bit_index8 >> (c * 8)) & 0xff) as u32;
-        mask |= bits << shift;
-    }
-    mask
 }
 
 /// Plain version of the node test (the reference the SIMD one is tested against).
@@ -213,7 +256,7 @@ fn child_mask(node: &CwBvhNode, hits: u32, oct_inv4: u32) -> u32 {
     ),
     allow(dead_code)
 )]
-fn node_hits_scalar(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 {
+fn node_hits_scalar(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> (u32, [f32; 8]) {
     let adj_inv = node.compute_extent() * inv_d;
     let adj_o = (Vec3A::from(node.p) - o) * inv_d;
     let pick = |neg: bool, lo: &[u8; 8], hi: &[u8; 8]| if neg { (*hi, *lo) } else { (*lo, *hi) };
@@ -221,6 +264,7 @@ fn node_hits_scalar(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 
     let (y0, y1) = pick(inv_d.y < 0.0, &node.child_min_y, &node.child_max_y);
     let (z0, z1) = pick(inv_d.z < 0.0, &node.child_min_z, &node.child_max_z);
     let mut hits = 0u32;
+    let mut near = [0.0; 8];
     for c in 0..8 {
         let tn = (x0[c] as f32 * adj_inv.x + adj_o.x)
             .max(y0[c] as f32 * adj_inv.y + adj_o.y)
@@ -230,30 +274,23 @@ fn node_hits_scalar(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> u32 
             .min(y1[c] as f32 * adj_inv.y + adj_o.y)
             .min(z1[c] as f32 * adj_inv.z + adj_o.z)
             .min(tmax);
-        if tn <= tf {
+        // (a slot in use has metadata bit 5 set: a leaf's count or an inner child's tag)
+        if tn <= tf && node.child_meta[c] & 0x20 != 0 {
             hits |= 1 << c;
         }
+        near[c] = tn;
     }
-    hits
+    (hits, near)
 }
 
-/// The node test on all eight children at once (AVX2 + FMA), and the traversal hit mask
-/// built from it lane by lane, without a branch per child: each child's contribution is
-/// its metadata's child bits shifted by its bit index (as in obvhs'
-/// `get_child_and_index_bits`), kept where the ray enters the child and or-ed together.
+/// The node test on all eight children at once (AVX2 + FMA).
 #[cfg(all(
     target_arch = "x86_64",
     target_feature = "avx2",
     target_feature = "fma"
 ))]
 #[inline(always)]
-unsafe fn node_hits_avx2(
-    node: &CwBvhNode,
-    o: Vec3A,
-    inv_d: Vec3A,
-    tmax: f32,
-    oct_inv4: u32,
-) -> (u32, u32) {
+unsafe fn node_hits_avx2(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) -> (u32, [f32; 8]) {
     use std::arch::x86_64::*;
     let adj_inv = node.compute_extent() * inv_d;
     let adj_o = (Vec3A::from(node.p) - o) * inv_d;
@@ -301,29 +338,13 @@ unsafe fn node_hits_avx2(
         _mm256_min_ps(tx1, ty1),
         _mm256_min_ps(tz1, _mm256_set1_ps(tmax)),
     );
-    let hit = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf));
-    let meta = _mm256_cvtepu8_epi32(_mm_loadl_epi64(node.child_meta.as_ptr() as *const __m128i));
-    // inner children have metadata bits 3 and 4 both set; their bit index is their slot
-    // in the ray's octant order, a leaf's is its first triangle's offset
-    let inner = _mm256_and_si256(
-        _mm256_and_si256(meta, _mm256_slli_epi32::<1>(meta)),
-        _mm256_set1_epi32(0x10),
-    );
-    let inner = _mm256_cmpeq_epi32(inner, _mm256_set1_epi32(0x10));
-    let oct = _mm256_set1_epi32((oct_inv4 & 0xff) as i32);
-    let bit_index = _mm256_and_si256(
-        _mm256_xor_si256(meta, _mm256_and_si256(oct, inner)),
-        _mm256_set1_epi32(0x1f),
-    );
-    let child_bits = _mm256_and_si256(_mm256_srli_epi32::<5>(meta), _mm256_set1_epi32(7));
-    let m = _mm256_and_si256(_mm256_sllv_epi32(child_bits, bit_index), hit);
-    let m = _mm_or_si128(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
-    let m = _mm_or_si128(m, _mm_shuffle_epi32::<0b01_00_11_10>(m));
-    let m = _mm_or_si128(m, _mm_shuffle_epi32::<0b10_11_00_01>(m));
-    (
-        _mm256_movemask_ps(_mm256_castsi256_ps(hit)) as u32,
-        _mm_cvtsi128_si32(m) as u32,
-    )
+    let hit = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32;
+    // slots in use have metadata bit 5 set; shifted up two, it is each byte's sign bit
+    let meta = _mm_loadl_epi64(node.child_meta.as_ptr() as *const __m128i);
+    let used = _mm_movemask_epi8(_mm_slli_epi16::<2>(meta)) as u32 & 0xff;
+    let mut near = [0.0; 8];
+    _mm256_storeu_ps(near.as_mut_ptr(), tn);
+    (hit & used, near)
 }
 
 /// Bottom-level acceleration structure over the triangles of some meshes.
@@ -452,43 +473,36 @@ impl Blas {
         if self.tris.is_empty() {
             return false;
         }
-        let ray = BvhRay::new(o, d, 0.0, hit.t);
-        let mut tray = ray;
-        let mut state = self.bvh.new_traversal(d);
-        let mut node;
+        let inv_d = BvhRay::new(o, d, 0.0, hit.t).inv_direction;
+        let mut tmax = hit.t;
         let mut best = u32::MAX;
         let mut bary = Vec2::ZERO;
-        obvhs::traverse!(
-            self.bvh,
-            node,
-            state,
-            intersect_node_prefetch(
-                node,
-                o,
-                ray.inv_direction,
-                tray.tmax,
-                state.oct_inv4,
-                self.prefetch,
-                &self.bvh.nodes,
-                &self.tris
-            ),
-            {
-                let i = state.primitive_id as usize;
-                if let Some((t, u, v)) = intersect_tri(&self.tris[i], o, d, tray.tmax) {
-                    if !ALPHA || filter(self.prims[i], Vec2::new(u, v)) {
-                        tray.tmax = t;
-                        best = i as u32;
-                        bary = Vec2::new(u, v);
+        let fetch = self.prefetch.then_some(&self.tris[..]);
+        walk(
+            &self.bvh.nodes,
+            o,
+            inv_d,
+            &mut tmax,
+            fetch,
+            |first, n, tmax| {
+                for i in first as usize..(first + n) as usize {
+                    if let Some((t, u, v)) = intersect_tri(&self.tris[i], o, d, *tmax) {
+                        if !ALPHA || filter(self.prims[i], Vec2::new(u, v)) {
+                            *tmax = t;
+                            best = i as u32;
+                            bary = Vec2::new(u, v);
+                        }
                     }
                 }
-            }
+                false
+            },
         );
         if best == u32::MAX {
             return false;
         }
         let p = self.prims[best as usize];
         *hit = Hit {
-            t: tray.tmax,
+            t: tmax,
             instance,
             mesh: p.x,
             tri: p.y,
@@ -552,36 +566,27 @@ impl Blas {
         if self.tris.is_empty() {
             return None;
         }
-        let ray = BvhRay::new(o, d, 0.0, tmax);
-        let mut state = self.bvh.new_traversal(d);
-        let mut node;
+        let inv_d = BvhRay::new(o, d, 0.0, tmax).inv_direction;
         let mut hit = None;
-        'outer: {
-            obvhs::traverse!(
-                self.bvh,
-                node,
-                state,
-                intersect_node_prefetch(
-                    node,
-                    o,
-                    ray.inv_direction,
-                    tmax,
-                    state.oct_inv4,
-                    self.prefetch,
-                    &self.bvh.nodes,
-                    &self.tris
-                ),
-                {
-                    let i = state.primitive_id as usize;
+        let fetch = self.prefetch.then_some(&self.tris[..]);
+        walk(
+            &self.bvh.nodes,
+            o,
+            inv_d,
+            &mut { tmax },
+            fetch,
+            |first, n, _| {
+                for i in first as usize..(first + n) as usize {
                     if let Some((_, u, v)) = intersect_tri(&self.tris[i], o, d, tmax) {
                         if !ALPHA || filter(self.prims[i], Vec2::new(u, v)) {
                             hit = Some(self.prims[i]);
-                            break 'outer;
+                            return true;
                         }
                     }
                 }
-            );
-        }
+                false
+            },
+        );
         hit
     }
 }
@@ -710,21 +715,24 @@ impl Accel {
             }
             Some(tlas) => {
                 let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
-                let mut state = tlas.new_traversal(r.direction);
-                let mut node;
-                obvhs::traverse!(
-                    tlas,
-                    node,
-                    state,
-                    intersect_node(node, r.origin, r.inv_direction, hit.t, state.oct_inv4),
-                    {
-                        let idx = self.placed
-                            [tlas.primitive_indices[state.primitive_id as usize] as usize];
-                        let inst = &self.instances[idx as usize];
-                        let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                        self.blas[inst.blas as usize]
-                            .intersect_filtered(o, d, &mut hit, idx, filter);
-                    }
+                let mut tmax = ray.tmax;
+                walk(
+                    &tlas.nodes,
+                    r.origin,
+                    r.inv_direction,
+                    &mut tmax,
+                    None,
+                    |first, n, tmax| {
+                        for p in first..first + n {
+                            let idx = self.placed[tlas.primitive_indices[p as usize] as usize];
+                            let inst = &self.instances[idx as usize];
+                            let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
+                            self.blas[inst.blas as usize]
+                                .intersect_filtered(o, d, &mut hit, idx, filter);
+                            *tmax = hit.t;
+                        }
+                        false
+                    },
                 );
             }
         }
@@ -766,29 +774,29 @@ impl Accel {
             }
             Some(tlas) => {
                 let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
-                let mut state = tlas.new_traversal(r.direction);
-                let mut node;
                 let mut blocked = None;
-                'outer: {
-                    obvhs::traverse!(
-                        tlas,
-                        node,
-                        state,
-                        intersect_node(node, r.origin, r.inv_direction, ray.tmax, state.oct_inv4),
-                        {
-                            let idx = self.placed
-                                [tlas.primitive_indices[state.primitive_id as usize] as usize];
+                let mut tmax = ray.tmax;
+                walk(
+                    &tlas.nodes,
+                    r.origin,
+                    r.inv_direction,
+                    &mut tmax,
+                    None,
+                    |first, n, _| {
+                        for p in first..first + n {
+                            let idx = self.placed[tlas.primitive_indices[p as usize] as usize];
                             let inst = &self.instances[idx as usize];
                             let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
                             if let Some(p) = self.blas[inst.blas as usize]
                                 .occluder_filtered(o, d, ray.tmax, filter)
                             {
                                 blocked = Some(found(idx, p));
-                                break 'outer;
+                                return true;
                             }
                         }
-                    );
-                }
+                        false
+                    },
+                );
                 blocked
             }
         }
@@ -870,20 +878,91 @@ mod tests {
         for _ in 0..20_000 {
             let (o, d) = random_ray(&mut rng);
             let r = BvhRay::new(o, d, 0.0, rng.next_f32() * 5.0);
-            let oct = r.direction;
-            let state = b.bvh.new_traversal(oct);
             for node in &b.bvh.nodes {
-                let a = child_mask(
-                    node,
-                    node_hits_scalar(node, o, r.inv_direction, r.tmax),
-                    state.oct_inv4,
-                );
-                let hits = node_hits_scalar(node, o, r.inv_direction, r.tmax);
-                let (h, c) = node_hits_and_mask(node, o, r.inv_direction, r.tmax, state.oct_inv4);
-                assert_eq!((hits, a), (h, c));
+                let (h, near) = node_hits(node, o, r.inv_direction, r.tmax);
+                let (hs, near_s) = node_hits_scalar(node, o, r.inv_direction, r.tmax);
+                assert_eq!(h, hs);
+                for c in 0..8 {
+                    if h & (1 << c) != 0 {
+                        assert!((near[c] - near_s[c]).abs() <= 1e-5 * near_s[c].abs().max(1.0));
+                    }
+                }
                 checked += 1;
             }
         }
         assert!(checked > 20_000);
+    }
+
+    /// The walk finds what testing every triangle finds: the same closest hit (distance
+    /// and, but for ties, triangle) and the same occlusion answer, on a mesh deep enough
+    /// for several levels, through a TLAS of transformed instances as well.
+    #[test]
+    fn walk_agrees_with_brute_force() {
+        let m = crate::geometry::shapes::sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 48);
+        let blas = Blas::build(&[(&m, 0)]);
+        assert!(blas.node_count() > 9, "{} nodes", blas.node_count());
+        let brute = |o: Vec3A, d: Vec3A, tmax: f32| {
+            let mut best: Option<(f32, usize)> = None;
+            for (i, tri) in blas.tris.iter().enumerate() {
+                if let Some((t, _, _)) = intersect_tri(tri, o, d, best.map_or(tmax, |b| b.0)) {
+                    best = Some((t, i));
+                }
+            }
+            best
+        };
+        let shift = Transform::translate(Vec3::new(2.5, 0.0, 0.0));
+        let accel = Accel::new(
+            vec![blas.clone()],
+            vec![
+                InstanceRecord {
+                    blas: 0,
+                    to_world: Transform::IDENTITY,
+                    identity: true,
+                },
+                InstanceRecord {
+                    blas: 0,
+                    to_world: shift,
+                    identity: false,
+                },
+            ],
+        );
+        let mut rng = Pcg32::new(11, 5);
+        let (mut hits, mut blocked) = (0, 0);
+        for _ in 0..20_000 {
+            let (o, d) = random_ray(&mut rng);
+            let tmax = rng.next_f32() * 4.0;
+            let mut h = Hit {
+                t: tmax,
+                instance: 0,
+                mesh: 0,
+                tri: 0,
+                b: Vec2::ZERO,
+                prim: u32::MAX,
+            };
+            let found = blas.intersect(o, d, &mut h, 0);
+            let want = brute(o, d, tmax);
+            assert_eq!(found, want.is_some());
+            if let Some((t, i)) = want {
+                assert_eq!(h.t, t);
+                assert!(h.prim == i as u32 || blas.tris[h.prim as usize].ng != blas.tris[i].ng);
+                hits += 1;
+            }
+            assert_eq!(blas.occluded(o, d, tmax), want.is_some());
+            blocked += want.is_some() as u32;
+            // the TLAS: the nearer of the two instances' answers
+            let there = brute(o - Vec3A::new(2.5, 0.0, 0.0), d, tmax);
+            let ray = Ray::new(o.into(), d.into(), tmax);
+            let nearest = match (want, there) {
+                (Some(a), Some(b)) => Some(a.0.min(b.0)),
+                (a, b) => a.or(b).map(|x| x.0),
+            };
+            let got = accel.intersect(&ray);
+            assert_eq!(got.map(|h| h.t), nearest);
+            assert_eq!(accel.occluded(&ray), nearest.is_some());
+        }
+        assert!(
+            hits > 2000 && blocked > 2000,
+            "{hits} hits, {blocked} blocked"
+        );
     }
 }
