@@ -172,6 +172,9 @@ TIME_RE = re.compile(r" in ([0-9.]+) s \(load")
 
 def render(scene, out_exr, res, args, seed):
     cmd = [BIN, "render", scene, "-o", out_exr, "--res", f"{res[0]}x{res[1]}", "--seed", str(seed)] + args
+    if "--sampler" not in args:
+        # our own sampler, whatever the scene names (the anchors name Mitsuba's independent one)
+        cmd += ["--sampler", "sobol"]
     p = run(cmd, cwd=ROOT)
     m = TIME_RE.search(p.stderr)
     if not m:

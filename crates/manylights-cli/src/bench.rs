@@ -8,7 +8,7 @@ use glam::{Vec2, Vec3, Vec3A};
 use manylights::geometry::bvh::Blas;
 use manylights::image::{compare, Image};
 use manylights::render::{render, RenderSettings};
-use manylights::sampling::Pcg32;
+use manylights::sampling::{Pcg32, SamplerKind};
 use manylights::scene::{self, LoadOptions};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -234,6 +234,19 @@ struct PtRow {
     rel_mse: Option<f64>,
 }
 
+/// How a `bench pt` row names our sampler: the scene's own (the first row) or ours.
+fn sampler_label(kind: SamplerKind, scenes: bool) -> String {
+    let name = match kind {
+        SamplerKind::Sobol => "sobol",
+        SamplerKind::Independent => "independent",
+    };
+    if scenes {
+        format!("{name}, the scene's")
+    } else {
+        name.to_string()
+    }
+}
+
 fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
     let spp: u32 = if args.quick { 16 } else { 64 };
     let max_depth = 8;
@@ -257,16 +270,18 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
         let s = scene::build::build(desc)?;
         let pixels = (s.camera.width * s.camera.height) as f64;
         let pt = manylights::reference::PathTracer::from_scene(&s);
-        let settings = RenderSettings {
-            spp,
-            ..Default::default()
-        };
+        // ours with the sampler the scene names (Mitsuba renders with it too), and with
+        // our Sobol where that is another
+        let mut samplers = vec![s.integrator.sampler.unwrap_or(SamplerKind::Sobol)];
+        if samplers[0] != SamplerKind::Sobol {
+            samplers.push(SamplerKind::Sobol);
+        }
         // Rounds alternate the renderers (ours, then each Mitsuba variant, one render each),
         // so that the machine's drift over minutes — up to 15% here — lands on all of them
         // alike instead of on whichever ran during a slow spell.
         const VARIANTS: [&str; 2] = ["scalar_rgb", "llvm_ad_rgb"];
-        let mut times = Vec::new();
-        let mut img = None;
+        let mut times = vec![Vec::new(); samplers.len()];
+        let mut imgs = vec![None; samplers.len()];
         let mut mts_times: [Vec<f64>; VARIANTS.len()] = Default::default();
         let mut mts_skip: [Option<String>; VARIANTS.len()] = Default::default();
         let mts_img = |variant: &str| {
@@ -276,13 +291,17 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             ))
         };
         for k in 0..args.repeats {
-            let st = RenderSettings {
-                seed: k as u64,
-                ..settings.clone()
-            };
-            let r = render(&s, &pt, &st, &|_, _| {}, &AtomicBool::new(false))?;
-            times.push(r.seconds);
-            img = Some(r.image);
+            for (j, &sampler) in samplers.iter().enumerate() {
+                let st = RenderSettings {
+                    spp,
+                    seed: k as u64,
+                    sampler,
+                    ..Default::default()
+                };
+                let r = render(&s, &pt, &st, &|_, _| {}, &AtomicBool::new(false))?;
+                times[j].push(r.seconds);
+                imgs[j] = Some(r.image);
+            }
             let Some(py) = &mts else { continue };
             for (v, variant) in VARIANTS.iter().enumerate() {
                 if mts_skip[v].is_some() {
@@ -294,7 +313,6 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
                 }
             }
         }
-        let t = median(times);
         let refimg = reference
             .as_ref()
             .map(|r| Image::read(r, false))
@@ -305,13 +323,16 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
                 .and_then(|r| compare(i, r).ok())
                 .map(|e| e.rel_mse)
         };
-        rows.push(PtRow {
-            scene: name.clone(),
-            renderer: "manylights".into(),
-            seconds: t,
-            samples_per_s: pixels * spp as f64 / t,
-            rel_mse: img.as_ref().and_then(err),
-        });
+        for (j, sampler) in samplers.iter().enumerate() {
+            let t = median(std::mem::take(&mut times[j]));
+            rows.push(PtRow {
+                scene: name.clone(),
+                renderer: format!("manylights ({})", sampler_label(*sampler, j == 0 && s.integrator.sampler.is_some())),
+                seconds: t,
+                samples_per_s: pixels * spp as f64 / t,
+                rel_mse: imgs[j].as_ref().and_then(err),
+            });
+        }
         if mts.is_none() {
             continue;
         }
@@ -335,26 +356,32 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
         }
     }
     let mut s = format!(
-        "## Path-tracing throughput\n\n256x256, {spp} spp, max_depth {max_depth}, rr_depth 5, both cores; median of {} runs.\n\n\
+        "## Path-tracing throughput\n\n256x256, {spp} spp, max_depth {max_depth}, rr_depth 5, both cores; median of {} runs. \
+         Ours renders with the sampler the scene names, as Mitsuba does (the first of our rows), \
+         and with our Owen-scrambled Sobol where that is another; the ratio column gives ours ÷ \
+         theirs for each of our rows, in that order.\n\n\
          | scene | renderer | seconds | M samples/s | ours ÷ theirs (throughput) | relMSE vs reference |\n|---|---|---|---|---|---|\n",
         args.repeats
     );
     for r in &rows {
-        let ours = rows
+        let ours: Vec<f64> = rows
             .iter()
-            .find(|o| o.scene == r.scene && o.renderer == "manylights")
+            .filter(|o| o.scene == r.scene && o.renderer.starts_with("manylights"))
             .map(|o| o.samples_per_s)
-            .unwrap_or(f64::NAN);
+            .collect();
         s += &format!(
             "| {} | {} | {:.2} | {:.2} | {} | {} |\n",
             r.scene,
             r.renderer,
             r.seconds,
             r.samples_per_s / 1e6,
-            if r.renderer == "manylights" {
+            if r.renderer.starts_with("manylights") {
                 "1".to_string()
             } else {
-                format!("{:.2}", ours / r.samples_per_s)
+                ours.iter()
+                    .map(|o| format!("{:.2}", o / r.samples_per_s))
+                    .collect::<Vec<_>>()
+                    .join(", ")
             },
             r.rel_mse.map_or("–".into(), |e| format!("{e:.2e}"))
         );

@@ -146,9 +146,11 @@ struct RenderArgs {
     /// Exposure of the PNG in stops.
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     exposure: f32,
-    /// Random numbers: sobol (Owen-scrambled, default) or independent.
-    #[arg(long, default_value = "sobol")]
-    sampler: String,
+    /// Random numbers: sobol (Owen-scrambled) or independent. Default: the sampler the
+    /// scene names (independent for its independent one, sobol for any stratified or
+    /// low-discrepancy one), sobol where it names none.
+    #[arg(long)]
+    sampler: Option<String>,
     /// Set a scene parameter ($name in Mitsuba files), e.g. -D spp=64.
     #[arg(short = 'D', value_name = "NAME=VALUE")]
     define: Vec<String>,
@@ -524,12 +526,20 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         spp: scene.spp,
         seed: args.seed,
         threads: args.threads,
-        sampler: match args.sampler.as_str() {
-            "sobol" => manylights::sampling::SamplerKind::Sobol,
-            "independent" => manylights::sampling::SamplerKind::Independent,
-            s => bail!("unknown sampler '{s}' (sobol, independent)"),
+        sampler: match args.sampler.as_deref() {
+            None => scene
+                .integrator
+                .sampler
+                .unwrap_or(manylights::sampling::SamplerKind::Sobol),
+            Some("sobol") => manylights::sampling::SamplerKind::Sobol,
+            Some("independent") => manylights::sampling::SamplerKind::Independent,
+            Some(s) => bail!("unknown sampler '{s}' (sobol, independent)"),
         },
         ..Default::default()
+    };
+    let sampler_name = match settings.sampler {
+        manylights::sampling::SamplerKind::Sobol => "sobol",
+        manylights::sampling::SamplerKind::Independent => "independent",
     };
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
@@ -616,6 +626,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         ("scene".to_string(), scene.source.display().to_string()),
         ("integrator".to_string(), name.clone()),
         ("spp".to_string(), res.spp.to_string()),
+        ("sampler".to_string(), sampler_name.to_string()),
         ("seconds".to_string(), format!("{:.3}", res.seconds)),
         ("seed".to_string(), args.seed.to_string()),
         (
@@ -649,10 +660,11 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         let (w, h) = (res.image.width, res.image.height);
         let samples = (w * h) as f64 * res.spp as f64;
         eprintln!(
-            "{}x{} at {} spp with '{}' in {:.2} s (load {:.2} s): {:.2} M samples/s, {:.1} M rays/s",
+            "{}x{} at {} spp ({}) with '{}' in {:.2} s (load {:.2} s): {:.2} M samples/s, {:.1} M rays/s",
             w,
             h,
             res.spp,
+            sampler_name,
             name,
             res.seconds,
             load_s,

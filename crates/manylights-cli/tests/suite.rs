@@ -195,6 +195,8 @@ fn quick_suite_stays_within_its_tolerances() {
                     "512",
                     "--integrator",
                     "path",
+                    "--sampler",
+                    "sobol",
                     "-q",
                 ]);
                 r
@@ -209,6 +211,9 @@ fn quick_suite_stays_within_its_tolerances() {
                 img.to_str().unwrap(),
                 "--res",
                 res,
+                // the sampler the tolerances were recorded with, whatever the scene names
+                "--sampler",
+                "sobol",
                 "-q",
             ];
             a.extend(args.iter().copied());

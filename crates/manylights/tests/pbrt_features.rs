@@ -213,3 +213,27 @@ fn shape_alpha_is_a_stochastic_cut_out() {
         .to_string();
     assert!(e.contains("anope.pbrt:2") && e.contains("nope"), "{e}");
 }
+
+/// pbrt's Sobol samplers are ours, its independent one too; another is rendered with
+/// Sobol under a warning naming it.
+#[test]
+fn sampler_names_map_to_ours() {
+    use manylights::sampling::SamplerKind;
+    for (name, want, warns) in [
+        ("independent", Some(SamplerKind::Independent), false),
+        ("zsobol", Some(SamplerKind::Sobol), false),
+        ("pmj02bn", Some(SamplerKind::Sobol), true),
+    ] {
+        let src = format!(
+            "Sampler \"{name}\" \"integer pixelsamples\" 4\nWorldBegin\nShape \"sphere\"\n"
+        );
+        let d =
+            scene::load_desc(&tmp(&format!("{name}.pbrt"), &src), &LoadOptions::default()).unwrap();
+        assert_eq!(d.integrator.sampler, want, "{name}");
+        let named = d
+            .warnings
+            .iter()
+            .any(|w| w.to_string().contains(&format!("{name}.pbrt:1")));
+        assert_eq!(named, warns, "{name}: {:?}", d.warnings);
+    }
+}

@@ -23,6 +23,7 @@ use crate::camera::Camera;
 use crate::geometry::{Geometry, Ray, SurfaceInteraction};
 use crate::light::Lights;
 use crate::material::Material;
+use crate::sampling::SamplerKind;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -108,6 +109,11 @@ pub struct IntegratorSettings {
     pub rr_depth: i32,
     /// Do not show emitters seen directly by the camera.
     pub hide_emitters: bool,
+    /// The sampler the scene names (Mitsuba's `<sampler type>`, pbrt's `Sampler`): its
+    /// independent one as [`SamplerKind::Independent`], every stratified or
+    /// low-discrepancy one as our Owen-scrambled Sobol. `None` where it names none; the
+    /// renderer then uses Sobol.
+    pub sampler: Option<SamplerKind>,
 }
 
 impl Default for IntegratorSettings {
@@ -117,7 +123,32 @@ impl Default for IntegratorSettings {
             max_depth: -1,
             rr_depth: 5,
             hide_emitters: false,
+            sampler: None,
         }
+    }
+}
+
+/// The sampler a scene file's sampler name stands for (Mitsuba's or pbrt's names), with
+/// a warning where ours renders in its place: Owen-scrambled Sobol for every stratified
+/// or low-discrepancy sampler, none (the renderer's default) for a name we do not know.
+pub(crate) fn sampler_kind(name: &str) -> (Option<SamplerKind>, Option<String>) {
+    match name {
+        "independent" => (Some(SamplerKind::Independent), None),
+        // Sobol sequences (pbrt's, with other scrambles) and Mitsuba's (0,2)-sequence
+        "sobol" | "zsobol" | "paddedsobol" | "ldsampler" => (Some(SamplerKind::Sobol), None),
+        "stratified" | "multijitter" | "orthogonal" | "halton" | "pmj02bn" => (
+            Some(SamplerKind::Sobol),
+            Some(format!(
+                "sampler '{name}' is not supported; rendering with the Owen-scrambled Sobol \
+                 sampler in its place"
+            )),
+        ),
+        _ => (
+            None,
+            Some(format!(
+                "unknown sampler '{name}'; rendering with the Owen-scrambled Sobol sampler"
+            )),
+        ),
     }
 }
 

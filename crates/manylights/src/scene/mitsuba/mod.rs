@@ -288,6 +288,11 @@ impl<'a> Loader<'a> {
         }
         for s in p.children("sampler") {
             let sp = Props::new(s, "sampler");
+            let (kind, substitute) = super::sampler_kind(s.attr("type").unwrap_or(""));
+            if let Some(why) = substitute {
+                self.warn(&s.loc, why);
+            }
+            self.desc.integrator.sampler = kind;
             let n = sp.int("sample_count", 4)?;
             if n <= 0 || n > 1 << 24 {
                 return Err(SceneError::invalid(

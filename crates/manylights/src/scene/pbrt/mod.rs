@@ -314,6 +314,11 @@ impl Loader {
                     ));
                 }
                 self.desc.spp = n as u32;
+                let (kind, substitute) = super::sampler_kind(&d.strs[0]);
+                if let Some(why) = substitute {
+                    self.warn(&d.loc, why);
+                }
+                self.desc.integrator.sampler = kind;
                 d.params.ignore(&["seed", "randomization", "jitter"]);
                 self.finish(&d.params, &format!("Sampler \"{}\"", d.strs[0]));
             }
