@@ -327,7 +327,10 @@ fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
             let t = median(std::mem::take(&mut times[j]));
             rows.push(PtRow {
                 scene: name.clone(),
-                renderer: format!("manylights ({})", sampler_label(*sampler, j == 0 && s.integrator.sampler.is_some())),
+                renderer: format!(
+                    "manylights ({})",
+                    sampler_label(*sampler, j == 0 && s.integrator.sampler.is_some())
+                ),
                 seconds: t,
                 samples_per_s: pixels * spp as f64 / t,
                 rel_mse: imgs[j].as_ref().and_then(err),

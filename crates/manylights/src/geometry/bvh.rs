@@ -108,7 +108,7 @@ const STACK_ENTRIES: usize = 128;
 ///
 /// With `prefetch`, each node test also starts loading the children hit (inner nodes and
 /// leaf triangles), whose cache misses otherwise stall traversal one after another (see
-/// [`PREFETCH_BYTES`]).
+/// [`prefetch_bytes`]).
 #[inline(always)]
 fn walk(
     nodes: &[CwBvhNode],
@@ -191,10 +191,42 @@ fn walk(
     }
 }
 
-/// A BLAS this large (nodes and triangles) prefetches the children its node tests hit.
-/// On a 1M-triangle mesh (84 MB) that is 1.4–1.5× the rays/s, closest and any-hit; on the
-/// Cornell box, whose BVH stays in cache, prefetching cost 2–3% of a path-traced render.
-const PREFETCH_BYTES: usize = 2 << 20;
+/// A BLAS larger than the last-level cache (nodes and triangles) prefetches the children
+/// its node tests hit. On a 1M-triangle mesh (84 MB) that is 1.4–1.5× the rays/s, closest
+/// and any-hit. A BLAS the cache holds is faster without: prefetching cost 2–3% of the
+/// Cornell box's render and 12% of the 261k-triangle box's (22 MB, on a 32 MB cache),
+/// whose threshold used to be a fixed 2 MB.
+fn prefetch_bytes() -> usize {
+    static BYTES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *BYTES.get_or_init(|| last_level_cache_bytes().unwrap_or(16 << 20))
+}
+
+/// The largest CPU cache the OS reports (Linux sysfs), in bytes.
+fn last_level_cache_bytes() -> Option<usize> {
+    std::fs::read_dir("/sys/devices/system/cpu/cpu0/cache")
+        .ok()?
+        .filter_map(|e| std::fs::read_to_string(e.ok()?.path().join("size")).ok())
+        .filter_map(|s| cache_size(&s))
+        .max()
+}
+
+/// A sysfs cache size ("32768K", "32M", "512").
+fn cache_size(s: &str) -> Option<usize> {
+    let s = s.trim();
+    let (digits, unit) = match s.char_indices().find(|(_, c)| !c.is_ascii_digit()) {
+        Some((i, _)) => s.split_at(i),
+        None => (s, ""),
+    };
+    let n: usize = digits.parse().ok()?;
+    let scale = match unit {
+        "" => 1,
+        "K" => 1 << 10,
+        "M" => 1 << 20,
+        "G" => 1 << 30,
+        _ => return None,
+    };
+    n.checked_mul(scale)
+}
 
 #[inline(always)]
 fn prefetch_children(node: &CwBvhNode, hits: u32, nodes: &[CwBvhNode], tris: &[TriRecord]) {
@@ -358,7 +390,7 @@ pub struct Blas {
     /// Some of its meshes are cut out (alpha-tested): traversal asks the filter about
     /// each triangle hit. Off for every other BLAS, whose loop stays the plain one.
     pub alpha_tested: bool,
-    /// Prefetch in traversal: the BLAS is over [`PREFETCH_BYTES`].
+    /// Prefetch in traversal: the BLAS is over [`prefetch_bytes`].
     prefetch: bool,
 }
 
@@ -417,7 +449,7 @@ impl Blas {
             alpha_tested: false,
             prefetch: false,
         };
-        blas.prefetch = blas.memory_bytes() > PREFETCH_BYTES;
+        blas.prefetch = blas.memory_bytes() > prefetch_bytes();
         blas
     }
 
@@ -866,6 +898,16 @@ mod tests {
             hits > 2000 && blocked > 1000,
             "{hits} hits, {blocked} blocked"
         );
+    }
+
+    #[test]
+    fn cache_sizes_parse() {
+        assert_eq!(cache_size("32768K\n"), Some(32 << 20));
+        assert_eq!(cache_size("32M"), Some(32 << 20));
+        assert_eq!(cache_size("512"), Some(512));
+        assert_eq!(cache_size("12X"), None);
+        assert_eq!(cache_size(""), None);
+        assert!(prefetch_bytes() >= 1 << 20);
     }
 
     /// The SIMD node test agrees with the scalar one on random rays through a real BVH.
