@@ -214,15 +214,16 @@ fn shape_alpha_is_a_stochastic_cut_out() {
     assert!(e.contains("anope.pbrt:2") && e.contains("nope"), "{e}");
 }
 
-/// pbrt's Sobol samplers are ours, its independent one too; another is rendered with
-/// Sobol under a warning naming it.
+/// pbrt's independent sampler is ours, its low-discrepancy ones are rendered with our
+/// Sobol, and an unknown one gets a warning with file:line.
 #[test]
 fn sampler_names_map_to_ours() {
     use manylights::sampling::SamplerKind;
     for (name, want, warns) in [
         ("independent", Some(SamplerKind::Independent), false),
         ("zsobol", Some(SamplerKind::Sobol), false),
-        ("pmj02bn", Some(SamplerKind::Sobol), true),
+        ("pmj02bn", Some(SamplerKind::Sobol), false),
+        ("lattice", None, true),
     ] {
         let src = format!(
             "Sampler \"{name}\" \"integer pixelsamples\" 4\nWorldBegin\nShape \"sphere\"\n"

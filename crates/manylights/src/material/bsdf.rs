@@ -492,22 +492,7 @@ impl Bsdf<'_> {
             })
         };
         match *self {
-            Bsdf::Diffuse { reflectance } => {
-                if co <= 0.0 {
-                    return None;
-                }
-                let wi = warp::square_to_cosine_hemisphere(u);
-                if wi.z <= 0.0 {
-                    return None;
-                }
-                Some(BsdfSample {
-                    wi,
-                    weight: reflectance,
-                    pdf: warp::cosine_hemisphere_pdf(wi),
-                    delta: false,
-                    eta: 1.0,
-                })
-            }
+            Bsdf::Diffuse { reflectance } => sample_diffuse(reflectance, co, u),
             Bsdf::Conductor { eta, k, specular } => {
                 if co <= 0.0 {
                     return None;
@@ -762,4 +747,24 @@ fn rough_dielectric_pdf(mf: &Microfacet, eta: f32, wo: Vec3, wi: Vec3) -> f32 {
     let (f, ..) = fresnel_dielectric(wo.dot(m), eta);
     p *= if reflected { f } else { 1.0 - f };
     (p * dm_dwi).abs()
+}
+
+/// [`Bsdf::sample`] of a diffuse surface (`co`: cos θo), which the path tracer's
+/// [`super::SurfaceBsdf::sample`] also takes inline, past the call and the match.
+#[inline(always)]
+pub(crate) fn sample_diffuse(reflectance: Rgb, co: f32, u: Vec2) -> Option<BsdfSample> {
+    if co <= 0.0 {
+        return None;
+    }
+    let wi = warp::square_to_cosine_hemisphere(u);
+    if wi.z <= 0.0 {
+        return None;
+    }
+    Some(BsdfSample {
+        wi,
+        weight: reflectance,
+        pdf: warp::cosine_hemisphere_pdf(wi),
+        delta: false,
+        eta: 1.0,
+    })
 }

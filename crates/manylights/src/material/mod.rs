@@ -529,7 +529,11 @@ impl<'a> SurfaceBsdf<'a> {
         if flip {
             lo.z = -lo.z;
         }
-        let mut s = self.bsdf.sample(lo, uc, u, mode)?;
+        let mut s = match self.bsdf {
+            // the common case inline: no call, and the sample stays in registers
+            Bsdf::Diffuse { reflectance } => bsdf::sample_diffuse(reflectance, lo.z, u)?,
+            _ => self.bsdf.sample(lo, uc, u, mode)?,
+        };
         if flip {
             s.wi.z = -s.wi.z;
         }

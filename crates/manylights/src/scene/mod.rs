@@ -128,21 +128,16 @@ impl Default for IntegratorSettings {
     }
 }
 
-/// The sampler a scene file's sampler name stands for (Mitsuba's or pbrt's names), with
-/// a warning where ours renders in its place: Owen-scrambled Sobol for every stratified
-/// or low-discrepancy sampler, none (the renderer's default) for a name we do not know.
+/// The sampler a scene file's sampler name stands for (Mitsuba's or pbrt's names): the
+/// independent one is ours, and every stratified or low-discrepancy one (Sobol, Halton,
+/// (0,2)-sequences, multi-jittered, orthogonal arrays, pmj02bn) is rendered with our
+/// Owen-scrambled Sobol, one of their kind. A name we do not know gets a warning and the
+/// renderer's default.
 pub(crate) fn sampler_kind(name: &str) -> (Option<SamplerKind>, Option<String>) {
     match name {
         "independent" => (Some(SamplerKind::Independent), None),
-        // Sobol sequences (pbrt's, with other scrambles) and Mitsuba's (0,2)-sequence
-        "sobol" | "zsobol" | "paddedsobol" | "ldsampler" => (Some(SamplerKind::Sobol), None),
-        "stratified" | "multijitter" | "orthogonal" | "halton" | "pmj02bn" => (
-            Some(SamplerKind::Sobol),
-            Some(format!(
-                "sampler '{name}' is not supported; rendering with the Owen-scrambled Sobol \
-                 sampler in its place"
-            )),
-        ),
+        "sobol" | "zsobol" | "paddedsobol" | "ldsampler" | "stratified" | "multijitter"
+        | "orthogonal" | "halton" | "pmj02bn" => (Some(SamplerKind::Sobol), None),
         _ => (
             None,
             Some(format!(

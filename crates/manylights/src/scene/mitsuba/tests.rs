@@ -1,9 +1,9 @@
 use super::*;
 use crate::sampling::SamplerKind;
 
-/// A scene file's sampler: Mitsuba's independent one is ours, its (0,2)-sequence is our
-/// Sobol, a stratified one is rendered with Sobol under a warning with file:line, and an
-/// unknown name leaves the renderer's default with a warning.
+/// A scene file's sampler: Mitsuba's independent one is ours, its (0,2)-sequence and its
+/// stratified ones are rendered with our Sobol, and an unknown name leaves the renderer's
+/// default with a warning that gives file:line.
 #[test]
 fn sampler_types_map_to_ours() {
     let dir = std::env::temp_dir().join(format!("ml-mts-sampler-{}", std::process::id()));
@@ -11,7 +11,7 @@ fn sampler_types_map_to_ours() {
     for (ty, want, warns) in [
         ("independent", Some(SamplerKind::Independent), false),
         ("ldsampler", Some(SamplerKind::Sobol), false),
-        ("multijitter", Some(SamplerKind::Sobol), true),
+        ("multijitter", Some(SamplerKind::Sobol), false),
         ("fancy", None, true),
     ] {
         let p = dir.join(format!("{ty}.xml"));
