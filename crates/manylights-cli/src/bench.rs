@@ -466,7 +466,7 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
     time_ours(&mut t_closest, &mut t_occl);
     let mut s = format!(
         "## BVH\n\nDisplaced sphere, {nt} triangles; {n_rays} incoherent rays, one thread; median of {} runs (ours: as many again after Embree's, when it runs).\n\n\
-         | | manylights (obvhs CWBVH, our node test, prefetching) | Embree 4 (embreex) | ours ÷ Embree |\n|---|---|---|---|\n",
+         | | manylights (obvhs-built CWBVH, our walk and node test, prefetching past the LLC) | Embree 4 (embreex) | ours ÷ Embree |\n|---|---|---|---|\n",
         args.repeats
     );
     let py = python(args);
