@@ -100,7 +100,7 @@ const STACK_ENTRIES: usize = 128;
 /// Ylitie et al.; this one, in the CPU form of Embree, pushes each inner child hit with its
 /// distance, nearest on top, for closest-hit and any-hit queries alike (nearer boxes are
 /// likelier to hold an occluder). It made closest-hit rays 1.4× as fast on `bench bvh`'s
-/// 1M-triangle mesh and the Cornell box's render 6.6% fewer instructions.
+/// 1M-triangle mesh and the Cornell box's render 6.4% fewer instructions.
 ///
 /// obvhs' node test clamps the entry distance to 1e-4 world units, which drops boxes a ray
 /// leaves within 0.1 mm of its origin — light leaks at the corners where walls meet. This
@@ -193,9 +193,10 @@ fn walk(
 
 /// A BLAS larger than the last-level cache (nodes and triangles) prefetches the children
 /// its node tests hit. On a 1M-triangle mesh (84 MB) that is 1.4–1.5× the rays/s, closest
-/// and any-hit. A BLAS the cache holds is faster without: prefetching cost 2–3% of the
-/// Cornell box's render and 12% of the 261k-triangle box's (22 MB, on a 32 MB cache),
-/// whose threshold used to be a fixed 2 MB.
+/// and any-hit. A BLAS the cache holds gains nothing: prefetching cost 2–3% of the
+/// Cornell box's render, and on the 261k-triangle box (22 MB, on a 32 MB cache; the
+/// threshold was a fixed 2 MB before) ten alternated renders each way took 1.66 s with
+/// it and 1.65 s without.
 fn prefetch_bytes() -> usize {
     static BYTES: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
     *BYTES.get_or_init(|| last_level_cache_bytes().unwrap_or(16 << 20))
