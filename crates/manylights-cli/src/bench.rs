@@ -236,10 +236,7 @@ struct PtRow {
 
 /// How a `bench pt` row names our sampler: the scene's own (the first row) or ours.
 fn sampler_label(kind: SamplerKind, scenes: bool) -> String {
-    let name = match kind {
-        SamplerKind::Sobol => "sobol",
-        SamplerKind::Independent => "independent",
-    };
+    let name = kind.name();
     if scenes {
         format!("{name}, the scene's")
     } else {

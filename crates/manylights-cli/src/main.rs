@@ -537,10 +537,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         },
         ..Default::default()
     };
-    let sampler_name = match settings.sampler {
-        manylights::sampling::SamplerKind::Sobol => "sobol",
-        manylights::sampling::SamplerKind::Independent => "independent",
-    };
+    let sampler_name = settings.sampler.name();
     let bar = if args.quiet {
         indicatif::ProgressBar::hidden()
     } else {

@@ -284,6 +284,16 @@ pub enum SamplerKind {
     Independent,
 }
 
+impl SamplerKind {
+    /// The name the CLI and the image metadata give it.
+    pub fn name(self) -> &'static str {
+        match self {
+            SamplerKind::Sobol => "sobol",
+            SamplerKind::Independent => "independent",
+        }
+    }
+}
+
 impl Sampler {
     pub fn new(kind: SamplerKind) -> Sampler {
         Sampler {
