@@ -743,6 +743,13 @@ fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
         s.integrator.rr_depth
     );
     outln!(
+        "sampler     {}",
+        match s.integrator.sampler {
+            Some(k) => format!("{} (as the scene names)", k.name()),
+            None => "sobol (the scene names none)".to_string(),
+        }
+    );
+    outln!(
         "triangles   {} ({} after instancing)",
         st.triangles,
         st.instanced_triangles

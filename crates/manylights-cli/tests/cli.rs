@@ -94,7 +94,9 @@ fn renders_the_bundled_scene_and_writes_exr_and_png() {
     let (code, stdout, _) = run(&["info", scene.to_str().unwrap()]);
     assert_eq!(code, 0);
     assert!(
-        stdout.contains("triangles   36") && stdout.contains("2 area"),
+        stdout.contains("triangles   36")
+            && stdout.contains("2 area")
+            && stdout.contains("sampler     independent (as the scene names)"),
         "{stdout}"
     );
     assert!(leftovers(&d).is_empty());
