@@ -742,31 +742,15 @@ impl Accel {
             None => {
                 // one placed instance (or none)
                 let idx = *self.placed.first()?;
-                let inst = &self.instances[idx as usize];
-                let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                self.blas[inst.blas as usize].intersect_filtered(o, d, &mut hit, idx, filter);
+                let (blas, o, d) = self.placed_ray(idx, ray);
+                blas.intersect_filtered(o, d, &mut hit, idx, filter);
             }
             Some(tlas) => {
-                let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
-                let mut tmax = ray.tmax;
-                walk(
-                    &tlas.nodes,
-                    r.origin,
-                    r.inv_direction,
-                    &mut tmax,
-                    None,
-                    |first, n, tmax| {
-                        for p in first..first + n {
-                            let idx = self.placed[tlas.primitive_indices[p as usize] as usize];
-                            let inst = &self.instances[idx as usize];
-                            let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                            self.blas[inst.blas as usize]
-                                .intersect_filtered(o, d, &mut hit, idx, filter);
-                            *tmax = hit.t;
-                        }
-                        false
-                    },
-                );
+                self.walk_tlas(tlas, ray, |idx, blas, o, d, tmax| {
+                    blas.intersect_filtered(o, d, &mut hit, idx, filter);
+                    *tmax = hit.t;
+                    false
+                });
             }
         }
         (hit.instance != u32::MAX).then_some(hit)
@@ -799,40 +783,59 @@ impl Accel {
         match &self.tlas {
             None => {
                 let &idx = self.placed.first()?;
-                let inst = &self.instances[idx as usize];
-                let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                self.blas[inst.blas as usize]
-                    .occluder_filtered(o, d, ray.tmax, filter)
+                let (blas, o, d) = self.placed_ray(idx, ray);
+                blas.occluder_filtered(o, d, ray.tmax, filter)
                     .map(|p| found(idx, p))
             }
             Some(tlas) => {
-                let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
                 let mut blocked = None;
-                let mut tmax = ray.tmax;
-                walk(
-                    &tlas.nodes,
-                    r.origin,
-                    r.inv_direction,
-                    &mut tmax,
-                    None,
-                    |first, n, _| {
-                        for p in first..first + n {
-                            let idx = self.placed[tlas.primitive_indices[p as usize] as usize];
-                            let inst = &self.instances[idx as usize];
-                            let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
-                            if let Some(p) = self.blas[inst.blas as usize]
-                                .occluder_filtered(o, d, ray.tmax, filter)
-                            {
-                                blocked = Some(found(idx, p));
-                                return true;
-                            }
-                        }
-                        false
-                    },
-                );
+                self.walk_tlas(tlas, ray, |idx, blas, o, d, _| {
+                    blocked = blas
+                        .occluder_filtered(o, d, ray.tmax, filter)
+                        .map(|p| found(idx, p));
+                    blocked.is_some()
+                });
                 blocked
             }
         }
+    }
+
+    /// Instance `idx`'s BLAS and `ray` in its object space.
+    #[inline(always)]
+    fn placed_ray(&self, idx: u32, ray: &Ray) -> (&Blas, Vec3A, Vec3A) {
+        let inst = &self.instances[idx as usize];
+        let (o, d) = Self::instance_ray(inst, ray.o, ray.d);
+        (&self.blas[inst.blas as usize], o, d)
+    }
+
+    /// Walks the TLAS and calls `visit(instance, its BLAS, the ray in its object space,
+    /// tmax)` for each instance whose box the ray meets within `tmax`, until `visit`
+    /// returns `true`, which this then returns. `visit` may shorten `tmax`, as a closest
+    /// hit does. (The scene without a TLAS, one placed instance, stays with each caller:
+    /// a `visit` called from two places was no longer inlined, which cost the Cornell box
+    /// 3.4% more instructions.)
+    #[inline(always)]
+    fn walk_tlas(
+        &self,
+        tlas: &CwBvh,
+        ray: &Ray,
+        mut visit: impl FnMut(u32, &Blas, Vec3A, Vec3A, &mut f32) -> bool,
+    ) -> bool {
+        let r = BvhRay::new(ray.o.into(), ray.d.into(), 0.0, ray.tmax);
+        walk(
+            &tlas.nodes,
+            r.origin,
+            r.inv_direction,
+            &mut { ray.tmax },
+            None,
+            |first, n, tmax| {
+                (first..first + n).any(|p| {
+                    let idx = self.placed[tlas.primitive_indices[p as usize] as usize];
+                    let (blas, o, d) = self.placed_ray(idx, ray);
+                    visit(idx, blas, o, d, tmax)
+                })
+            },
+        )
     }
 
     pub fn memory_bytes(&self) -> usize {
