@@ -393,7 +393,17 @@ pub struct Blas {
     pub alpha_tested: bool,
     /// Prefetch in traversal: the BLAS is over [`prefetch_bytes`].
     prefetch: bool,
+    /// A BLAS of at most [`SMALL_BLAS`] triangles: all of them (`tris` in order) in blocks
+    /// of eight, which queries test whole instead of walking the tree ([`super::tri8`]).
+    blocks: Vec<super::tri8::Block>,
 }
+
+/// The most triangles a BLAS tests whole rather than walks (see [`super::tri8`]): eight
+/// blocks. Renders of the Cornell box (36 triangles) took 0.89× the time with blocks; with
+/// a sphere of 24 triangles added (60), 0.95–0.97×; with one of 48 (84), 1.16×; of 80
+/// (116), 1.4×: past a few blocks, testing everything costs more than the walk's culling
+/// saves.
+const SMALL_BLAS: usize = 64;
 
 impl Blas {
     /// Builds over `meshes`, whose global indices are `mesh_ids`.
@@ -449,7 +459,15 @@ impl Blas {
             bounds,
             alpha_tested: false,
             prefetch: false,
+            blocks: Vec::new(),
         };
+        if super::tri8::AVAILABLE && blas.tris.len() <= SMALL_BLAS {
+            blas.blocks = super::tri8::pack(
+                blas.tris
+                    .iter()
+                    .map(|t| [t.v0, t.e1, t.e2, t.ng].map(|v| v.to_array())),
+            );
+        }
         blas.prefetch = blas.memory_bytes() > prefetch_bytes();
         blas
     }
@@ -463,6 +481,7 @@ impl Blas {
             + self.bvh.primitive_indices.len() * 4
             + self.tris.len() * std::mem::size_of::<TriRecord>()
             + self.prims.len() * 8
+            + self.blocks.len() * std::mem::size_of::<super::tri8::Block>()
     }
 
     pub fn node_count(&self) -> usize {
@@ -505,6 +524,21 @@ impl Blas {
     ) -> bool {
         if self.tris.is_empty() {
             return false;
+        }
+        if !ALPHA && !self.blocks.is_empty() {
+            let Some((i, t, u, v)) = super::tri8::closest(&self.blocks, o, d, hit.t) else {
+                return false;
+            };
+            let p = self.prims[i as usize];
+            *hit = Hit {
+                t,
+                instance,
+                mesh: p.x,
+                tri: p.y,
+                b: Vec2::new(u, v),
+                prim: i,
+            };
+            return true;
         }
         let inv_d = BvhRay::new(o, d, 0.0, hit.t).inv_direction;
         let mut tmax = hit.t;
@@ -598,6 +632,9 @@ impl Blas {
     ) -> Option<UVec2> {
         if self.tris.is_empty() {
             return None;
+        }
+        if !ALPHA && !self.blocks.is_empty() {
+            return super::tri8::any(&self.blocks, o, d, tmax).map(|i| self.prims[i as usize]);
         }
         let inv_d = BvhRay::new(o, d, 0.0, tmax).inv_direction;
         let mut hit = None;
@@ -947,6 +984,32 @@ mod tests {
         let m = crate::geometry::shapes::sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 48);
         let blas = Blas::build(&[(&m, 0)]);
         assert!(blas.node_count() > 9, "{} nodes", blas.node_count());
+        assert!(blas.blocks.is_empty());
+        queries_agree_with_brute_force(blas);
+    }
+
+    /// A BLAS small enough to be tested whole, in blocks of eight ([`super::super::tri8`]),
+    /// answers as the brute-force loop does: the same distances, bit for bit.
+    #[test]
+    fn blocks_agree_with_brute_force() {
+        // 56 triangles (seven blocks); a degenerate one (a point) and a duplicate, whose
+        // ties the blocks must break as well as the loop does
+        let mut m = crate::geometry::shapes::sphere(Vec3::new(0.3, -0.2, 0.1), 1.0, 4);
+        let n = m.positions.len() as u32;
+        m.positions.push(Vec3::ZERO);
+        m.indices.push([n, n, n]);
+        m.indices.push(m.indices[5]);
+        let blas = Blas::build(&[(&m, 0)]);
+        assert_eq!(blas.blocks.is_empty(), !super::super::tri8::AVAILABLE);
+        assert!(
+            blas.triangle_count() <= SMALL_BLAS,
+            "{}",
+            blas.triangle_count()
+        );
+        queries_agree_with_brute_force(blas);
+    }
+
+    fn queries_agree_with_brute_force(blas: Blas) {
         let brute = |o: Vec3A, d: Vec3A, tmax: f32| {
             let mut best: Option<(f32, usize)> = None;
             for (i, tri) in blas.tris.iter().enumerate() {
@@ -990,6 +1053,9 @@ mod tests {
             assert_eq!(found, want.is_some());
             if let Some((t, i)) = want {
                 assert_eq!(h.t, t);
+                let (_, u, v) = intersect_tri(&blas.tris[h.prim as usize], o, d, f32::INFINITY)
+                    .expect("the triangle hit");
+                assert_eq!(h.b, Vec2::new(u, v));
                 assert!(h.prim == i as u32 || blas.tris[h.prim as usize].ng != blas.tris[i].ng);
                 hits += 1;
             }

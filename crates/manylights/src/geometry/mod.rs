@@ -9,6 +9,7 @@ pub mod mesh;
 pub mod patches;
 pub mod shapes;
 pub mod subdiv;
+mod tri8;
 
 pub use bvh::{Hit, Ray};
 pub use mesh::{MaterialId, Mesh, MeshId, SanitizeReport};

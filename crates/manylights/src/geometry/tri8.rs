@@ -1,0 +1,228 @@
+//! Triangles eight at a time, for BLASes too small to be worth a tree.
+//!
+//! A BLAS of a few dozen triangles (the Cornell box's walls and boxes, a small instanced
+//! prop) is cheaper to test whole, eight triangles per AVX2 instruction, than to walk: the
+//! walk's branches (which children a ray meets, whether it meets a leaf's triangle, how many
+//! triangles a leaf holds) go one way or the other at random from ray to ray and are
+//! mispredicted about half the time, and a 36-triangle box has a handful of them per ray.
+//! Testing every block has no branch that depends on the data but the loop's.
+//!
+//! The arithmetic is [`super::bvh`]'s Möller–Trumbore test done in the same order
+//! (glam's cross product, with its fused multiply-subtract, and its dot product), so that
+//! distances and barycentrics are bit for bit the walk's.
+
+/// Eight triangles in structure-of-arrays form: `v[k][lane]` for the components of vertex 0
+/// (k = 0..3), edge 1 (3..6), edge 2 (6..9) and the unnormalised normal e1 × e2 (9..12).
+/// Unused lanes are all zero, which no ray hits (its determinant is 0).
+#[derive(Clone, Debug)]
+#[repr(C, align(32))]
+pub(crate) struct Block {
+    v: [[f32; 8]; 12],
+}
+
+/// Packs `(v0, e1, e2, ng)` records into blocks of eight, in order: triangle `i` is lane
+/// `i % 8` of block `i / 8`.
+pub(crate) fn pack(tris: impl ExactSizeIterator<Item = [[f32; 3]; 4]>) -> Vec<Block> {
+    let n = tris.len();
+    let mut blocks = vec![Block { v: [[0.0; 8]; 12] }; n.div_ceil(8)];
+    for (i, t) in tris.enumerate() {
+        let b = &mut blocks[i / 8];
+        for (k, c) in t.iter().flatten().enumerate() {
+            b.v[k][i % 8] = *c;
+        }
+    }
+    blocks
+}
+
+/// Whether this build can use blocks (AVX2 and FMA compiled in).
+pub(crate) const AVAILABLE: bool = cfg!(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+));
+
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
+mod avx2 {
+    use super::Block;
+    use std::arch::x86_64::*;
+
+    /// The test of one block: `(hit mask, t, u, v)`, lanes hit within `(0, tmax)`.
+    #[inline(always)]
+    unsafe fn test(b: &Block, o: [__m256; 3], d: [__m256; 3], tmax: __m256) -> [__m256; 4] {
+        let l = |k: usize| _mm256_load_ps(b.v[k].as_ptr());
+        let dot = |a: [__m256; 3], b: [__m256; 3]| {
+            _mm256_add_ps(
+                _mm256_add_ps(_mm256_mul_ps(a[0], b[0]), _mm256_mul_ps(a[1], b[1])),
+                _mm256_mul_ps(a[2], b[2]),
+            )
+        };
+        let neg = |x: __m256| _mm256_xor_ps(x, _mm256_set1_ps(-0.0));
+        let c = [
+            _mm256_sub_ps(l(0), o[0]),
+            _mm256_sub_ps(l(1), o[1]),
+            _mm256_sub_ps(l(2), o[2]),
+        ];
+        // r = c × d, as glam computes it
+        let r = [
+            _mm256_fnmadd_ps(d[1], c[2], _mm256_mul_ps(c[1], d[2])),
+            _mm256_fnmadd_ps(d[2], c[0], _mm256_mul_ps(c[2], d[0])),
+            _mm256_fnmadd_ps(d[0], c[1], _mm256_mul_ps(c[0], d[1])),
+        ];
+        let e1 = [l(3), l(4), l(5)];
+        let e2 = [l(6), l(7), l(8)];
+        let ng = [l(9), l(10), l(11)];
+        let inv = _mm256_div_ps(_mm256_set1_ps(1.0), neg(dot(ng, d)));
+        let u = _mm256_mul_ps(neg(dot(r, e2)), inv);
+        let v = _mm256_mul_ps(dot(r, e1), inv);
+        let t = _mm256_mul_ps(neg(dot(ng, c)), inv);
+        // ordered comparisons: the NaNs of a zero determinant fail every one
+        let zero = _mm256_setzero_ps();
+        let ok = _mm256_and_ps(
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_GE_OQ>(u, zero),
+                _mm256_cmp_ps::<_CMP_GE_OQ>(v, zero),
+            ),
+            _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_add_ps(u, v), _mm256_set1_ps(1.0)),
+                _mm256_and_ps(
+                    _mm256_cmp_ps::<_CMP_GT_OQ>(t, zero),
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(t, tmax),
+                ),
+            ),
+        );
+        [ok, t, u, v]
+    }
+
+    #[inline(always)]
+    unsafe fn splat(p: glam::Vec3A) -> [__m256; 3] {
+        [
+            _mm256_set1_ps(p.x),
+            _mm256_set1_ps(p.y),
+            _mm256_set1_ps(p.z),
+        ]
+    }
+
+    /// The nearest hit within `(0, tmax)`: (triangle, t, b1, b2). Each lane keeps its own
+    /// nearest over the blocks (blends, no branches); the nearest of the eight is taken once.
+    #[inline(always)]
+    pub(crate) unsafe fn closest(
+        blocks: &[Block],
+        o: glam::Vec3A,
+        d: glam::Vec3A,
+        tmax: f32,
+    ) -> Option<(u32, f32, f32, f32)> {
+        let (o, d) = (splat(o), splat(d));
+        let mut best_t = _mm256_set1_ps(tmax);
+        let mut best_i = _mm256_set1_epi32(-1);
+        let (mut best_u, mut best_v) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+        let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        for (k, b) in blocks.iter().enumerate() {
+            let [ok, t, u, v] = test(b, o, d, best_t);
+            best_t = _mm256_blendv_ps(best_t, t, ok);
+            best_u = _mm256_blendv_ps(best_u, u, ok);
+            best_v = _mm256_blendv_ps(best_v, v, ok);
+            let idx = _mm256_add_epi32(lanes, _mm256_set1_epi32(8 * k as i32));
+            best_i = _mm256_castps_si256(_mm256_blendv_ps(
+                _mm256_castsi256_ps(best_i),
+                _mm256_castsi256_ps(idx),
+                ok,
+            ));
+        }
+        // the nearest lane (on a tie, as on a shared edge, the lowest)
+        let mut m = _mm256_min_ps(best_t, _mm256_permute_ps::<0b10_11_00_01>(best_t));
+        m = _mm256_min_ps(m, _mm256_permute_ps::<0b01_00_11_10>(m));
+        m = _mm256_min_ps(m, _mm256_permute2f128_ps::<1>(m, m));
+        let at_min = _mm256_cmp_ps::<_CMP_EQ_OQ>(best_t, m);
+        let hit = _mm256_andnot_ps(
+            _mm256_castsi256_ps(_mm256_cmpeq_epi32(best_i, _mm256_set1_epi32(-1))),
+            at_min,
+        );
+        let mask = _mm256_movemask_ps(hit) as u32;
+        if mask == 0 {
+            return None;
+        }
+        let lane = mask.trailing_zeros() as usize;
+        let (mut t, mut i, mut u, mut v) = ([0f32; 8], [0i32; 8], [0f32; 8], [0f32; 8]);
+        _mm256_storeu_ps(t.as_mut_ptr(), best_t);
+        _mm256_storeu_si256(i.as_mut_ptr() as *mut __m256i, best_i);
+        _mm256_storeu_ps(u.as_mut_ptr(), best_u);
+        _mm256_storeu_ps(v.as_mut_ptr(), best_v);
+        Some((i[lane] as u32, t[lane], u[lane], v[lane]))
+    }
+
+    /// The first triangle (in block order) hit within `(0, tmax)`.
+    #[inline(always)]
+    pub(crate) unsafe fn any(
+        blocks: &[Block],
+        o: glam::Vec3A,
+        d: glam::Vec3A,
+        tmax: f32,
+    ) -> Option<u32> {
+        let (o, d) = (splat(o), splat(d));
+        let tmax = _mm256_set1_ps(tmax);
+        for (k, b) in blocks.iter().enumerate() {
+            let [ok, ..] = test(b, o, d, tmax);
+            let mask = _mm256_movemask_ps(ok) as u32;
+            if mask != 0 {
+                return Some(8 * k as u32 + mask.trailing_zeros());
+            }
+        }
+        None
+    }
+}
+
+/// [`avx2::closest`] where compiled in; never called otherwise ([`AVAILABLE`] is false and
+/// no BLAS has blocks).
+#[inline(always)]
+pub(crate) fn closest(
+    blocks: &[Block],
+    o: glam::Vec3A,
+    d: glam::Vec3A,
+    tmax: f32,
+) -> Option<(u32, f32, f32, f32)> {
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
+    // SAFETY: the target features the code needs are enabled at compile time.
+    unsafe {
+        avx2::closest(blocks, o, d, tmax)
+    }
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    )))]
+    {
+        let _ = (blocks, o, d, tmax);
+        unreachable!("triangle blocks need AVX2")
+    }
+}
+
+/// [`avx2::any`], as [`closest`].
+#[inline(always)]
+pub(crate) fn any(blocks: &[Block], o: glam::Vec3A, d: glam::Vec3A, tmax: f32) -> Option<u32> {
+    #[cfg(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    ))]
+    // SAFETY: as in `closest`.
+    unsafe {
+        avx2::any(blocks, o, d, tmax)
+    }
+    #[cfg(not(all(
+        target_arch = "x86_64",
+        target_feature = "avx2",
+        target_feature = "fma"
+    )))]
+    {
+        let _ = (blocks, o, d, tmax);
+        unreachable!("triangle blocks need AVX2")
+    }
+}
