@@ -985,11 +985,12 @@ mod tests {
         let blas = Blas::build(&[(&m, 0)]);
         assert!(blas.node_count() > 9, "{} nodes", blas.node_count());
         assert!(blas.blocks.is_empty());
-        queries_agree_with_brute_force(blas);
+        queries_agree_with_brute_force(blas, 0.0);
     }
 
     /// A BLAS small enough to be tested whole, in blocks of eight ([`super::super::tri8`]),
-    /// answers as the brute-force loop does: the same distances, bit for bit.
+    /// answers as the brute-force loop does: the same triangles, distances and barycentrics
+    /// within rounding (its test divides once, at the end).
     #[test]
     fn blocks_agree_with_brute_force() {
         // 56 triangles (seven blocks); a degenerate one (a point) and a duplicate, whose
@@ -1006,10 +1007,14 @@ mod tests {
             "{}",
             blas.triangle_count()
         );
-        queries_agree_with_brute_force(blas);
+        queries_agree_with_brute_force(blas, 1e-5);
     }
 
-    fn queries_agree_with_brute_force(blas: Blas) {
+    /// Closest hits and occlusion against testing every triangle with [`intersect_tri`], on
+    /// `blas` and on a TLAS of two instances of it; distances and barycentrics agree to
+    /// within `tol` relative (0: bit for bit).
+    fn queries_agree_with_brute_force(blas: Blas, tol: f32) {
+        let near = |a: f32, b: f32| (a - b).abs() <= tol * a.abs().max(b.abs()).max(1.0);
         let brute = |o: Vec3A, d: Vec3A, tmax: f32| {
             let mut best: Option<(f32, usize)> = None;
             for (i, tri) in blas.tris.iter().enumerate() {
@@ -1052,10 +1057,10 @@ mod tests {
             let want = brute(o, d, tmax);
             assert_eq!(found, want.is_some());
             if let Some((t, i)) = want {
-                assert_eq!(h.t, t);
+                assert!(near(h.t, t), "{} vs {t}", h.t);
                 let (_, u, v) = intersect_tri(&blas.tris[h.prim as usize], o, d, f32::INFINITY)
                     .expect("the triangle hit");
-                assert_eq!(h.b, Vec2::new(u, v));
+                assert!(near(h.b.x, u) && near(h.b.y, v), "{} vs {u}, {v}", h.b);
                 assert!(h.prim == i as u32 || blas.tris[h.prim as usize].ng != blas.tris[i].ng);
                 hits += 1;
             }
@@ -1069,7 +1074,10 @@ mod tests {
                 (a, b) => a.or(b).map(|x| x.0),
             };
             let got = accel.intersect(&ray);
-            assert_eq!(got.map(|h| h.t), nearest);
+            assert_eq!(got.is_some(), nearest.is_some());
+            if let (Some(h), Some(t)) = (got, nearest) {
+                assert!(near(h.t, t), "{} vs {t}", h.t);
+            }
             assert_eq!(accel.occluded(&ray), nearest.is_some());
         }
         assert!(

@@ -7,9 +7,10 @@
 //! mispredicted about half the time, and a 36-triangle box has a handful of them per ray.
 //! Testing every block has no branch that depends on the data but the loop's.
 //!
-//! The arithmetic is [`super::bvh`]'s Möller–Trumbore test done in the same order
-//! (glam's cross product, with its fused multiply-subtract, and its dot product), so that
-//! distances and barycentrics are bit for bit the walk's.
+//! The test is Möller–Trumbore as in [`super::bvh`], with the distance and barycentrics
+//! left scaled by the determinant (Embree's form): each lane keeps its nearest hit as a
+//! fraction, and the one division is made at the end, for the eight lanes' nearest. The
+//! results agree with the walk's to a few units in the last place.
 
 /// Eight triangles in structure-of-arrays form: `v[k][lane]` for the components of vertex 0
 /// (k = 0..3), edge 1 (3..6), edge 2 (6..9) and the unnormalised normal e1 × e2 (9..12).
@@ -50,36 +51,48 @@ mod avx2 {
     use super::Block;
     use std::arch::x86_64::*;
 
-    /// The test of one block: `(hit mask, t, u, v)`, lanes hit within `(0, tmax)`.
+    /// The test of one block, without a division: `(hit mask, T, |det|, U, V)`, where the
+    /// distance and barycentrics of a lane are T/|det|, U/|det| and V/|det|. A lane hits when
+    /// those lie in the triangle and its distance is under `tmax_t / tmax_det` (per lane:
+    /// each keeps its own nearest hit as a fraction, compared by cross-multiplying).
     #[inline(always)]
-    unsafe fn test(b: &Block, o: [__m256; 3], d: [__m256; 3], tmax: __m256) -> [__m256; 4] {
+    unsafe fn test(
+        b: &Block,
+        o: [__m256; 3],
+        d: [__m256; 3],
+        tmax_t: __m256,
+        tmax_det: __m256,
+    ) -> [__m256; 5] {
         let l = |k: usize| _mm256_load_ps(b.v[k].as_ptr());
         let dot = |a: [__m256; 3], b: [__m256; 3]| {
-            _mm256_add_ps(
-                _mm256_add_ps(_mm256_mul_ps(a[0], b[0]), _mm256_mul_ps(a[1], b[1])),
-                _mm256_mul_ps(a[2], b[2]),
-            )
+            _mm256_fmadd_ps(a[0], b[0], _mm256_fmadd_ps(a[1], b[1], _mm256_mul_ps(a[2], b[2])))
         };
-        let neg = |x: __m256| _mm256_xor_ps(x, _mm256_set1_ps(-0.0));
+        let sign = _mm256_set1_ps(-0.0);
         let c = [
             _mm256_sub_ps(l(0), o[0]),
             _mm256_sub_ps(l(1), o[1]),
             _mm256_sub_ps(l(2), o[2]),
         ];
-        // r = c × d, as glam computes it
         let r = [
-            _mm256_fnmadd_ps(d[1], c[2], _mm256_mul_ps(c[1], d[2])),
-            _mm256_fnmadd_ps(d[2], c[0], _mm256_mul_ps(c[2], d[0])),
-            _mm256_fnmadd_ps(d[0], c[1], _mm256_mul_ps(c[0], d[1])),
+            _mm256_fmsub_ps(c[1], d[2], _mm256_mul_ps(c[2], d[1])),
+            _mm256_fmsub_ps(c[2], d[0], _mm256_mul_ps(c[0], d[2])),
+            _mm256_fmsub_ps(c[0], d[1], _mm256_mul_ps(c[1], d[0])),
         ];
         let e1 = [l(3), l(4), l(5)];
         let e2 = [l(6), l(7), l(8)];
         let ng = [l(9), l(10), l(11)];
-        let inv = _mm256_div_ps(_mm256_set1_ps(1.0), neg(dot(ng, d)));
-        let u = _mm256_mul_ps(neg(dot(r, e2)), inv);
-        let v = _mm256_mul_ps(dot(r, e1), inv);
-        let t = _mm256_mul_ps(neg(dot(ng, c)), inv);
-        // ordered comparisons: the NaNs of a zero determinant fail every one
+        // det = −ng·d; scaled by it, u = −r·e2, v = r·e1, t = −ng·c. With s the sign of
+        // −det (the sign bit of ng·d), each of them times sign(det) is its dot product
+        // with the sign bit flipped by s or not.
+        let nd = dot(ng, d);
+        let s = _mm256_and_ps(nd, sign);
+        let abs_det = _mm256_andnot_ps(sign, nd);
+        let flip = _mm256_xor_ps(s, sign);
+        let u = _mm256_xor_ps(dot(r, e2), s);
+        let v = _mm256_xor_ps(dot(r, e1), flip);
+        let t = _mm256_xor_ps(dot(ng, c), s);
+        // ordered comparisons: a zero determinant (or the NaNs of an infinite `tmax` times
+        // zero) fails one of them
         let zero = _mm256_setzero_ps();
         let ok = _mm256_and_ps(
             _mm256_and_ps(
@@ -87,14 +100,17 @@ mod avx2 {
                 _mm256_cmp_ps::<_CMP_GE_OQ>(v, zero),
             ),
             _mm256_and_ps(
-                _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_add_ps(u, v), _mm256_set1_ps(1.0)),
+                _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_add_ps(u, v), abs_det),
                 _mm256_and_ps(
                     _mm256_cmp_ps::<_CMP_GT_OQ>(t, zero),
-                    _mm256_cmp_ps::<_CMP_LT_OQ>(t, tmax),
+                    _mm256_cmp_ps::<_CMP_LT_OQ>(
+                        _mm256_mul_ps(t, tmax_det),
+                        _mm256_mul_ps(tmax_t, abs_det),
+                    ),
                 ),
             ),
         );
-        [ok, t, u, v]
+        [ok, t, abs_det, u, v]
     }
 
     #[inline(always)]
@@ -117,12 +133,14 @@ mod avx2 {
     ) -> Option<(u32, f32, f32, f32)> {
         let (o, d) = (splat(o), splat(d));
         let mut best_t = _mm256_set1_ps(tmax);
+        let mut best_det = _mm256_set1_ps(1.0);
         let mut best_i = _mm256_set1_epi32(-1);
         let (mut best_u, mut best_v) = (_mm256_setzero_ps(), _mm256_setzero_ps());
         let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         for (k, b) in blocks.iter().enumerate() {
-            let [ok, t, u, v] = test(b, o, d, best_t);
+            let [ok, t, det, u, v] = test(b, o, d, best_t, best_det);
             best_t = _mm256_blendv_ps(best_t, t, ok);
+            best_det = _mm256_blendv_ps(best_det, det, ok);
             best_u = _mm256_blendv_ps(best_u, u, ok);
             best_v = _mm256_blendv_ps(best_v, v, ok);
             let idx = _mm256_add_epi32(lanes, _mm256_set1_epi32(8 * k as i32));
@@ -132,11 +150,14 @@ mod avx2 {
                 ok,
             ));
         }
+        // the one division: each lane's nearest distance
+        let inv = _mm256_div_ps(_mm256_set1_ps(1.0), best_det);
+        let dist = _mm256_mul_ps(best_t, inv);
         // the nearest lane (on a tie, as on a shared edge, the lowest)
-        let mut m = _mm256_min_ps(best_t, _mm256_permute_ps::<0b10_11_00_01>(best_t));
+        let mut m = _mm256_min_ps(dist, _mm256_permute_ps::<0b10_11_00_01>(dist));
         m = _mm256_min_ps(m, _mm256_permute_ps::<0b01_00_11_10>(m));
         m = _mm256_min_ps(m, _mm256_permute2f128_ps::<1>(m, m));
-        let at_min = _mm256_cmp_ps::<_CMP_EQ_OQ>(best_t, m);
+        let at_min = _mm256_cmp_ps::<_CMP_EQ_OQ>(dist, m);
         let hit = _mm256_andnot_ps(
             _mm256_castsi256_ps(_mm256_cmpeq_epi32(best_i, _mm256_set1_epi32(-1))),
             at_min,
@@ -147,11 +168,12 @@ mod avx2 {
         }
         let lane = mask.trailing_zeros() as usize;
         let (mut t, mut i, mut u, mut v) = ([0f32; 8], [0i32; 8], [0f32; 8], [0f32; 8]);
-        _mm256_storeu_ps(t.as_mut_ptr(), best_t);
+        _mm256_storeu_ps(t.as_mut_ptr(), dist);
         _mm256_storeu_si256(i.as_mut_ptr() as *mut __m256i, best_i);
-        _mm256_storeu_ps(u.as_mut_ptr(), best_u);
-        _mm256_storeu_ps(v.as_mut_ptr(), best_v);
-        Some((i[lane] as u32, t[lane], u[lane], v[lane]))
+        _mm256_storeu_ps(u.as_mut_ptr(), _mm256_mul_ps(best_u, inv));
+        _mm256_storeu_ps(v.as_mut_ptr(), _mm256_mul_ps(best_v, inv));
+        // (a distance rounded to `tmax` or past it is no hit under `tmax`)
+        (t[lane] < tmax).then(|| (i[lane] as u32, t[lane], u[lane], v[lane]))
     }
 
     /// The first triangle (in block order) hit within `(0, tmax)`.
@@ -163,9 +185,9 @@ mod avx2 {
         tmax: f32,
     ) -> Option<u32> {
         let (o, d) = (splat(o), splat(d));
-        let tmax = _mm256_set1_ps(tmax);
+        let (tmax, one) = (_mm256_set1_ps(tmax), _mm256_set1_ps(1.0));
         for (k, b) in blocks.iter().enumerate() {
-            let [ok, ..] = test(b, o, d, tmax);
+            let [ok, ..] = test(b, o, d, tmax, one);
             let mask = _mm256_movemask_ps(ok) as u32;
             if mask != 0 {
                 return Some(8 * k as u32 + mask.trailing_zeros());
