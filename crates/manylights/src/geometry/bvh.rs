@@ -5,6 +5,7 @@
 //! one contiguous 48-byte record (measured ~15% faster than looking through
 //! `primitive_indices` on the Cornell box and the bunny).
 
+use super::pages::PagedSlice;
 use crate::math::{prefetch, Bounds3, Transform};
 use glam::{UVec2, Vec2, Vec3, Vec3A};
 use obvhs::{
@@ -383,8 +384,11 @@ unsafe fn node_hits_avx2(node: &CwBvhNode, o: Vec3A, inv_d: Vec3A, tmax: f32) ->
 /// Bottom-level acceleration structure over the triangles of some meshes.
 #[derive(Clone, Debug, Default)]
 pub struct Blas {
-    bvh: CwBvh,
-    tris: Vec<TriRecord>,
+    /// The CWBVH's nodes (obvhs' build, without its primitive indices, which `tris` and
+    /// `prims` have applied), and the triangles in its order: on huge pages when large
+    /// (see [`super::pages`]).
+    nodes: PagedSlice<CwBvhNode>,
+    tris: PagedSlice<TriRecord>,
     /// (global mesh index, triangle index) per BVH-ordered triangle
     prims: Vec<UVec2>,
     pub bounds: Bounds3,
@@ -433,27 +437,23 @@ impl Blas {
             BvhBuildParams::medium_build(),
             &mut Duration::default(),
         );
-        let records = bvh
-            .primitive_indices
-            .iter()
-            .map(|&i| {
-                let t = &tris[i as usize];
-                let (e1, e2) = (t.v1 - t.v0, t.v2 - t.v0);
-                TriRecord {
-                    v0: t.v0,
-                    e1,
-                    e2,
-                    ng: e1.cross(e2),
-                }
-            })
-            .collect();
+        let records = PagedSlice::collect(bvh.primitive_indices.iter().map(|&i| {
+            let t = &tris[i as usize];
+            let (e1, e2) = (t.v1 - t.v0, t.v2 - t.v0);
+            TriRecord {
+                v0: t.v0,
+                e1,
+                e2,
+                ng: e1.cross(e2),
+            }
+        }));
         let prims = bvh
             .primitive_indices
             .iter()
             .map(|&i| prims[i as usize])
             .collect();
         let mut blas = Blas {
-            bvh,
+            nodes: PagedSlice::collect(bvh.nodes.iter().copied()),
             tris: records,
             prims,
             bounds,
@@ -477,15 +477,14 @@ impl Blas {
     }
 
     pub fn memory_bytes(&self) -> usize {
-        self.bvh.nodes.len() * std::mem::size_of::<obvhs::cwbvh::node::CwBvhNode>()
-            + self.bvh.primitive_indices.len() * 4
+        self.nodes.len() * std::mem::size_of::<CwBvhNode>()
             + self.tris.len() * std::mem::size_of::<TriRecord>()
             + self.prims.len() * 8
             + self.blocks.len() * std::mem::size_of::<super::tri8::Block>()
     }
 
     pub fn node_count(&self) -> usize {
-        self.bvh.nodes.len()
+        self.nodes.len()
     }
 
     /// Closest hit along `ray` closer than `hit.t`; updates `hit` and returns whether it did.
@@ -545,25 +544,18 @@ impl Blas {
         let mut best = u32::MAX;
         let mut bary = Vec2::ZERO;
         let fetch = self.prefetch.then_some(&self.tris[..]);
-        walk(
-            &self.bvh.nodes,
-            o,
-            inv_d,
-            &mut tmax,
-            fetch,
-            |first, n, tmax| {
-                for i in first as usize..(first + n) as usize {
-                    if let Some((t, u, v)) = intersect_tri(&self.tris[i], o, d, *tmax) {
-                        if !ALPHA || filter(self.prims[i], Vec2::new(u, v)) {
-                            *tmax = t;
-                            best = i as u32;
-                            bary = Vec2::new(u, v);
-                        }
+        walk(&self.nodes, o, inv_d, &mut tmax, fetch, |first, n, tmax| {
+            for i in first as usize..(first + n) as usize {
+                if let Some((t, u, v)) = intersect_tri(&self.tris[i], o, d, *tmax) {
+                    if !ALPHA || filter(self.prims[i], Vec2::new(u, v)) {
+                        *tmax = t;
+                        best = i as u32;
+                        bary = Vec2::new(u, v);
                     }
                 }
-                false
-            },
-        );
+            }
+            false
+        });
         if best == u32::MAX {
             return false;
         }
@@ -640,7 +632,7 @@ impl Blas {
         let mut hit = None;
         let fetch = self.prefetch.then_some(&self.tris[..]);
         walk(
-            &self.bvh.nodes,
+            &self.nodes,
             o,
             inv_d,
             &mut { tmax },
@@ -961,7 +953,7 @@ mod tests {
         for _ in 0..20_000 {
             let (o, d) = random_ray(&mut rng);
             let r = BvhRay::new(o, d, 0.0, rng.next_f32() * 5.0);
-            for node in &b.bvh.nodes {
+            for node in b.nodes.iter() {
                 let (h, near) = node_hits(node, o, r.inv_direction, r.tmax);
                 let (hs, near_s) = node_hits_scalar(node, o, r.inv_direction, r.tmax);
                 assert_eq!(h, hs);

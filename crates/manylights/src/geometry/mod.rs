@@ -6,6 +6,7 @@
 
 pub mod bvh;
 pub mod mesh;
+mod pages;
 pub mod patches;
 pub mod shapes;
 pub mod subdiv;

@@ -65,7 +65,11 @@ mod avx2 {
     ) -> [__m256; 5] {
         let l = |k: usize| _mm256_load_ps(b.v[k].as_ptr());
         let dot = |a: [__m256; 3], b: [__m256; 3]| {
-            _mm256_fmadd_ps(a[0], b[0], _mm256_fmadd_ps(a[1], b[1], _mm256_mul_ps(a[2], b[2])))
+            _mm256_fmadd_ps(
+                a[0],
+                b[0],
+                _mm256_fmadd_ps(a[1], b[1], _mm256_mul_ps(a[2], b[2])),
+            )
         };
         let sign = _mm256_set1_ps(-0.0);
         let c = [
