@@ -37,6 +37,9 @@ pub struct BenchArgs {
     /// Fewer samples and rays: a smoke run.
     #[arg(long)]
     pub quick: bool,
+    /// pt: samples per pixel for every renderer [default: 64, or 16 with --quick].
+    #[arg(long)]
+    pub spp: Option<u32>,
     /// lightcuts, equal-time: only the scenes whose path contains this (lightcuts: cbox,
     /// interior; equal-time: cbox.xml, manylights); lightcuts then skips the MDLC table.
     #[arg(long)]
@@ -245,7 +248,10 @@ fn sampler_label(kind: SamplerKind, scenes: bool) -> String {
 }
 
 fn bench_pt(args: &BenchArgs, root: &Path, report: &mut String) -> Result<()> {
-    let spp: u32 = if args.quick { 16 } else { 64 };
+    let spp: u32 = args.spp.unwrap_or(if args.quick { 16 } else { 64 });
+    if spp == 0 {
+        bail!("--spp must be at least 1");
+    }
     let max_depth = 8;
     let scenes = vec![
         (
