@@ -439,14 +439,7 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
         let t = Instant::now();
         hits = 0;
         for (o, d, _) in &rays {
-            let mut h = manylights::geometry::Hit {
-                t: f32::INFINITY,
-                instance: 0,
-                mesh: 0,
-                tri: 0,
-                b: Vec2::ZERO,
-                prim: u32::MAX,
-            };
+            let mut h = manylights::geometry::Hit::none(f32::INFINITY);
             if blas.intersect(Vec3A::from(*o), Vec3A::from(*d), &mut h, 0) {
                 hits += 1;
             }
@@ -464,7 +457,6 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
     // With Embree, rounds alternate one pass of ours with one of Embree's, and each ratio
     // is the median of the rounds' ratios: this machine's speed drifts by 10-20% within
     // minutes, which separate batches of runs turned into ratios anywhere from 0.7 to 1.1.
-    let rounds = 2 * args.repeats.max(1);
     let py = python(args);
     let mut embree = match has_module(&py, "embreex") {
         Err(why) => {
@@ -479,13 +471,14 @@ fn bench_bvh(args: &BenchArgs, report: &mut String) -> Result<()> {
             }
         },
     };
-    let mut ours = Vec::new();
-    let mut theirs = Vec::new();
-    for _ in 0..if embree.is_some() {
-        rounds
+    let passes = if embree.is_some() {
+        2 * args.repeats.max(1)
     } else {
         args.repeats.max(1)
-    } {
+    };
+    let mut ours = Vec::new();
+    let mut theirs = Vec::new();
+    for _ in 0..passes {
         ours.push(time_ours());
         if let Some(e) = &mut embree {
             match e.round() {
@@ -568,9 +561,7 @@ struct EmbreeRays {
     child: std::process::Child,
     input: std::process::ChildStdin,
     output: std::io::BufReader<std::process::ChildStdout>,
-    build_s: f64,
-    hits: u64,
-    occluded: u64,
+    info: EmbreeInfo,
 }
 
 struct EmbreeInfo {
@@ -626,15 +617,17 @@ impl EmbreeRays {
             child,
             input,
             output,
-            build_s: 0.0,
-            hits: 0,
-            occluded: 0,
+            info: EmbreeInfo {
+                build_s: 0.0,
+                hits: 0,
+                occluded: 0,
+            },
         };
         // the first line: the build, once the file is read
         let j = e.line();
         let _ = std::fs::remove_file(&file);
         let j = j?;
-        e.build_s = j["build_s"]
+        e.info.build_s = j["build_s"]
             .as_f64()
             .context("embree_rays.py: no build_s")?;
         Ok(e)
@@ -661,8 +654,8 @@ impl EmbreeRays {
         writeln!(self.input, "round")?;
         self.input.flush()?;
         let j = self.line()?;
-        self.hits = j["hit_count"].as_u64().unwrap_or(0);
-        self.occluded = j["occluded_count"].as_u64().unwrap_or(0);
+        self.info.hits = j["hit_count"].as_u64().unwrap_or(0);
+        self.info.occluded = j["occluded_count"].as_u64().unwrap_or(0);
         let f = |k: &str| {
             j[k].as_f64()
                 .with_context(|| format!("embree_rays.py: no {k}"))
@@ -674,18 +667,12 @@ impl EmbreeRays {
         let EmbreeRays {
             mut child,
             input,
-            build_s,
-            hits,
-            occluded,
+            info,
             ..
         } = self;
         drop(input);
         let _ = child.wait();
-        EmbreeInfo {
-            build_s,
-            hits,
-            occluded,
-        }
+        info
     }
 }
 

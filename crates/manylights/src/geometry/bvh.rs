@@ -50,6 +50,20 @@ pub struct Hit {
     pub prim: u32,
 }
 
+impl Hit {
+    /// No hit yet, searching closer than `tmax` (`instance` is `u32::MAX` until one is found).
+    pub fn none(tmax: f32) -> Hit {
+        Hit {
+            t: tmax,
+            instance: u32::MAX,
+            mesh: 0,
+            tri: 0,
+            b: Vec2::ZERO,
+            prim: u32::MAX,
+        }
+    }
+}
+
 /// Precomputed triangle for intersection, in BVH order (64 bytes: the unnormalised normal is
 /// kept, which saves a cross product per test — measured 8% more closest-hit rays/s).
 #[derive(Clone, Copy, Debug)]
@@ -759,14 +773,7 @@ impl Accel {
         ray: &Ray,
         filter: &F,
     ) -> Option<Hit> {
-        let mut hit = Hit {
-            t: ray.tmax,
-            instance: u32::MAX,
-            mesh: 0,
-            tri: 0,
-            b: Vec2::ZERO,
-            prim: u32::MAX,
-        };
+        let mut hit = Hit::none(ray.tmax);
         match &self.tlas {
             None => {
                 // one placed instance (or none)
@@ -910,14 +917,7 @@ mod tests {
         for _ in 0..20_000 {
             let (o, d) = random_ray(&mut rng);
             let tmax = rng.next_f32() * 3.0;
-            let miss = Hit {
-                t: f32::INFINITY,
-                instance: 0,
-                mesh: 0,
-                tri: 0,
-                b: Vec2::ZERO,
-                prim: u32::MAX,
-            };
+            let miss = Hit::none(f32::INFINITY);
             let (mut a, mut b) = (miss, miss);
             let found = plain.intersect(o, d, &mut a, 0);
             assert_eq!(found, fetching.intersect(o, d, &mut b, 0));
@@ -1037,14 +1037,7 @@ mod tests {
         for _ in 0..20_000 {
             let (o, d) = random_ray(&mut rng);
             let tmax = rng.next_f32() * 4.0;
-            let mut h = Hit {
-                t: tmax,
-                instance: 0,
-                mesh: 0,
-                tri: 0,
-                b: Vec2::ZERO,
-                prim: u32::MAX,
-            };
+            let mut h = Hit::none(tmax);
             let found = blas.intersect(o, d, &mut h, 0);
             let want = brute(o, d, tmax);
             assert_eq!(found, want.is_some());

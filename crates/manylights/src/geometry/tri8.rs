@@ -129,126 +129,112 @@ mod avx2 {
     /// The nearest hit within `(0, tmax)`: (triangle, t, b1, b2). Each lane keeps its own
     /// nearest over the blocks (blends, no branches); the nearest of the eight is taken once.
     #[inline(always)]
-    pub(crate) unsafe fn closest(
+    pub(crate) fn closest(
         blocks: &[Block],
         o: glam::Vec3A,
         d: glam::Vec3A,
         tmax: f32,
     ) -> Option<(u32, f32, f32, f32)> {
-        let (o, d) = (splat(o), splat(d));
-        let mut best_t = _mm256_set1_ps(tmax);
-        let mut best_det = _mm256_set1_ps(1.0);
-        let mut best_i = _mm256_set1_epi32(-1);
-        let (mut best_u, mut best_v) = (_mm256_setzero_ps(), _mm256_setzero_ps());
-        let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-        for (k, b) in blocks.iter().enumerate() {
-            let [ok, t, det, u, v] = test(b, o, d, best_t, best_det);
-            best_t = _mm256_blendv_ps(best_t, t, ok);
-            best_det = _mm256_blendv_ps(best_det, det, ok);
-            best_u = _mm256_blendv_ps(best_u, u, ok);
-            best_v = _mm256_blendv_ps(best_v, v, ok);
-            let idx = _mm256_add_epi32(lanes, _mm256_set1_epi32(8 * k as i32));
-            best_i = _mm256_castps_si256(_mm256_blendv_ps(
-                _mm256_castsi256_ps(best_i),
-                _mm256_castsi256_ps(idx),
-                ok,
-            ));
+        // SAFETY: this module is compiled only where AVX2 and FMA are enabled.
+        unsafe {
+            let (o, d) = (splat(o), splat(d));
+            let mut best_t = _mm256_set1_ps(tmax);
+            let mut best_det = _mm256_set1_ps(1.0);
+            let mut best_i = _mm256_set1_epi32(-1);
+            let (mut best_u, mut best_v) = (_mm256_setzero_ps(), _mm256_setzero_ps());
+            let lanes = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            for (k, b) in blocks.iter().enumerate() {
+                let [ok, t, det, u, v] = test(b, o, d, best_t, best_det);
+                best_t = _mm256_blendv_ps(best_t, t, ok);
+                best_det = _mm256_blendv_ps(best_det, det, ok);
+                best_u = _mm256_blendv_ps(best_u, u, ok);
+                best_v = _mm256_blendv_ps(best_v, v, ok);
+                let idx = _mm256_add_epi32(lanes, _mm256_set1_epi32(8 * k as i32));
+                best_i = _mm256_castps_si256(_mm256_blendv_ps(
+                    _mm256_castsi256_ps(best_i),
+                    _mm256_castsi256_ps(idx),
+                    ok,
+                ));
+            }
+            // the one division: each lane's nearest distance
+            let inv = _mm256_div_ps(_mm256_set1_ps(1.0), best_det);
+            let dist = _mm256_mul_ps(best_t, inv);
+            // the nearest lane (on a tie, as on a shared edge, the lowest)
+            let mut m = _mm256_min_ps(dist, _mm256_permute_ps::<0b10_11_00_01>(dist));
+            m = _mm256_min_ps(m, _mm256_permute_ps::<0b01_00_11_10>(m));
+            m = _mm256_min_ps(m, _mm256_permute2f128_ps::<1>(m, m));
+            let at_min = _mm256_cmp_ps::<_CMP_EQ_OQ>(dist, m);
+            let hit = _mm256_andnot_ps(
+                _mm256_castsi256_ps(_mm256_cmpeq_epi32(best_i, _mm256_set1_epi32(-1))),
+                at_min,
+            );
+            let mask = _mm256_movemask_ps(hit) as u32;
+            if mask == 0 {
+                return None;
+            }
+            let lane = mask.trailing_zeros() as usize;
+            let (mut t, mut i, mut u, mut v) = ([0f32; 8], [0i32; 8], [0f32; 8], [0f32; 8]);
+            _mm256_storeu_ps(t.as_mut_ptr(), dist);
+            _mm256_storeu_si256(i.as_mut_ptr() as *mut __m256i, best_i);
+            _mm256_storeu_ps(u.as_mut_ptr(), _mm256_mul_ps(best_u, inv));
+            _mm256_storeu_ps(v.as_mut_ptr(), _mm256_mul_ps(best_v, inv));
+            // (a distance rounded to `tmax` or past it is no hit under `tmax`)
+            (t[lane] < tmax).then(|| (i[lane] as u32, t[lane], u[lane], v[lane]))
         }
-        // the one division: each lane's nearest distance
-        let inv = _mm256_div_ps(_mm256_set1_ps(1.0), best_det);
-        let dist = _mm256_mul_ps(best_t, inv);
-        // the nearest lane (on a tie, as on a shared edge, the lowest)
-        let mut m = _mm256_min_ps(dist, _mm256_permute_ps::<0b10_11_00_01>(dist));
-        m = _mm256_min_ps(m, _mm256_permute_ps::<0b01_00_11_10>(m));
-        m = _mm256_min_ps(m, _mm256_permute2f128_ps::<1>(m, m));
-        let at_min = _mm256_cmp_ps::<_CMP_EQ_OQ>(dist, m);
-        let hit = _mm256_andnot_ps(
-            _mm256_castsi256_ps(_mm256_cmpeq_epi32(best_i, _mm256_set1_epi32(-1))),
-            at_min,
-        );
-        let mask = _mm256_movemask_ps(hit) as u32;
-        if mask == 0 {
-            return None;
-        }
-        let lane = mask.trailing_zeros() as usize;
-        let (mut t, mut i, mut u, mut v) = ([0f32; 8], [0i32; 8], [0f32; 8], [0f32; 8]);
-        _mm256_storeu_ps(t.as_mut_ptr(), dist);
-        _mm256_storeu_si256(i.as_mut_ptr() as *mut __m256i, best_i);
-        _mm256_storeu_ps(u.as_mut_ptr(), _mm256_mul_ps(best_u, inv));
-        _mm256_storeu_ps(v.as_mut_ptr(), _mm256_mul_ps(best_v, inv));
-        // (a distance rounded to `tmax` or past it is no hit under `tmax`)
-        (t[lane] < tmax).then(|| (i[lane] as u32, t[lane], u[lane], v[lane]))
     }
 
     /// The first triangle (in block order) hit within `(0, tmax)`.
     #[inline(always)]
-    pub(crate) unsafe fn any(
-        blocks: &[Block],
-        o: glam::Vec3A,
-        d: glam::Vec3A,
-        tmax: f32,
-    ) -> Option<u32> {
-        let (o, d) = (splat(o), splat(d));
-        let (tmax, one) = (_mm256_set1_ps(tmax), _mm256_set1_ps(1.0));
-        for (k, b) in blocks.iter().enumerate() {
-            let [ok, ..] = test(b, o, d, tmax, one);
-            let mask = _mm256_movemask_ps(ok) as u32;
-            if mask != 0 {
-                return Some(8 * k as u32 + mask.trailing_zeros());
+    pub(crate) fn any(blocks: &[Block], o: glam::Vec3A, d: glam::Vec3A, tmax: f32) -> Option<u32> {
+        // SAFETY: this module is compiled only where AVX2 and FMA are enabled.
+        unsafe {
+            let (o, d) = (splat(o), splat(d));
+            let (tmax, one) = (_mm256_set1_ps(tmax), _mm256_set1_ps(1.0));
+            for (k, b) in blocks.iter().enumerate() {
+                let [ok, ..] = test(b, o, d, tmax, one);
+                let mask = _mm256_movemask_ps(ok) as u32;
+                if mask != 0 {
+                    return Some(8 * k as u32 + mask.trailing_zeros());
+                }
             }
+            None
         }
-        None
     }
 }
 
-/// [`avx2::closest`] where compiled in; never called otherwise ([`AVAILABLE`] is false and
-/// no BLAS has blocks).
-#[inline(always)]
-pub(crate) fn closest(
-    blocks: &[Block],
-    o: glam::Vec3A,
-    d: glam::Vec3A,
-    tmax: f32,
-) -> Option<(u32, f32, f32, f32)> {
-    #[cfg(all(
-        target_arch = "x86_64",
-        target_feature = "avx2",
-        target_feature = "fma"
-    ))]
-    // SAFETY: the target features the code needs are enabled at compile time.
-    unsafe {
-        avx2::closest(blocks, o, d, tmax)
+/// Where AVX2 is not compiled in, queries never reach the blocks ([`AVAILABLE`] is false, so
+/// no BLAS has any).
+#[cfg(not(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+)))]
+mod fallback {
+    use super::Block;
+
+    pub(crate) fn closest(
+        _: &[Block],
+        _: glam::Vec3A,
+        _: glam::Vec3A,
+        _: f32,
+    ) -> Option<(u32, f32, f32, f32)> {
+        unreachable!("triangle blocks need AVX2")
     }
-    #[cfg(not(all(
-        target_arch = "x86_64",
-        target_feature = "avx2",
-        target_feature = "fma"
-    )))]
-    {
-        let _ = (blocks, o, d, tmax);
+
+    pub(crate) fn any(_: &[Block], _: glam::Vec3A, _: glam::Vec3A, _: f32) -> Option<u32> {
         unreachable!("triangle blocks need AVX2")
     }
 }
 
-/// [`avx2::any`], as [`closest`].
-#[inline(always)]
-pub(crate) fn any(blocks: &[Block], o: glam::Vec3A, d: glam::Vec3A, tmax: f32) -> Option<u32> {
-    #[cfg(all(
-        target_arch = "x86_64",
-        target_feature = "avx2",
-        target_feature = "fma"
-    ))]
-    // SAFETY: as in `closest`.
-    unsafe {
-        avx2::any(blocks, o, d, tmax)
-    }
-    #[cfg(not(all(
-        target_arch = "x86_64",
-        target_feature = "avx2",
-        target_feature = "fma"
-    )))]
-    {
-        let _ = (blocks, o, d, tmax);
-        unreachable!("triangle blocks need AVX2")
-    }
-}
+#[cfg(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+))]
+pub(crate) use avx2::{any, closest};
+#[cfg(not(all(
+    target_arch = "x86_64",
+    target_feature = "avx2",
+    target_feature = "fma"
+)))]
+pub(crate) use fallback::{any, closest};
