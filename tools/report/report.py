@@ -98,7 +98,7 @@ def find_libllvm():
 
 def build():
     log("building manylights (release) ...")
-    run(["cargo", "build", "--release", "--bin", "manylights"], cwd=ROOT)
+    run(["cargo", "build", "--release", "--bin", "manylights", "--bin", "manylights-bench"], cwd=ROOT)
 
 
 # --------------------------------------------------------------------------- the suite

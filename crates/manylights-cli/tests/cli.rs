@@ -262,7 +262,7 @@ fn degenerate_geometry_and_nan_vertices_are_dropped_with_warnings() {
 }
 
 #[test]
-fn empty_scene_and_no_emitters_render_black_with_warnings() {
+fn an_empty_scene_renders_black_and_many_light_methods_refuse_a_dark_one() {
     let d = tmpdir("empty");
     let f = write(&d, "empty.xml", &scene_xml(""));
     let out = d.join("e.exr");
@@ -274,7 +274,8 @@ fn empty_scene_and_no_emitters_render_black_with_warnings() {
     );
     let img = manylights::image::Image::read(&out, false).unwrap();
     assert_eq!(img.mean().to_array(), [0.0; 3]);
-    // and every many-light method: no lights to sum is black, not a panic
+    // and every many-light method: no lights to sum is an error naming the method, not a
+    // black image (nor a panic)
     let lit_nothing = write(
         &d,
         "dark.xml",
@@ -299,9 +300,8 @@ fn empty_scene_and_no_emitters_render_black_with_warnings() {
             "--res",
             "8x8",
         ]);
-        assert_eq!(code, 0, "{m}: {err}");
-        let img = manylights::image::Image::read(&out, false).unwrap();
-        assert!(img.mean().is_finite(), "{m}");
+        assert_ne!(code, 0, "{m}: {err}");
+        assert!(err.contains("no emitters") && err.contains(m), "{m}: {err}");
     }
 }
 
@@ -365,16 +365,8 @@ fn every_many_light_integrator_renders_and_bad_options_are_refused() {
     let d = tmpdir("many");
     let scene = repo().join("scenes/cbox/cbox.xml");
     let s = scene.to_str().unwrap();
-    for m in [
-        "ir",
-        "lightcuts",
-        "slc",
-        "mdlc",
-        "mrcs",
-        "lightslice",
-        "visclust",
-        "kmeans-vis",
-    ] {
+    // every integrator but the path tracers
+    for &m in &manylights::session::INTEGRATORS[2..] {
         let out = d.join(format!("{m}.exr"));
         let (code, _, err) = run(&[
             "render",
@@ -385,15 +377,20 @@ fn every_many_light_integrator_renders_and_bad_options_are_refused() {
             m,
             "--vpls",
             "600",
-            "--rows",
-            "40",
-            "--columns",
-            "80",
             "--res",
             "24x24",
             "--spp",
             "1",
-        ]);
+        ]
+        .into_iter()
+        .chain(
+            if matches!(m, "mrcs" | "lightslice" | "visclust" | "kmeans-vis") {
+                vec!["--rows", "40", "--columns", "80"]
+            } else {
+                vec![]
+            },
+        )
+        .collect::<Vec<_>>());
         assert_eq!(code, 0, "{m}: {err}");
         let img = manylights::image::Image::read(&out, false).unwrap();
         assert!(img.mean().x > 0.05 && img.mean().is_finite(), "{m}");
@@ -409,7 +406,10 @@ fn every_many_light_integrator_renders_and_bad_options_are_refused() {
         &["--budget", "speed"],
     );
     expect_error(&with(&["mrcs", "--budget", "time:-1"]), &["positive"]);
-    expect_error(&with(&["lightslice", "--budget", "time:1"]), &["mrcs only"]);
+    expect_error(
+        &with(&["lightslice", "--budget", "time:1"]),
+        &["--budget", "mrcs", "lightslice"],
+    );
     expect_error(&with(&["mrcs", "--compensate"]), &["--compensate"]);
     expect_error(&with(&["visclust", "--columns", "0"]), &["--columns"]);
     expect_error(&with(&["slc", "--max-cut", "0"]), &["--max-cut"]);
@@ -507,4 +507,112 @@ fn export_writes_the_loaded_scene_as_json_and_ply() {
     let file = write(&d, "file.txt", "x");
     expect_error(&["export", s, "--out", &file], &["not a directory"]);
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Ctrl-C stops a render between tiles: the exit code is 130, the message says so, and no
+/// file is written under the output name (nor a temporary one beside it).
+#[test]
+fn an_interrupted_render_writes_nothing() {
+    let d = tmpdir("sigint");
+    let out = d.join("o.exr");
+    let scene = repo().join("scenes/cbox/cbox.xml");
+    let child = bin()
+        .args([
+            "render",
+            scene.to_str().unwrap(),
+            "--spp",
+            "100000",
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("runs");
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill runs");
+    assert!(killed.success());
+    let t0 = std::time::Instant::now();
+    let o = child.wait_with_output().expect("exits");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        t0.elapsed().as_secs_f64() < 30.0,
+        "took {:?} to stop",
+        t0.elapsed()
+    );
+    assert_eq!(o.status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("interrupted") && err.contains("nothing written"),
+        "{err}"
+    );
+    let names: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .collect();
+    assert!(names.is_empty(), "left behind: {names:?}");
+}
+
+/// Options that do not apply to the integrator, or cannot go together, are errors naming
+/// them (they were silently ignored before the session checked them).
+#[test]
+fn options_that_do_not_apply_are_errors() {
+    let d = tmpdir("notfor");
+    let o = d.join("o.exr");
+    let o = o.to_str().unwrap();
+    let scene = repo().join("scenes/cbox/cbox.xml");
+    let sc = scene.to_str().unwrap();
+    expect_error(
+        &[
+            "render",
+            sc,
+            "-o",
+            o,
+            "--integrator",
+            "mdlc",
+            "--reconstruct",
+        ],
+        &["reconstruct", "mdlc"],
+    );
+    expect_error(
+        &[
+            "render",
+            sc,
+            "-o",
+            o,
+            "--integrator",
+            "path",
+            "--vpls",
+            "1000",
+        ],
+        &["vpls", "path"],
+    );
+    expect_error(
+        &[
+            "render",
+            sc,
+            "-o",
+            o,
+            "--integrator",
+            "visclust",
+            "--compensate",
+        ],
+        &["compensate", "visclust"],
+    );
+    expect_error(
+        &[
+            "render",
+            sc,
+            "-o",
+            o,
+            "--integrator",
+            "lightcuts",
+            "--error",
+            "2",
+        ],
+        &["error 2", "(0, 1)"],
+    );
+    expect_error(&["render", sc, "-o", o, "--time", "0"], &["time 0"]);
+    assert!(std::fs::read_dir(&d).unwrap().next().is_none());
 }

@@ -130,8 +130,10 @@ fn methods() -> Vec<(&'static str, Vec<&'static str>)> {
 fn quick_suite_stays_within_its_tolerances() {
     let out = std::env::temp_dir().join(format!("manylights-suite-{}", std::process::id()));
     std::fs::create_dir_all(&out).unwrap();
-    let highpoly = run(&["bench", "suite-scenes", "--out", out.to_str().unwrap()]);
-    let highpoly = highpoly.trim().to_string();
+    let highpoly = manylights_bench::scenes::highpoly_scene(&repo(), &out)
+        .unwrap()
+        .display()
+        .to_string();
     // (name, scene, reference or None: our path tracer at 512 spp, resolution); the bundled
     // 256×256 Mitsuba references are box-downsampled 4× to the test's 64×64
     let scenes: Vec<(&str, String, Option<&str>, &str)> = vec![

@@ -49,20 +49,21 @@ fn get<'a>(c: &'a [(String, Vec<f32>)], n: &str) -> Option<&'a Vec<f32>> {
     c.iter().find(|x| x.0 == n).map(|x| &x.1)
 }
 
+/// The RGB of a file's channels as pixels.
+fn rgb(c: &[(String, Vec<f32>)]) -> Option<Vec<manylights::math::Rgb>> {
+    let (r, g, b) = (get(c, "R")?, get(c, "G")?, get(c, "B")?);
+    Some(
+        r.iter()
+            .zip(g)
+            .zip(b)
+            .map(|((&r, &g), &b)| glam::Vec3::new(r, g, b))
+            .collect(),
+    )
+}
+
 fn rel_mse(a: &[(String, Vec<f32>)], b: &[(String, Vec<f32>)]) -> Option<f64> {
-    let (mut rel, mut n) = (0f64, 0usize);
-    for ch in ["R", "G", "B"] {
-        let (x, y) = (get(a, ch)?, get(b, ch)?);
-        if x.len() != y.len() {
-            return None;
-        }
-        for (p, q) in x.iter().zip(y) {
-            let d = (*p - *q) as f64;
-            rel += d * d / ((*q as f64) * (*q as f64) + 0.01);
-            n += 1;
-        }
-    }
-    Some(rel / n.max(1) as f64)
+    let (x, y) = (rgb(a)?, rgb(b)?);
+    (x.len() == y.len()).then(|| manylights::image::rel_mse_where(&x, &y, |_| true))
 }
 
 fn main() {

@@ -90,6 +90,10 @@ pub struct Camera {
     pub lens_radius: f32,
     pub focus_distance: f32,
     pub filter: FilterSampler,
+    /// The field of view as the scene gives it, kept so that the camera can be remade at
+    /// another resolution ([`Camera::with_resolution`]).
+    fov_deg: f32,
+    fov_axis: FovAxis,
 }
 
 impl Camera {
@@ -109,6 +113,7 @@ impl Camera {
     ) -> Camera {
         let aspect = width as f32 / height as f32;
         let t = (0.5 * fov_deg.to_radians()).tan();
+        let given_axis = axis;
         let axis = match axis {
             FovAxis::Smaller => {
                 if aspect > 1.0 {
@@ -145,7 +150,47 @@ impl Camera {
             lens_radius,
             focus_distance,
             filter: FilterSampler::new(filter),
+            fov_deg,
+            fov_axis: given_axis,
         }
+    }
+
+    /// The same camera with a `width × height` image: the field of view is kept along the
+    /// axis the scene gave it for, the other follows the new aspect ratio (as a renderer
+    /// told another film size does).
+    pub fn with_resolution(&self, width: usize, height: usize) -> Camera {
+        let mut c = Camera::new(
+            self.to_world,
+            self.fov_deg,
+            self.fov_axis,
+            width,
+            height,
+            self.near_clip,
+            self.far_clip,
+            self.lens_radius,
+            self.focus_distance,
+            PixelFilter::Box { radius: 0.5 },
+        );
+        c.filter = self.filter.clone();
+        c
+    }
+
+    /// Camera sample `index` of pixel (x, y): the sampler is positioned there (dimensions
+    /// 0–3 are used: filter offset, lens) and the ray through the sampled film position is
+    /// returned. Each pixel's samples depend only on (seed, pixel, index).
+    #[inline]
+    pub fn sample_ray(
+        &self,
+        x: usize,
+        y: usize,
+        index: u32,
+        seed: u64,
+        sampler: &mut crate::sampling::Sampler,
+    ) -> Ray {
+        sampler.start(seed, (y * self.width + x) as u64, index);
+        let off = self.filter.sample(sampler.get_2d(0));
+        let film = Vec2::new(x as f32 + 0.5 + off.x, y as f32 + 0.5 + off.y);
+        self.generate_ray(film, sampler.get_2d(2))
     }
 
     pub fn position(&self) -> Vec3 {

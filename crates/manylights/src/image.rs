@@ -375,6 +375,33 @@ pub struct ErrorStats {
     pub mean_ratio: [f64; 3],
 }
 
+/// A pixel's relative squared error against a reference, summed over its channels:
+/// Σ_c (x_c − r_c)² / (r_c² + 0.01) — the anchors' relMSE term (the 0.01 keeps dark pixels
+/// from dominating).
+#[inline]
+pub fn rel_se(x: Rgb, r: Rgb) -> f64 {
+    let (x, r) = (x.as_dvec3(), r.as_dvec3());
+    (0..3)
+        .map(|c| {
+            let d = x[c] - r[c];
+            d * d / (r[c] * r[c] + 0.01)
+        })
+        .sum()
+}
+
+/// relMSE of `a` against `b` over the pixels `pick` keeps (mean over them and their
+/// channels of [`rel_se`]).
+pub fn rel_mse_where(a: &[Rgb], b: &[Rgb], pick: impl Fn(usize) -> bool) -> f64 {
+    let (mut e, mut n) = (0f64, 0usize);
+    for (i, (x, r)) in a.iter().zip(b).enumerate() {
+        if pick(i) {
+            e += rel_se(*x, *r);
+            n += 3;
+        }
+    }
+    e / n.max(1) as f64
+}
+
 pub fn compare(img: &Image, reference: &Image) -> Result<ErrorStats, ImageError> {
     if img.width != reference.width || img.height != reference.height {
         return Err(ImageError::SizeMismatch {
@@ -387,12 +414,12 @@ pub fn compare(img: &Image, reference: &Image) -> Result<ErrorStats, ImageError>
     let (mut rel, mut se, mut ae) = (0.0f64, 0.0f64, 0.0f64);
     let (mut sa, mut sb) = (glam::DVec3::ZERO, glam::DVec3::ZERO);
     for (a, b) in img.pixels.iter().zip(&reference.pixels) {
+        rel += rel_se(*a, *b);
         let (a, b) = (a.as_dvec3(), b.as_dvec3());
         sa += a;
         sb += b;
         for c in 0..3 {
             let d = a[c] - b[c];
-            rel += d * d / (b[c] * b[c] + 0.01);
             se += d * d;
             ae += d.abs();
         }
@@ -411,11 +438,7 @@ pub fn rel_error_map(img: &Image, reference: &Image) -> Vec<f32> {
     img.pixels
         .iter()
         .zip(&reference.pixels)
-        .map(|(a, b)| {
-            let d = *a - *b;
-            let r = (d * d) / (*b * *b + Vec3::splat(0.01));
-            (r.x + r.y + r.z) / 3.0
-        })
+        .map(|(a, b)| (rel_se(*a, *b) / 3.0) as f32)
         .collect()
 }
 

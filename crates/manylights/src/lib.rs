@@ -2,7 +2,25 @@
 //!
 //! Data flows one way (see ARCHITECTURE.md):
 //! `scene → (virtual lights, gather points) → solver → + compensation → film`,
-//! with [`reference`] (a unidirectional path tracer) as the ground truth.
+//! with [`reference`] (a unidirectional path tracer) as the ground truth. Everything renders
+//! through one [`session::Session`]:
+//!
+//! ```
+//! use manylights::scene::{self, LoadOptions};
+//! use manylights::session::{Method, Session, Settings};
+//! use std::sync::atomic::AtomicBool;
+//!
+//! let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/cbox/cbox.xml");
+//! let scene = scene::load(&path, &LoadOptions::default())?;
+//! let settings = Settings {
+//!     resolution: Some((64, 64)),
+//!     spp: Some(4),
+//!     ..Settings::new(Method::Path)
+//! };
+//! let film = Session::prepare(&scene, settings)?.render(&|_| {}, &AtomicBool::new(false))?;
+//! film.write_exr(&std::env::temp_dir().join("manylights-doc-cbox.exr"))?;
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 // Reference values (Mitsuba's BSDF figures, IOR tables, quadrature) keep every digit they
 // came with; and `!(x > 0.0)` is how this code says "not positive, or NaN" on purpose.
@@ -10,16 +28,19 @@
 
 pub mod camera;
 pub mod compensate;
+pub mod film;
 pub mod gather;
 pub mod geometry;
 pub mod image;
-pub mod ir;
 pub mod light;
+pub mod manylight;
 pub mod material;
 pub mod math;
 pub mod reference;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod session;
 pub mod solve;
+pub mod stats;
 pub mod vpl;

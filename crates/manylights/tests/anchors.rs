@@ -10,7 +10,7 @@ fn check(scene: &str, reference: &str, spp: u32, max_rel_mse: f64) {
     let s = load(scene);
     let r = path_trace(&s, spp, 1);
     assert_eq!(r.stats.bad_samples, 0);
-    let st = compare(&r.image, &common::reference(reference)).unwrap();
+    let st = compare(&r.rgb, &common::reference(reference)).unwrap();
     eprintln!(
         "{scene} @ {spp} spp in {:.1} s: relMSE {:.3e}, mean ratio {:?}",
         r.seconds, st.rel_mse, st.mean_ratio
@@ -67,7 +67,7 @@ fn many_light_cornell_box_matches_mitsuba() {
 fn bitterli_cornell_box_matches_his_mitsuba_render() {
     let s = load("scenes/bitterli-cornell/scene_v3.xml");
     let r = path_trace(&s, 16, 1);
-    let ours = r.image.downsample(4);
+    let ours = r.rgb.downsample(4);
     let st = compare(
         &ours,
         &reference("scenes/bitterli-cornell/ref/mitsuba3_scene_v3_256.exr"),

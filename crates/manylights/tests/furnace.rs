@@ -65,7 +65,7 @@ fn closed_emitting_sphere_gives_e_over_one_minus_albedo() {
         let s = build(desc).unwrap();
         let r = path_trace(&s, 64, 3);
         let expect = e / (1.0 - albedo);
-        let mean = r.image.mean();
+        let mean = r.rgb.mean();
         eprintln!("albedo {albedo}, e {e}: mean {mean:?}, expected {expect}");
         assert!(
             (mean - Vec3::splat(expect)).abs().max_element() < 0.01 * expect,
@@ -73,7 +73,7 @@ fn closed_emitting_sphere_gives_e_over_one_minus_albedo() {
         );
         // every pixel is the same radiance: no pixel far off
         let worst = r
-            .image
+            .rgb
             .pixels
             .iter()
             .map(|p| (p.x - expect).abs() / expect)
@@ -140,7 +140,7 @@ fn white_furnace_for_lossless_materials() {
         });
         let s = build(desc).unwrap();
         let r = path_trace(&s, 32, 5);
-        let mean = r.image.mean();
+        let mean = r.rgb.mean();
         eprintln!("{name}: mean {mean:?}");
         assert!(
             (mean - Vec3::ONE).abs().max_element() < 0.01,
@@ -152,23 +152,12 @@ fn white_furnace_for_lossless_materials() {
 #[test]
 fn renders_are_deterministic_for_a_seed_and_any_thread_count() {
     let s = load("scenes/cbox/cbox.xml");
-    let pt = manylights::reference::PathTracer::from_scene(&s);
     let run = |threads: usize, seed: u64| {
-        let settings = manylights::render::RenderSettings {
-            spp: 4,
-            seed,
+        let settings = manylights::session::Settings {
             threads,
-            ..Default::default()
+            ..manylights::session::Settings::new(manylights::session::Method::Path)
         };
-        manylights::render::render(
-            &s,
-            &pt,
-            &settings,
-            &|_, _| {},
-            &std::sync::atomic::AtomicBool::new(false),
-        )
-        .unwrap()
-        .image
+        common::render(&s, settings, 4, seed).0.rgb
     };
     let a = run(1, 7);
     let b = run(2, 7);
@@ -196,5 +185,5 @@ fn scene_without_emitters_renders_black_with_a_warning() {
     let s = build(desc).unwrap();
     assert!(s.warnings.iter().any(|w| w.message.contains("no emitters")));
     let r = path_trace(&s, 2, 0);
-    assert!(r.image.pixels.iter().all(|p| *p == Vec3::ZERO));
+    assert!(r.rgb.pixels.iter().all(|p| *p == Vec3::ZERO));
 }

@@ -371,6 +371,7 @@ fn virtual_lights_carry_the_mapped_normal() {
     let s = load("nvpl.gltf", &normal_quad(tilt_x, "", None, false));
     let vls = generate(
         &s,
+        &s.camera,
         &GenerateSettings {
             target: 2000,
             ..Default::default()

@@ -92,7 +92,7 @@ fn bitterli_pbrt_counts_and_image_match_mitsuba() {
     d.film.width = 256;
     d.film.height = 256;
     let s = build::build(d).unwrap();
-    let img = path_trace(&s, 16, 1).image;
+    let img = path_trace(&s, 16, 1).rgb;
     let st = compare(
         &img,
         &reference("scenes/bitterli-cornell/ref/mitsuba3_scene_v3_256.exr"),
@@ -134,9 +134,9 @@ fn self_made_pair_gltf_and_pbrt_render_alike() {
     assert!(sg.warnings.is_empty(), "{:?}", sg.warnings);
     assert!(sp.warnings.is_empty(), "{:?}", sp.warnings);
     let spp = 64;
-    let a = path_trace(&sg, spp, 1).image;
-    let a2 = path_trace(&sb, spp, 2).image;
-    let c = path_trace(&sp, spp, 3).image;
+    let a = path_trace(&sg, spp, 1).rgb;
+    let a2 = path_trace(&sb, spp, 2).rgb;
+    let c = path_trace(&sp, spp, 3).rgb;
     let noise = compare(&a2, &a).unwrap();
     let st = compare(&c, &a).unwrap();
     eprintln!(

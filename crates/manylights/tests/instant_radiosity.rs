@@ -5,25 +5,44 @@
 mod common;
 use common::*;
 use glam::Vec3;
+use manylights::film::Film;
 use manylights::image::compare;
-use manylights::ir::{self, ClampSetting, IrSettings, SolverChoice};
-use manylights::render::RenderSettings;
+use manylights::manylight::{
+    LightOptions, LightcutsOptions, ManyLightOptions, ManyLightReport, MdlcOptions, SolverOptions,
+};
 use manylights::scene::desc::{FilmDesc, SceneDesc};
-use manylights::vpl::DirectMode;
-use std::sync::atomic::AtomicBool;
+use manylights::vpl::{ClampSetting, DirectMode};
 
+/// Instant radiosity (brute force) with `s`.
 fn ir_render(
     scene: &manylights::scene::Scene,
-    s: &IrSettings,
+    s: &LightOptions,
     spp: u32,
     seed: u64,
-) -> (manylights::render::RenderResult, ir::IrReport) {
-    let rs = RenderSettings {
-        spp,
-        seed,
-        ..Default::default()
+) -> (Film, ManyLightReport) {
+    solved(scene, s, SolverOptions::Brute, spp, seed)
+}
+
+/// `s`'s virtual lights summed by `solver`.
+fn solved(
+    scene: &manylights::scene::Scene,
+    s: &LightOptions,
+    solver: SolverOptions,
+    spp: u32,
+    seed: u64,
+) -> (Film, ManyLightReport) {
+    let opts = ManyLightOptions {
+        lights: s.clone(),
+        solver,
     };
-    ir::render(scene, s, &rs, &|_, _| {}, &AtomicBool::new(false)).unwrap()
+    many_light(scene, &opts, spp, seed)
+}
+
+fn lightcuts(reconstruct: bool) -> SolverOptions {
+    SolverOptions::Lightcuts(LightcutsOptions {
+        reconstruct,
+        ..Default::default()
+    })
 }
 
 fn small(path: &str, w: usize) -> manylights::scene::Scene {
@@ -99,7 +118,7 @@ fn furnace(rejection: Option<manylights::vpl::reject::Rejection>) {
         loc: None,
     });
     let s = manylights::scene::build::build(d).unwrap();
-    let settings = IrSettings {
+    let settings = LightOptions {
         vpls: 4000,
         passes: 8,
         clamp: ClampSetting::Off,
@@ -108,7 +127,7 @@ fn furnace(rejection: Option<manylights::vpl::reject::Rejection>) {
     };
     let (r, rep) = ir_render(&s, &settings, 4, 1);
     let expect = e / (1.0 - albedo);
-    let mean = r.image.mean();
+    let mean = r.rgb.mean();
     eprintln!(
         "furnace (rejection {}): mean {mean:?} expected {expect}, {} lights/pass, kept {} of {}",
         rejection.is_some(),
@@ -121,7 +140,7 @@ fn furnace(rejection: Option<manylights::vpl::reject::Rejection>) {
         "{mean:?}"
     );
     // the per-pixel error estimate from the spread between passes exists and is sane
-    let err = &r.aovs.iter().find(|(n, _)| n == "error.Y").unwrap().1;
+    let err = r.aov("error.Y").unwrap();
     let mean_err = err.iter().sum::<f32>() / err.len() as f32;
     assert!(mean_err > 0.0 && mean_err < 0.2 * expect, "{mean_err}");
 }
@@ -130,7 +149,7 @@ fn furnace(rejection: Option<manylights::vpl::reject::Rejection>) {
 fn clamping_darkens_and_compensation_restores_the_cornell_box() {
     let s = small("scenes/cbox/cbox.xml", 128);
     let reference = reference("scenes/cbox/ref/cbox.exr").downsample(2);
-    let base = IrSettings {
+    let base = LightOptions {
         vpls: 1500,
         passes: 6,
         ..Default::default()
@@ -138,15 +157,15 @@ fn clamping_darkens_and_compensation_restores_the_cornell_box() {
     let (clamped, rep) = ir_render(&s, &base, 4, 3);
     let (comp, _) = ir_render(
         &s,
-        &IrSettings {
+        &LightOptions {
             compensate: true,
             ..base.clone()
         },
         4,
         3,
     );
-    let sc = compare(&clamped.image, &reference).unwrap();
-    let sk = compare(&comp.image, &reference).unwrap();
+    let sc = compare(&clamped.rgb, &reference).unwrap();
+    let sk = compare(&comp.rgb, &reference).unwrap();
     eprintln!(
         "clamped: mean {:?}, clamped away {:.3}% (bound {:.1}); compensated: mean {:?}, relMSE {:.2e}",
         sc.mean_ratio,
@@ -177,7 +196,7 @@ fn error_falls_as_passes_grow() {
     let err = |passes: u32| {
         let (r, _) = ir_render(
             &s,
-            &IrSettings {
+            &LightOptions {
                 vpls: 800,
                 passes,
                 compensate: true,
@@ -186,7 +205,7 @@ fn error_falls_as_passes_grow() {
             4,
             11,
         );
-        compare(&r.image, &reference).unwrap().rel_mse
+        compare(&r.rgb, &reference).unwrap().rel_mse
     };
     let (e1, e8) = (err(1), err(8));
     eprintln!("relMSE 1 pass {e1:.2e}, 8 passes {e8:.2e}");
@@ -205,7 +224,7 @@ fn vsls_lose_less_energy_than_clamped_vpls_on_the_glossy_box() {
     let ref_mean = reference.mean();
     // direct light from the emitters (as Hašan et al. render it): the comparison is about
     // the indirect light the virtual lights carry
-    let base = IrSettings {
+    let base = LightOptions {
         vpls: 2000,
         passes: 4,
         direct: DirectMode::Emitters,
@@ -214,7 +233,7 @@ fn vsls_lose_less_energy_than_clamped_vpls_on_the_glossy_box() {
     let (vpl, _) = ir_render(&s, &base, 4, 5);
     let (vsl, _) = ir_render(
         &s,
-        &IrSettings {
+        &LightOptions {
             vsl: true,
             ..base.clone()
         },
@@ -222,8 +241,8 @@ fn vsls_lose_less_energy_than_clamped_vpls_on_the_glossy_box() {
         5,
     );
     let lum = |c: Vec3| manylights::math::luminance(c);
-    let loss_vpl = 1.0 - lum(vpl.image.mean()) / lum(ref_mean);
-    let loss_vsl = 1.0 - lum(vsl.image.mean()) / lum(ref_mean);
+    let loss_vpl = 1.0 - lum(vpl.rgb.mean()) / lum(ref_mean);
+    let loss_vsl = 1.0 - lum(vsl.rgb.mean()) / lum(ref_mean);
     eprintln!(
         "energy lost: clamped VPLs {:.2}%, VSLs {:.2}%",
         loss_vpl * 100.0,
@@ -239,34 +258,27 @@ fn vsls_lose_less_energy_than_clamped_vpls_on_the_glossy_box() {
 #[test]
 fn brute_row_sums_to_its_shade() {
     use manylights::sampling::Pcg32;
-    use manylights::solve::{brute::Brute, SolveCtx, Solver, Subset};
+    use manylights::solve::{brute::Brute, PointSolver, Subset};
+    use manylights::vpl::Columns;
     let s = small("scenes/cbox/cbox.xml", 32);
-    let vls = ir::pass_lights(
+    let vls = lights(
         &s,
-        &IrSettings {
+        &LightOptions {
             vpls: 500,
             ..Default::default()
         },
         1,
         0,
     );
-    let cache = manylights::vpl::LightCache::new(&s, &vls);
-    let ctx = SolveCtx {
-        scene: &s,
-        vls: &vls,
-        cache: &cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, &s, &vls, false),
-        relative_clamp: None,
-        vsl: Default::default(),
-    };
+    let ctx = Columns::clamped(&s, &vls, ClampSetting::Auto, false).with_relative_clamp(None);
     let mut sampler = manylights::sampling::Sampler::new(manylights::sampling::SamplerKind::Sobol);
     let mut stats = Default::default();
     let mut checked = 0;
     for (x, y) in [(16, 16), (5, 28), (27, 9)] {
-        let ray = manylights::render::camera_sample(&s, x, y, 0, 0, &mut sampler);
+        let ray = s.camera.sample_ray(x, y, 0, 0, &mut sampler);
         let g = manylights::gather::trace(&s, &ray, &mut sampler, &mut stats, false);
         for gp in &g.points {
-            let row = Brute.row(&ctx, gp, &mut Pcg32::new(1, 1), &mut stats);
+            let row = Brute.row(&ctx, gp, &mut stats);
             let sum: Vec3 = row.iter().sum();
             let sh = Brute.shade(&ctx, gp, Subset::ALL, &mut Pcg32::new(1, 1), &mut stats);
             assert!((sum - sh.value).abs().max_element() <= 1e-4 * sum.max_element().max(1e-3));
@@ -303,7 +315,7 @@ fn vsls_do_not_leak_through_zero_thickness_walls() {
     let s = manylights::scene::load(&path, &Default::default()).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
     for vsl in [false, true] {
-        let settings = IrSettings {
+        let settings = LightOptions {
             vpls: 2000,
             passes: 2,
             vsl,
@@ -311,7 +323,7 @@ fn vsls_do_not_leak_through_zero_thickness_walls() {
         };
         let (r, rep) = ir_render(&s, &settings, 2, 3);
         let max = r
-            .image
+            .rgb
             .pixels
             .iter()
             .fold(0.0f32, |m, c| m.max(c.max_element()));
@@ -335,7 +347,7 @@ fn vpl_rejection_keeps_the_lights_the_image_needs() {
     use manylights::vpl::reject::Rejection;
     let s = sized("scenes/interior/interior.xml", 128, 96);
     let reference = reference("scenes/interior/ref/interior-128x96-1024spp.exr");
-    let base = IrSettings {
+    let base = LightOptions {
         vpls: 2000,
         passes: 4,
         clamp: ClampSetting::Off,
@@ -344,7 +356,7 @@ fn vpl_rejection_keeps_the_lights_the_image_needs() {
     let (plain, _) = ir_render(&s, &base, 1, 7);
     let (kept, rep) = ir_render(
         &s,
-        &IrSettings {
+        &LightOptions {
             rejection: Some(Rejection::default()),
             ..base.clone()
         },
@@ -353,14 +365,14 @@ fn vpl_rejection_keeps_the_lights_the_image_needs() {
     );
     let acceptance = rep.kept as f64 / rep.candidates as f64;
     let (e_plain, e_kept) = (
-        compare(&plain.image, &reference).unwrap().rel_mse,
-        compare(&kept.image, &reference).unwrap().rel_mse,
+        compare(&plain.rgb, &reference).unwrap().rel_mse,
+        compare(&kept.rgb, &reference).unwrap().rel_mse,
     );
     let lum = |c: Vec3| manylights::math::luminance(c);
     let (m_ref, m_plain, m_kept) = (
         lum(reference.mean()),
-        lum(plain.image.mean()),
-        lum(kept.image.mean()),
+        lum(plain.rgb.mean()),
+        lum(kept.rgb.mean()),
     );
     eprintln!(
         "kept {} of {} ({:.1}%); relMSE {e_plain:.3e} without, {e_kept:.3e} with; means ref {m_ref:.4} without {m_plain:.4} with {m_kept:.4}",
@@ -383,29 +395,22 @@ fn vpl_rejection_keeps_the_lights_the_image_needs() {
 #[test]
 fn solvers_agree_with_direct_light_from_the_emitters_and_compensation() {
     let s = small("scenes/cbox/cbox.xml", 32);
-    let mean = |solver: SolverChoice, compensate: bool| {
-        let settings = IrSettings {
+    let mean = |solver: SolverOptions, compensate: bool| {
+        let settings = LightOptions {
             vpls: 2000,
             direct: DirectMode::Emitters,
             compensate,
-            solver,
             ..Default::default()
         };
         assert!(settings.emission_spp > 4);
-        let (r, _) = ir_render(&s, &settings, 4, 3);
-        manylights::math::luminance(r.image.mean())
+        let (r, _) = solved(&s, &settings, solver, 4, 3);
+        manylights::math::luminance(r.rgb.mean())
     };
     for compensate in [false, true] {
-        let brute = mean(SolverChoice::Brute, compensate);
+        let brute = mean(SolverOptions::Brute, compensate);
         for solver in [
-            SolverChoice::Lightcuts {
-                error: 0.02,
-                max_cut: 1000,
-            },
-            SolverChoice::Mdlc {
-                error: 0.02,
-                max_cut: 1000,
-            },
+            lightcuts(false),
+            SolverOptions::Mdlc(MdlcOptions::default()),
         ] {
             let name = format!("{solver:?}");
             let m = mean(solver, compensate);
@@ -427,27 +432,22 @@ fn reconstruction_cuts_render_the_lightcuts_image() {
     let s = sized("scenes/interior/interior.xml", 64, 48);
     for (direct, compensate) in [(DirectMode::Vpl, false), (DirectMode::Emitters, true)] {
         let render = |reconstruct: bool| {
-            let settings = IrSettings {
+            let settings = LightOptions {
                 vpls: 4000,
                 direct,
                 compensate,
-                solver: SolverChoice::Lightcuts {
-                    error: 0.02,
-                    max_cut: 1000,
-                },
-                reconstruct,
                 ..Default::default()
             };
-            ir_render(&s, &settings, 2, 5)
+            solved(&s, &settings, lightcuts(reconstruct), 2, 5)
         };
         let ((full, rf), (rec, rr)) = (render(false), render(true));
-        let c = compare(&rec.image, &full.image).unwrap();
-        let (mf, mr) = (full.image.mean(), rec.image.mean());
+        let c = compare(&rec.rgb, &full.rgb).unwrap();
+        let (mf, mr) = (full.rgb.mean(), rec.rgb.mean());
         eprintln!(
             "{direct:?}, compensate {compensate}: relMSE {:.2e}, means {mf:?} {mr:?}, cuts {:.1} {:.1}",
             c.rel_mse, rf.mean_cut, rr.mean_cut
         );
-        assert!(rec.image.pixels.iter().all(|p| p.is_finite()));
+        assert!(rec.rgb.pixels.iter().all(|p| p.is_finite()));
         if direct == DirectMode::Vpl {
             assert!(c.rel_mse < 1e-4, "relMSE {}", c.rel_mse);
         }
@@ -466,15 +466,15 @@ fn reconstruction_cuts_render_the_lightcuts_image() {
 fn emitter_edges_take_more_emission_samples() {
     let s = small("scenes/cbox/cbox.xml", 256);
     let reference = reference("scenes/cbox/ref/cbox.exr");
-    let settings = IrSettings {
+    let settings = LightOptions {
         vpls: 1000,
-        solver: SolverChoice::Lightcuts {
-            error: 0.1,
-            max_cut: 1000,
-        },
         ..Default::default()
     };
-    let (r, _) = ir_render(&s, &settings, 1, 1);
+    let lc = SolverOptions::Lightcuts(LightcutsOptions {
+        error: 0.1,
+        ..Default::default()
+    });
+    let (r, _) = solved(&s, &settings, lc, 1, 1);
     let lum = |img: &manylights::image::Image, x: usize, y: usize| {
         manylights::math::luminance(img.pixels[y * 256 + x])
     };
@@ -485,7 +485,7 @@ fn emitter_edges_take_more_emission_samples() {
             let lq = lum(&reference, x, y);
             let beside = (0..9).any(|k| lum(&reference, x + k % 3 - 1, y + k / 3 - 1) > 12.0);
             if (0.4..11.0).contains(&lq) && beside {
-                err += (lum(&r.image, x, y) - lq).abs() as f64;
+                err += (lum(&r.rgb, x, y) - lq).abs() as f64;
                 n += 1;
             }
         }
@@ -499,7 +499,8 @@ fn emitter_edges_take_more_emission_samples() {
     let extra = r.stats.camera_rays - base;
     // each edge pixel takes up to 1024 − 64 more; no other pixel does
     assert!(
-        extra >= n as u64 * 500 && extra <= 3 * n as u64 * ir::EDGE_EMISSION_SPP as u64,
+        extra >= n as u64 * 500
+            && extra <= 3 * n as u64 * manylights::gather::EDGE_EMISSION_SPP as u64,
         "{extra} extra camera rays for {n} edge pixels"
     );
 }

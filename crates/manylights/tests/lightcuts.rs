@@ -4,16 +4,18 @@
 mod common;
 use common::*;
 use glam::Vec3;
-use manylights::ir::{self, ClampSetting, IrSettings};
+use manylights::gather::GatherPoint;
+use manylights::manylight::{pass_lights, LightOptions};
 use manylights::math::luminance;
-use manylights::render::RayStats;
 use manylights::sampling::{Pcg32, Sampler, SamplerKind};
 use manylights::scene::desc::SceneDesc;
 use manylights::scene::Scene;
 use manylights::solve::lightcuts::Lightcuts;
 use manylights::solve::lighttree::{build_trees, TreeKind};
-use manylights::solve::{brute::Brute, SolveCtx, Solver, Subset};
-use manylights::vpl::{GatherPoint, LightCache, VirtualLights};
+use manylights::solve::slc::StochasticLightcuts;
+use manylights::solve::{brute::Brute, PointSolver, Subset};
+use manylights::stats::RayStats;
+use manylights::vpl::{make_clamp, ClampSetting, Columns, LightCache, VirtualLights};
 
 fn scene(path: &str, w: usize, h: usize) -> Scene {
     let mut d: SceneDesc =
@@ -25,44 +27,21 @@ fn scene(path: &str, w: usize, h: usize) -> Scene {
 
 /// Gather points of one camera sample per pixel.
 fn gather_points(s: &Scene) -> Vec<(usize, GatherPoint<'_>)> {
-    let mut sampler = Sampler::new(SamplerKind::Sobol);
-    let mut st = RayStats::default();
-    let mut out = Vec::new();
-    for y in 0..s.camera.height {
-        for x in 0..s.camera.width {
-            let ray = manylights::render::camera_sample(s, x, y, 0, 0, &mut sampler);
-            let g = manylights::gather::trace(s, &ray, &mut sampler, &mut st, false);
-            for gp in g.points {
-                out.push((y * s.camera.width + x, gp));
-            }
-        }
-    }
-    out
+    common::gather_points(s)
 }
 
 fn lights(s: &Scene, n: usize, vsl: bool) -> VirtualLights {
-    ir::pass_lights(
-        s,
-        &IrSettings {
-            vpls: n,
-            vsl,
-            ..Default::default()
-        },
-        7,
-        0,
-    )
+    let opts = LightOptions {
+        vpls: n,
+        vsl,
+        ..Default::default()
+    };
+    pass_lights(s, &s.camera, &opts, s.integrator.max_depth, 7, 0)
 }
 
 /// The solvers' context with the geometry clamp `auto` and nothing else set.
-fn auto_clamp_ctx<'a>(s: &'a Scene, vls: &'a VirtualLights, cache: &'a LightCache) -> SolveCtx<'a> {
-    SolveCtx {
-        scene: s,
-        vls,
-        cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, s, vls, false),
-        relative_clamp: None,
-        vsl: Default::default(),
-    }
+fn auto_clamp_ctx<'a>(s: &'a Scene, vls: &'a VirtualLights, _cache: &LightCache) -> Columns<'a> {
+    Columns::new(s, vls).with_clamp(make_clamp(ClampSetting::Auto, s, vls, false))
 }
 
 /// Per-pixel relative error of lightcuts vs brute force is within the 2% threshold in at
@@ -217,13 +196,9 @@ fn bounds_are_conservative() {
         let cache = LightCache::new(&s, &vls);
         let trees = build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 3);
         trees.validate(&vls).unwrap();
-        let ctx = SolveCtx {
-            scene: &s,
-            vls: &vls,
-            cache: &cache,
-            clamp: manylights::vpl::Clamp::Off,
-            relative_clamp: None,
+        let ctx = Columns {
             vsl: manylights::vpl::VslSamples { cone: 16, bsdf: 4 },
+            ..Columns::new(&s, &vls)
         };
         let lc = Lightcuts::new(trees, 0.02, 1000);
         let mut rng = Pcg32::new(5, 5);
@@ -245,19 +220,18 @@ fn bounds_are_conservative() {
                     .collect::<Vec<_>>();
                 for ni in picks.into_iter().chain(leaves) {
                     let n = &t.nodes[ni];
-                    let bound = lc.bound(gp, t.kind, n, f32::INFINITY);
+                    let bound =
+                        manylights::solve::lighttree::cluster_bound(gp, t.kind, n, f32::INFINITY);
                     // every light below the node
                     let mut stack = vec![ni];
                     while let Some(i) = stack.pop() {
                         let m = &t.nodes[i];
                         if m.is_leaf() {
                             let j = m.rep as usize;
-                            if let Some(e) = manylights::vpl::element(
-                                &s, &vls, &cache, gp, j, ctx.clamp, ctx.vsl, &mut rng,
-                            ) {
+                            if let Some(e) = manylights::vpl::element(&ctx, gp, j) {
                                 let v = luminance(e.value);
                                 // VSL integrals are estimates: allow their noise
-                                let tol = if vls.lights[j].radius > 0.0 {
+                                let tol = if vls.lights[j].vsl_radius() > 0.0 {
                                     1.5
                                 } else {
                                     1.0 + 1e-3
@@ -289,12 +263,10 @@ fn stochastic_lightcuts_is_unbiased() {
     let vls = lights(&s, 4000, false);
     let cache = LightCache::new(&s, &vls);
     let ctx = auto_clamp_ctx(&s, &vls, &cache);
-    let slc = Lightcuts {
+    let slc = StochasticLightcuts {
         trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
         error: 0.02,
         max_cut: 32,
-        stochastic: true,
-        cull_blocked: true,
     };
     let mut st = RayStats::default();
     let gps = gather_points(&s);
@@ -369,7 +341,7 @@ fn light_tree_builds_a_million_lights_and_validates() {
 /// brute force's sum over all their pairs with the lights.
 fn pixel_and_brute<'a>(
     s: &'a Scene,
-    ctx: &SolveCtx,
+    ctx: &Columns,
     x: usize,
     y: usize,
     sampler: &mut Sampler,
@@ -377,7 +349,7 @@ fn pixel_and_brute<'a>(
 ) -> (Vec<GatherPoint<'a>>, Vec3) {
     let mut pts = Vec::new();
     for k in 0..8 {
-        let ray = manylights::render::camera_sample(s, x, y, k, 0, sampler);
+        let ray = s.camera.sample_ray(x, y, k, 0, sampler);
         for mut gp in manylights::gather::trace(s, &ray, sampler, st, false).points {
             gp.weight /= 8.0;
             pts.push(gp);
@@ -408,10 +380,9 @@ fn mdlc_matches_brute_force_over_all_pairs() {
             trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
             error: 0.02,
             max_cut: 100_000,
-            stochastic: false,
             cull_blocked: true,
         };
-        let md = manylights::solve::mdlc::Mdlc::new(&lc);
+        let md = manylights::solve::mdlc::Mdlc::new(lc);
         let mut sampler = Sampler::new(SamplerKind::Sobol);
         let mut st = RayStats::default();
         let (mut vals, mut pairs) = (Vec::new(), 0u64);
@@ -459,12 +430,14 @@ fn mdlc_samples_per_pair_lower_the_error_of_loose_cuts() {
         trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
         error: 0.5,
         max_cut: 100_000,
-        stochastic: false,
         cull_blocked: true,
     };
-    let md = manylights::solve::mdlc::Mdlc::new(&lc);
+    let md = manylights::solve::mdlc::Mdlc::new(lc);
     assert_eq!(md.samples, 4.0);
-    let one = manylights::solve::mdlc::Mdlc { samples: 1.0, ..md };
+    let one = manylights::solve::mdlc::Mdlc {
+        samples: 1.0,
+        lc: md.lc.clone(),
+    };
     let mut sampler = Sampler::new(SamplerKind::Sobol);
     let mut st = RayStats::default();
     // per pixel: brute force, then MDLC with 4 samples and with 1, each over 4 seeds
@@ -524,16 +497,12 @@ fn stochastic_lightcuts_has_no_fireflies_on_glossy_receivers() {
     let s = scene("scenes/cbox/cbox-glossy.xml", 48, 36);
     let vls = lights(&s, 1000, false);
     let cache = LightCache::new(&s, &vls);
-    let ctx = SolveCtx {
-        relative_clamp: Some(manylights::solve::RelativeClamp { scale: 4.0 }),
-        ..auto_clamp_ctx(&s, &vls, &cache)
-    };
-    let slc = Lightcuts {
+    let ctx = auto_clamp_ctx(&s, &vls, &cache)
+        .with_relative_clamp(Some(manylights::vpl::RelativeClamp { scale: 4.0 }));
+    let slc = StochasticLightcuts {
         trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
         error: 0.02,
         max_cut: 1000,
-        stochastic: true,
-        cull_blocked: true,
     };
     let mut st = RayStats::default();
     let (mut worst, mut e, mut n) = (0f64, 0f64, 0usize);
@@ -576,17 +545,18 @@ fn diffuse_point_response_is_the_element_per_unit_intensity() {
         let cache = LightCache::new(&s, &vls);
         let trees = build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1);
         let gps = gather_points(&s);
-        let mut rng = Pcg32::new(3, 3);
         let (mut compared, mut clamped) = (0, 0);
         // the auto clamp, and one that cuts most elements
         let clamps = [
-            ir::make_clamp(ClampSetting::Auto, &s, &vls, false),
+            make_clamp(ClampSetting::Auto, &s, &vls, false),
             manylights::vpl::Clamp::Geometry(0.5),
         ];
-        for (clamp, j) in clamps
-            .into_iter()
-            .flat_map(|c| (0..vls.len()).map(move |j| (c, j)))
-        {
+        let cols: Vec<Columns> = clamps
+            .iter()
+            .map(|&c| Columns::new(&s, &vls).with_clamp(c))
+            .collect();
+        for (ci, j) in (0..clamps.len()).flat_map(|c| (0..vls.len()).map(move |j| (c, j))) {
+            let clamp = clamps[ci];
             if !trees.is_diffuse_point(j) {
                 continue;
             }
@@ -594,16 +564,7 @@ fn diffuse_point_response_is_the_element_per_unit_intensity() {
             for (_, gp) in gps.iter().step_by(7) {
                 let fast =
                     manylights::vpl::diffuse_point_response(gp, vls.lights[j].position(), n, clamp);
-                let full = manylights::vpl::element_response(
-                    &s,
-                    &vls,
-                    &cache,
-                    gp,
-                    j,
-                    clamp,
-                    Default::default(),
-                    &mut rng,
-                );
+                let full = manylights::vpl::element_response(&cols[ci], gp, j);
                 match (fast, full) {
                     (None, None) => {}
                     (Some(a), Some(b)) => {
@@ -844,14 +805,13 @@ fn known_radiance_loosens_the_cut_within_the_threshold_of_the_total() {
         trees: build_trees(&vls, &cache, s.geometry.bounds.diagonal().length(), 1),
         error: 0.02,
         max_cut: 100_000,
-        stochastic: false,
         cull_blocked: true,
     };
     // stochastic lightcuts: their cut from the bounds shrinks the same way
-    let slc = Lightcuts {
-        stochastic: true,
+    let slc = StochasticLightcuts {
         trees: lc.trees.clone(),
-        ..lc
+        error: lc.error,
+        max_cut: lc.max_cut,
     };
     let mut st = RayStats::default();
     let (mut cut_plain, mut cut_known, mut ok, mut total) = (0u64, 0u64, 0, 0);
@@ -861,7 +821,7 @@ fn known_radiance_loosens_the_cut_within_the_threshold_of_the_total() {
         let b = Brute
             .shade(&ctx, &gp, Subset::ALL, &mut rng(), &mut st)
             .value;
-        let mut cut = |solver: &Lightcuts, gp: &GatherPoint| {
+        let mut cut = |solver: &dyn PointSolver, gp: &GatherPoint| {
             let sh = solver.shade(&ctx, gp, Subset::ALL, &mut rng(), &mut st);
             (sh.evaluated as u64, sh.value)
         };
@@ -956,7 +916,7 @@ fn a_cut_guided_by_itself_is_the_same_cut() {
     let mut checked = 0;
     for (px, gp) in gather_points(&s) {
         let rng = || Pcg32::new(px as u64, 1);
-        let (full, rec) = lc.shade_recorded(&ctx, &gp, &mut rng(), &mut st);
+        let (full, rec) = lc.shade_recorded(&ctx, &gp, &mut st);
         assert_eq!(
             rec.len(),
             full.evaluated as usize,
@@ -966,7 +926,7 @@ fn a_cut_guided_by_itself_is_the_same_cut() {
         let r = lc
             .shade_reconstructed(&ctx, &gp, cuts, &mut rng(), &mut st)
             .expect("its own cut's visibility");
-        let seeded = lc.shade_seeded(&ctx, &gp, cuts, &mut rng(), &mut st);
+        let seeded = lc.shade_seeded(&ctx, &gp, cuts, &mut st);
         let (lf, lr, ls) = (
             luminance(full.value),
             luminance(r.value),

@@ -4,14 +4,15 @@
 mod common;
 use common::*;
 use glam::{DVec3, Vec3};
-use manylights::ir::{self, ClampSetting, IrSettings};
+use manylights::gather::GatherSet;
+use manylights::manylight::LightOptions;
 use manylights::math::Rgb;
-use manylights::render::RayStats;
 use manylights::sampling::Pcg32;
 use manylights::scene::Scene;
-use manylights::solve::matrix::{self, Budget, GatherSet, Method, Settings};
-use manylights::solve::{brute::Brute, SolveCtx, Solver, Subset};
-use manylights::vpl::{LightCache, VirtualLights};
+use manylights::solve::matrix::{self, Budget, Method, Settings};
+use manylights::solve::{brute::Brute, PointSolver, Subset};
+use manylights::stats::RayStats;
+use manylights::vpl::{make_clamp, ClampSetting, Columns, RelativeClamp, VirtualLights};
 use std::sync::atomic::AtomicBool;
 
 fn scene(path: &str, w: usize, h: usize) -> Scene {
@@ -22,13 +23,13 @@ fn scene(path: &str, w: usize, h: usize) -> Scene {
 }
 
 fn gather_set(s: &Scene) -> GatherSet<'_> {
-    GatherSet::one_per_pixel(s)
+    GatherSet::one_per_pixel(s, &s.camera)
 }
 
 fn lights(s: &Scene, n: usize) -> VirtualLights {
-    ir::pass_lights(
+    common::lights(
         s,
-        &IrSettings {
+        &LightOptions {
             vpls: n,
             ..Default::default()
         },
@@ -42,16 +43,9 @@ struct Case<'a> {
     vls: VirtualLights,
 }
 
-fn with_ctx<R>(s: &Scene, case: &Case, f: impl FnOnce(&SolveCtx, &GatherSet) -> R) -> R {
-    let cache = LightCache::new(s, &case.vls);
-    let ctx = SolveCtx {
-        scene: s,
-        vls: &case.vls,
-        cache: &cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, s, &case.vls, false),
-        relative_clamp: None,
-        vsl: Default::default(),
-    };
+fn with_ctx<R>(s: &Scene, case: &Case, f: impl FnOnce(&Columns, &GatherSet) -> R) -> R {
+    let ctx =
+        Columns::new(s, &case.vls).with_clamp(make_clamp(ClampSetting::Auto, s, &case.vls, false));
     f(&ctx, &case.gset)
 }
 
@@ -62,7 +56,7 @@ fn on_brute(
     w: usize,
     h: usize,
     n: usize,
-    f: impl FnOnce(&SolveCtx, &GatherSet, Vec<Rgb>),
+    f: impl FnOnce(&Columns, &GatherSet, Vec<Rgb>),
 ) {
     let s = scene(path, w, h);
     let case = Case {
@@ -72,7 +66,7 @@ fn on_brute(
     with_ctx(&s, &case, |ctx, g| f(ctx, g, brute(ctx, g)));
 }
 
-fn brute(ctx: &SolveCtx, g: &GatherSet) -> Vec<Rgb> {
+fn brute(ctx: &Columns, g: &GatherSet) -> Vec<Rgb> {
     let mut rng = Pcg32::new(1, 1);
     let mut st = RayStats::default();
     g.points
@@ -81,7 +75,7 @@ fn brute(ctx: &SolveCtx, g: &GatherSet) -> Vec<Rgb> {
         .collect()
 }
 
-fn run(ctx: &SolveCtx, g: &GatherSet, s: &Settings, seed: u64) -> Vec<Rgb> {
+fn run(ctx: &Columns, g: &GatherSet, s: &Settings, seed: u64) -> Vec<Rgb> {
     let sol = matrix::solve(ctx, g, s, seed, &|_, _| {}, &AtomicBool::new(false));
     assert!(sol.values.iter().all(|v| v.is_finite()));
     sol.values
@@ -92,11 +86,9 @@ fn rel_mse(a: &[Rgb], b: &[Rgb]) -> (f64, f64) {
     let (mut e, mut n) = (0f64, 0usize);
     let (mut sa, mut sb) = (0f64, 0f64);
     for (x, y) in a.iter().zip(b) {
-        let (x, y) = (x.as_dvec3(), y.as_dvec3());
-        sa += x.element_sum();
-        sb += y.element_sum();
-        let d = (x - y) * (x - y) / (y * y + DVec3::splat(1e-2));
-        e += d.element_sum() / 3.0;
+        e += manylights::image::rel_se(*x, *y) / 3.0;
+        sa += x.as_dvec3().element_sum();
+        sb += y.as_dvec3().element_sum();
         n += 1;
     }
     (e / n.max(1) as f64, sa / sb)
@@ -334,14 +326,10 @@ fn share_clamped_estimate_matches_clamped_brute_force() {
         gset: gather_set(&s),
         vls: lights(&s, 20_000),
     };
-    let cache = LightCache::new(&s, &case.vls);
-    let mk = |share: bool| SolveCtx {
-        scene: &s,
-        vls: &case.vls,
-        cache: &cache,
-        clamp: ir::make_clamp(ClampSetting::Auto, &s, &case.vls, false),
-        relative_clamp: share.then_some(manylights::solve::RelativeClamp { scale: 4.0 }),
-        vsl: Default::default(),
+    let mk = |share: bool| {
+        Columns::new(&s, &case.vls)
+            .with_clamp(make_clamp(ClampSetting::Auto, &s, &case.vls, false))
+            .with_relative_clamp(share.then_some(RelativeClamp { scale: 4.0 }))
     };
     let (plain, shared) = (mk(false), mk(true));
     let g = &case.gset;

@@ -9,12 +9,11 @@ use common::*;
 use glam::{Vec2, Vec3};
 use manylights::geometry::LightId;
 use manylights::image::compare;
-use manylights::ir::{self, ClampSetting, IrSettings};
 use manylights::light::profile::equal_area_sphere_to_square;
 use manylights::light::{Light, LightCtx};
-use manylights::render::RenderSettings;
+use manylights::manylight::{LightOptions, ManyLightOptions, SolverOptions};
 use manylights::scene::{self, Scene};
-use std::sync::atomic::AtomicBool;
+use manylights::vpl::ClampSetting;
 
 fn find<'a>(s: &'a Scene, ty: &str) -> (LightId, &'a Light) {
     let i = (0..s.lights.len())
@@ -159,19 +158,17 @@ fn bad_profiled_lights_are_errors_naming_file_and_line() {
 fn instant_radiosity_matches_the_path_tracer() {
     let s = scene::load(&room("ir", 24, DEFAULT_LIGHTS), &Default::default()).unwrap();
     let reference = path_trace(&s, 256, 11);
-    let rs = RenderSettings {
-        spp: 2,
-        seed: 5,
-        ..Default::default()
+    let st = ManyLightOptions {
+        lights: LightOptions {
+            vpls: 6000,
+            passes: 2,
+            clamp: ClampSetting::Off,
+            ..Default::default()
+        },
+        solver: SolverOptions::Brute,
     };
-    let st = IrSettings {
-        vpls: 6000,
-        passes: 2,
-        clamp: ClampSetting::Off,
-        ..Default::default()
-    };
-    let (img, _) = ir::render(&s, &st, &rs, &|_, _| {}, &AtomicBool::new(false)).unwrap();
-    let c = compare(&img.image, &reference.image).unwrap();
+    let (img, _) = many_light(&s, &st, 2, 5);
+    let c = compare(&img.rgb, &reference.rgb).unwrap();
     eprintln!(
         "IR vs path tracer: mean ratio {:?}, relMSE {:.2e}",
         c.mean_ratio, c.rel_mse
@@ -179,5 +176,5 @@ fn instant_radiosity_matches_the_path_tracer() {
     for m in c.mean_ratio {
         assert!((m - 1.0).abs() < 0.02, "mean ratio {:?}", c.mean_ratio);
     }
-    assert!(img.image.count_non_finite() == 0);
+    assert!(img.rgb.count_non_finite() == 0);
 }

@@ -52,8 +52,8 @@ fn degenerate_dropped(s: &Scene) -> usize {
 
 fn renders(s: &Scene) {
     let r = path_trace(s, 2, 1);
-    assert_eq!(r.image.count_non_finite(), 0);
-    let mean = r.image.mean();
+    assert_eq!(r.rgb.count_non_finite(), 0);
+    let mean = r.rgb.mean();
     assert!(mean.max_element() > 0.0, "black image: {mean}");
 }
 

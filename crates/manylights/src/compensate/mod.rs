@@ -4,53 +4,19 @@
 //! clamped virtual lights plus compensation again. Clamped rendering plus compensation is
 //! unbiased.
 
-use crate::gather::MAX_SPECULAR;
+use crate::gather::{direct_light, GatherPoint, MAX_SPECULAR};
 use crate::geometry::Ray;
 use crate::material::TransportMode;
 use crate::math::Rgb;
-use crate::render::RayStats;
 use crate::sampling::Pcg32;
-use crate::solve::{SolveCtx, Solver, Subset};
-use crate::vpl::{DirectMode, GatherPoint};
+use crate::solve::{PointSolver, Subset};
+use crate::stats::RayStats;
+use crate::vpl::{Columns, DirectMode};
 use glam::Vec2;
-
-/// Direct light at a gather point from the emitters themselves: `n` light samples, each with
-/// a shadow ray.
-pub fn direct_light(
-    ctx: &SolveCtx,
-    gp: &GatherPoint,
-    n: u32,
-    rng: &mut Pcg32,
-    stats: &mut RayStats,
-) -> Rgb {
-    let lights = &ctx.scene.lights;
-    let lc = crate::reference::light_ctx(gp.p, gp.shading_normal(), gp.bsdf.bsdf.transmits());
-    let mut acc = Rgb::ZERO;
-    for _ in 0..n {
-        let Some((id, pmf)) = lights.sampler.sample(&lc, rng.next_f32()) else {
-            continue;
-        };
-        let Some(ls) = lights.sample_li(id, &lc, Vec2::new(rng.next_f32(), rng.next_f32())) else {
-            continue;
-        };
-        let f = gp.bsdf.eval(gp.wo, ls.wi, TransportMode::Radiance);
-        if f == Rgb::ZERO {
-            continue;
-        }
-        let o = gp.spawn_origin(ls.wi);
-        let v = ls.p - o;
-        let d = v.length();
-        stats.shadow_rays += 1;
-        if !ctx.scene.occluded(&Ray::new(o, v / d, d * (1.0 - 1e-4))) {
-            acc += f * ls.li / (pmf * ls.pdf);
-        }
-    }
-    acc / n.max(1) as f32
-}
 
 /// Settings shared by the recursion.
 pub struct Compensation<'a> {
-    pub solver: &'a dyn Solver,
+    pub solver: &'a dyn PointSolver,
     pub direct: DirectMode,
     pub direct_samples: u32,
     /// Longest chain of compensation bounces.
@@ -66,7 +32,7 @@ impl Compensation<'_> {
     #[allow(clippy::too_many_arguments)] // the shading state, each used
     pub fn estimate(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
         subset: Subset,
         rng: &mut Pcg32,
@@ -74,7 +40,7 @@ impl Compensation<'_> {
         depth: u32,
         u: Option<(f32, Vec2)>,
     ) -> Rgb {
-        let b = ctx.clamp.bound();
+        let b = cols.clamp.bound();
         if !b.is_finite() || depth >= self.max_depth {
             return Rgb::ZERO;
         }
@@ -95,7 +61,7 @@ impl Compensation<'_> {
         let reach = (cos_x / b).sqrt() + 2.0 * gp.offset;
         let ray = Ray::new(gp.spawn_origin(bs.wi), bs.wi, reach * (1.0 + 1e-4));
         stats.closest_rays += 1;
-        let Some(si) = ctx.scene.intersect(&ray) else {
+        let Some(si) = cols.scene.intersect(&ray) else {
             return Rgb::ZERO;
         };
         let d2 = (si.p - gp.p).length_squared();
@@ -104,32 +70,24 @@ impl Compensation<'_> {
             return Rgb::ZERO;
         }
         let factor = 1.0 - b / g;
-        let bsdf = ctx.scene.bsdf(&si);
+        let bsdf = cols.scene.bsdf(&si);
         let mut l = Rgb::ZERO;
         if self.direct == DirectMode::Vpl {
             if let Some(id) = si.light {
-                l += ctx.scene.lights.le_area(id, si.b, si.wo);
+                l += cols.scene.lights.le_area(id, si.b, si.wo);
             }
         }
         if !bsdf.bsdf.is_delta() && depth < MAX_SPECULAR {
-            let mut y = GatherPoint {
-                p: si.p,
-                ng: si.ng,
-                offset: si.offset,
-                wo: si.wo,
-                bsdf,
-                weight: Rgb::ONE,
-                known: Rgb::ZERO,
-            };
+            let mut y = GatherPoint::at(&si, bsdf, Rgb::ONE);
             if self.direct == DirectMode::Emitters {
-                y.known = direct_light(ctx, &y, self.direct_samples, rng, stats);
+                y.known = direct_light(cols.scene, &y, self.direct_samples, rng, stats);
                 l += y.known;
             }
-            l += self.solver.shade(ctx, &y, subset, rng, stats).value;
+            l += self.solver.shade(cols, &y, subset, rng, stats).value;
             // Russian roulette on the recursion: continue in proportion to the factor
             let q = factor.clamp(0.05, 1.0);
             if rng.next_f32() < q {
-                l += self.estimate(ctx, &y, subset, rng, stats, depth + 1, None) / q;
+                l += self.estimate(cols, &y, subset, rng, stats, depth + 1, None) / q;
             }
         }
         bs.weight * factor * l

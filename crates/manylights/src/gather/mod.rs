@@ -2,22 +2,78 @@
 //! mirrors and glass until they reach a surface that can be lit, collecting the emission they
 //! see on the way. A surface with a delta coat over a non-delta base (smooth plastic) splits:
 //! its base becomes a gather point and the path continues along the mirror direction.
+//!
+//! [`GatherPoint`] is one row; [`GatherSet`] the rows of a tile or of the whole image, which
+//! the solvers sum (`crate::solve`).
+
+mod pixel;
+mod set;
+
+pub use pixel::{direct_light, Gatherer, EDGE_EMISSION_SPP};
+pub use set::GatherSet;
 
 use crate::geometry::{Ray, SurfaceInteraction};
-use crate::material::TransportMode;
+use crate::material::{SurfaceBsdf, TransportMode};
 use crate::math::Rgb;
-use crate::render::RayStats;
 use crate::sampling::Sampler;
 use crate::scene::Scene;
-use crate::vpl::GatherPoint;
+use crate::stats::RayStats;
+use glam::Vec3;
+
+/// A shading point of the image (a row of the matrix): where a camera path stopped on a
+/// surface that is not a perfect mirror or glass.
+#[derive(Clone, Copy, Debug)]
+pub struct GatherPoint<'a> {
+    pub p: Vec3,
+    /// Geometric normal and ray offset, for spawning shadow rays.
+    pub ng: Vec3,
+    pub offset: f32,
+    /// Direction to the camera (or the previous vertex).
+    pub wo: Vec3,
+    pub bsdf: SurfaceBsdf<'a>,
+    /// Throughput from the camera to here (delta bounces, filter weights).
+    pub weight: Rgb,
+    /// Radiance towards `wo` estimated apart from the virtual lights (direct light sampled
+    /// from the emitters), zero when there is none. Cut solvers refine to a share of the
+    /// total this and their own estimate make: Weber's law is about all that the eye sees.
+    pub known: Rgb,
+}
+
+impl<'a> GatherPoint<'a> {
+    /// The gather point at a surface hit, with its BSDF there and throughput `weight`.
+    #[inline]
+    pub fn at(si: &SurfaceInteraction, bsdf: SurfaceBsdf<'a>, weight: Rgb) -> GatherPoint<'a> {
+        GatherPoint {
+            p: si.p,
+            ng: si.ng,
+            offset: si.offset,
+            wo: si.wo,
+            bsdf,
+            weight,
+            known: Rgb::ZERO,
+        }
+    }
+
+    #[inline]
+    pub fn shading_normal(&self) -> Vec3 {
+        self.bsdf.frame.n
+    }
+
+    #[inline]
+    pub fn spawn_origin(&self, d: Vec3) -> Vec3 {
+        if d.dot(self.ng) >= 0.0 {
+            self.p + self.ng * self.offset
+        } else {
+            self.p - self.ng * self.offset
+        }
+    }
+}
 
 /// What one camera sample found.
 pub struct Gathered<'a> {
     /// Emission seen directly or through delta bounces (weighted).
     pub emitted: Rgb,
     pub points: Vec<GatherPoint<'a>>,
-    /// The surface interactions of the gather points (same order), for compensation.
-    pub hits: Vec<SurfaceInteraction>,
 }
 
 /// Longest chain of delta bounces followed from the camera.
@@ -35,7 +91,6 @@ pub fn trace<'a>(
     let mut out = Gathered {
         emitted: Rgb::ZERO,
         points: Vec::new(),
-        hits: Vec::new(),
     };
     // (ray, weight, depth)
     let mut stack: Vec<(Ray, Rgb, u32)> = vec![(*ray, Rgb::ONE, 0)];
@@ -54,16 +109,7 @@ pub fn trace<'a>(
         }
         let bsdf = scene.bsdf(&si);
         if !bsdf.bsdf.is_delta() {
-            out.points.push(GatherPoint {
-                p: si.p,
-                ng: si.ng,
-                offset: si.offset,
-                wo: si.wo,
-                bsdf,
-                weight: w,
-                known: Rgb::ZERO,
-            });
-            out.hits.push(si);
+            out.points.push(GatherPoint::at(&si, bsdf, w));
             if !bsdf.bsdf.has_delta() {
                 continue;
             }

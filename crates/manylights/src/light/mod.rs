@@ -42,6 +42,18 @@ pub struct LightCtx {
     pub n: Vec3,
 }
 
+impl LightCtx {
+    /// The context at a surface point with shading normal `n`, unless its BSDF transmits
+    /// (then light from both sides matters and the normal gives no bound).
+    #[inline]
+    pub fn at_surface(p: Vec3, n: Vec3, transmits: bool) -> LightCtx {
+        LightCtx {
+            p,
+            n: if transmits { Vec3::ZERO } else { n },
+        }
+    }
+}
+
 /// A sampled connection from a reference point to a light.
 #[derive(Clone, Copy, Debug)]
 pub struct LightSample {

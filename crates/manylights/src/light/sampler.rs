@@ -9,6 +9,7 @@
 
 use super::LightCtx;
 use crate::geometry::LightId;
+use crate::math::cone::{cos_sub, sin_sub, union_cos};
 use crate::math::{safe_sqrt, sqr, Bounds3, PI};
 use crate::sampling::AliasTable;
 use glam::Vec3;
@@ -26,24 +27,6 @@ pub struct LightBounds {
     /// Cosine of the extra spread of emission beyond the normals (π/2 for diffuse).
     pub cos_theta_e: f32,
     pub two_sided: bool,
-}
-
-#[inline]
-fn cos_sub_clamped(sin_a: f32, cos_a: f32, sin_b: f32, cos_b: f32) -> f32 {
-    if cos_a > cos_b {
-        1.0
-    } else {
-        cos_a * cos_b + sin_a * sin_b
-    }
-}
-
-#[inline]
-fn sin_sub_clamped(sin_a: f32, cos_a: f32, sin_b: f32, cos_b: f32) -> f32 {
-    if cos_a > cos_b {
-        0.0
-    } else {
-        sin_a * cos_b - cos_a * sin_b
-    }
 }
 
 impl LightBounds {
@@ -69,9 +52,9 @@ impl LightBounds {
             (safe_sqrt(1.0 - r * r / dc2), (r * r / dc2).sqrt())
         };
         let sin_o = safe_sqrt(1.0 - sqr(self.cos_theta_o));
-        let cos_x = cos_sub_clamped(sin_w, cos_w, sin_o, self.cos_theta_o);
-        let sin_x = sin_sub_clamped(sin_w, cos_w, sin_o, self.cos_theta_o);
-        let cos_p = cos_sub_clamped(sin_x, cos_x, sin_b, cos_b);
+        let cos_x = cos_sub(sin_w, cos_w, sin_o, self.cos_theta_o);
+        let sin_x = sin_sub(sin_w, cos_w, sin_o, self.cos_theta_o);
+        let cos_p = cos_sub(sin_x, cos_x, sin_b, cos_b);
         if cos_p <= self.cos_theta_e {
             return 0.0;
         }
@@ -79,7 +62,7 @@ impl LightBounds {
         if n != Vec3::ZERO {
             let cos_i = wi.dot(n).abs();
             let sin_i = safe_sqrt(1.0 - cos_i * cos_i);
-            imp *= cos_sub_clamped(sin_i, cos_i, sin_b, cos_b);
+            imp *= cos_sub(sin_i, cos_i, sin_b, cos_b);
         }
         imp.max(0.0)
     }
@@ -91,7 +74,7 @@ impl LightBounds {
         if o.phi == 0.0 {
             return *self;
         }
-        let (w, cos_o) = cone_union(self.w, self.cos_theta_o, o.w, o.cos_theta_o);
+        let (w, cos_o) = union_cos(self.w, self.cos_theta_o, o.w, o.cos_theta_o);
         LightBounds {
             bounds: self.bounds.union(&o.bounds),
             w,
@@ -101,30 +84,6 @@ impl LightBounds {
             two_sided: self.two_sided || o.two_sided,
         }
     }
-}
-
-/// Smallest cone containing two cones (pbrt-v4's `DirectionCone::Union`).
-fn cone_union(wa: Vec3, cos_a: f32, wb: Vec3, cos_b: f32) -> (Vec3, f32) {
-    let theta_a = cos_a.clamp(-1.0, 1.0).acos();
-    let theta_b = cos_b.clamp(-1.0, 1.0).acos();
-    let theta_d = wa.dot(wb).clamp(-1.0, 1.0).acos();
-    if (theta_d + theta_b).min(PI) <= theta_a {
-        return (wa, cos_a);
-    }
-    if (theta_d + theta_a).min(PI) <= theta_b {
-        return (wb, cos_b);
-    }
-    let theta_o = (theta_a + theta_d + theta_b) / 2.0;
-    if theta_o >= PI {
-        return (wa, -1.0);
-    }
-    let theta_r = theta_o - theta_a;
-    let axis = wa.cross(wb);
-    if axis.length_squared() < 1e-12 {
-        return (wa, -1.0);
-    }
-    let w = glam::Quat::from_axis_angle(axis.normalize(), theta_r) * wa;
-    (w.normalize(), theta_o.cos())
 }
 
 /// Light-BVH node: what [`LightBounds::importance`] needs, precomputed. 64 bytes.
@@ -192,9 +151,9 @@ impl LightNode {
             let s2 = self.radius2 / dist2;
             (safe_sqrt(1.0 - s2), s2.sqrt())
         };
-        let cos_x = cos_sub_clamped(sin_w, cos_w, self.sin_theta_o, self.cos_theta_o);
-        let sin_x = sin_sub_clamped(sin_w, cos_w, self.sin_theta_o, self.cos_theta_o);
-        let cos_p = cos_sub_clamped(sin_x, cos_x, sin_b, cos_b);
+        let cos_x = cos_sub(sin_w, cos_w, self.sin_theta_o, self.cos_theta_o);
+        let sin_x = sin_sub(sin_w, cos_w, self.sin_theta_o, self.cos_theta_o);
+        let cos_p = cos_sub(sin_x, cos_x, sin_b, cos_b);
         if cos_p <= self.cos_theta_e {
             return 0.0;
         }
@@ -202,7 +161,7 @@ impl LightNode {
         if n != Vec3::ZERO {
             let cos_i = wi.dot(n).abs();
             let sin_i = safe_sqrt(1.0 - cos_i * cos_i);
-            imp *= cos_sub_clamped(sin_i, cos_i, sin_b, cos_b);
+            imp *= cos_sub(sin_i, cos_i, sin_b, cos_b);
         }
         imp.max(0.0)
     }

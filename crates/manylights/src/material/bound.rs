@@ -9,6 +9,7 @@
 use super::bsdf::Bsdf;
 use super::microfacet::{Microfacet, MicrofacetType};
 use super::SurfaceBsdf;
+use crate::math::cone::cos_sub_clamped;
 use crate::math::{reflect_local, Rgb, FRAC_1_PI, PI};
 use glam::Vec3;
 
@@ -86,20 +87,6 @@ pub fn max_cos_box_in(f: &crate::math::Frame, bmin: Vec3, bmax: Vec3) -> f32 {
         return 1.0;
     }
     (hi.z / (d2 + hi.z * hi.z).sqrt()).min(1.0)
-}
-
-/// cos(max(0, a − b)) for angles given by their cosines, clamped at 0 beyond π/2 — the
-/// largest cosine between a direction at angle a from an axis and any direction within b of
-/// it — without inverse trigonometry.
-#[inline]
-pub fn cos_sub_clamped(cos_a: f32, cos_b: f32) -> f32 {
-    if cos_a >= cos_b {
-        return 1.0;
-    }
-    let sin_a = (1.0 - cos_a * cos_a).max(0.0).sqrt();
-    let sin_b = (1.0 - cos_b * cos_b).max(0.0).sqrt();
-    // a > b here; a − b ≥ π/2 exactly when the cosine of the difference is ≤ 0
-    (cos_a * cos_b + sin_a * sin_b).max(0.0)
 }
 
 /// Smallest angle between direction `r` and the cone.

@@ -10,10 +10,11 @@ use crate::geometry::Ray;
 use crate::light::LightCtx;
 use crate::material::TransportMode;
 use crate::math::Rgb;
-use crate::render::{Integrator, RayStats};
+use crate::render::Integrator;
 use crate::sampling::{warp::mis_power, Sampler};
 use crate::scene::Scene;
-use glam::{Vec2, Vec3};
+use crate::stats::RayStats;
+use glam::Vec2;
 
 #[derive(Clone, Debug)]
 pub struct PathTracer {
@@ -37,16 +38,6 @@ impl PathTracer {
 #[inline]
 pub fn bounce_dim(depth: u32) -> u32 {
     4 + 8 * depth
-}
-
-/// Light-sampling context at a surface: the shading normal, unless the BSDF transmits
-/// (then light from both sides matters and the normal gives no bound).
-#[inline]
-pub fn light_ctx(p: Vec3, n: Vec3, transmits: bool) -> LightCtx {
-    LightCtx {
-        p,
-        n: if transmits { Vec3::ZERO } else { n },
-    }
 }
 
 impl Integrator for PathTracer {
@@ -119,7 +110,7 @@ impl Integrator for PathTracer {
             let bsdf = scene.bsdf(&si);
             // this bounce's eight sampler dimensions, fetched at once (see `bounce_dim`)
             let u = sampler.get_8(bounce_dim(depth));
-            let ctx = light_ctx(si.p, si.sh.n, bsdf.bsdf.transmits());
+            let ctx = LightCtx::at_surface(si.p, si.sh.n, bsdf.bsdf.transmits());
             // the continuation is sampled first, though used last: its chain of dependent
             // steps (a division, a series, a square root) then runs while the shadow ray is
             // traced, not after it

@@ -1,10 +1,11 @@
 //! The oracle: every gather point sums every virtual light, each with a shadow ray.
 
-use super::{Shade, SolveCtx, Solver, Subset};
+use super::{PointSolver, Shade, Subset};
+use crate::gather::GatherPoint;
 use crate::math::Rgb;
-use crate::render::RayStats;
 use crate::sampling::Pcg32;
-use crate::vpl::{element, GatherPoint};
+use crate::stats::RayStats;
+use crate::vpl::{element, Columns};
 
 #[derive(Clone, Debug, Default)]
 pub struct Brute;
@@ -12,26 +13,16 @@ pub struct Brute;
 impl Brute {
     /// The full row of the matrix for one gather point: each light's contribution with
     /// visibility (what matrix methods sample).
-    pub fn row(
-        &self,
-        ctx: &SolveCtx,
-        gp: &GatherPoint,
-        rng: &mut Pcg32,
-        stats: &mut RayStats,
-    ) -> Vec<Rgb> {
-        (0..ctx.vls.len())
-            .map(|j| {
-                match element(
-                    ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
-                ) {
-                    None => Rgb::ZERO,
-                    Some(e) => {
-                        stats.shadow_rays += 1;
-                        if ctx.scene.occluded(&e.shadow) {
-                            Rgb::ZERO
-                        } else {
-                            e.value
-                        }
+    pub fn row(&self, cols: &Columns, gp: &GatherPoint, stats: &mut RayStats) -> Vec<Rgb> {
+        (0..cols.vls.len())
+            .map(|j| match element(cols, gp, j) {
+                None => Rgb::ZERO,
+                Some(e) => {
+                    stats.shadow_rays += 1;
+                    if cols.scene.occluded(&e.shadow) {
+                        Rgb::ZERO
+                    } else {
+                        e.value
                     }
                 }
             })
@@ -39,42 +30,37 @@ impl Brute {
     }
 }
 
-impl Solver for Brute {
+impl PointSolver for Brute {
     fn name(&self) -> String {
         "brute".into()
     }
 
     fn shade(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
         subset: Subset,
-        rng: &mut Pcg32,
+        _rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> Shade {
         thread_local! {
             static VALUES: std::cell::RefCell<Vec<Rgb>> = const { std::cell::RefCell::new(Vec::new()) };
         }
         let mut s = Shade::default();
-        let n = ctx.vls.len();
+        let n = cols.vls.len();
         let mut j = subset.k as usize;
         let step = subset.n.max(1) as usize;
         VALUES.with_borrow_mut(|values| {
             values.clear();
             while j < n {
-                if let Some(e) = element(
-                    ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
-                ) {
+                if let Some(e) = element(cols, gp, j) {
                     s.evaluated += 1;
                     stats.shadow_rays += 1;
-                    if !ctx.scene.occluded(&e.shadow) {
+                    if !cols.scene.occluded(&e.shadow) {
                         s.clamped_away += e.clamped_away;
                         // only point VPLs have the glossy spikes the share clamp is for:
                         // emitters are bounded by the geometry clamp, spheres have none
-                        if ctx.relative_clamp.is_some()
-                            && ctx.vls.lights[j].kind == crate::vpl::VlKind::Surface
-                            && ctx.vls.lights[j].radius == 0.0
-                        {
+                        if cols.relative_clamp.is_some() && cols.vls.lights[j].is_point_vpl() {
                             values.push(e.value);
                         } else {
                             s.value += e.value;
@@ -83,7 +69,7 @@ impl Solver for Brute {
                 }
                 j += step;
             }
-            if let Some(rc) = ctx.relative_clamp {
+            if let Some(rc) = cols.relative_clamp {
                 // the bound counts every light the point sums, visible or not
                 values.resize(s.evaluated.max(values.len() as u32) as usize, Rgb::ZERO);
                 let (sum, removed) = rc.apply(values);

@@ -1,4 +1,5 @@
-//! Lightcuts (Walter et al. 2005) and stochastic lightcuts (Yuksel 2019).
+//! Lightcuts (Walter et al. 2005): a cut through the light trees per gather point, its
+//! error bounded.
 //!
 //! A cut through the light trees partitions the lights into clusters; each cluster is shaded
 //! by its representative, scaled by the cluster's intensity. Starting from the roots, the
@@ -9,38 +10,29 @@
 //! is the per-pixel target, Weber's law: 2%) or the cut has `max_cut` clusters. One child keeps its parent's representative, whose evaluation is
 //! reused: refining costs one new shadow ray.
 //!
-//! The stochastic variant forms the cut from the bounds alone and shades each cluster with
-//! one light drawn from its subtree in proportion to the children's bounds, divided by its
-//! probability: unbiased, free of the representatives' correlated structure, converging with
-//! samples.
+//! A cluster whose lights all lie behind the wall its representative's shadow ray hit (a
+//! planar patch of the scene, [`crate::geometry::patches`]) is resolved as dark instead of
+//! refined. The stochastic variant is [`super::slc`].
 //!
 //! Parameters: `error` (relative threshold, default 0.02), `max_cut` (default 1000).
 
-use super::lighttree::{LightTrees, LtNode, TreeKind};
-use super::reconstruct::CutRecord;
-use super::{Shade, SolveCtx, Solver, Subset};
+use super::cut::{CutRecord, Occluder, CLUSTER_SHARE, NO_OCCLUDER, TWO_PATCHES};
+use super::lighttree::{cluster_bound, LightTrees, LtNode, TreeKind};
+use super::{PointSolver, Shade, Subset};
+use crate::gather::GatherPoint;
 use crate::geometry::patches::{PatchKey, PyramidCache};
-use crate::geometry::Hit;
-use crate::material::bound::{cos_sub_clamped, max_cos_box};
 use crate::math::{luminance, prefetch, Rgb};
-use crate::render::RayStats;
 use crate::sampling::Pcg32;
-use crate::vpl::{diffuse_point_response, diffuse_point_value, element_response, GatherPoint};
+use crate::stats::RayStats;
+use crate::vpl::Columns;
 use glam::Vec3;
 use std::collections::BinaryHeap;
 
-/// Share of the pixel error target each cluster's bound may take. Walter et al. stop when
-/// every cluster's bound is below the target itself; cluster errors then add up to several
-/// times the target (measured here: 6% worst-case and a quarter of the pixels beyond 2% on
-/// the Cornell box). A quarter of it keeps ≥ 99% of the pixels within the target on every
-/// test scene (see tests/lightcuts.rs).
-pub const CLUSTER_SHARE: f32 = 0.25;
-
+#[derive(Clone)]
 pub struct Lightcuts {
     pub trees: LightTrees,
     pub error: f32,
     pub max_cut: usize,
-    pub stochastic: bool,
     /// Resolve directional clusters blocked by one wall without refining them (see
     /// [`Occluder`]); off only to measure what it saves.
     pub cull_blocked: bool,
@@ -58,26 +50,6 @@ struct Entry {
     /// Directional clusters: what blocks the representative (an index into the shading's
     /// [`Occluder`]s), or `NO_OCCLUDER`.
     occ: u32,
-}
-
-const NO_OCCLUDER: u32 = u32::MAX;
-
-/// What [`Lightcuts::blocked`] gives for a cluster two patches block together (a room's
-/// corner), and a cut's record for a dark cluster no patch blocked.
-pub(crate) const TWO_PATCHES: PatchKey = [u32::MAX; 3];
-
-/// What blocks a cluster's representative: a triangle its shadow ray meets, and the
-/// ray's origin and length. A cluster all of whose lights lie behind the same opaque planar
-/// patch (see [`crate::geometry::patches`]) — a directional cluster's whole cone of
-/// directions, a positional cluster's whole box — is dark at the gather point: it is
-/// resolved, exactly, without refining. The sun and sky behind a room's walls, and the
-/// lights they leave outside, would otherwise keep bounds that ignore visibility, and fill
-/// the cut.
-#[derive(Clone, Copy)]
-pub(crate) struct Occluder {
-    hit: Hit,
-    o: Vec3,
-    tmax: f32,
 }
 
 super::order_by_bound!(Entry);
@@ -121,158 +93,8 @@ impl Lightcuts {
             trees,
             error,
             max_cut,
-            stochastic: false,
             cull_blocked: true,
         }
-    }
-
-    /// Upper bound (luminance) on the contribution of any light of `n` to `gp`.
-    pub fn bound(&self, gp: &GatherPoint, kind: TreeKind, n: &LtNode, clamp_bound: f32) -> f32 {
-        let i = n.intensity();
-        if kind == TreeKind::Directional {
-            let (axis, cos_half) = n.direction_cone();
-            let m = gp.bsdf.bound_over_cone(gp.wo, -axis, cos_half);
-            return luminance(i * m);
-        }
-        let b = n.bounds();
-        let d2 = b.distance_squared(gp.p);
-        let (rmin, rmax) = if kind == TreeKind::Omni {
-            n.radii()
-        } else {
-            (0.0, 0.0)
-        };
-        let rv = Vec3::splat(rmax);
-        let m = if let crate::material::Bsdf::Diffuse { reflectance } = gp.bsdf.bsdf {
-            // diffuse receivers need only the box (no cone towards it)
-            gp.bsdf
-                .diffuse_bound_towards_box(reflectance, gp.wo, gp.p, b.min - rv, b.max + rv)
-        } else {
-            let (c, r0) = b.bounding_sphere();
-            let r = r0 + rmax;
-            let to = c - gp.p;
-            let d = to.length();
-            let (axis, cos_half) = if d > r && d > 0.0 {
-                (to / d, (1.0 - (r / d) * (r / d)).max(0.0).sqrt())
-            } else {
-                (Vec3::Z, -1.0)
-            };
-            gp.bsdf
-                .bound_towards_box(gp.wo, gp.p, b.min - rv, b.max + rv, axis, cos_half)
-        };
-        let lm = luminance(i * m);
-        if lm == 0.0 {
-            return 0.0;
-        }
-        let mut g = if rmax > 0.0 {
-            crate::vpl::vsl_geometry_bound(d2, rmin, rmax)
-        } else if d2 > 0.0 {
-            1.0 / d2
-        } else {
-            f32::INFINITY
-        };
-        if kind == TreeKind::Oriented {
-            // emission cosine: normals within the node's cone, towards the gather point from
-            // anywhere in the box — the box bound of the angle to the axis, less the cone
-            let w = n.axis();
-            let c = max_cos_box(w, gp.p - b.max, gp.p - b.min);
-            g *= cos_sub_clamped(c, n.cos_half.clamp(-1.0, 1.0));
-        }
-        let mut v = lm * g;
-        // clamped elements are at most I·f·b (the value with G replaced by the bound b):
-        // for a diffuse receiver f ≤ ρ/π, which caps the bound of nearby clusters
-        if let crate::material::Bsdf::Diffuse { reflectance } = gp.bsdf.bsdf {
-            let b = clamp_bound;
-            if b.is_finite() {
-                v = v.min(luminance(i * reflectance) * crate::math::FRAC_1_PI * b);
-            }
-        }
-        if v.is_nan() {
-            f32::INFINITY
-        } else {
-            v
-        }
-    }
-
-    /// Response of light `j` per unit of its intensity, with visibility (the contribution is
-    /// intensity ⊙ response): (response, clamped-away response).
-    #[inline]
-    pub fn eval(
-        &self,
-        ctx: &SolveCtx,
-        gp: &GatherPoint,
-        j: usize,
-        rng: &mut Pcg32,
-        stats: &mut RayStats,
-    ) -> (Rgb, Rgb) {
-        let (v, c, _) = self.eval_facing(ctx, gp, j, rng, stats);
-        (v, c)
-    }
-
-    /// Starts loading what [`Self::element`] reads first of light `j`.
-    #[inline]
-    pub(crate) fn prefetch_light(&self, ctx: &SolveCtx, j: usize) {
-        if self.trees.is_diffuse_point(j) {
-            prefetch(self.trees.point.as_ptr().wrapping_add(j));
-        } else {
-            prefetch(ctx.vls.lights.as_ptr().wrapping_add(j));
-        }
-    }
-
-    /// Light `j`'s unshadowed element at `gp` per unit of its intensity, and the factor
-    /// that turns it into a response (see [`LightTrees::response_scale`]).
-    #[inline]
-    pub(crate) fn element(
-        &self,
-        ctx: &SolveCtx,
-        gp: &GatherPoint,
-        j: usize,
-        rng: &mut Pcg32,
-    ) -> Option<(crate::vpl::Element, Rgb)> {
-        if self.trees.is_diffuse_point(j) {
-            let lp = self.trees.point[j];
-            let n = crate::math::decode_octahedral(lp.normal);
-            diffuse_point_response(gp, Vec3::from_array(lp.p), n, ctx.clamp).map(|e| (e, Rgb::ONE))
-        } else {
-            element_response(
-                ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, rng,
-            )
-            .map(|e| (e, self.trees.response_scale[j]))
-        }
-    }
-
-    /// [`Self::element`]'s response and clamped-away response per unit intensity, without
-    /// its shadow ray (for a diffuse point light, not even built).
-    #[inline]
-    pub(crate) fn response(
-        &self,
-        ctx: &SolveCtx,
-        gp: &GatherPoint,
-        j: usize,
-        rng: &mut Pcg32,
-    ) -> Option<(Rgb, Rgb)> {
-        if self.trees.is_diffuse_point(j) {
-            let lp = self.trees.point[j];
-            let n = crate::math::decode_octahedral(lp.normal);
-            diffuse_point_value(gp, Vec3::from_array(lp.p), n, ctx.clamp).map(|(v, c, _)| (v, c))
-        } else {
-            let (e, r) = self.element(ctx, gp, j, rng)?;
-            Some((e.value * r, e.clamped_away * r))
-        }
-    }
-
-    /// [`Self::eval`], and whether the light faces the point at all (visible or not: what
-    /// brute force's share bound counts).
-    #[inline]
-    fn eval_facing(
-        &self,
-        ctx: &SolveCtx,
-        gp: &GatherPoint,
-        j: usize,
-        rng: &mut Pcg32,
-        stats: &mut RayStats,
-    ) -> (Rgb, Rgb, bool) {
-        let (v, c, facing, _) = self.shadowed(ctx, gp, j, rng, stats, None);
-        (v, c, facing)
     }
 
     /// A representative's response and clamped-away response, and what blocks it: with
@@ -283,53 +105,16 @@ impl Lightcuts {
     #[allow(clippy::too_many_arguments)] // the shading state, each used
     fn eval_rep(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
         j: usize,
-        rng: &mut Pcg32,
         stats: &mut RayStats,
         occluders: &mut Vec<Occluder>,
         leaf: bool,
     ) -> (Rgb, Rgb, u32) {
         let keep = (self.cull_blocked && !leaf).then_some(occluders);
-        let (v, c, _, occ) = self.shadowed(ctx, gp, j, rng, stats, keep);
+        let (v, c, _, occ) = self.trees.shadowed(cols, gp, j, stats, keep);
         (v, c, occ)
-    }
-
-    /// Light `j`'s response and clamped-away response at `gp` with visibility, whether it
-    /// faces the point, and — when `occluders` is given — what blocks it (pushed there;
-    /// its index, else `NO_OCCLUDER`). The same any-hit shadow ray either way.
-    #[inline]
-    pub(crate) fn shadowed(
-        &self,
-        ctx: &SolveCtx,
-        gp: &GatherPoint,
-        j: usize,
-        rng: &mut Pcg32,
-        stats: &mut RayStats,
-        occluders: Option<&mut Vec<Occluder>>,
-    ) -> (Rgb, Rgb, bool, u32) {
-        let Some((e, r)) = self.element(ctx, gp, j, rng) else {
-            return (Rgb::ZERO, Rgb::ZERO, false, NO_OCCLUDER);
-        };
-        stats.shadow_rays += 1;
-        let occ = match occluders {
-            None => ctx.scene.occluded(&e.shadow).then_some(NO_OCCLUDER),
-            Some(list) => ctx.scene.geometry.occluder(&e.shadow).map(|hit| {
-                list.push(Occluder {
-                    hit,
-                    o: e.shadow.o,
-                    tmax: e.shadow.tmax,
-                });
-                (list.len() - 1) as u32
-            }),
-        };
-        match occ {
-            Some(occ) => (Rgb::ZERO, Rgb::ZERO, true, occ),
-            // (a surface light's colour is in its flux and lobe: its intensity is divided
-            // out)
-            None => (e.value * r, e.clamped_away * r, true, NO_OCCLUDER),
-        }
     }
 
     /// Whether every light of cluster `n` is blocked at `gp` by what blocks its
@@ -343,7 +128,7 @@ impl Lightcuts {
     /// needs two), `None` if it is not blocked.
     fn blocked(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
         kind: TreeKind,
         n: &LtNode,
@@ -355,7 +140,7 @@ impl Lightcuts {
         } else {
             -gp.ng
         };
-        let geometry = &ctx.scene.geometry;
+        let geometry = &cols.scene.geometry;
         let one_sided = gp.offset == 0.0
             || (!gp.bsdf.bsdf.transmits() && gp.bsdf.frame.n.dot(gp.ng).abs() > 1.0 - 1e-6);
         if kind == TreeKind::Directional {
@@ -381,27 +166,25 @@ impl Lightcuts {
     }
 
     /// The deterministic cut; with `record`, its clusters are kept there (see
-    /// [`super::reconstruct::CutRecord`]) for reconstruction cuts at nearby gather points.
+    /// [`CutRecord`]) for reconstruction cuts at nearby gather points.
     pub(crate) fn shade_deterministic(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
-        rng: &mut Pcg32,
         stats: &mut RayStats,
         record: Option<&mut CutRecord>,
     ) -> Shade {
         let roots: Vec<(u16, u32)> = (0..self.trees.trees.len() as u16).map(|t| (t, 0)).collect();
-        self.refine_from(ctx, gp, &roots, rng, stats, record)
+        self.refine_from(cols, gp, &roots, stats, record)
     }
 
     /// The deterministic cut refined from the clusters `start` (tree, node): the trees'
     /// roots, or any other cut through them (a reconstruction cut's guess).
     pub(crate) fn refine_from(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
         start: &[(u16, u32)],
-        rng: &mut Pcg32,
         stats: &mut RayStats,
         mut record: Option<&mut CutRecord>,
     ) -> Shade {
@@ -418,10 +201,9 @@ impl Lightcuts {
             let t = &self.trees.trees[ti as usize];
             let root = &t.nodes[ni as usize];
             let (v, c, occ) = self.eval_rep(
-                ctx,
+                cols,
                 gp,
                 root.rep as usize,
-                rng,
                 stats,
                 &mut occluders,
                 root.is_leaf(),
@@ -430,7 +212,7 @@ impl Lightcuts {
             let est = v * root.intensity();
             total += est;
             let by = (!root.is_leaf() && occ != NO_OCCLUDER)
-                .then(|| self.blocked(ctx, gp, t.kind, root, &occluders[occ as usize], &mut cache))
+                .then(|| self.blocked(cols, gp, t.kind, root, &occluders[occ as usize], &mut cache))
                 .flatten();
             if root.is_leaf() || by.is_some() {
                 exact += 1;
@@ -439,7 +221,7 @@ impl Lightcuts {
                 }
                 continue;
             }
-            let bound = self.bound(gp, t.kind, root, ctx.clamp.bound());
+            let bound = cluster_bound(gp, t.kind, root, cols.clamp.bound());
             push_cluster(&mut heap, &mut slots, bound, ti, ni, v, occ);
         }
         let mut cut = heap.len() as u32 + exact;
@@ -458,15 +240,8 @@ impl Lightcuts {
                 let (v, occ) = if c.rep == n.rep {
                     (e.rep_value, e.occ)
                 } else {
-                    let (v, cl, occ) = self.eval_rep(
-                        ctx,
-                        gp,
-                        c.rep as usize,
-                        rng,
-                        stats,
-                        &mut occluders,
-                        c.is_leaf(),
-                    );
+                    let (v, cl, occ) =
+                        self.eval_rep(cols, gp, c.rep as usize, stats, &mut occluders, c.is_leaf());
                     if cl != Rgb::ZERO {
                         // (rarely: the intensity is another cache miss)
                         clamped += cl * self.trees.intensity[c.rep as usize];
@@ -476,10 +251,12 @@ impl Lightcuts {
                 let est = v * c.intensity();
                 total += est;
                 let by = (!c.is_leaf() && occ != NO_OCCLUDER)
-                    .then(|| self.blocked(ctx, gp, t.kind, c, &occluders[occ as usize], &mut cache))
+                    .then(|| {
+                        self.blocked(cols, gp, t.kind, c, &occluders[occ as usize], &mut cache)
+                    })
                     .flatten();
                 if !c.is_leaf() && by.is_none() {
-                    let bound = self.bound(gp, t.kind, c, ctx.clamp.bound());
+                    let bound = cluster_bound(gp, t.kind, c, cols.clamp.bound());
                     push_cluster(&mut heap, &mut slots, bound, e.tree, ci as u32, v, occ);
                     // (its children are read if it is refined: start loading them now)
                     prefetch(t.nodes.as_ptr().wrapping_add(ci + 1));
@@ -502,144 +279,21 @@ impl Lightcuts {
             evaluated: cut,
         }
     }
-
-    fn shade_stochastic(
-        &self,
-        ctx: &SolveCtx,
-        gp: &GatherPoint,
-        rng: &mut Pcg32,
-        stats: &mut RayStats,
-    ) -> Shade {
-        // cut from the bounds alone; a cluster whose bound is infinite (its box holds the
-        // point, at a receiver the geometry clamp cannot cap) is always split, and the
-        // threshold comes from the finite bounds — else an infinite total would stop the
-        // cut at once and leave huge clusters to one sample each (fireflies)
-        let mut heap = BinaryHeap::new();
-        let mut cut: Vec<(u16, u32)> = Vec::new();
-        // (radiance the point has from elsewhere counts in the total: see
-        // [`GatherPoint::known`])
-        let mut total_bound = luminance(gp.known);
-        let finite = |b: f32| if b.is_finite() { b } else { 0.0 };
-        for (ti, t) in self.trees.trees.iter().enumerate() {
-            let b = self.bound(gp, t.kind, &t.nodes[0], ctx.clamp.bound());
-            total_bound += finite(b);
-            heap.push(Entry {
-                bound: b,
-                tree: ti as u16,
-                node: 0,
-                rep_value: Rgb::ZERO,
-                occ: NO_OCCLUDER,
-            });
-        }
-        while let Some(top) = heap.peek() {
-            let leaf = self.trees.trees[top.tree as usize].nodes[top.node as usize].is_leaf();
-            if leaf
-                || (top.bound.is_finite() && top.bound <= self.error * CLUSTER_SHARE * total_bound)
-                || cut.len() + heap.len() >= self.max_cut
-            {
-                let e = heap.pop().unwrap();
-                cut.push((e.tree, e.node));
-                continue;
-            }
-            let e = heap.pop().unwrap();
-            let t = &self.trees.trees[e.tree as usize];
-            let n = &t.nodes[e.node as usize];
-            total_bound -= finite(e.bound);
-            for ci in [e.node as usize + 1, n.right as usize] {
-                let b = self.bound(gp, t.kind, &t.nodes[ci], ctx.clamp.bound());
-                total_bound += finite(b);
-                heap.push(Entry {
-                    bound: b,
-                    tree: e.tree,
-                    node: ci as u32,
-                    rep_value: Rgb::ZERO,
-                    occ: NO_OCCLUDER,
-                });
-            }
-        }
-        let mut total = Rgb::ZERO;
-        let mut clamped = Rgb::ZERO;
-        // for the share clamp: the point VPLs drawn, (value, 1/p), and Σ 1/p over the lights
-        // drawn that face the point (an unbiased count of those brute force sums)
-        let mut spiky = Vec::new();
-        let mut count = 0f64;
-        for &(ti, ni) in &cut {
-            let t = &self.trees.trees[ti as usize];
-            let mut i = ni as usize;
-            let mut p = 1.0f32;
-            // descend: children chosen in proportion to their bounds (intensity if both 0)
-            while !t.nodes[i].is_leaf() {
-                let (a, b) = (i + 1, t.nodes[i].right as usize);
-                let mut wa = self.bound(gp, t.kind, &t.nodes[a], ctx.clamp.bound());
-                let mut wb = self.bound(gp, t.kind, &t.nodes[b], ctx.clamp.bound());
-                if !(wa.is_finite() && wb.is_finite()) || wa + wb <= 0.0 {
-                    wa = luminance(t.nodes[a].intensity());
-                    wb = luminance(t.nodes[b].intensity());
-                }
-                if wa + wb <= 0.0 {
-                    p = 0.0;
-                    break;
-                }
-                let pa = wa / (wa + wb);
-                if rng.next_f32() < pa {
-                    p *= pa;
-                    i = a;
-                } else {
-                    p *= 1.0 - pa;
-                    i = b;
-                }
-            }
-            if p > 0.0 {
-                let j = t.nodes[i].rep as usize;
-                let (v, c, facing) = self.eval_facing(ctx, gp, j, rng, stats);
-                let int = self.trees.intensity[j];
-                total += v * int / p;
-                clamped += c * int / p;
-                if facing {
-                    count += 1.0 / p as f64;
-                }
-                if ctx.relative_clamp.is_some() && v != Rgb::ZERO {
-                    let point = super::is_point_vpl(ctx, j);
-                    if point || p < 1.0 {
-                        spiky.push((v * int, 1.0 / p, point));
-                    }
-                }
-            }
-        }
-        // as brute force cuts each light's share and the matrix methods each
-        // representative's: a glossy VPL drawn with a small probability is a firefly
-        let before = total;
-        total = super::share_clamp(ctx, total, &spiky, count, cut.len());
-        clamped += before - total;
-        Shade {
-            value: total,
-            clamped_away: clamped,
-            evaluated: cut.len() as u32,
-        }
-    }
 }
 
-impl Solver for Lightcuts {
+impl PointSolver for Lightcuts {
     fn name(&self) -> String {
-        if self.stochastic {
-            "slc".into()
-        } else {
-            "lightcuts".into()
-        }
+        "lightcuts".into()
     }
 
     fn shade(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
         _subset: Subset,
-        rng: &mut Pcg32,
+        _rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> Shade {
-        if self.stochastic {
-            self.shade_stochastic(ctx, gp, rng, stats)
-        } else {
-            self.shade_deterministic(ctx, gp, rng, stats, None)
-        }
+        self.shade_deterministic(cols, gp, stats, None)
     }
 }

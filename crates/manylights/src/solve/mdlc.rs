@@ -10,16 +10,19 @@
 //! Gather clusters hold diffuse gather points (their bound is ρ/π × a cosine bound); other
 //! gather points are shaded on their own by lightcuts.
 
-use super::lightcuts::{Lightcuts, CLUSTER_SHARE};
+use super::cut::CLUSTER_SHARE;
+use super::lightcuts::Lightcuts;
 use super::lighttree::{LtNode, TreeKind, ALT_REPS};
-use super::{SolveCtx, Solver, Subset};
-use crate::material::bound::{cos_sub_clamped, max_cos_box_in};
+use super::{PixelShade, PointSolver, Scope, SolveRun, Solved, Solver, Subset};
+use crate::gather::{GatherPoint, GatherSet};
+use crate::material::bound::max_cos_box_in;
 use crate::material::Bsdf;
+use crate::math::cone::cos_sub_clamped;
 use crate::math::{luminance, prefetch, Bounds3, Frame, Rgb};
-use crate::render::RayStats;
 use crate::sampling::rng::hash3;
 use crate::sampling::Pcg32;
-use crate::vpl::GatherPoint;
+use crate::stats::RayStats;
+use crate::vpl::Columns;
 use glam::Vec3;
 use std::collections::BinaryHeap;
 
@@ -160,8 +163,9 @@ super::order_by_bound!(Pair);
 pub const MDLC_SHARE: f32 = CLUSTER_SHARE * 0.25;
 
 /// Per-pixel shading with multidimensional lightcuts.
-pub struct Mdlc<'a> {
-    pub lc: &'a Lightcuts,
+pub struct Mdlc {
+    /// The light trees and the cut's threshold; also what shades the non-diffuse points.
+    pub lc: Lightcuts,
     /// Samples per pair of the final cut, 1 ..= 1 + [`ALT_REPS`]: each shades another of
     /// the light node's representatives (drawn, like the first, in proportion to intensity;
     /// see [`super::lighttree::LightTree::rep`]) at a gather point of its own. One pair of
@@ -172,12 +176,12 @@ pub struct Mdlc<'a> {
     pub samples: f32,
 }
 
-impl<'a> Mdlc<'a> {
+impl Mdlc {
     /// MDLC over `lc`'s trees, with [`Mdlc::samples_for`] its threshold.
-    pub fn new(lc: &'a Lightcuts) -> Mdlc<'a> {
+    pub fn new(lc: Lightcuts) -> Mdlc {
         Mdlc {
-            lc,
             samples: Self::samples_for(lc.error),
+            lc,
         }
     }
 
@@ -193,7 +197,7 @@ impl<'a> Mdlc<'a> {
     }
 
     /// Bound on Σ over the pair's gather points (weighted) and lights of the contributions.
-    fn bound(&self, ctx: &SolveCtx, g: &GNode, kind: TreeKind, l: &LtNode) -> f32 {
+    fn bound(&self, cols: &Columns, g: &GNode, kind: TreeKind, l: &LtNode) -> f32 {
         let i = l.intensity();
         let lb = l.bounds();
         if kind == TreeKind::Directional {
@@ -226,7 +230,7 @@ impl<'a> Mdlc<'a> {
         } else {
             f32::INFINITY
         };
-        let b = ctx.clamp.bound();
+        let b = cols.clamp.bound();
         if kind == TreeKind::Oriented {
             let w = l.axis();
             let fw = Frame::from_normal(w);
@@ -248,16 +252,15 @@ impl<'a> Mdlc<'a> {
     }
 
     /// The light's response at the gather point (per unit intensity, with visibility).
-    fn eval(&self, ctx: &SolveCtx, gp: &GatherPoint, j: usize, stats: &mut RayStats) -> Rgb {
-        let mut rng = Pcg32::new(j as u64, 0);
-        self.lc.eval(ctx, gp, j, &mut rng, stats).0
+    fn eval(&self, cols: &Columns, gp: &GatherPoint, j: usize, stats: &mut RayStats) -> Rgb {
+        self.lc.trees.eval(cols, gp, j, stats).0
     }
 
     /// Σ_i weight_i ⊙ radiance_i over the pixel's gather points; also returns the number of
     /// (gather cluster, light cluster) pairs evaluated.
     pub fn shade_pixel(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gps: &[GatherPoint],
         rng: &mut Pcg32,
         stats: &mut RayStats,
@@ -270,7 +273,7 @@ impl<'a> Mdlc<'a> {
             if matches!(gp.bsdf.bsdf, Bsdf::Diffuse { .. }) {
                 diffuse.push(*gp);
             } else {
-                let sh = self.lc.shade(ctx, gp, Subset::ALL, rng, stats);
+                let sh = self.lc.shade(cols, gp, Subset::ALL, rng, stats);
                 total += gp.weight * sh.value;
                 pairs += sh.evaluated;
             }
@@ -340,7 +343,7 @@ impl<'a> Mdlc<'a> {
                 bound: if leaf {
                     0.0
                 } else {
-                    self.bound(ctx, gn, t.kind, ln)
+                    self.bound(cols, gn, t.kind, ln)
                 },
                 g,
                 gpos,
@@ -352,7 +355,7 @@ impl<'a> Mdlc<'a> {
         for (ti, t) in trees.trees.iter().enumerate() {
             key = key.wrapping_add(1);
             let gpos = pick(&nodes[0], key);
-            let v = self.eval(ctx, point(gpos), t.nodes[0].rep as usize, stats);
+            let v = self.eval(cols, point(gpos), t.nodes[0].rep as usize, stats);
             push(
                 &mut heap,
                 &mut est_total,
@@ -396,7 +399,7 @@ impl<'a> Mdlc<'a> {
                     } else {
                         key = key.wrapping_add(1);
                         let gpos = pick(&gn, key);
-                        (gpos, self.eval(ctx, point(gpos), cn.rep as usize, stats))
+                        (gpos, self.eval(cols, point(gpos), cn.rep as usize, stats))
                     };
                     push(
                         &mut heap,
@@ -417,7 +420,7 @@ impl<'a> Mdlc<'a> {
                     } else {
                         key = key.wrapping_add(1);
                         let gpos = pick(cg, key);
-                        (gpos, self.eval(ctx, point(gpos), ln.rep as usize, stats))
+                        (gpos, self.eval(cols, point(gpos), ln.rep as usize, stats))
                     };
                     push(
                         &mut heap,
@@ -445,14 +448,16 @@ impl<'a> Mdlc<'a> {
                 let ns = ((ns + u) as usize).min(1 + ALT_REPS);
                 let t = &trees.trees[p.tree as usize];
                 for k in 1..ns {
-                    self.lc.prefetch_light(ctx, t.rep(p.l as usize, k) as usize);
+                    self.lc
+                        .trees
+                        .prefetch_light(cols, t.rep(p.l as usize, k) as usize);
                 }
                 let gn = &nodes[p.g as usize];
                 let mut sum = p.value;
                 for k in 1..ns {
                     key = key.wrapping_add(1);
                     let gpos = pick(gn, key);
-                    sum += self.eval(ctx, point(gpos), t.rep(p.l as usize, k) as usize, stats);
+                    sum += self.eval(cols, point(gpos), t.rep(p.l as usize, k) as usize, stats);
                 }
                 let ln = &t.nodes[p.l as usize];
                 est_total += pair_estimate(gn, sum / ns as f32 - p.value, ln);
@@ -463,12 +468,40 @@ impl<'a> Mdlc<'a> {
     }
 }
 
+impl Solver for Mdlc {
+    fn name(&self) -> String {
+        "mdlc".into()
+    }
+
+    fn scope(&self) -> Scope {
+        Scope::Tile
+    }
+
+    /// Each pixel's gather points in one cut ([`Mdlc::shade_pixel`]), with the pixel's
+    /// random numbers.
+    fn solve(&self, cols: &Columns, set: &GatherSet, run: &SolveRun) -> Solved {
+        let mut out = Solved::default();
+        for (px, range) in set.pixel_spans() {
+            let mut rng = run.pixel_rng(px);
+            let (value, pairs) =
+                self.shade_pixel(cols, &set.points[range], &mut rng, &mut out.stats);
+            out.pixels.push(PixelShade {
+                pixel: px as u32,
+                value,
+                clamped_away: 0.0,
+                evaluated: pairs as f64,
+                points: 1,
+            });
+        }
+        out
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ir::{self, IrSettings};
+    use crate::manylight::{pass_lights, LightOptions};
     use crate::solve::lighttree::build_trees;
-    use crate::vpl::LightCache;
 
     /// The pair bound is never below the pair's true (unshadowed) contribution.
     #[test]
@@ -479,32 +512,18 @@ mod tests {
         d.film.width = 16;
         d.film.height = 16;
         let s = crate::scene::build::build(d).unwrap();
-        let vls = ir::pass_lights(
-            &s,
-            &IrSettings {
-                vpls: 3000,
-                ..Default::default()
-            },
-            1,
-            0,
-        );
-        let cache = LightCache::new(&s, &vls);
-        let ctx = SolveCtx {
-            scene: &s,
-            vls: &vls,
-            cache: &cache,
-            clamp: crate::vpl::Clamp::Off,
-            relative_clamp: None,
-            vsl: Default::default(),
+        let opts = LightOptions {
+            vpls: 3000,
+            ..Default::default()
         };
-        let lc = Lightcuts {
-            trees: build_trees(&vls, &cache, 3.5, 1),
-            error: 0.02,
-            max_cut: 1000,
-            stochastic: false,
-            cull_blocked: true,
-        };
-        let md = Mdlc::new(&lc);
+        let vls = pass_lights(&s, &s.camera, &opts, s.integrator.max_depth, 1, 0);
+        let ctx = Columns::new(&s, &vls);
+        let md = Mdlc::new(Lightcuts::new(
+            build_trees(&vls, &ctx.cache, 3.5, 1),
+            0.02,
+            1000,
+        ));
+        let lc = &md.lc;
         let mut sampler = crate::sampling::Sampler::new(crate::sampling::SamplerKind::Sobol);
         let mut st = RayStats::default();
         let mut rng = Pcg32::new(3, 3);
@@ -513,7 +532,7 @@ mod tests {
             for x in 0..16 {
                 let mut pts = Vec::new();
                 for k in 0..8 {
-                    let ray = crate::render::camera_sample(&s, x, y, k, 0, &mut sampler);
+                    let ray = s.camera.sample_ray(x, y, k, 0, &mut sampler);
                     for mut gp in
                         crate::gather::trace(&s, &ray, &mut sampler, &mut st, false).points
                     {
@@ -558,9 +577,7 @@ mod tests {
                         let mut sum = Rgb::ZERO;
                         for &g in &gl {
                             for &j in &ll {
-                                if let Some(e) = crate::vpl::element(
-                                    &s, &vls, &cache, &pts[g], j, ctx.clamp, ctx.vsl, &mut rng,
-                                ) {
+                                if let Some(e) = crate::vpl::element(&ctx, &pts[g], j) {
                                     sum += pts[g].weight * e.value;
                                 }
                             }

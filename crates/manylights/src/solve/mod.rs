@@ -1,19 +1,30 @@
-//! Solvers sum the many-light matrix for a gather point: Σ_j A(i, j) over the virtual lights,
-//! each in its own way. [`brute`] evaluates every element with a shadow ray — the oracle
-//! every other solver is checked against on the same lights and gather points.
+//! Solvers sum the many-light matrix: Σ_j A(i, j) over the virtual lights for every gather
+//! point i, each in its own way. [`brute`] evaluates every element with a shadow ray — the
+//! oracle every other solver is checked against on the same lights and gather points.
+//!
+//! Two interfaces. [`PointSolver`] shades one gather point (brute force, lightcuts,
+//! stochastic lightcuts; compensation's recursion uses one). [`Solver`] sums a whole
+//! [`GatherSet`] — a tile's points or, for the methods whose [`Scope`] is the image, every
+//! point of the pass at once — and gives each pixel its value: [`PerPoint`] adapts a point
+//! solver, and multidimensional lightcuts (`mdlc`), reconstruction cuts (`reconstruct`) and
+//! the matrix methods (`matrix`) take the set whole.
 
 pub mod brute;
+pub mod cut;
 pub mod lightcuts;
 pub mod lighttree;
 pub mod matrix;
 pub mod mdlc;
 pub mod reconstruct;
+pub mod slc;
 
+use crate::gather::{GatherPoint, GatherSet};
 use crate::math::{luminance, Rgb};
-use crate::render::RayStats;
+use crate::sampling::rng::hash3;
 use crate::sampling::Pcg32;
-use crate::scene::Scene;
-use crate::vpl::{Clamp, GatherPoint, LightCache, VirtualLights, VslSamples};
+use crate::stats::RayStats;
+use crate::vpl::Columns;
+use std::sync::atomic::AtomicBool;
 
 /// Orders a priority-queue entry by its `bound` field alone (a max-heap pops the
 /// largest bound first), for the cut refinements of lightcuts and MDLC.
@@ -39,50 +50,6 @@ macro_rules! order_by_bound {
 }
 pub(crate) use order_by_bound;
 
-/// What every solver needs besides the gather point.
-pub struct SolveCtx<'a> {
-    pub scene: &'a Scene,
-    pub vls: &'a VirtualLights,
-    pub cache: &'a LightCache<'a>,
-    pub clamp: Clamp,
-    /// Bound on one light's share of a gather point's total (spikes of glossy lights):
-    /// contributions above `k · total` are cut to it; None: off.
-    pub relative_clamp: Option<RelativeClamp>,
-    pub vsl: VslSamples,
-}
-
-/// Clamp of each light's contribution relative to the gather point's total: at most
-/// `scale / √n` of it, where n is the number of lights the point sums. Well-sampled lights
-/// each carry O(1/n) of the total, so the bias vanishes as n grows; a glossy VPL's spike
-/// that carries a finite share is cut.
-#[derive(Clone, Copy, Debug)]
-pub struct RelativeClamp {
-    pub scale: f32,
-}
-
-impl RelativeClamp {
-    #[inline]
-    pub fn bound(&self, n: usize) -> f32 {
-        self.scale / (n.max(1) as f32).sqrt()
-    }
-
-    /// Cuts each value to `bound · Σ` (by luminance); returns (sum, removed).
-    pub fn apply(&self, values: &[Rgb]) -> (Rgb, Rgb) {
-        let total: Rgb = values.iter().sum();
-        let lt = luminance(total);
-        if !(lt > 0.0) {
-            return (total, Rgb::ZERO);
-        }
-        let cap = self.bound(values.len()) * lt;
-        let mut sum = Rgb::ZERO;
-        for v in values {
-            let l = luminance(*v);
-            sum += if l > cap { *v * (cap / l) } else { *v };
-        }
-        (sum, total - sum)
-    }
-}
-
 /// A solver's answer for one gather point.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Shade {
@@ -105,16 +72,133 @@ impl Subset {
     pub const ALL: Subset = Subset { k: 0, n: 1 };
 }
 
-pub trait Solver: Sync + Send {
+/// Shades one gather point at a time.
+pub trait PointSolver: Sync + Send {
     fn name(&self) -> String;
+    /// The point's radiance towards `gp.wo` from the lights of `subset` (unweighted).
     fn shade(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
         subset: Subset,
         rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> Shade;
+}
+
+/// What gather points a [`Solver`] needs at once.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scope {
+    /// Any set of whole pixels (the pass hands it one tile at a time).
+    Tile,
+    /// Every gather point of the pass's image in one set.
+    Image,
+}
+
+/// What a solve runs with besides the columns and the rows.
+pub struct SolveRun<'a> {
+    /// The render's seed and the pass: every random number a solver draws derives from them
+    /// (and the pixel), so an image does not depend on how the work was split.
+    pub seed: u64,
+    pub pass: u32,
+    /// Progress over an image-wide solve (done, total); tile solves are counted by the pass.
+    pub progress: &'a (dyn Fn(u64, u64) + Sync),
+    pub cancel: &'a AtomicBool,
+}
+
+impl SolveRun<'_> {
+    /// The random numbers of pixel `pixel`'s solve in this pass (stream 7).
+    pub fn pixel_rng(&self, pixel: usize) -> Pcg32 {
+        Pcg32::new(hash3(self.seed, pixel as u64, self.pass as u64), 7)
+    }
+}
+
+/// A solver's answer for one pixel of a set: Σ over its gather points of weight ⊙ radiance.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PixelShade {
+    pub pixel: u32,
+    pub value: Rgb,
+    /// Luminance the clamps removed (weighted), for reporting.
+    pub clamped_away: f32,
+    /// Lights, clusters or pairs evaluated, over `points` gather points (the `cut.Y` AOV is
+    /// their ratio).
+    pub evaluated: f64,
+    pub points: u32,
+}
+
+/// A solve's answer for a set: one [`PixelShade`] per pixel that has points, in the set's
+/// order.
+#[derive(Clone, Debug, Default)]
+pub struct Solved {
+    pub pixels: Vec<PixelShade>,
+    pub stats: RayStats,
+    /// A raised cancel flag stopped it: some pixels are missing or incomplete.
+    pub cancelled: bool,
+    /// A matrix method's figures (rows, clusters, times).
+    pub matrix: Option<matrix::Report>,
+}
+
+/// Sums the matrix over a set of gather points.
+pub trait Solver: Sync + Send {
+    fn name(&self) -> String;
+    fn scope(&self) -> Scope;
+    fn solve(&self, cols: &Columns, set: &GatherSet, run: &SolveRun) -> Solved;
+}
+
+/// A [`PointSolver`] over a set, point by point, with the pixel's random numbers
+/// ([`SolveRun::pixel_rng`]) drawn in the order of its points. With `interleave` n > 1,
+/// the point of camera sample k sums light subset k mod n (interleaved sampling: a pixel's
+/// n samples see every light once).
+pub struct PerPoint<P> {
+    pub solver: P,
+    pub interleave: u32,
+}
+
+impl<P: PointSolver> PerPoint<P> {
+    pub fn new(solver: P) -> PerPoint<P> {
+        PerPoint {
+            solver,
+            interleave: 1,
+        }
+    }
+}
+
+impl<P: PointSolver> Solver for PerPoint<P> {
+    fn name(&self) -> String {
+        self.solver.name()
+    }
+
+    fn scope(&self) -> Scope {
+        Scope::Tile
+    }
+
+    fn solve(&self, cols: &Columns, set: &GatherSet, run: &SolveRun) -> Solved {
+        let mut out = Solved::default();
+        let n = self.interleave.max(1);
+        for (px, range) in set.pixel_spans() {
+            let mut rng = run.pixel_rng(px);
+            let mut ps = PixelShade {
+                pixel: px as u32,
+                ..Default::default()
+            };
+            for i in range {
+                let gp = &set.points[i];
+                let subset = Subset {
+                    k: set.sample[i] % n,
+                    n,
+                };
+                let sh = self
+                    .solver
+                    .shade(cols, gp, subset, &mut rng, &mut out.stats);
+                ps.value += gp.weight * sh.value;
+                ps.clamped_away += luminance(gp.weight * sh.clamped_away);
+                ps.evaluated += sh.evaluated as f64;
+                ps.points += 1;
+            }
+            out.pixels.push(ps);
+        }
+        out
+    }
 }
 
 /// Applies the context's share clamp to a gather point's estimated `sum` of `terms` terms,
@@ -132,13 +216,13 @@ pub trait Solver: Sync + Send {
 /// direction seen through a window that the rows never saw, scaled up for its cluster, is
 /// a splotch).
 pub(crate) fn share_clamp(
-    ctx: &SolveCtx,
+    cols: &Columns,
     mut sum: Rgb,
     spiky: &[(Rgb, f32, bool)],
     count: f64,
     terms: usize,
 ) -> Rgb {
-    let Some(rc) = ctx.relative_clamp else {
+    let Some(rc) = cols.relative_clamp else {
         return sum;
     };
     let total: f32 = spiky
@@ -173,11 +257,4 @@ pub(crate) fn share_clamp(
         sum -= v * (wt * (1.0 - keep));
     }
     sum
-}
-
-/// The lights the share clamp applies to (as in brute force): point surface VPLs.
-#[inline]
-pub(crate) fn is_point_vpl(ctx: &SolveCtx, j: usize) -> bool {
-    let l = &ctx.vls.lights[j];
-    l.kind == crate::vpl::VlKind::Surface && l.radius == 0.0
 }

@@ -33,41 +33,16 @@
 //! shadow rays as usual: the error bound holds, at about half the cost. Where none is (a
 //! glossy surface, a thin object), the point gets a full cut of its own.
 
-use super::lightcuts::{Lightcuts, TWO_PATCHES};
-use super::{Shade, SolveCtx};
-use crate::geometry::patches::PatchKey;
+use super::cut::{CutRecord, Seen, Side, ABOVE, CLUSTER_SHARE};
+use super::lightcuts::Lightcuts;
+use super::{PixelShade, Scope, Shade, SolveRun, Solved, Solver};
+use crate::gather::{GatherPoint, GatherSet};
 use crate::math::{luminance, prefetch, Rgb};
-use crate::render::RayStats;
+use crate::sampling::rng::hash3;
 use crate::sampling::Pcg32;
-use crate::vpl::GatherPoint;
-
-/// The clusters of one gather point's cut: (tree << 32 | node) keys, sorted, and how the
-/// cluster's representative was seen there: lit (a nonzero response with visibility), dark,
-/// or dark with the whole cluster behind one opaque patch.
-#[derive(Clone, Debug, Default)]
-pub struct CutRecord {
-    keys: Vec<u64>,
-    seen: Vec<Seen>,
-    /// The cut's own result.
-    shade: Shade,
-    stats: RayStats,
-}
-
-/// How a cut's cluster was seen: lit, dark, or blocked whole by one patch (the cluster's
-/// lights all lie behind it: the blocked test of lightcuts).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Seen {
-    Lit,
-    Dark,
-    Behind(PatchKey),
-}
-
-/// Where a tree node lies relative to a sample's cut: the index of the sample's cluster it
-/// is at or below, or [`ABOVE`] (the sample refined it). (An index, not the [`Seen`]
-/// itself: the walk's stack copies four of these per node.)
-type Side = u32;
-
-const ABOVE: Side = u32::MAX;
+use crate::stats::RayStats;
+use crate::vpl::Columns;
+use std::sync::atomic::Ordering;
 
 const NEIGHBOURS: usize = 4;
 
@@ -138,64 +113,10 @@ fn stratified(cumulative: &[(f32, u32)], u: f32) -> impl Iterator<Item = usize> 
     })
 }
 
-impl CutRecord {
-    /// Records a cluster of the cut, with its representative's `response` and, when it
-    /// was resolved as blocked, the patch `behind` which it lies.
-    pub(crate) fn push(&mut self, tree: u16, node: u32, response: Rgb, behind: Option<PatchKey>) {
-        self.keys.push(key(tree, node));
-        self.seen.push(match behind {
-            Some(p) if p != TWO_PATCHES => Seen::Behind(p),
-            _ if luminance(response) > 0.0 => Seen::Lit,
-            _ => Seen::Dark,
-        });
-    }
-
-    /// Sorts the clusters by key (after the cut is complete).
-    pub(crate) fn finish(&mut self) {
-        let mut order: Vec<u32> = (0..self.keys.len() as u32).collect();
-        order.sort_unstable_by_key(|&i| self.keys[i as usize]);
-        self.keys = order.iter().map(|&i| self.keys[i as usize]).collect();
-        self.seen = order.iter().map(|&i| self.seen[i as usize]).collect();
-    }
-
-    pub fn len(&self) -> usize {
-        self.keys.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.keys.is_empty()
-    }
-
-    /// `node` of `tree` as this cut sees it, given that its parent lay above the cut and
-    /// that nodes are asked for in increasing key order (a preorder walk of the trees, in
-    /// order): `cursor` is this cut's first cluster not yet met.
-    #[inline]
-    fn side(&self, tree: u16, node: u32, cursor: &mut usize) -> Side {
-        let k = key(tree, node);
-        // clusters of subtrees the walk did not enter lie behind it (for a subtree the
-        // walk skips, no cut lay below its root: none do in practice)
-        while self.keys.get(*cursor).is_some_and(|&c| c < k) {
-            *cursor += 1;
-        }
-        match self.keys.get(*cursor) {
-            Some(&c) if c == k => {
-                *cursor += 1;
-                (*cursor - 1) as Side
-            }
-            _ => ABOVE,
-        }
-    }
-}
-
-#[inline]
-fn key(tree: u16, node: u32) -> u64 {
-    (tree as u64) << 32 | node as u64
-}
-
 /// Splits `points` (pixel, gather point) into those alone in their pixel, one entry per
 /// pixel of `pixels` for [`Lightcuts::shade_image`], and the rest (pixels with several:
 /// specular chains), which get full cuts.
-pub fn one_per_pixel<'a>(
+pub fn split_single<'a>(
     pixels: usize,
     points: impl IntoIterator<Item = (usize, GatherPoint<'a>)>,
 ) -> (Vec<Option<GatherPoint<'a>>>, Vec<(usize, GatherPoint<'a>)>) {
@@ -237,13 +158,12 @@ impl Lightcuts {
     /// A full (deterministic) lightcut at `gp`, and its record for the points around it.
     pub fn shade_recorded(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
-        rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> (Shade, CutRecord) {
         let mut rec = CutRecord::default();
-        let sh = self.shade_deterministic(ctx, gp, rng, stats, Some(&mut rec));
+        let sh = self.shade_deterministic(cols, gp, stats, Some(&mut rec));
         rec.shade = sh;
         (sh, rec)
     }
@@ -292,7 +212,7 @@ impl Lightcuts {
     /// crevice, a shadow or a spot of light they do not share).
     pub fn shade_reconstructed(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
         cuts: [&CutRecord; NEIGHBOURS],
         rng: &mut Pcg32,
@@ -326,7 +246,7 @@ impl Lightcuts {
         };
         const AHEAD: usize = 8;
         for k in 0..stops.len().min(AHEAD) {
-            self.prefetch_light(ctx, node(k).rep as usize);
+            self.trees.prefetch_light(cols, node(k).rep as usize);
         }
         // a cluster taken as dark whose unshadowed value is over the threshold share of the
         // total (the neighbours' mean: about the point's own) is not taken on trust; those
@@ -334,14 +254,15 @@ impl Lightcuts {
         // dark (it holds more than 1/LIT_CHECKS of the lit value) or is unlikely to miss
         // many small ones
         let near = cuts.iter().map(|c| luminance(c.shade.value)).sum::<f32>() / NEIGHBOURS as f32;
-        let eps = self.error * super::lightcuts::CLUSTER_SHARE * (near + luminance(gp.known));
+        let eps = self.error * CLUSTER_SHARE * (near + luminance(gp.known));
         let mut dark_checks = Brightest::default();
         // (running sums of the values taken as lit, for the checks drawn from them)
         let mut lit: Vec<(f32, u32)> = Vec::with_capacity(stops.len());
         let mut lit_sum = 0f32;
         for k in 0..stops.len() {
             if k + AHEAD < stops.len() {
-                self.prefetch_light(ctx, node(k + AHEAD).rep as usize);
+                self.trees
+                    .prefetch_light(cols, node(k + AHEAD).rep as usize);
             }
             let n = node(k);
             let i = n.intensity();
@@ -350,7 +271,7 @@ impl Lightcuts {
                 continue;
             }
             if trust == Trust::None {
-                let (v, c, _, _) = self.shadowed(ctx, gp, n.rep as usize, rng, stats, None);
+                let (v, c, _, _) = self.trees.shadowed(cols, gp, n.rep as usize, stats, None);
                 total += v * i;
                 clamped += c * i;
                 continue;
@@ -358,12 +279,12 @@ impl Lightcuts {
             // (a lit one's ray is only built if it is drawn for a check; a dark one's is
             // traced when it is bright)
             let (v, c, ray) = if trust == Trust::Lit {
-                let Some((v, c)) = self.response(ctx, gp, n.rep as usize, rng) else {
+                let Some((v, c)) = self.trees.response(cols, gp, n.rep as usize) else {
                     continue;
                 };
                 (v, c, None)
             } else {
-                let Some((e, r)) = self.element(ctx, gp, n.rep as usize, rng) else {
+                let Some((e, r)) = self.trees.element(cols, gp, n.rep as usize) else {
                     continue;
                 };
                 (e.value * r, e.clamped_away * r, Some(e.shadow))
@@ -372,7 +293,7 @@ impl Lightcuts {
             let l = luminance(v);
             let seen = if let (Some(ray), true) = (ray, l > eps) {
                 stats.shadow_rays += 1;
-                !ctx.scene.occluded(&ray)
+                !cols.scene.occluded(&ray)
             } else if trust == Trust::Lit {
                 lit_sum += l;
                 lit.push((lit_sum, k as u32));
@@ -392,11 +313,11 @@ impl Lightcuts {
             .chain(dark_checks.stops().map(|k| (k, false)));
         for (k, taken_lit) in checks {
             // (the element again: only the clusters checked need their rays)
-            let Some((e, _)) = self.element(ctx, gp, node(k).rep as usize, rng) else {
+            let Some((e, _)) = self.trees.element(cols, gp, node(k).rep as usize) else {
                 continue;
             };
             stats.shadow_rays += 1;
-            if ctx.scene.occluded(&e.shadow) == taken_lit {
+            if cols.scene.occluded(&e.shadow) == taken_lit {
                 return None;
             }
         }
@@ -412,15 +333,14 @@ impl Lightcuts {
     /// Their visibility is not used: one side of an edge says little of the other.
     pub fn shade_seeded(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gp: &GatherPoint,
         cuts: [&CutRecord; NEIGHBOURS],
-        rng: &mut Pcg32,
         stats: &mut RayStats,
     ) -> Shade {
         let mut start = Vec::with_capacity(cuts.iter().map(|c| c.len()).max().unwrap_or(0));
         self.guided_walk(cuts, |ti, ni, _| start.push((ti, ni)));
-        self.refine_from(ctx, gp, &start, rng, stats, None)
+        self.refine_from(cols, gp, &start, stats, None)
     }
 
     /// Shades a `w`×`h` image of gather points (at most one per pixel; `None` where a pixel
@@ -431,7 +351,7 @@ impl Lightcuts {
     /// Returns the shades (default where there is no point) and the rays traced.
     pub fn shade_image(
         &self,
-        ctx: &SolveCtx,
+        cols: &Columns,
         gps: &[Option<GatherPoint>],
         (w, h): (usize, usize),
         spacing: usize,
@@ -457,7 +377,7 @@ impl Lightcuts {
                 .map(|px| {
                     let gp = gps[px].as_ref().filter(|_| on_grid(px % w, px / w))?;
                     let mut st = RayStats::default();
-                    let (_, mut rec) = self.shade_recorded(ctx, gp, &mut rng(px), &mut st);
+                    let (_, mut rec) = self.shade_recorded(cols, gp, &mut st);
                     rec.stats = st;
                     Some(rec)
                 })
@@ -485,13 +405,11 @@ impl Lightcuts {
                     let cuts = || [0, 1, 2, 3].map(|i| like[i % like.len()]);
                     let mut rng = rng(px);
                     let sh = match like.len() {
-                        0 => self.shade_deterministic(ctx, gp, &mut rng, &mut st, None),
+                        0 => self.shade_deterministic(cols, gp, &mut st, None),
                         NEIGHBOURS => self
-                            .shade_reconstructed(ctx, gp, cuts(), &mut rng, &mut st)
-                            .unwrap_or_else(|| {
-                                self.shade_seeded(ctx, gp, cuts(), &mut rng, &mut st)
-                            }),
-                        _ => self.shade_seeded(ctx, gp, cuts(), &mut rng, &mut st),
+                            .shade_reconstructed(cols, gp, cuts(), &mut rng, &mut st)
+                            .unwrap_or_else(|| self.shade_seeded(cols, gp, cuts(), &mut st)),
+                        _ => self.shade_seeded(cols, gp, cuts(), &mut st),
                     };
                     Some((px, sh, st))
                 })
@@ -506,5 +424,95 @@ impl Lightcuts {
             y_begin = y_end;
         }
         (shades, stats)
+    }
+}
+
+/// Pixels between the full cuts of reconstruction cuts. Against 8 on the cbox and the
+/// interior (100k lights, `manylights bench lightcuts`), 4 was both faster (fewer points
+/// whose neighbours differ from them get full cuts) and closer to brute force.
+pub const RECONSTRUCTION_SPACING: usize = 4;
+
+/// Lightcuts with reconstruction cuts as a solver over the whole image: per camera sample,
+/// the points alone in their pixel are shaded together by [`Lightcuts::shade_image`] (a
+/// reconstruction cut needs its neighbours'), the points of pixels with several for that
+/// sample (specular chains) by full cuts.
+pub struct Reconstruct {
+    pub lc: Lightcuts,
+    /// Pixels between full cuts ([`RECONSTRUCTION_SPACING`]).
+    pub spacing: usize,
+}
+
+impl Reconstruct {
+    pub fn new(lc: Lightcuts) -> Reconstruct {
+        Reconstruct {
+            lc,
+            spacing: RECONSTRUCTION_SPACING,
+        }
+    }
+}
+
+impl Solver for Reconstruct {
+    fn name(&self) -> String {
+        "lightcuts".into()
+    }
+
+    fn scope(&self) -> Scope {
+        Scope::Image
+    }
+
+    fn solve(&self, cols: &Columns, set: &GatherSet, run: &SolveRun) -> Solved {
+        use rayon::prelude::*;
+        let (w, h) = (set.width, set.height);
+        // the cuts' random numbers, per pixel and camera sample
+        let rng_of = |px: usize, k: u32| {
+            Pcg32::new(hash3(run.seed, px as u64, run.pass as u64), 8 + k as u64)
+        };
+        let mut out = Solved::default();
+        let spp = set.sample.iter().max().map_or(0, |&k| k + 1);
+        for k in 0..spp {
+            if run.cancel.load(Ordering::Relaxed) {
+                out.cancelled = true;
+                break;
+            }
+            let (grid, others) = split_single(
+                w * h,
+                (0..set.len())
+                    .filter(|&i| set.sample[i] == k)
+                    .map(|i| (set.pixel[i] as usize, set.points[i])),
+            );
+            let (shades, st) = self
+                .lc
+                .shade_image(cols, &grid, (w, h), self.spacing, &|px| rng_of(px, k));
+            out.stats.add(&st);
+            let rest: Vec<(usize, Rgb, Shade, RayStats)> = others
+                .par_iter()
+                .map(|(px, gp)| {
+                    let mut st = RayStats::default();
+                    let sh = self.lc.shade_deterministic(cols, gp, &mut st, None);
+                    (*px, gp.weight, sh, st)
+                })
+                .collect();
+            let all = shades
+                .into_iter()
+                .enumerate()
+                .filter_map(|(px, sh)| grid[px].as_ref().map(|g| (px, g.weight, sh)))
+                .chain(rest.into_iter().map(|(px, wt, sh, st)| {
+                    out.stats.add(&st);
+                    (px, wt, sh)
+                }));
+            let mut contributions = Vec::new();
+            for (px, weight, sh) in all {
+                contributions.push(PixelShade {
+                    pixel: px as u32,
+                    value: weight * sh.value,
+                    clamped_away: luminance(weight * sh.clamped_away),
+                    evaluated: sh.evaluated as f64,
+                    points: 1,
+                });
+            }
+            out.pixels.append(&mut contributions);
+            (run.progress)(k as u64 + 1, spp as u64);
+        }
+        out
     }
 }

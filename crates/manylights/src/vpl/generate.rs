@@ -16,6 +16,7 @@
 //! method that clusters them with other lights pays variance for nothing.
 
 use super::{VirtualLight, VirtualLights};
+use crate::camera::Camera;
 use crate::geometry::LightId;
 use crate::light::Light;
 use crate::material::TransportMode;
@@ -86,7 +87,7 @@ pub struct GenerateStats {
 }
 
 /// Traces light particles through `scene` and returns the virtual lights.
-pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
+pub fn generate(scene: &Scene, camera: &Camera, s: &GenerateSettings) -> VirtualLights {
     let t0 = std::time::Instant::now();
     let lights = &scene.lights;
     let n = lights.len();
@@ -148,7 +149,7 @@ pub fn generate(scene: &Scene, s: &GenerateSettings) -> VirtualLights {
     let estimator = s
         .rejection
         .as_ref()
-        .and_then(|r| super::reject::Estimator::new(scene, r, s.seed));
+        .and_then(|r| super::reject::Estimator::new(scene, camera, r, s.seed));
     if s.max_bounces > 0 {
         if let Some(mut est) = estimator {
             // Φ_v from a pilot set of paths of their own (another rotation of the sequence)
@@ -386,6 +387,7 @@ mod tests {
         let s = cbox();
         let v = generate(
             &s,
+            &s.camera,
             &GenerateSettings {
                 target: 20_000,
                 ..Default::default()
@@ -416,6 +418,7 @@ mod tests {
             .expect("the interior has a sun");
         let v = generate(
             &s,
+            &s.camera,
             &GenerateSettings {
                 target: 20_000,
                 ..Default::default()
@@ -477,6 +480,7 @@ mod tests {
         let s = crate::scene::build::build(d).unwrap();
         let v = generate(
             &s,
+            &s.camera,
             &GenerateSettings {
                 target: 40_000,
                 direct: DirectMode::Emitters,

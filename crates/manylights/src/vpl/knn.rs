@@ -1,7 +1,21 @@
 //! k-nearest-neighbour distances of points (a kd-tree, O(n log n) to build, O(log n + k) per
 //! query): VSL radii from the local density of virtual lights.
 
+use super::{VirtualLights, VlKind};
 use glam::Vec3;
+
+/// Turns surface lights into VSLs: radius = `scale` × distance to the `k`-th nearest
+/// surface light.
+pub fn make_vsls(vls: &mut VirtualLights, k: usize, scale: f32) {
+    let idx: Vec<usize> = (0..vls.len())
+        .filter(|&i| vls.lights[i].kind == VlKind::Surface)
+        .collect();
+    let pts: Vec<Vec3> = idx.iter().map(|&i| vls.lights[i].position()).collect();
+    let r = radii(&pts, k, scale);
+    for (&i, r) in idx.iter().zip(r) {
+        vls.lights[i].set_vsl_radius(r);
+    }
+}
 
 /// Static kd-tree over points (indices reordered in place, median split on the widest axis).
 pub struct KdTree {

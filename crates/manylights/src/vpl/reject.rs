@@ -10,12 +10,14 @@
 //! through its window, or behind the camera, then rarely survive, and the budget goes to
 //! the lights that are seen.
 
-use super::{element, Clamp, GatherPoint, LightCache, VirtualLight, VirtualLights, VslSamples};
+use super::{element, Columns, VirtualLight, VirtualLights};
+use crate::camera::Camera;
+use crate::gather::GatherPoint;
 use crate::math::luminance;
-use crate::render::RayStats;
 use crate::sampling::rng::hash3;
 use crate::sampling::{Pcg32, Sampler, SamplerKind};
 use crate::scene::Scene;
+use crate::stats::RayStats;
 use rayon::prelude::*;
 
 /// Settings of VPL rejection.
@@ -45,10 +47,16 @@ pub(crate) struct Estimator<'a> {
 }
 
 impl<'a> Estimator<'a> {
-    /// Traces the pilot rays (through pixels drawn at random from `seed`). None when none of
-    /// them reaches a surface that can gather: then there is nothing to estimate with.
-    pub(crate) fn new(scene: &'a Scene, r: &Rejection, seed: u64) -> Option<Estimator<'a>> {
-        let (w, h) = (scene.camera.width.max(1), scene.camera.height.max(1));
+    /// Traces the pilot rays (through pixels of `camera` drawn at random from `seed`). None
+    /// when none of them reaches a surface that can gather: then there is nothing to
+    /// estimate with.
+    pub(crate) fn new(
+        scene: &'a Scene,
+        camera: &Camera,
+        r: &Rejection,
+        seed: u64,
+    ) -> Option<Estimator<'a>> {
+        let (w, h) = (camera.width.max(1), camera.height.max(1));
         let mut rng = Pcg32::new(hash3(seed, 0x9e7, 1), 0x51);
         let mut sampler = Sampler::new(SamplerKind::Independent);
         let mut stats = RayStats::default();
@@ -56,7 +64,7 @@ impl<'a> Estimator<'a> {
         for k in 0..r.pilot_rays.max(1) {
             let x = ((rng.next_f32() * w as f32) as usize).min(w - 1);
             let y = ((rng.next_f32() * h as f32) as usize).min(h - 1);
-            let ray = crate::render::camera_sample(scene, x, y, k as u32, seed, &mut sampler);
+            let ray = camera.sample_ray(x, y, k as u32, seed, &mut sampler);
             points
                 .extend(crate::gather::trace(scene, &ray, &mut sampler, &mut stats, false).points);
         }
@@ -74,23 +82,13 @@ impl<'a> Estimator<'a> {
             lights: lights.to_vec(),
             stats: Default::default(),
         };
-        let cache = LightCache::new(self.scene, &vls);
+        let cols = Columns::new(self.scene, &vls);
         (0..lights.len())
             .into_par_iter()
             .map(|j| {
-                let mut rng = Pcg32::new(j as u64, 0x7e);
                 let mut sum = 0.0f32;
                 for gp in &self.points {
-                    let Some(e) = element(
-                        self.scene,
-                        &vls,
-                        &cache,
-                        gp,
-                        j,
-                        Clamp::Off,
-                        VslSamples::default(),
-                        &mut rng,
-                    ) else {
+                    let Some(e) = element(&cols, gp, j) else {
                         continue;
                     };
                     let v = luminance(gp.weight * e.value);

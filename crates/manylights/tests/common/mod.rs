@@ -5,10 +5,13 @@ pub mod pair;
 pub mod profiled;
 pub mod quad;
 
+use manylights::film::Film;
+use manylights::gather::{GatherPoint, GatherSet};
 use manylights::image::Image;
-use manylights::reference::PathTracer;
-use manylights::render::{render, Integrator, RenderResult, RenderSettings};
+use manylights::manylight::{pass_lights, LightOptions, ManyLightOptions, ManyLightReport};
 use manylights::scene::{self, LoadOptions, Scene};
+use manylights::session::{Method, Session, Settings};
+use manylights::vpl::VirtualLights;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 
@@ -20,31 +23,77 @@ pub fn load(rel: &str) -> Scene {
     scene::load(&repo().join(rel), &LoadOptions::default()).expect("scene loads")
 }
 
+/// A repository scene at `w × h`.
+pub fn load_at(rel: &str, w: usize, h: usize) -> Scene {
+    let mut d = scene::load_desc(&repo().join(rel), &LoadOptions::default()).expect("scene loads");
+    d.film.width = w;
+    d.film.height = h;
+    scene::build::build(d).expect("scene builds")
+}
+
 pub fn reference(rel: &str) -> Image {
     Image::read(&repo().join(rel), false).expect("reference reads")
 }
 
-pub fn render_with(
+/// Renders through a session: `settings` at `spp` and `seed`, with Sobol samples unless
+/// `settings` names a sampler (the tests' figures were recorded with them, whatever sampler
+/// the scene file names).
+pub fn render(
     scene: &Scene,
-    integrator: &dyn Integrator,
+    mut settings: Settings,
     spp: u32,
     seed: u64,
-) -> RenderResult {
-    let settings = RenderSettings {
-        spp,
-        seed,
-        ..Default::default()
-    };
-    render(
-        scene,
-        integrator,
-        &settings,
-        &|_, _| {},
-        &AtomicBool::new(false),
-    )
-    .expect("render")
+) -> (Film, Option<ManyLightReport>) {
+    settings.spp = Some(spp);
+    settings.seed = seed;
+    settings
+        .sampler
+        .get_or_insert(manylights::sampling::SamplerKind::Sobol);
+    Session::prepare(scene, settings)
+        .expect("session")
+        .render_with_report(&|_| {}, &AtomicBool::new(false))
+        .expect("render")
 }
 
-pub fn path_trace(scene: &Scene, spp: u32, seed: u64) -> RenderResult {
-    render_with(scene, &PathTracer::from_scene(scene), spp, seed)
+/// The reference path tracer.
+pub fn path_trace(scene: &Scene, spp: u32, seed: u64) -> Film {
+    render(scene, Settings::new(Method::Path), spp, seed).0
+}
+
+/// A many-light method with its report.
+pub fn many_light(
+    scene: &Scene,
+    opts: &ManyLightOptions,
+    spp: u32,
+    seed: u64,
+) -> (Film, ManyLightReport) {
+    let (f, r) = render(
+        scene,
+        Settings::new(Method::ManyLight(opts.clone())),
+        spp,
+        seed,
+    );
+    (f, r.expect("a many-light report"))
+}
+
+/// The virtual lights of pass `pass` of `opts` (through the scene's camera and depth).
+pub fn lights(scene: &Scene, opts: &LightOptions, seed: u64, pass: u32) -> VirtualLights {
+    pass_lights(
+        scene,
+        &scene.camera,
+        opts,
+        scene.integrator.max_depth,
+        seed,
+        pass,
+    )
+}
+
+/// Camera sample 0 of every pixel's gather points, with their pixels.
+pub fn gather_points(scene: &Scene) -> Vec<(usize, GatherPoint<'_>)> {
+    let set = GatherSet::one_per_pixel(scene, &scene.camera);
+    set.pixel
+        .iter()
+        .zip(set.points)
+        .map(|(&p, gp)| (p as usize, gp))
+        .collect()
 }

@@ -14,11 +14,12 @@
 use super::cluster::{self, Points, Stop};
 use super::{
     for_each_point, normalise_columns, prepare_reps, reduced_columns, shade_reps, start_clusters,
-    GatherSet, Report, Settings, Solution,
+    Report, Settings, Solution,
 };
-use crate::render::RayStats;
+use crate::gather::GatherSet;
 use crate::sampling::Pcg32;
-use crate::solve::SolveCtx;
+use crate::stats::RayStats;
+use crate::vpl::Columns;
 use rayon::prelude::*;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -28,8 +29,8 @@ const NEIGHBOURS: usize = 10;
 /// Weight of the normal against position (scene diagonal = 1) when slicing.
 const NORMAL_WEIGHT: f32 = 0.15;
 
-fn key(ctx: &SolveCtx, gp: &crate::vpl::GatherPoint) -> [f32; 6] {
-    let b = &ctx.scene.geometry.bounds;
+fn key(cols: &Columns, gp: &crate::gather::GatherPoint) -> [f32; 6] {
+    let b = &cols.scene.geometry.bounds;
     let inv = 1.0 / b.diagonal().length().max(1e-12);
     let p = (gp.p - b.min) * inv;
     let n = gp.shading_normal() * NORMAL_WEIGHT;
@@ -43,7 +44,7 @@ pub(super) fn slices(keys: &[[f32; 6]], count: usize) -> Vec<Vec<u32>> {
 }
 
 pub(super) fn solve(
-    ctx: &SolveCtx,
+    cols: &Columns,
     gset: &GatherSet,
     s: &Settings,
     rng: &mut Pcg32,
@@ -51,9 +52,9 @@ pub(super) fn solve(
     cancel: &AtomicBool,
 ) -> Solution {
     let mut stats = RayStats::default();
-    let n = ctx.vls.len();
+    let n = cols.vls.len();
     let n_gp = gset.points.len();
-    let keys: Vec<[f32; 6]> = gset.points.iter().map(|gp| key(ctx, gp)).collect();
+    let keys: Vec<[f32; 6]> = gset.points.iter().map(|gp| key(cols, gp)).collect();
     let sl = slices(&keys, s.rows.max(1));
     let mut slice_of = vec![0u32; n_gp];
     for (k, members) in sl.iter().enumerate() {
@@ -80,7 +81,7 @@ pub(super) fn solve(
         .collect();
     let r = rows.len();
     let tr = Instant::now();
-    let (mut x, _) = reduced_columns(ctx, gset, &rows, false, &mut stats);
+    let (mut x, _) = reduced_columns(cols, gset, &rows, false, &mut stats);
     let row_seconds = tr.elapsed().as_secs_f64();
 
     let tc = Instant::now();
@@ -92,7 +93,7 @@ pub(super) fn solve(
     };
     let global = cluster::refine(
         &points,
-        start_clusters(ctx, &points, s.columns, s.defensive),
+        start_clusters(cols, &points, s.columns, s.defensive),
         Stop {
             max_clusters: (s.columns / 2).clamp(1, n.max(1)),
             total_cost: 0.0,
@@ -234,7 +235,7 @@ pub(super) fn solve(
                     (perm[q as usize], wt)
                 })
                 .collect();
-            prepare_reps(ctx, &reps)
+            prepare_reps(cols, &reps)
         })
         .collect();
     drop(x);
@@ -242,17 +243,11 @@ pub(super) fn solve(
     let tcol = Instant::now();
     // slice by slice: the points of a task share their representatives (coherent)
     let order: Vec<u32> = sl.concat();
-    let (v, e, c) = for_each_point(
-        n_gp,
-        rng.next_u32() as u64,
-        progress,
-        cancel,
-        &|k, rng, rays| {
-            let i = order[k] as usize;
-            let reps = &local_reps[slice_of[i] as usize];
-            shade_reps(ctx, &gset.points[i], reps, rng, rays)
-        },
-    );
+    let (v, e, c) = for_each_point(n_gp, progress, cancel, &|k, rays| {
+        let i = order[k] as usize;
+        let reps = &local_reps[slice_of[i] as usize];
+        shade_reps(cols, &gset.points[i], reps, rays)
+    });
     let mut values = vec![crate::math::Rgb::ZERO; n_gp];
     let mut evaluated = vec![0u32; n_gp];
     for (k, &i) in order.iter().enumerate() {

@@ -10,8 +10,9 @@
 //! | [`Method::VisClust`] (Davidovič et al. 2010) | stratified | every light's shading, one shadow ray per cluster |
 //! | [`Method::KmeansVis`] (Dong et al. 2009) | none | as above, clusters by k-means on position and normal |
 //!
-//! Unlike a per-pixel [`super::Solver`], these need every gather point of the image at
-//! once: [`GatherSet`] holds them, [`solve`] returns each one's value.
+//! Unlike a point solver, these need every gather point of the image at once: [`solve`]
+//! takes them as a [`GatherSet`] and returns each one's value; [`Matrix`] is the method as
+//! a [`super::Solver`] of the pass.
 //!
 //! Matrix elements are the same [`crate::vpl::element`]s `solve::brute` sums (same clamp,
 //! same VSL integral), so every method is checked against brute force on the same lights
@@ -23,49 +24,15 @@ mod lightslice;
 mod mrcs;
 mod visclust;
 
-use super::SolveCtx;
-pub(crate) use super::{is_point_vpl, share_clamp};
+pub(crate) use super::share_clamp;
+use crate::gather::{GatherPoint, GatherSet};
 use crate::math::{luminance, Rgb};
-use crate::render::RayStats;
 use crate::sampling::Pcg32;
-use crate::vpl::{element, GatherPoint};
+use crate::stats::RayStats;
+use crate::vpl::element;
+use crate::vpl::Columns;
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicBool, Ordering};
-
-/// Every gather point of an image (of one pass): `points[i]` belongs to pixel `pixel[i]`,
-/// its `weight` already divided by the pixel's sample count.
-pub struct GatherSet<'a> {
-    pub points: Vec<GatherPoint<'a>>,
-    pub pixel: Vec<u32>,
-    pub width: usize,
-    pub height: usize,
-}
-
-impl<'a> GatherSet<'a> {
-    /// The gather points of one camera sample per pixel (sample 0, seed 0), for tests and
-    /// benchmarks on fixed points.
-    pub fn one_per_pixel(scene: &'a crate::scene::Scene) -> GatherSet<'a> {
-        let mut sampler = crate::sampling::Sampler::new(crate::sampling::SamplerKind::Sobol);
-        let mut st = RayStats::default();
-        let (w, h) = (scene.camera.width, scene.camera.height);
-        let mut g = GatherSet {
-            points: Vec::new(),
-            pixel: Vec::new(),
-            width: w,
-            height: h,
-        };
-        for y in 0..h {
-            for x in 0..w {
-                let ray = crate::render::camera_sample(scene, x, y, 0, 0, &mut sampler);
-                for gp in crate::gather::trace(scene, &ray, &mut sampler, &mut st, false).points {
-                    g.points.push(gp);
-                    g.pixel.push((y * w + x) as u32);
-                }
-            }
-        }
-        g
-    }
-}
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Method {
@@ -101,18 +68,18 @@ impl std::str::FromStr for Budget {
     fn from_str(s: &str) -> Result<Budget, String> {
         let (kind, v) = s
             .split_once(':')
-            .ok_or_else(|| format!("budget '{s}': expected time:SECONDS or error:RELATIVE"))?;
+            .ok_or_else(|| format!("expected time:SECONDS or error:RELATIVE, got '{s}'"))?;
         let v: f32 = v
             .trim()
             .parse()
-            .map_err(|_| format!("budget '{s}': '{v}' is not a number"))?;
+            .map_err(|_| format!("'{v}' is not a number"))?;
         if !(v > 0.0 && v.is_finite()) {
-            return Err(format!("budget '{s}': the value must be positive"));
+            return Err("the value must be positive".to_string());
         }
         match kind.trim() {
             "time" => Ok(Budget::Time(v)),
             "error" => Ok(Budget::Error(v)),
-            k => Err(format!("budget '{s}': unknown kind '{k}' (time or error)")),
+            k => Err(format!("unknown kind '{k}' (time or error)")),
         }
     }
 }
@@ -187,7 +154,7 @@ impl Solution {
 /// Runs a matrix method over every gather point; `progress(done, total)` over the column
 /// phase. Call from inside the thread pool that should do the work.
 pub fn solve(
-    ctx: &SolveCtx,
+    cols: &Columns,
     gset: &GatherSet,
     s: &Settings,
     seed: u64,
@@ -195,7 +162,7 @@ pub fn solve(
     cancel: &AtomicBool,
 ) -> Solution {
     let mut rng = Pcg32::new(seed, 0x3a7);
-    if ctx.vls.is_empty() || gset.points.is_empty() {
+    if cols.vls.is_empty() || gset.points.is_empty() {
         // nothing to sum (a scene without light, or nothing in view)
         return Solution {
             values: vec![Rgb::ZERO; gset.points.len()],
@@ -206,10 +173,49 @@ pub fn solve(
         };
     }
     match s.method {
-        Method::Mrcs => mrcs::solve(ctx, gset, s, &mut rng, progress, cancel),
-        Method::LightSlice => lightslice::solve(ctx, gset, s, &mut rng, progress, cancel),
+        Method::Mrcs => mrcs::solve(cols, gset, s, &mut rng, progress, cancel),
+        Method::LightSlice => lightslice::solve(cols, gset, s, &mut rng, progress, cancel),
         Method::VisClust | Method::KmeansVis => {
-            visclust::solve(ctx, gset, s, &mut rng, progress, cancel)
+            visclust::solve(cols, gset, s, &mut rng, progress, cancel)
+        }
+    }
+}
+
+/// A matrix method as a solver of the pass: every gather point of the image at once.
+pub struct Matrix {
+    pub settings: Settings,
+}
+
+impl super::Solver for Matrix {
+    fn name(&self) -> String {
+        self.settings.method.name().into()
+    }
+
+    fn scope(&self) -> super::Scope {
+        super::Scope::Image
+    }
+
+    fn solve(&self, cols: &Columns, set: &GatherSet, run: &super::SolveRun) -> super::Solved {
+        let seed = crate::sampling::rng::hash3(run.seed, run.pass as u64, 0x3c);
+        let sol = solve(cols, set, &self.settings, seed, run.progress, run.cancel);
+        let pixels = set
+            .pixel
+            .iter()
+            .zip(&sol.values)
+            .zip(&sol.evaluated)
+            .map(|((&pixel, &value), &e)| super::PixelShade {
+                pixel,
+                value,
+                clamped_away: 0.0,
+                evaluated: e as f64,
+                points: 1,
+            })
+            .collect();
+        super::Solved {
+            pixels,
+            stats: sol.stats,
+            cancelled: sol.cancelled,
+            matrix: Some(sol.report),
         }
     }
 }
@@ -240,14 +246,14 @@ pub fn sample_rows(gset: &GatherSet, count: usize, rng: &mut Pcg32) -> Vec<usize
 /// without visibility goes to the second array. Lights are split across threads, so the
 /// column-major output needs no transpose.
 pub fn reduced_columns(
-    ctx: &SolveCtx,
+    cols: &Columns,
     gset: &GatherSet,
     rows: &[usize],
     unoccluded: bool,
     stats: &mut RayStats,
 ) -> (Vec<f32>, Vec<f32>) {
     let r = rows.len();
-    let n = ctx.vls.len();
+    let n = cols.vls.len();
     let mut shadowed = vec![0f32; n * r];
     let mut open = if unoccluded {
         vec![0f32; n * r]
@@ -260,13 +266,13 @@ pub fn reduced_columns(
             .par_chunks_mut(CHUNK * r.max(1))
             .zip(open.par_chunks_mut(CHUNK * r.max(1)))
             .enumerate()
-            .map(|(c, (s, u))| fill_columns(ctx, gset, rows, c * CHUNK, s, Some(u)))
+            .map(|(c, (s, u))| fill_columns(cols, gset, rows, c * CHUNK, s, Some(u)))
             .sum()
     } else {
         shadowed
             .par_chunks_mut(CHUNK * r.max(1))
             .enumerate()
-            .map(|(c, s)| fill_columns(ctx, gset, rows, c * CHUNK, s, None))
+            .map(|(c, s)| fill_columns(cols, gset, rows, c * CHUNK, s, None))
             .sum()
     };
     stats.shadow_rays += rays;
@@ -278,22 +284,19 @@ pub fn reduced_columns(
 /// column phases of MRCS and LightSlice evaluate the same elements point by point over the
 /// representatives instead, which keeps a task's rays coherent and its points' sums in
 /// registers.
-pub fn column(ctx: &SolveCtx, gset: &GatherSet, j: usize, stats: &mut RayStats) -> Vec<Rgb> {
+pub fn column(cols: &Columns, gset: &GatherSet, j: usize, stats: &mut RayStats) -> Vec<Rgb> {
     const CHUNK: usize = 256;
     let mut out = vec![Rgb::ZERO; gset.points.len()];
     let rays: u64 = out
         .par_chunks_mut(CHUNK)
         .enumerate()
         .map(|(c, vals)| {
-            let mut rng = Pcg32::new(crate::sampling::rng::hash3(j as u64, c as u64, 0xc0), 5);
             let mut rays = 0;
             for (k, v) in vals.iter_mut().enumerate() {
                 let gp = &gset.points[c * CHUNK + k];
-                if let Some(e) = element(
-                    ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, &mut rng,
-                ) {
+                if let Some(e) = element(cols, gp, j) {
                     rays += 1;
-                    if !ctx.scene.occluded(&e.shadow) {
+                    if !cols.scene.occluded(&e.shadow) {
                         *v = gp.weight * e.value;
                     }
                 }
@@ -306,7 +309,7 @@ pub fn column(ctx: &SolveCtx, gset: &GatherSet, j: usize, stats: &mut RayStats) 
 }
 
 fn fill_columns(
-    ctx: &SolveCtx,
+    cols: &Columns,
     gset: &GatherSet,
     rows: &[usize],
     j0: usize,
@@ -314,21 +317,18 @@ fn fill_columns(
     mut open: Option<&mut [f32]>,
 ) -> u64 {
     let r = rows.len();
-    let mut rng = Pcg32::new(j0 as u64, 11);
     let mut rays = 0;
     for (jj, col) in out.chunks_mut(r.max(1)).enumerate() {
         let j = j0 + jj;
         for (k, &i) in rows.iter().enumerate() {
             let gp = &gset.points[i];
-            if let Some(e) = element(
-                ctx.scene, ctx.vls, ctx.cache, gp, j, ctx.clamp, ctx.vsl, &mut rng,
-            ) {
+            if let Some(e) = element(cols, gp, j) {
                 let u = luminance(gp.weight * e.value);
                 if let Some(o) = open.as_deref_mut() {
                     o[jj * r + k] = u;
                 }
                 rays += 1;
-                if !ctx.scene.occluded(&e.shadow) {
+                if !cols.scene.occluded(&e.shadow) {
                     col[k] = u;
                 }
             }
@@ -350,14 +350,14 @@ pub struct Rep {
 }
 
 /// The [`Rep`]s of `(light, weight)` representatives.
-pub fn prepare_reps(ctx: &SolveCtx, reps: &[(u32, f32)]) -> Vec<Rep> {
+pub fn prepare_reps(cols: &Columns, reps: &[(u32, f32)]) -> Vec<Rep> {
     reps.iter()
         .map(|&(j, wt)| Rep {
             j,
             wt,
-            point: is_point_vpl(ctx, j as usize),
-            diffuse: crate::vpl::diffuse_point(ctx.vls, ctx.cache, j as usize)
-                .map(|(n, i)| (ctx.vls.lights[j as usize].position(), n, i)),
+            point: cols.vls.lights[j as usize].is_point_vpl(),
+            diffuse: crate::vpl::diffuse_point(cols.vls, &cols.cache, j as usize)
+                .map(|(n, i)| (cols.vls.lights[j as usize].position(), n, i)),
         })
         .collect()
 }
@@ -370,13 +370,7 @@ pub fn prepare_reps(ctx: &SolveCtx, reps: &[(u32, f32)]) -> Vec<Rep> {
 /// sum) for as many terms as there are representatives — as brute force cuts each light's
 /// share among all lights: else one representative close to the point, scaled up for its
 /// cluster, is a splotch. The bias vanishes as the columns grow.
-pub fn shade_reps(
-    ctx: &SolveCtx,
-    gp: &GatherPoint,
-    reps: &[Rep],
-    rng: &mut Pcg32,
-    rays: &mut u64,
-) -> Rgb {
+pub fn shade_reps(cols: &Columns, gp: &GatherPoint, reps: &[Rep], rays: &mut u64) -> Rgb {
     thread_local! {
         static CLAMPED: std::cell::RefCell<Vec<(Rgb, f32, bool)>> = const { std::cell::RefCell::new(Vec::new()) };
     }
@@ -389,44 +383,33 @@ pub fn shade_reps(
         for r in reps {
             let wt = r.wt;
             let e = match r.diffuse {
-                Some((p, n, i)) => crate::vpl::diffuse_point_response(gp, p, n, ctx.clamp)
+                Some((p, n, i)) => crate::vpl::diffuse_point_response(gp, p, n, cols.clamp)
                     .map(|e| (e.value * i, e.shadow)),
-                None => element(
-                    ctx.scene,
-                    ctx.vls,
-                    ctx.cache,
-                    gp,
-                    r.j as usize,
-                    ctx.clamp,
-                    ctx.vsl,
-                    rng,
-                )
-                .map(|e| (e.value, e.shadow)),
+                None => element(cols, gp, r.j as usize).map(|e| (e.value, e.shadow)),
             };
             if let Some((value, shadow)) = e {
                 *rays += 1;
                 count += wt as f64;
-                if !ctx.scene.occluded(&shadow) {
+                if !cols.scene.occluded(&shadow) {
                     sum += value * wt;
-                    if ctx.relative_clamp.is_some() && (r.point || wt > 1.0) {
+                    if cols.relative_clamp.is_some() && (r.point || wt > 1.0) {
                         spiky.push((value, wt, r.point));
                     }
                 }
             }
         }
-        sum = share_clamp(ctx, sum, spiky, count, reps.len());
+        sum = share_clamp(cols, sum, spiky, count, reps.len());
     });
     gp.weight * sum
 }
 
-/// Runs `f(gather point index, rng, rays) -> value` over all gather points in parallel,
+/// Runs `f(gather point index, rays) -> value` over all gather points in parallel,
 /// with progress and cancellation; returns values and shadow rays per point.
 pub(crate) fn for_each_point(
     n: usize,
-    seed: u64,
     progress: &(dyn Fn(u64, u64) + Sync),
     cancel: &AtomicBool,
-    f: &(dyn Fn(usize, &mut Pcg32, &mut u64) -> Rgb + Sync),
+    f: &(dyn Fn(usize, &mut u64) -> Rgb + Sync),
 ) -> (Vec<Rgb>, Vec<u32>, bool) {
     const CHUNK: usize = 64;
     let chunks = n.div_ceil(CHUNK) as u64;
@@ -438,12 +421,11 @@ pub(crate) fn for_each_point(
             if cancel.load(Ordering::Relaxed) {
                 return (vec![Rgb::ZERO; range.len()], vec![0; range.len()], true);
             }
-            let mut rng = Pcg32::new(crate::sampling::rng::hash3(seed, c as u64, 0x5e), 3);
             let mut vals = Vec::with_capacity(range.len());
             let mut evals = Vec::with_capacity(range.len());
             for i in range {
                 let mut rays = 0u64;
-                let v = f(i, &mut rng, &mut rays);
+                let v = f(i, &mut rays);
                 vals.push(if v.is_finite() { v } else { Rgb::ZERO });
                 evals.push(rays as u32);
             }
@@ -466,18 +448,18 @@ pub(crate) fn for_each_point(
 /// unseen lights get the defensive share of them, grouped by kind (directional or not)
 /// and place.
 pub(crate) fn start_clusters(
-    ctx: &SolveCtx,
+    cols: &Columns,
     points: &cluster::Points,
     columns: usize,
     defensive: f32,
 ) -> Vec<cluster::Cluster> {
     let unseen = (columns as f32 * defensive).ceil() as usize;
     cluster::start(points, columns, unseen, |j| {
-        let l = &ctx.vls.lights[j as usize];
+        let l = &cols.vls.lights[j as usize];
         (
             l.kind as u8,
             l.p,
-            luminance(l.flux(&ctx.scene.lights)).max(0.0),
+            luminance(l.flux(&cols.scene.lights)).max(0.0),
         )
     })
 }

@@ -19,11 +19,12 @@
 use super::cluster::{self, Points, Stop};
 use super::{
     for_each_point, normalise_columns, prepare_reps, reduced_columns, sample_rows, shade_reps,
-    start_clusters, Budget, GatherSet, Rep, Report, Settings, Solution,
+    start_clusters, Budget, Rep, Report, Settings, Solution,
 };
-use crate::render::RayStats;
+use crate::gather::GatherSet;
 use crate::sampling::Pcg32;
-use crate::solve::SolveCtx;
+use crate::stats::RayStats;
+use crate::vpl::Columns;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
@@ -78,8 +79,8 @@ fn predicted(total_cost: f64, s2: f64) -> f64 {
 /// Seconds per matrix element in the column phase: 32 runs of 64 consecutive points (the
 /// column phase's tasks, coherent as they are), 64 lights drawn as representatives are (in
 /// proportion to what the probe rows saw of them, `seen`).
-fn column_probe(ctx: &SolveCtx, gset: &GatherSet, seen: &[f32], rng: &mut Pcg32) -> f64 {
-    let n = ctx.vls.len() as u32;
+fn column_probe(cols: &Columns, gset: &GatherSet, seen: &[f32], rng: &mut Pcg32) -> f64 {
+    let n = cols.vls.len() as u32;
     let total: f64 = seen.iter().map(|&v| v as f64).sum();
     let reps: Vec<(u32, f32)> = (0..64)
         .map(|k| {
@@ -106,15 +107,13 @@ fn column_probe(ctx: &SolveCtx, gset: &GatherSet, seen: &[f32], rng: &mut Pcg32)
             (start..start + 64).map(move |i| i % n_gp)
         })
         .collect();
-    let reps = prepare_reps(ctx, &reps);
+    let reps = prepare_reps(cols, &reps);
     let t = Instant::now();
-    let seed = rng.next_u32() as u64;
     let (_, _, _) = for_each_point(
         pts.len(),
-        seed,
         &|_, _| {},
         &AtomicBool::new(false),
-        &|i, r, rays| shade_reps(ctx, &gset.points[pts[i]], &reps, r, rays),
+        &|i, rays| shade_reps(cols, &gset.points[pts[i]], &reps, rays),
     );
     t.elapsed().as_secs_f64() / (pts.len() * reps.len()) as f64
 }
@@ -128,7 +127,7 @@ fn column_probe(ctx: &SolveCtx, gset: &GatherSet, seen: &[f32], rng: &mut Pcg32)
 /// whatever clustering it gets.
 #[allow(clippy::too_many_arguments)]
 fn timed_columns(
-    ctx: &SolveCtx,
+    cols: &Columns,
     gset: &GatherSet,
     s: &Settings,
     budget: f64,
@@ -142,13 +141,13 @@ fn timed_columns(
     progress: &(dyn Fn(u64, u64) + Sync),
     cancel: &AtomicBool,
 ) -> Solution {
-    let n = ctx.vls.len();
+    let n = cols.vls.len();
     let n_gp = gset.points.len();
     let tc = Instant::now();
     let dim = row_idx.len();
     let w = normalise_columns(&mut x, dim);
     let points = Points { dim, x: &x, w: &w };
-    let start = start_clusters(ctx, &points, columns, s.defensive);
+    let start = start_clusters(cols, &points, columns, s.defensive);
     let s2 = cluster::norm2_of_sum(&points, &start);
     let tree = cluster::refine_tree(
         start,
@@ -163,7 +162,7 @@ fn timed_columns(
         .iter()
         .map(|c| cluster::pick_representative(&w, c, s.defensive as f64, rng))
         .collect();
-    let reps = prepare_reps(ctx, &reps);
+    let reps = prepare_reps(cols, &reps);
     let cluster_seconds = tc.elapsed().as_secs_f64();
     drop(x);
     let tcol = Instant::now();
@@ -199,10 +198,9 @@ fn timed_columns(
         let t = Instant::now();
         let (v, e, c) = for_each_point(
             pts.len(),
-            rng.next_u32() as u64,
             &|d, _| progress(d + offset, all_chunks),
             cancel,
-            &|i, r, rays| shade_reps(ctx, &gset.points[pts[i]], &reps_k, r, rays),
+            &|i, rays| shade_reps(cols, &gset.points[pts[i]], &reps_k, rays),
         );
         spent += t.elapsed().as_secs_f64();
         elements += (pts.len() * reps_k.len()) as f64;
@@ -235,7 +233,7 @@ fn timed_columns(
 }
 
 pub(super) fn solve(
-    ctx: &SolveCtx,
+    cols: &Columns,
     gset: &GatherSet,
     s: &Settings,
     rng: &mut Pcg32,
@@ -244,7 +242,7 @@ pub(super) fn solve(
 ) -> Solution {
     let t0 = Instant::now();
     let mut stats = RayStats::default();
-    let n = ctx.vls.len();
+    let n = cols.vls.len();
     let n_gp = gset.points.len();
     let (mut rows, mut columns) = (s.rows, s.columns);
     let mut error = None;
@@ -261,13 +259,13 @@ pub(super) fn solve(
         // a probe of 8 rows sizes the rows to a quarter of the budget
         let probe = sample_rows(gset, 8, rng);
         let tp = Instant::now();
-        reduced_columns(ctx, gset, &probe, false, &mut stats);
+        reduced_columns(cols, gset, &probe, false, &mut stats);
         let per_row_element = tp.elapsed().as_secs_f64() / (probe.len() * n).max(1) as f64;
         rows = ((0.25 * t / (n as f64 * per_row_element)) as usize).clamp(16, 2000);
     }
     let row_idx = sample_rows(gset, rows, rng);
     let tr = Instant::now();
-    let (mut x, _) = reduced_columns(ctx, gset, &row_idx, false, &mut stats);
+    let (mut x, _) = reduced_columns(cols, gset, &row_idx, false, &mut stats);
     let row_seconds = tr.elapsed().as_secs_f64();
     if let Some(t) = time {
         // the columns get what is left, sized on what a row element really cost; a column
@@ -276,15 +274,15 @@ pub(super) fn solve(
         let r = row_idx.len().max(1);
         let per_row_element = row_seconds / (r * n).max(1) as f64;
         let seen: Vec<f32> = x.chunks(r).map(|c| c.iter().sum()).collect();
-        let per_col_element =
-            column_probe(ctx, gset, &seen, rng).clamp(0.5 * per_row_element, 3.0 * per_row_element);
+        let per_col_element = column_probe(cols, gset, &seen, rng)
+            .clamp(0.5 * per_row_element, 3.0 * per_row_element);
         let rest = t - t0.elapsed().as_secs_f64();
         // clustering costs a few percent; the columns get the remainder
         columns = ((0.85 * rest / (n_gp as f64 * per_col_element)).max(1.0) as usize).clamp(1, n);
     }
     if let Some(t) = time {
         return timed_columns(
-            ctx,
+            cols,
             gset,
             s,
             t,
@@ -308,20 +306,16 @@ pub(super) fn solve(
         columns,
         error,
         s.defensive,
-        |p| start_clusters(ctx, p, planned, s.defensive),
+        |p| start_clusters(cols, p, planned, s.defensive),
         rng,
     );
     drop(x);
-    let reps = prepare_reps(ctx, &reps);
+    let reps = prepare_reps(cols, &reps);
     let cluster_seconds = tc.elapsed().as_secs_f64();
     let tcol = Instant::now();
-    let columns_out = for_each_point(
-        n_gp,
-        rng.next_u32() as u64,
-        progress,
-        cancel,
-        &|i, rng, rays| shade_reps(ctx, &gset.points[i], &reps, rng, rays),
-    );
+    let columns_out = for_each_point(n_gp, progress, cancel, &|i, rays| {
+        shade_reps(cols, &gset.points[i], &reps, rays)
+    });
     Solution::new(
         columns_out,
         stats,

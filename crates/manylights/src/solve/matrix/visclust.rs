@@ -17,12 +17,13 @@
 //! Directional lights and lights with a position are never mixed in one cluster.
 
 use super::cluster::{self, Points, Stop};
-use super::{for_each_point, reduced_columns, sample_rows, GatherSet, Method, Report, Settings};
-use super::{is_point_vpl, normalise_columns, share_clamp, Solution};
+use super::{for_each_point, reduced_columns, sample_rows, Method, Report, Settings};
+use super::{normalise_columns, share_clamp, Solution};
+use crate::gather::GatherSet;
 use crate::math::Rgb;
-use crate::render::RayStats;
 use crate::sampling::Pcg32;
-use crate::solve::SolveCtx;
+use crate::stats::RayStats;
+use crate::vpl::Columns;
 use crate::vpl::{element, visibility_ray, VirtualLights, VlKind};
 use rayon::prelude::*;
 use std::sync::atomic::AtomicBool;
@@ -41,7 +42,7 @@ fn groups(vls: &VirtualLights) -> [Vec<u32>; 2] {
 type VisClusters = Vec<(u32, Vec<u32>)>;
 
 fn row_clusters(
-    ctx: &SolveCtx,
+    cols: &Columns,
     gset: &GatherSet,
     s: &Settings,
     rng: &mut Pcg32,
@@ -50,9 +51,9 @@ fn row_clusters(
     let rows = sample_rows(gset, s.rows, rng);
     let r = rows.len();
     let t = Instant::now();
-    let (mut shadowed, mut open) = reduced_columns(ctx, gset, &rows, true, stats);
+    let (mut shadowed, mut open) = reduced_columns(cols, gset, &rows, true, stats);
     let row_seconds = t.elapsed().as_secs_f64();
-    let n = ctx.vls.len();
+    let n = cols.vls.len();
     // each row's total, so that every pixel counts by its relative error
     let mut total = vec![0f64; r];
     for j in 0..n {
@@ -96,7 +97,7 @@ fn row_clusters(
     };
     // (a light worth a cluster alone, a sun, must not take another light's visibility)
     let heavy = cluster::heavy(&points, s.columns, |j| {
-        crate::math::luminance(ctx.vls.lights[j as usize].flux(&ctx.scene.lights)).max(0.0)
+        crate::math::luminance(cols.vls.lights[j as usize].flux(&cols.scene.lights)).max(0.0)
     });
     let mut start: Vec<cluster::Cluster> = heavy
         .iter()
@@ -104,7 +105,7 @@ fn row_clusters(
         .filter(|(_, &h)| h)
         .map(|(j, _)| cluster::cluster(&points, vec![j as u32]))
         .collect();
-    for (_, mut members) in kmeans_clusters(ctx, &coarse, rng) {
+    for (_, mut members) in kmeans_clusters(cols, &coarse, rng) {
         members.retain(|&j| !heavy[j as usize]);
         if !members.is_empty() {
             start.push(cluster::cluster(&points, members));
@@ -131,10 +132,10 @@ fn row_clusters(
 
 /// Features for k-means: position over the scene diagonal and the normal (weighted);
 /// directional lights: their direction.
-fn features(ctx: &SolveCtx) -> Vec<[f32; 6]> {
-    let b = &ctx.scene.geometry.bounds;
+fn features(cols: &Columns) -> Vec<[f32; 6]> {
+    let b = &cols.scene.geometry.bounds;
     let inv = 1.0 / b.diagonal().length().max(1e-12);
-    ctx.vls
+    cols.vls
         .lights
         .iter()
         .map(|l| {
@@ -254,17 +255,17 @@ pub(super) fn kmeans(
     out
 }
 
-fn kmeans_clusters(ctx: &SolveCtx, s: &Settings, rng: &mut Pcg32) -> VisClusters {
-    let f = features(ctx);
-    let power: Vec<f32> = ctx
+fn kmeans_clusters(cols: &Columns, s: &Settings, rng: &mut Pcg32) -> VisClusters {
+    let f = features(cols);
+    let power: Vec<f32> = cols
         .vls
         .lights
         .iter()
         .map(|l| crate::math::luminance(l.power()))
         .collect();
-    let n = ctx.vls.len().max(1);
+    let n = cols.vls.len().max(1);
     let mut out = Vec::new();
-    for g in groups(ctx.vls) {
+    for g in groups(cols.vls) {
         if g.is_empty() {
             continue;
         }
@@ -275,7 +276,7 @@ fn kmeans_clusters(ctx: &SolveCtx, s: &Settings, rng: &mut Pcg32) -> VisClusters
 }
 
 pub(super) fn solve(
-    ctx: &SolveCtx,
+    cols: &Columns,
     gset: &GatherSet,
     s: &Settings,
     rng: &mut Pcg32,
@@ -285,48 +286,40 @@ pub(super) fn solve(
     let mut stats = RayStats::default();
     let tc = Instant::now();
     let (clusters, rows, row_seconds) = if s.method == Method::VisClust {
-        row_clusters(ctx, gset, s, rng, &mut stats)
+        row_clusters(cols, gset, s, rng, &mut stats)
     } else {
-        (kmeans_clusters(ctx, s, rng), 0, 0.0)
+        (kmeans_clusters(cols, s, rng), 0, 0.0)
     };
     let cluster_seconds = tc.elapsed().as_secs_f64() - row_seconds;
     let tcol = Instant::now();
-    let columns_out = for_each_point(
-        gset.points.len(),
-        rng.next_u32() as u64,
-        progress,
-        cancel,
-        &|i, rng, rays| {
-            let gp = &gset.points[i];
-            let mut sum = Rgb::ZERO;
-            let mut spiky = Vec::new();
-            // the lights brute force's share bound counts: those facing the point (the
-            // members of hidden clusters, not evaluated, are counted as if they did)
-            let mut count = 0usize;
-            for (rep, members) in &clusters {
-                *rays += 1;
-                if ctx
-                    .scene
-                    .occluded(&visibility_ray(ctx.scene, ctx.vls, gp, *rep as usize))
-                {
-                    count += members.len();
-                    continue;
-                }
-                for &j in members {
-                    if let Some(e) = element(
-                        ctx.scene, ctx.vls, ctx.cache, gp, j as usize, ctx.clamp, ctx.vsl, rng,
-                    ) {
-                        count += 1;
-                        sum += e.value;
-                        if ctx.relative_clamp.is_some() && is_point_vpl(ctx, j as usize) {
-                            spiky.push((e.value, 1.0, true));
-                        }
+    let columns_out = for_each_point(gset.points.len(), progress, cancel, &|i, rays| {
+        let gp = &gset.points[i];
+        let mut sum = Rgb::ZERO;
+        let mut spiky = Vec::new();
+        // the lights brute force's share bound counts: those facing the point (the
+        // members of hidden clusters, not evaluated, are counted as if they did)
+        let mut count = 0usize;
+        for (rep, members) in &clusters {
+            *rays += 1;
+            if cols
+                .scene
+                .occluded(&visibility_ray(cols, gp, *rep as usize))
+            {
+                count += members.len();
+                continue;
+            }
+            for &j in members {
+                if let Some(e) = element(cols, gp, j as usize) {
+                    count += 1;
+                    sum += e.value;
+                    if cols.relative_clamp.is_some() && cols.vls.lights[j as usize].is_point_vpl() {
+                        spiky.push((e.value, 1.0, true));
                     }
                 }
             }
-            gp.weight * share_clamp(ctx, sum, &spiky, count as f64, count)
-        },
-    );
+        }
+        gp.weight * share_clamp(cols, sum, &spiky, count as f64, count)
+    });
     Solution::new(
         columns_out,
         stats,

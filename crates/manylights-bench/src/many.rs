@@ -1,49 +1,39 @@
 //! Many-light benchmarks: instant radiosity (issue 4), lightcuts scaling (issue 5), and
 //! equal-time comparisons against the path tracers on the anchor scenes.
 
-use crate::bench::{median, BenchArgs};
+use crate::common::{load_at, median, render_ml, render_path, BenchArgs};
 use anyhow::{bail, Result};
-use glam::Vec3;
-use manylights::image::{compare, Image};
-use manylights::ir::{self, ClampSetting, IrSettings, SolverChoice};
+use manylights::film::Film;
+use manylights::gather::{GatherPoint, GatherSet};
+use manylights::image::{compare, rel_mse_where, Image};
+use manylights::manylight::{
+    pass_lights, LightOptions, LightcutsOptions, ManyLightOptions, MdlcOptions, SolverOptions,
+};
 use manylights::math::{luminance, Rgb};
-use manylights::render::{RayStats, RenderSettings};
-use manylights::sampling::{Pcg32, Sampler, SamplerKind};
-use manylights::scene::{self, Scene};
+use manylights::sampling::Pcg32;
+use manylights::scene::Scene;
+use manylights::solve::brute::Brute;
 use manylights::solve::lightcuts::Lightcuts;
 use manylights::solve::lighttree::build_trees;
-use manylights::solve::reconstruct::one_per_pixel;
-use manylights::solve::{brute::Brute, SolveCtx, Solver, Subset};
-use manylights::vpl::{GatherPoint, LightCache};
+use manylights::solve::reconstruct::split_single;
+use manylights::solve::slc::StochasticLightcuts;
+use manylights::solve::{PointSolver, Subset};
+use manylights::stats::RayStats;
+use manylights::vpl::{ClampSetting, Columns};
 use std::path::Path;
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-pub fn load_at(root: &Path, rel: &str, w: usize, h: usize) -> Result<Scene> {
-    let mut d = scene::load_desc(&root.join(rel), &Default::default())?;
-    d.film.width = w;
-    d.film.height = h;
-    Ok(scene::build::build(d)?)
+/// A many-light method with `lights` and `solver`.
+fn ml(lights: LightOptions, solver: SolverOptions) -> ManyLightOptions {
+    ManyLightOptions { lights, solver }
 }
 
-fn render_ir(
-    s: &Scene,
-    irs: &IrSettings,
-    spp: u32,
-    seed: u64,
-) -> Result<(manylights::render::RenderResult, ir::IrReport)> {
-    let rs = RenderSettings {
-        spp,
-        seed,
+/// Lightcuts with threshold `error` and the default largest cut.
+fn lightcuts(error: f32) -> SolverOptions {
+    SolverOptions::Lightcuts(LightcutsOptions {
+        error,
         ..Default::default()
-    };
-    Ok(ir::render(
-        s,
-        irs,
-        &rs,
-        &|_, _| {},
-        &AtomicBool::new(false),
-    )?)
+    })
 }
 
 /// The reference image for a scene at a size: a bundled one when it matches, else a path
@@ -68,24 +58,13 @@ fn reference(root: &Path, out: &Path, rel: &str, s: &Scene, spp: u32) -> Result<
         "rendering a {spp}-spp reference of {rel} at {w}x{h} (cached in {})",
         cached.display()
     );
-    let pt = manylights::reference::PathTracer::from_scene(s);
-    let r = manylights::render::render(
-        s,
-        &pt,
-        &RenderSettings {
-            spp,
-            seed: 12345,
-            ..Default::default()
-        },
-        &|_, _| {},
-        &AtomicBool::new(false),
-    )?;
-    r.image.write_exr(
+    let r = render_path(s, spp, 12345)?;
+    r.rgb.write_exr(
         &cached,
         &[("reference".into(), format!("path tracer, {spp} spp"))],
         &[],
     )?;
-    Ok(r.image)
+    Ok(r.rgb)
 }
 
 pub fn bench_ir(root: &Path, out: &Path, quick: bool, report: &mut String) -> Result<()> {
@@ -115,29 +94,28 @@ pub fn bench_ir(root: &Path, out: &Path, quick: bool, report: &mut String) -> Re
                 ("VSL", false, true),
             ] {
                 let solver = if n > 20_000 {
-                    SolverChoice::Lightcuts {
-                        error: 0.02,
-                        max_cut: 1000,
-                    }
+                    lightcuts(0.02)
                 } else {
-                    SolverChoice::Brute
+                    SolverOptions::Brute
                 };
-                let irs = IrSettings {
-                    solver,
-                    vpls: n,
-                    compensate: comp,
-                    vsl,
-                    ..Default::default()
-                };
-                let (r, rep) = render_ir(&sc, &irs, 4, 1)?;
-                let st = compare(&r.image, &reference)?;
+                let irs = ml(
+                    LightOptions {
+                        vpls: n,
+                        compensate: comp,
+                        vsl,
+                        ..Default::default()
+                    },
+                    solver.clone(),
+                );
+                let (r, rep) = render_ml(&sc, &irs, 4, 1)?;
+                let st = compare(&r.rgb, &reference)?;
                 let lum = |m: [f64; 3]| 0.2126 * m[0] + 0.7152 * m[1] + 0.0722 * m[2];
                 s += &format!(
                     "| {} | {} | {} | {} | {:.2} | {:.2e} | {:.4} | {:.2}% |\n",
                     rel.rsplit('/').next().unwrap_or(rel),
                     n,
                     variant,
-                    if solver == SolverChoice::Brute {
+                    if solver == SolverOptions::Brute {
                         "brute"
                     } else {
                         "lightcuts"
@@ -152,32 +130,26 @@ pub fn bench_ir(root: &Path, out: &Path, quick: bool, report: &mut String) -> Re
         }
     }
     eprintln!();
-    out!("{s}");
+    crate::common::emit(&s);
     report.push_str(&s);
     Ok(())
 }
 
 /// One camera sample per pixel: gather points with their pixel.
 fn gather_points(s: &Scene) -> Vec<(usize, GatherPoint<'_>)> {
-    let mut sampler = Sampler::new(SamplerKind::Sobol);
-    let mut st = RayStats::default();
-    let mut out = Vec::new();
-    for y in 0..s.camera.height {
-        for x in 0..s.camera.width {
-            let ray = manylights::render::camera_sample(s, x, y, 0, 0, &mut sampler);
-            for gp in manylights::gather::trace(s, &ray, &mut sampler, &mut st, false).points {
-                out.push((y * s.camera.width + x, gp));
-            }
-        }
-    }
-    out
+    let set = GatherSet::one_per_pixel(s, &s.camera);
+    set.pixel
+        .iter()
+        .zip(set.points)
+        .map(|(&p, gp)| (p as usize, gp))
+        .collect()
 }
 
 /// [`solve_once`] `repeats` times: the image of the last and the median time (the
 /// solvers are deterministic for given gather points, so the images are equal).
 fn solve_all(
-    ctx: &SolveCtx,
-    solver: &dyn Solver,
+    cols: &Columns,
+    solver: &dyn PointSolver,
     gps: &[(usize, GatherPoint)],
     npx: usize,
     repeats: usize,
@@ -185,7 +157,7 @@ fn solve_all(
     let mut times = Vec::new();
     let mut last = None;
     for _ in 0..repeats.max(1) {
-        let r = solve_once(ctx, solver, gps, npx);
+        let r = solve_once(cols, solver, gps, npx);
         times.push(r.1);
         last = Some(r);
     }
@@ -197,8 +169,8 @@ fn solve_all(
 /// Sums `solver` over gather points (in parallel); returns per-pixel values, seconds, mean
 /// and max of `evaluated`.
 fn solve_once(
-    ctx: &SolveCtx,
-    solver: &dyn Solver,
+    cols: &Columns,
+    solver: &dyn PointSolver,
     gps: &[(usize, GatherPoint)],
     npx: usize,
 ) -> (Vec<Rgb>, f64, f64, u32) {
@@ -209,7 +181,7 @@ fn solve_once(
         .map(|(px, gp)| {
             let mut st = RayStats::default();
             let sh = solver.shade(
-                ctx,
+                cols,
                 gp,
                 Subset::ALL,
                 &mut Pcg32::new(*px as u64, 3),
@@ -233,16 +205,16 @@ fn solve_once(
 /// ([`Lightcuts::shade_image`]): the image, the seconds and the mean cut. Pixels with
 /// several gather points (specular chains) get full cuts for each.
 fn solve_reconstructed(
-    ctx: &SolveCtx,
+    cols: &Columns,
     lc: &Lightcuts,
     gps: &[(usize, GatherPoint)],
     (w, h): (usize, usize),
     spacing: usize,
 ) -> (Vec<Rgb>, f64, f64) {
-    let (grid, others) = one_per_pixel(w * h, gps.iter().copied());
+    let (grid, others) = split_single(w * h, gps.iter().copied());
     let t = Instant::now();
-    let (shades, _) = lc.shade_image(ctx, &grid, (w, h), spacing, &|px| Pcg32::new(px as u64, 3));
-    let (mut img, _, _, _) = solve_once(ctx, lc, &others, w * h);
+    let (shades, _) = lc.shade_image(cols, &grid, (w, h), spacing, &|px| Pcg32::new(px as u64, 3));
+    let (mut img, _, _, _) = solve_once(cols, lc, &others, w * h);
     let secs = t.elapsed().as_secs_f64();
     let mut cut = 0.0;
     for (px, sh) in shades.iter().enumerate() {
@@ -273,21 +245,6 @@ fn within_2pct(a: &[Rgb], b: &[Rgb], pick: &dyn Fn(usize) -> bool) -> f64 {
     ok as f64 / n.max(1) as f64
 }
 
-fn rel_mse(a: &[Rgb], b: &[Rgb], pick: &dyn Fn(usize) -> bool) -> f64 {
-    let (mut e, mut n) = (0f64, 0usize);
-    for i in 0..a.len() {
-        if !pick(i) {
-            continue;
-        }
-        for c in 0..3 {
-            let d = (a[i][c] - b[i][c]) as f64;
-            e += d * d / ((b[i][c] as f64).powi(2) + 0.01);
-        }
-        n += 3;
-    }
-    e / n.max(1) as f64
-}
-
 /// MDLC: the cost of 16 gather points per pixel against one (target ≤ 3×), next to plain
 /// lightcuts with a cut per gather point. Whole renders (gather, trees, cuts) at 128×128.
 fn bench_mdlc(root: &Path, quick: bool) -> Result<String> {
@@ -299,32 +256,22 @@ fn bench_mdlc(root: &Path, quick: bool) -> Result<String> {
     );
     let sc = load_at(root, "scenes/cbox/cbox.xml", w, h)?;
     for (name, solver) in [
-        (
-            "mdlc",
-            SolverChoice::Mdlc {
-                error: 0.02,
-                max_cut: 1000,
-            },
-        ),
-        (
-            "lightcuts",
-            SolverChoice::Lightcuts {
-                error: 0.02,
-                max_cut: 1000,
-            },
-        ),
+        ("mdlc", SolverOptions::Mdlc(MdlcOptions::default())),
+        ("lightcuts", lightcuts(0.02)),
     ] {
-        let irs = IrSettings {
+        let irs = ml(
+            LightOptions {
+                vpls: 10_000,
+                emission_spp: 1,
+                ..Default::default()
+            },
             solver,
-            vpls: 10_000,
-            emission_spp: 1,
-            ..Default::default()
-        };
+        );
         let time = |spp: u32| -> Result<(f64, f64)> {
             let mut t = Vec::new();
             let mut cut = 0.0;
             for seed in 0..3 {
-                let (r, rep) = render_ir(&sc, &irs, spp, seed)?;
+                let (r, rep) = render_ml(&sc, &irs, spp, seed)?;
                 t.push(r.seconds);
                 cut = rep.mean_cut * if name == "lightcuts" { spp as f64 } else { 1.0 };
             }
@@ -373,26 +320,15 @@ pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Re
         let gps = gather_points(&sc);
         let npx = w * h;
         for &n in &counts {
-            let vls = ir::pass_lights(
-                &sc,
-                &IrSettings {
-                    vpls: n,
-                    ..Default::default()
-                },
-                1,
-                0,
-            );
-            let cache = LightCache::new(&sc, &vls);
-            let trees = build_trees(&vls, &cache, sc.geometry.bounds.diagonal().length(), 1);
-            let (build_s, tree_bytes) = (trees.build_seconds, trees.bytes());
-            let ctx = SolveCtx {
-                scene: &sc,
-                vls: &vls,
-                cache: &cache,
-                clamp: ir::make_clamp(ClampSetting::Auto, &sc, &vls, false),
-                relative_clamp: None,
-                vsl: Default::default(),
+            let opts = LightOptions {
+                vpls: n,
+                ..Default::default()
             };
+            let vls = pass_lights(&sc, &sc.camera, &opts, sc.integrator.max_depth, 1, 0);
+            let cols =
+                Columns::clamped(&sc, &vls, ClampSetting::Auto, false).with_relative_clamp(None);
+            let trees = build_trees(&vls, &cols.cache, sc.geometry.bounds.diagonal().length(), 1);
+            let (build_s, tree_bytes) = (trees.build_seconds, trees.bytes());
             let lc = Lightcuts::new(trees, 0.02, 1000);
             let sub = n > 10_000;
             // (off the reconstruction grids, whose pixels have full cuts)
@@ -406,35 +342,35 @@ pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Re
             let mut t_r: [Vec<f64>; 2] = Default::default();
             let (mut last_lc, mut last_b, mut last_r) = (None, None, [None, None]);
             for _ in 0..reps.max(1) {
-                let r = solve_once(&ctx, &lc, &gps, npx);
+                let r = solve_once(&cols, &lc, &gps, npx);
                 t_lc.push(r.1);
                 last_lc = Some(r);
-                let r = solve_once(&ctx, &Brute, &sub_gps, npx);
+                let r = solve_once(&cols, &Brute, &sub_gps, npx);
                 t_b.push(r.1);
                 last_b = Some(r);
                 for (k, spacing) in SPACINGS.into_iter().enumerate() {
-                    let r = solve_reconstructed(&ctx, &lc, &gps, (w, h), spacing);
+                    let r = solve_reconstructed(&cols, &lc, &gps, (w, h), spacing);
                     t_r[k].push(r.1);
                     last_r[k] = Some(r);
                 }
             }
             let (img_lc, _, mean_cut, max_cut) = last_lc.expect("at least one run");
-            let t_lc = crate::bench::median(t_lc);
+            let t_lc = median(t_lc);
             let img_b = last_b.expect("at least one run").0;
             let scale = gps.len() as f64 / sub_gps.len().max(1) as f64;
-            let t_brute = crate::bench::median(t_b) * scale;
-            let e = rel_mse(&img_lc, &img_b, &pick);
+            let t_brute = median(t_b) * scale;
+            let e = rel_mse_where(&img_lc, &img_b, pick);
             let ok_lc = within_2pct(&img_lc, &img_b, &pick);
             for (k, spacing) in SPACINGS.into_iter().enumerate() {
                 let (img_r, _, cut_r) = last_r[k].take().expect("at least one run");
-                let t_r = crate::bench::median(std::mem::take(&mut t_r[k]));
+                let t_r = median(std::mem::take(&mut t_r[k]));
                 recon_rows += &format!(
                     "| {} | {} | {spacing} | {cut_r:.1} | {t_r:.2} | {:.0}× | {:.2}× | {:.2e} | {:.2}% | {:.2e} | {:.2}% |\n",
                     rel.rsplit('/').next().unwrap_or(rel),
                     vls.len(),
                     t_brute / t_r,
                     t_lc / t_r,
-                    rel_mse(&img_r, &img_b, &pick),
+                    rel_mse_where(&img_r, &img_b, pick),
                     100.0 * within_2pct(&img_r, &img_b, &pick),
                     e,
                     100.0 * ok_lc,
@@ -459,10 +395,13 @@ pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Re
             eprint!(".");
             if n == 10_000 {
                 // stochastic lightcuts: unbiased, one light per cluster; its error falls as 1/time
-                let mut slc = lc;
-                slc.stochastic = true;
-                let (img_s, t_s, cut_s, _) = solve_all(&ctx, &slc, &gps, npx, reps);
-                let e_s = rel_mse(&img_s, &img_b, &pick);
+                let slc = StochasticLightcuts {
+                    trees: lc.trees,
+                    error: lc.error,
+                    max_cut: lc.max_cut,
+                };
+                let (img_s, t_s, cut_s, _) = solve_all(&cols, &slc, &gps, npx, reps);
+                let e_s = rel_mse_where(&img_s, &img_b, pick);
                 // time SLC needs for lightcuts' error, extrapolating variance ∝ 1/samples
                 let t_eq = t_s * (e_s / e.max(1e-12));
                 slc_rows += &format!(
@@ -494,7 +433,7 @@ pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Re
     if args.scene.is_none() && args.lights.is_none() {
         s += &bench_mdlc(root, quick)?;
     }
-    out!("{s}");
+    crate::common::emit(&s);
     report.push_str(&s);
     Ok(())
 }
@@ -507,10 +446,10 @@ fn fit_to_budget(
     budget: f64,
     start: f64,
     calibration: (f64, f64),
-    mut render: impl FnMut(f64) -> Result<(f64, manylights::render::RenderResult)>,
-) -> Result<Option<(f64, manylights::render::RenderResult)>> {
+    mut render: impl FnMut(f64) -> Result<(f64, Film)>,
+) -> Result<Option<(f64, Film)>> {
     let (mut x, mut last) = (start, calibration);
-    let mut kept: Option<(f64, manylights::render::RenderResult)> = None;
+    let mut kept: Option<(f64, Film)> = None;
     for _ in 0..4 {
         let (used, r) = render(x)?;
         let t = r.seconds;
@@ -544,18 +483,18 @@ const EQUAL_TIME_SEEDS: u64 = 3;
 /// settings at seed `s`. Median seconds and mean relMSE against `reference` over
 /// `seeds` seeds from `seed` on.
 fn over_seeds(
-    first: manylights::render::RenderResult,
+    first: Film,
     seed: u64,
     seeds: u64,
     reference: &Image,
-    mut render: impl FnMut(u64) -> Result<manylights::render::RenderResult>,
+    mut render: impl FnMut(u64) -> Result<Film>,
 ) -> Result<(f64, f64)> {
     let mut times = vec![first.seconds];
-    let mut err = compare(&first.image, reference)?.rel_mse;
+    let mut err = compare(&first.rgb, reference)?.rel_mse;
     for k in 1..seeds.max(1) {
         let r = render(seed + k)?;
         times.push(r.seconds);
-        err += compare(&r.image, reference)?.rel_mse;
+        err += compare(&r.rgb, reference)?.rel_mse;
     }
     Ok((median(times), err / seeds.max(1) as f64))
 }
@@ -627,7 +566,7 @@ pub fn bench_equal_time(
                 "equal-time-mitsuba-{}-{spp}.exr",
                 file.trim_end_matches(".xml")
             ));
-            let measured = crate::bench::mitsuba_render(
+            let measured = crate::common::mitsuba_render(
                 py,
                 root,
                 &root.join(rel),
@@ -653,21 +592,8 @@ pub fn bench_equal_time(
         let budget = if quick { budget / 4.0 } else { budget };
         // path tracer: spp fitted to the budget from two calibration runs (a fixed cost
         // plus one per sample: scaling one short run left a third of the budget unused)
-        let pt = manylights::reference::PathTracer::from_scene(&sc);
-        let pt_at = |spp: u32, seed: u64| {
-            Ok(manylights::render::render(
-                &sc,
-                &pt,
-                &RenderSettings {
-                    spp,
-                    seed,
-                    ..Default::default()
-                },
-                &|_, _| {},
-                &AtomicBool::new(false),
-            )?)
-        };
-        let cal = |spp: u32| pt_at(spp, RenderSettings::default().seed).map(|r| r.seconds);
+        let pt_at = |spp: u32, seed: u64| render_path(&sc, spp, seed);
+        let cal = |spp: u32| pt_at(spp, 0).map(|r| r.seconds);
         let (t8, t32) = (cal(8)?, cal(32)?);
         let per = ((t32 - t8) / 24.0).max(1e-4);
         let spp = (((budget - (t8 - 8.0 * per)) / per) as u32).max(1);
@@ -692,22 +618,18 @@ pub fn bench_equal_time(
             );
         }
         // IR + lightcuts: passes of 10k lights at 2 gather points per pixel until the budget
-        let irs = IrSettings {
-            solver: SolverChoice::Lightcuts {
-                error: 0.08,
-                max_cut: 1000,
+        let irs = ml(
+            LightOptions {
+                vpls: 10_000,
+                ..Default::default()
             },
-            vpls: 10_000,
-            passes: 1,
-            ..Default::default()
-        };
-        let (cal, _) = render_ir(&sc, &irs, 2, 1)?;
+            lightcuts(0.08),
+        );
+        let (cal, _) = render_ml(&sc, &irs, 2, 1)?;
         let passes = ((budget / cal.seconds) as u32).max(1);
-        let lc = IrSettings {
-            passes,
-            ..irs.clone()
-        };
-        let lc_at = |seed: u64| Ok(render_ir(&sc, &lc, 2, seed)?.0);
+        let mut lc = irs.clone();
+        lc.lights.passes = passes;
+        let lc_at = |seed: u64| Ok(render_ml(&sc, &lc, 2, seed)?.0);
         let (t, e) = over_seeds(lc_at(2)?, 2, seeds, &reference, lc_at)?;
         s += &format!(
             "| {} | manylights lightcuts | 10k lights × {} passes, 2 gather/pixel, error 8% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
@@ -727,19 +649,23 @@ pub fn bench_equal_time(
         // own noise: a million wins wherever it fits, 100k fits the shortest budgets. Two
         // cluster thresholds: a loose one (error 0.32, 2% of the pixel per pair) pays for
         // many gather points, a tighter one (0.16) for less correlated error between them.
-        let mdlc = |vpls: usize, error: f32| IrSettings {
-            solver: SolverChoice::Mdlc {
-                error,
-                max_cut: 1000,
-            },
-            vpls,
-            compensate: true,
-            ..Default::default()
+        let mdlc = |vpls: usize, error: f32| {
+            ml(
+                LightOptions {
+                    vpls,
+                    compensate: true,
+                    ..Default::default()
+                },
+                SolverOptions::Mdlc(MdlcOptions {
+                    error,
+                    ..Default::default()
+                }),
+            )
         };
         // the fitted render is seed 2; the row adds seeds 3, 4, ...
-        let mut row = |vpls: usize, error: f32, spp: u32, r: manylights::render::RenderResult| {
+        let mut row = |vpls: usize, error: f32, spp: u32, r: Film| {
             let irs = mdlc(vpls, error);
-            let at = |seed: u64| Ok(render_ir(&sc, &irs, spp, seed)?.0);
+            let at = |seed: u64| Ok(render_ml(&sc, &irs, spp, seed)?.0);
             let (t, e) = over_seeds(r, 2, seeds, &reference, at)?;
             s += &format!(
                 "| {} | manylights mdlc + compensation | {}k lights, {} gather/pixel, error {:.0}% | {:.1} | {:.2e} | {} {:.1e} @ {:.1} s | {:.1} |\n",
@@ -758,8 +684,8 @@ pub fn bench_equal_time(
         };
         for (vpls, error) in [(100_000, 0.32), (1_000_000, 0.16)] {
             let irs = mdlc(vpls, error);
-            let (c2, _) = render_ir(&sc, &irs, 2, 1)?;
-            let (c8, _) = render_ir(&sc, &irs, 8, 1)?;
+            let (c2, _) = render_ml(&sc, &irs, 2, 1)?;
+            let (c8, _) = render_ml(&sc, &irs, 8, 1)?;
             let b = ((c8.seconds - c2.seconds) / 6.0).max(1e-3);
             let a = c2.seconds - 2.0 * b;
             if a >= budget {
@@ -770,7 +696,7 @@ pub fn bench_equal_time(
             let spp = (((budget - a) / b) as u32).clamp(1, 2048);
             let fit = fit_to_budget(budget, spp as f64, (8.0, c8.seconds), |spp| {
                 let spp = (spp as u32).clamp(1, 2048);
-                Ok((spp as f64, render_ir(&sc, &irs, spp, 2)?.0))
+                Ok((spp as f64, render_ml(&sc, &irs, spp, 2)?.0))
             })?;
             match fit {
                 // a light set that leaves room for only a few gather points per pixel is
@@ -793,12 +719,12 @@ pub fn bench_equal_time(
         // `Mdlc::samples_for`)
         const GATHER: u32 = 16;
         let at = |error: f64| mdlc(300_000, error.clamp(0.01, 1.0) as f32);
-        let (c, _) = render_ir(&sc, &at(0.5), GATHER, 1)?;
+        let (c, _) = render_ml(&sc, &at(0.5), GATHER, 1)?;
         // cost ∝ 1/error from the calibration, then secant steps in log error
         let guess = (0.5 * c.seconds / budget).clamp(0.01, 1.0);
         let fit = fit_to_budget(budget, guess.ln(), (0.5f64.ln(), c.seconds), |le| {
             let error = le.exp().clamp(0.01, 1.0);
-            Ok((error.ln(), render_ir(&sc, &at(error), GATHER, 2)?.0))
+            Ok((error.ln(), render_ml(&sc, &at(error), GATHER, 2)?.0))
         })?;
         if let Some((le, r)) = fit {
             row(300_000, le.exp().clamp(0.01, 1.0) as f32, GATHER, r)?;
@@ -806,8 +732,7 @@ pub fn bench_equal_time(
         eprint!(".");
     }
     eprintln!();
-    let _ = Vec3::ZERO;
-    out!("{s}");
+    crate::common::emit(&s);
     report.push_str(&s);
     Ok(())
 }

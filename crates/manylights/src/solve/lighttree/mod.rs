@@ -11,6 +11,10 @@
 //! farthest. Subtrees are built in parallel. Nodes are 64 bytes ([`LtNode`], one cache line), stored depth first (the first child
 //! follows its parent).
 
+mod eval;
+
+pub use eval::cluster_bound;
+
 use crate::math::{decode_octahedral, encode_octahedral, luminance, Bounds3, Rgb};
 use crate::sampling::rng::hash3;
 use crate::vpl::{LightCache, VirtualLights, VlKind};
@@ -236,7 +240,7 @@ fn classify(vls: &VirtualLights, cache: &LightCache, j: usize) -> (TreeKind, Rgb
     let l = &vls.lights[j];
     match l.kind {
         VlKind::Emitter => {
-            if l.flags & 1 != 0 {
+            if l.two_sided() {
                 (TreeKind::Omni, l.power(), l.normal())
             } else {
                 (TreeKind::Oriented, l.power(), l.normal())
@@ -248,7 +252,7 @@ fn classify(vls: &VirtualLights, cache: &LightCache, j: usize) -> (TreeKind, Rgb
             let sb = cache.bsdfs[j].as_ref().expect("surface light has a BSDF");
             let wi = l.incident();
             match sb.bsdf {
-                crate::material::Bsdf::Diffuse { reflectance } if l.radius == 0.0 => {
+                crate::material::Bsdf::Diffuse { reflectance } if l.vsl_radius() == 0.0 => {
                     // emission Φ·ρ/π·cos towards the side the light came from — two-sided
                     // too: a two-sided BSDF mirrors both directions together, so it never
                     // sends light through to the other side
@@ -271,32 +275,6 @@ fn classify(vls: &VirtualLights, cache: &LightCache, j: usize) -> (TreeKind, Rgb
 /// Intensity of light `j` (as the trees use it).
 pub fn light_intensity(vls: &VirtualLights, cache: &LightCache, j: usize) -> Rgb {
     classify(vls, cache, j).1
-}
-
-/// Cone around `a` with half angle `ta` and `b` with `tb` (radians): the smallest cone
-/// containing both, as (axis, half angle).
-fn cone_union(a: Vec3, ta: f32, b: Vec3, tb: f32) -> (Vec3, f32) {
-    use std::f32::consts::PI;
-    if ta >= PI || tb >= PI {
-        return (a, PI);
-    }
-    let d = a.dot(b).clamp(-1.0, 1.0).acos();
-    if d + tb <= ta {
-        return (a, ta);
-    }
-    if d + ta <= tb {
-        return (b, tb);
-    }
-    let t = (ta + d + tb) * 0.5;
-    if t >= PI {
-        return (a, PI);
-    }
-    let axis = a.cross(b);
-    if axis.length_squared() < 1e-12 {
-        return (a, PI);
-    }
-    let rot = glam::Quat::from_axis_angle(axis.normalize(), t - ta);
-    ((rot * a).normalize(), t)
 }
 
 #[derive(Clone, Copy)]
@@ -384,10 +362,10 @@ fn summarise(items: &[Item], kind: TreeKind) -> Summary {
     acc.summary(kind, min_cos)
 }
 
-/// The smallest summary covering two (the cones by [`cone_union`]).
+/// The smallest summary covering two (the cones by [`crate::math::cone::union`]).
 fn merge(kind: TreeKind, a: &Summary, b: &Summary) -> Summary {
     let (axis, half) = if kind == TreeKind::Oriented {
-        cone_union(a.axis, a.half, b.axis, b.half)
+        crate::math::cone::union(a.axis, a.half, b.axis, b.half)
     } else {
         (a.axis, std::f32::consts::PI)
     };
@@ -660,11 +638,7 @@ pub fn build_trees(
             p: l.position(),
             n,
             intensity: i,
-            radius: if l.kind == VlKind::Surface {
-                l.radius
-            } else {
-                0.0
-            },
+            radius: l.vsl_radius(),
         });
     }
     let c2 = scene_diag * scene_diag;

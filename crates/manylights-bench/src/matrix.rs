@@ -2,24 +2,27 @@
 //! visibility side by side with lightcuts, on the same virtual lights and gather points,
 //! against brute force.
 
-use crate::bench_many::load_at;
+use crate::common::{load_at, median};
 use anyhow::Result;
-use manylights::ir::{self, ClampSetting, IrSettings};
+use manylights::gather::GatherSet;
+use manylights::image::rel_se;
+use manylights::manylight::{pass_lights, LightOptions};
 use manylights::math::Rgb;
-use manylights::render::RayStats;
 use manylights::sampling::Pcg32;
 use manylights::scene::Scene;
+use manylights::solve::brute::Brute;
 use manylights::solve::lightcuts::Lightcuts;
 use manylights::solve::lighttree::build_trees;
-use manylights::solve::matrix::{self, Budget, GatherSet, Method, Settings};
-use manylights::solve::{brute::Brute, RelativeClamp, SolveCtx, Solver, Subset};
-use manylights::vpl::LightCache;
+use manylights::solve::matrix::{self, Budget, Method, Settings};
+use manylights::solve::{PointSolver, Subset};
+use manylights::stats::RayStats;
+use manylights::vpl::{ClampSetting, Columns, RelativeClamp};
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 fn gather_set(s: &Scene) -> GatherSet<'_> {
-    GatherSet::one_per_pixel(s)
+    GatherSet::one_per_pixel(s, &s.camera)
 }
 
 /// Per-pixel image of per-point values.
@@ -32,7 +35,12 @@ fn to_image(g: &GatherSet, values: &[Rgb]) -> Vec<Rgb> {
 }
 
 /// Per-solver brute force over the points of the pixels `pick` accepts.
-fn per_point(ctx: &SolveCtx, g: &GatherSet, solver: &dyn Solver, pick: &[bool]) -> (Vec<Rgb>, f64) {
+fn per_point(
+    cols: &Columns,
+    g: &GatherSet,
+    solver: &dyn PointSolver,
+    pick: &[bool],
+) -> (Vec<Rgb>, f64) {
     use rayon::prelude::*;
     let t = Instant::now();
     let v = (0..g.points.len())
@@ -45,7 +53,7 @@ fn per_point(ctx: &SolveCtx, g: &GatherSet, solver: &dyn Solver, pick: &[bool]) 
             let mut st = RayStats::default();
             gp.weight
                 * solver
-                    .shade(ctx, gp, Subset::ALL, &mut Pcg32::new(i as u64, 3), &mut st)
+                    .shade(cols, gp, Subset::ALL, &mut Pcg32::new(i as u64, 3), &mut st)
                     .value
         })
         .collect();
@@ -59,9 +67,8 @@ fn rel_mse(a: &[Rgb], b: &[Rgb], pick: &[bool]) -> (f64, f64) {
         if !pick[i] {
             continue;
         }
+        e += rel_se(a[i], b[i]);
         for c in 0..3 {
-            let d = (a[i][c] - b[i][c]) as f64;
-            e += d * d / ((b[i][c] as f64).powi(2) + 0.01);
             sa += a[i][c] as f64;
             sb += b[i][c] as f64;
         }
@@ -84,7 +91,7 @@ const LADDER_SEEDS: u64 = 3;
 
 /// `method` at each of `columns` (300 rows), [`LADDER_SEEDS`] seeds each.
 fn ladder(
-    ctx: &SolveCtx,
+    cols: &Columns,
     g: &GatherSet,
     oracle: &[Rgb],
     pick: &[bool],
@@ -103,8 +110,14 @@ fn ladder(
                     ..Default::default()
                 };
                 let t = Instant::now();
-                let sol =
-                    matrix::solve(ctx, g, &st, 100 + seed, &|_, _| {}, &AtomicBool::new(false));
+                let sol = matrix::solve(
+                    cols,
+                    g,
+                    &st,
+                    100 + seed,
+                    &|_, _| {},
+                    &AtomicBool::new(false),
+                );
                 ts.push(t.elapsed().as_secs_f64());
                 e += rel_mse(&to_image(g, &sol.values), oracle, pick).0 / LADDER_SEEDS as f64;
                 rays += sol.evaluated.iter().map(|&v| v as f64).sum::<f64>()
@@ -112,7 +125,7 @@ fn ladder(
             }
             Rung {
                 columns: c,
-                seconds: crate::bench::median(ts),
+                seconds: median(ts),
                 rel_mse: e,
                 rays,
             }
@@ -176,23 +189,14 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
         let pick: Vec<bool> = (0..npx)
             .map(|p| (p % w).is_multiple_of(8) && (p / w).is_multiple_of(8))
             .collect();
-        let vls = ir::pass_lights(
-            &sc,
-            &IrSettings {
-                vpls: n,
-                ..Default::default()
-            },
-            1,
-            0,
-        );
-        let cache = LightCache::new(&sc, &vls);
-        let mk = |share: bool| SolveCtx {
-            scene: &sc,
-            vls: &vls,
-            cache: &cache,
-            clamp: ir::make_clamp(ClampSetting::Auto, &sc, &vls, false),
-            relative_clamp: share.then_some(RelativeClamp { scale: 4.0 }),
-            vsl: Default::default(),
+        let opts = LightOptions {
+            vpls: n,
+            ..Default::default()
+        };
+        let vls = pass_lights(&sc, &sc.camera, &opts, sc.integrator.max_depth, 1, 0);
+        let mk = |share: bool| {
+            Columns::clamped(&sc, &vls, ClampSetting::Auto, false)
+                .with_relative_clamp(share.then_some(RelativeClamp { scale: 4.0 }))
         };
         let (plain, shared) = (mk(false), mk(true));
         let (b0, tb0) = per_point(&plain, &g, &Brute, &pick);
@@ -204,7 +208,12 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
         let mut rows = Vec::new();
         // lightcuts at its defaults
         let t = Instant::now();
-        let trees = build_trees(&vls, &cache, sc.geometry.bounds.diagonal().length(), 1);
+        let trees = build_trees(
+            &vls,
+            &plain.cache,
+            sc.geometry.bounds.diagonal().length(),
+            1,
+        );
         let lc = Lightcuts::new(trees, 0.02, 1000);
         let all = vec![true; npx];
         let (vlc, _) = per_point(&plain, &g, &lc, &all);
@@ -221,30 +230,20 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
         // the visibility-clustering methods shade every light at every point (their cost is
         // brute force's less the shadow rays): they run on the subsampled points, their
         // column phase scaled like brute force's
-        let sub = GatherSet {
-            points: (0..g.points.len())
-                .filter(|&i| pick[g.pixel[i] as usize])
-                .map(|i| g.points[i])
-                .collect(),
-            pixel: g
-                .pixel
-                .iter()
-                .copied()
-                .filter(|&p| pick[p as usize])
-                .collect(),
-            width: w,
-            height: h,
-        };
+        let mut sub = GatherSet::new(w, h);
+        for i in (0..g.len()).filter(|&i| pick[g.pixel[i] as usize]) {
+            sub.push(g.pixel[i] as usize, g.sample[i], g.points[i]);
+        }
         let scale = g.points.len() as f64 / sub.points.len().max(1) as f64;
         // `seeds` runs (seeds 7, 8, ...): median seconds, mean relMSE and sum ratio, the
         // first run's report
-        let mut run = |label: String, ctx: &SolveCtx, st: Settings, oracle: &[Rgb], seeds: u64| {
+        let mut run = |label: String, cols: &Columns, st: Settings, oracle: &[Rgb], seeds: u64| {
             let full = !matches!(st.method, Method::VisClust | Method::KmeansVis);
             let gs = if full { &g } else { &sub };
             let (mut times, mut e, mut r, mut first) = (Vec::new(), 0.0, 0.0, None);
             for seed in 7..7 + seeds.max(1) {
                 let t = Instant::now();
-                let sol = matrix::solve(ctx, gs, &st, seed, &|_, _| {}, &AtomicBool::new(false));
+                let sol = matrix::solve(cols, gs, &st, seed, &|_, _| {}, &AtomicBool::new(false));
                 let mut secs = t.elapsed().as_secs_f64();
                 if !full {
                     secs += sol.report.column_seconds * (scale - 1.0);
@@ -255,7 +254,7 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
                 r += rs / seeds.max(1) as f64;
                 first.get_or_insert(sol);
             }
-            let secs = crate::bench::median(times);
+            let secs = median(times);
             let sol = first.expect("at least one run");
             let label = if seeds > 1 {
                 format!("{label} (median of {seeds} seeds)")
@@ -422,7 +421,7 @@ pub fn bench_matrix(root: &Path, quick: bool, report: &mut String) -> Result<()>
         eprint!(".");
     }
     eprintln!();
-    out!("{s}");
+    crate::common::emit(&s);
     report.push_str(&s);
     Ok(())
 }

@@ -4,6 +4,8 @@
 use glam::{Mat3, Mat4, Vec2, Vec3, Vec3A};
 
 pub use std::f32::consts::{FRAC_1_PI, PI};
+
+pub mod cone;
 pub const INV_2PI: f32 = 0.5 * FRAC_1_PI;
 pub const INV_4PI: f32 = 0.25 * FRAC_1_PI;
 

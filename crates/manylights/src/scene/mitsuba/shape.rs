@@ -1,0 +1,321 @@
+//! Mitsuba shapes and emitters → shape and light descriptions: mesh files, the analytic
+//! shapes (tessellated), shape groups and instances, area emitters on shapes, and the
+//! point, spot, directional, environment and constant emitters.
+
+use super::props::Props;
+use super::xml::Element;
+use super::Loader;
+use crate::geometry::{shapes, Mesh};
+use crate::image::Image;
+use crate::light::AreaEmission;
+use crate::material::Texture;
+use crate::math::Transform;
+use crate::scene::desc::{GroupDesc, InstanceDesc, LightDesc, ShapeDesc};
+use crate::scene::SceneError;
+use glam::Vec3;
+use std::sync::Arc;
+
+impl<'a> Loader<'a> {
+    // ------------------------------------------------------------------------- shapes
+
+    pub(super) fn mesh_file(
+        &mut self,
+        p: &Props,
+        el: &Element,
+        ty: &str,
+    ) -> Result<Mesh, SceneError> {
+        let (file, floc) = p
+            .string("filename")
+            .ok_or_else(|| SceneError::invalid(&el.loc, format!("{ty} shape needs a filename")))?;
+        let path = el.dir.join(&file);
+        if !path.is_file() {
+            return Err(SceneError::invalid(
+                &floc,
+                format!("mesh file {} not found", path.display()),
+            ));
+        }
+        let mut mesh = if ty == "obj" {
+            let flip_v = p.bool("flip_tex_coords", true)?;
+            let mut parts = crate::scene::obj::load_meshes(&path, flip_v)?;
+            for w in parts.warnings.drain(..) {
+                self.desc.warnings.push(w);
+            }
+            crate::scene::obj::merge(parts.meshes.into_iter().map(|(m, _)| m).collect())
+        } else {
+            let flip_v = p.bool("flip_tex_coords", false)?;
+            crate::scene::ply::load_mesh(&path, flip_v)?
+        };
+        mesh.name = file;
+        if p.bool("face_normals", false)? {
+            mesh.normals.clear();
+        }
+        p.ignore(&["max_smooth_angle", "collapse"]);
+        Ok(mesh)
+    }
+
+    /// Handles a `<shape>`; `group` collects shapes of a shapegroup instead of the scene.
+    pub(super) fn shape(
+        &mut self,
+        el: &'a Element,
+        group: Option<usize>,
+    ) -> Result<(), SceneError> {
+        let p = Props::new(el, "shape");
+        let ty = p.ty().to_string();
+        let to_world = p.transform("to_world")?.unwrap_or_default();
+        let mut analytic = true;
+        let mut mesh = match ty.as_str() {
+            "rectangle" => shapes::rectangle(),
+            "cube" => shapes::cube(),
+            "disk" => shapes::disk(64),
+            "sphere" => {
+                let c = p.point("center")?.unwrap_or(Vec3::ZERO);
+                let r = p.float("radius", 1.0)?;
+                if r <= 0.0 {
+                    return Err(SceneError::invalid(
+                        &el.loc,
+                        "sphere radius must be positive",
+                    ));
+                }
+                shapes::sphere(c, r, 48)
+            }
+            "cylinder" => {
+                let p0 = p.point("p0")?.unwrap_or(Vec3::ZERO);
+                let p1 = p.point("p1")?.unwrap_or(Vec3::Z);
+                let r = p.float("radius", 1.0)?;
+                let axis = p1 - p0;
+                if axis.length() == 0.0 || r <= 0.0 {
+                    return Err(SceneError::invalid(
+                        &el.loc,
+                        "cylinder needs p0 != p1 and a positive radius",
+                    ));
+                }
+                let mut m = shapes::cylinder(r, 64);
+                let f = crate::math::Frame::from_normal(axis.normalize());
+                let local = Transform::new(glam::Mat4::from_cols(
+                    f.s.extend(0.0),
+                    f.t.extend(0.0),
+                    axis.extend(0.0),
+                    p0.extend(1.0),
+                ));
+                m.transform(&local);
+                m
+            }
+            "obj" | "ply" => {
+                analytic = false;
+                self.mesh_file(&p, el, &ty)?
+            }
+            "shapegroup" => {
+                let gi = self.desc.groups.len();
+                let name = el.attr("id").unwrap_or("shapegroup").to_string();
+                self.desc.groups.push(GroupDesc {
+                    name: name.clone(),
+                    shapes: Vec::new(),
+                });
+                self.groups.insert(name, gi);
+                for s in p.children("shape") {
+                    self.shape(s, Some(gi))?;
+                }
+                self.finish(p);
+                return Ok(());
+            }
+            "instance" => {
+                let r = p.refs().first().copied().ok_or_else(|| {
+                    SceneError::invalid(&el.loc, "instance needs a <ref> to a shapegroup")
+                })?;
+                let id = r.attr("id").unwrap_or("");
+                let gi = *self.groups.get(id).ok_or_else(|| {
+                    SceneError::invalid(
+                        &r.loc,
+                        format!("'{id}' is not a shapegroup defined before"),
+                    )
+                })?;
+                self.desc.instances.push(InstanceDesc {
+                    group: gi,
+                    to_world,
+                });
+                self.finish(p);
+                return Ok(());
+            }
+            "serialized" => {
+                p.ignore(&["filename", "shape_index", "face_normals", "flip_normals"]);
+                p.children("bsdf");
+                p.refs();
+                p.children("emitter");
+                let loc = el.loc.clone();
+                self.warn(&loc, "shape 'serialized' (Mitsuba's binary mesh format) is not supported; skipped — convert it to PLY");
+                self.finish(p);
+                return Ok(());
+            }
+            other => {
+                let other = other.to_string();
+                let loc = el.loc.clone();
+                self.warn(
+                    &loc,
+                    format!("shape type '{other}' is not supported; skipped"),
+                );
+                return Ok(());
+            }
+        };
+        if analytic && to_world.swaps_handedness() {
+            // analytic shapes keep their normal through mirroring transforms (Mitsuba)
+            mesh.flip();
+        }
+        if p.bool("flip_normals", false)? {
+            mesh.flip();
+        }
+        if mesh.name.is_empty() || analytic {
+            mesh.name = el.attr("id").unwrap_or(&ty).to_string();
+        }
+        // material: a nested bsdf, or a reference to one
+        let mut material = None;
+        for b in p.children("bsdf").into_iter().chain(p.refs()) {
+            let target = if b.tag == "ref" { self.resolve(b)? } else { b };
+            if target.tag != "bsdf" {
+                if target.tag == "texture" || target.tag == "emitter" {
+                    continue;
+                }
+                return Err(SceneError::invalid(
+                    &b.loc,
+                    format!("shape references a <{}>, expected a bsdf", target.tag),
+                ));
+            }
+            if material.is_some() {
+                let loc = b.loc.clone();
+                self.warn(&loc, "shape has more than one bsdf; using the first");
+                continue;
+            }
+            material = Some(self.material_of(b)?);
+        }
+        let material = match material {
+            Some(m) => m,
+            None => self.default_material(),
+        };
+        let mut emission = None;
+        for e in p.children("emitter") {
+            let ep = Props::new(e, "emitter");
+            if ep.ty() != "area" {
+                let loc = e.loc.clone();
+                let t = ep.ty().to_string();
+                self.warn(
+                    &loc,
+                    format!("emitter '{t}' inside a shape is not supported (only area)"),
+                );
+                continue;
+            }
+            let radiance = self.tex_param(&ep, "radiance", Texture::constant(1.0))?;
+            emission = Some(AreaEmission {
+                radiance,
+                two_sided: false,
+            });
+            self.finish(ep);
+        }
+        self.finish(p);
+        let shape = ShapeDesc {
+            mesh,
+            to_world,
+            material,
+            emission,
+            loc: Some(el.loc.clone()),
+        };
+        match group {
+            Some(g) => self.desc.groups[g].shapes.push(shape),
+            None => self.desc.shapes.push(shape),
+        }
+        Ok(())
+    }
+
+    // ----------------------------------------------------------------------- emitters
+
+    pub(super) fn emitter(&mut self, el: &'a Element) -> Result<(), SceneError> {
+        let p = Props::new(el, "emitter");
+        let ty = p.ty().to_string();
+        let to_world = p.transform("to_world")?;
+        let light = match ty.as_str() {
+            "point" => {
+                let pos = match p.point("position")? {
+                    Some(x) => x,
+                    None => to_world.unwrap_or_default().point(Vec3::ZERO),
+                };
+                LightDesc::Point {
+                    position: pos,
+                    intensity: p
+                        .color("intensity", &mut self.desc.warnings)?
+                        .unwrap_or(Vec3::ONE),
+                }
+            }
+            "spot" => {
+                let cutoff = p.float("cutoff_angle", 20.0)?;
+                let beam = p.float("beam_width", cutoff * 0.75)?;
+                if !(cutoff > 0.0 && cutoff <= 180.0) {
+                    return Err(SceneError::invalid(
+                        &el.loc,
+                        "spot cutoff_angle must be in (0, 180]",
+                    ));
+                }
+                LightDesc::Spot {
+                    to_world: to_world.unwrap_or_default(),
+                    intensity: p
+                        .color("intensity", &mut self.desc.warnings)?
+                        .unwrap_or(Vec3::ONE),
+                    cutoff_deg: cutoff,
+                    beam_width_deg: beam,
+                }
+            }
+            "directional" => {
+                let dir = match p.point("direction")? {
+                    Some(d) => d,
+                    None => to_world.unwrap_or_default().vector(Vec3::Z),
+                };
+                if dir.length_squared() == 0.0 {
+                    return Err(SceneError::invalid(
+                        &el.loc,
+                        "directional light needs a non-zero direction",
+                    ));
+                }
+                LightDesc::Directional {
+                    direction: dir.normalize(),
+                    irradiance: p
+                        .color("irradiance", &mut self.desc.warnings)?
+                        .unwrap_or(Vec3::ONE),
+                }
+            }
+            "envmap" => {
+                let (file, floc) = p
+                    .string("filename")
+                    .ok_or_else(|| SceneError::invalid(&el.loc, "envmap needs a filename"))?;
+                let scale = p.float("scale", 1.0)?;
+                let path = el.dir.join(&file);
+                // 8-bit images are sRGB-encoded (Mitsuba converts them to linear)
+                let img = Image::read(&path, false)
+                    .map_err(|e| SceneError::invalid(&floc, e.to_string()))?;
+                LightDesc::Envmap {
+                    image: Arc::new(img),
+                    to_world: to_world.unwrap_or_default(),
+                    scale,
+                }
+            }
+            "constant" => LightDesc::Constant {
+                radiance: p
+                    .color("radiance", &mut self.desc.warnings)?
+                    .unwrap_or(Vec3::ONE),
+            },
+            "area" => {
+                return Err(SceneError::invalid(
+                    &el.loc,
+                    "an area emitter must be inside a <shape>",
+                ));
+            }
+            other => {
+                let other = other.to_string();
+                self.warn(
+                    &el.loc,
+                    format!("emitter '{other}' is not supported; skipped"),
+                );
+                return Ok(());
+            }
+        };
+        self.finish(p);
+        self.desc.lights.push(light);
+        Ok(())
+    }
+}
