@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# A/B timing of two manylights binaries on one render, alternated round by round so that
-# the machine's drift lands on both alike; prints each round and the medians.
+# A/B timing of two manylights binaries on one render, alternated round by round (ABBA:
+# which goes first swaps every round, as going first or second has shown a bias of a few
+# percent here) so that the machine's drift lands on both alike; prints each round and
+# the medians.
 #   tools/bench/ab_render.sh OLD_BIN NEW_BIN ROUNDS -- render ARGS...
 # The time is the render's own (the EXR's `seconds` metadata via the summary line), not
 # the process's, so loading is left out.
@@ -12,7 +14,11 @@ trap 'rm -rf "$tmp"' EXIT
 secs() { "$1" "${@:2}" -o "$tmp/ab.exr" 2>&1 | sed -n 's/.* in \([0-9.]*\) s (load.*/\1/p'; }
 a=(); b=()
 for ((r = 0; r < rounds; r++)); do
-  ta=$(secs "$old" "$@"); tb=$(secs "$new" "$@")
+  if ((r % 2 == 0)); then
+    ta=$(secs "$old" "$@"); tb=$(secs "$new" "$@")
+  else
+    tb=$(secs "$new" "$@"); ta=$(secs "$old" "$@")
+  fi
   a+=("$ta"); b+=("$tb")
   echo "round $r: old $ta s, new $tb s"
 done

@@ -4,6 +4,7 @@
 use anyhow::Result;
 use manylights::film::Film;
 use manylights::manylight::{ManyLightOptions, ManyLightReport};
+use manylights::sampling::SamplerKind;
 use manylights::scene::{self, Scene};
 use manylights::session::{Method, Session, Settings};
 use std::path::{Path, PathBuf};
@@ -176,7 +177,9 @@ pub fn load_at(root: &Path, rel: &str, w: usize, h: usize) -> Result<Scene> {
 }
 
 /// Renders `scene` through a session with `settings`' method at `spp` and `seed` (the
-/// rest the scene's): the film and, for a many-light method, its report.
+/// rest the scene's), with Sobol samples unless `settings` names a sampler (the benchmarks'
+/// recorded figures are Sobol's, whatever the scene file names): the film and, for a
+/// many-light method, its report.
 pub fn render_with(
     scene: &Scene,
     mut settings: Settings,
@@ -185,6 +188,7 @@ pub fn render_with(
 ) -> Result<(Film, Option<ManyLightReport>)> {
     settings.spp = Some(spp);
     settings.seed = seed;
+    settings.sampler.get_or_insert(SamplerKind::Sobol);
     let session = Session::prepare(scene, settings)?;
     Ok(session.render_with_report(&|_| {}, &AtomicBool::new(false))?)
 }

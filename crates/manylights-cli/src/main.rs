@@ -293,7 +293,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     }
     film.write_exr(&exr_path)?;
     film.write_png(&png_path, args.exposure)?;
-    let cut_png = summary::write_cut_map(&film, &exr_path)?;
+    let cut_png = summary::write_cut_map(&session, &film, &exr_path)?;
     if !args.quiet {
         summary::print(&session, &film, report.as_ref(), load_s);
         if let Some((p, max)) = cut_png {

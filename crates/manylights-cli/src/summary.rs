@@ -4,7 +4,7 @@
 use anyhow::Result;
 use manylights::film::Film;
 use manylights::image;
-use manylights::manylight::ManyLightReport;
+use manylights::manylight::{ManyLightReport, SolverOptions};
 use manylights::session::{Method, Progress, Session};
 use std::path::{Path, PathBuf};
 
@@ -45,14 +45,16 @@ pub fn show_progress(bar: &indicatif::ProgressBar, p: &Progress) {
     bar.set_message(format!("{pass}{eta}"));
 }
 
-/// Writes `NAME-cut.png`, a false-colour map of the `cut.Y` plane, beside the EXR (for the
-/// methods with cuts or clusters); returns its path and the scale's top.
-pub fn write_cut_map(film: &Film, exr: &Path) -> Result<Option<(PathBuf, f32)>> {
+/// Writes `NAME-cut.png`, a false-colour map of the `cut.Y` plane, beside the EXR, for
+/// the methods with cuts or clusters (brute force's "cut" is every light); returns its
+/// path and the scale's top.
+pub fn write_cut_map(session: &Session, film: &Film, exr: &Path) -> Result<Option<(PathBuf, f32)>> {
     let Some(cut) = film.aov("cut.Y") else {
         return Ok(None);
     };
-    if !cut.iter().any(|&c| c > 0.0) || film.meta("integrator").is_some_and(|i| i.starts_with("ir"))
-    {
+    let brute = matches!(&session.settings().method,
+        Method::ManyLight(m) if m.solver == SolverOptions::Brute);
+    if brute || !cut.iter().any(|&c| c > 0.0) {
         return Ok(None);
     }
     let max = cut.iter().cloned().fold(1.0f32, f32::max);
@@ -117,7 +119,7 @@ pub fn print(session: &Session, film: &Film, report: Option<&ManyLightReport>, l
                     String::new()
                 }
             );
-        } else if m.solver != manylights::manylight::SolverOptions::Brute {
+        } else if m.solver != SolverOptions::Brute {
             eprintln!(
                 "lightcuts: mean cut {:.1} ({:.2}% of the lights), largest pixel mean {:.0}; trees {} KiB built in {:.3} s",
                 rep.mean_cut,

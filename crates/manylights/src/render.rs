@@ -16,6 +16,27 @@ use crate::scene::Scene;
 use crate::stats::RayStats;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
+/// A value the workers read throughout a pass, on cache lines of its own (boxed, aligned
+/// to 128 bytes: two lines, as the adjacent-line prefetcher pairs them). A struct on a
+/// worker's stack shares lines with the frames that worker writes, and every read by the
+/// other worker then misses: fields read for every sample, there, cost a two-thread render
+/// 3% (measured with the path tracer's pass and its settings).
+#[repr(align(128))]
+pub struct Isolated<T>(T);
+
+impl<T> Isolated<T> {
+    pub fn new(value: T) -> Box<Isolated<T>> {
+        Box::new(Isolated(value))
+    }
+}
+
+impl<T> std::ops::Deref for Isolated<T> {
+    type Target = T;
+    fn deref(&self) -> &T {
+        &self.0
+    }
+}
+
 /// Something that computes radiance along camera rays.
 pub trait Integrator: Sync + Send {
     fn name(&self) -> String;

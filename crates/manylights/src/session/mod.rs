@@ -41,7 +41,7 @@ use crate::film::{Accumulator, Film};
 use crate::manylight::pass::PassPlan;
 use crate::manylight::{ManyLightOptions, ManyLightReport};
 use crate::reference::PathTracer;
-use crate::render::RayPass;
+use crate::render::{Isolated, RayPass};
 use crate::sampling::SamplerKind;
 use crate::scene::Scene;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -302,10 +302,10 @@ impl<'s> Session<'s> {
             Method::ManyLight(m) => Some(m),
             _ => None,
         };
-        let tracer = PathTracer {
+        let tracer = Isolated::new(PathTracer {
             max_depth: self.max_depth,
             ..PathTracer::from_scene(self.scene)
-        };
+        });
         let mut pass = 0;
         let mut pass_seconds = 0f64;
         let cancelled = loop {
@@ -341,31 +341,37 @@ impl<'s> Session<'s> {
                     eta,
                 });
             };
-            let image = pool.install(|| match many {
-                Some(m) => PassPlan {
-                    scene: self.scene,
-                    camera: &self.camera,
-                    options: m,
-                    spp: self.spp,
-                    seed: s.seed,
-                    sampler: self.sampler,
-                    passes: layout_passes,
-                    max_depth: self.max_depth,
-                    tile_size: s.tile_size,
+            // (what the workers read for every sample is isolated on cache lines of its own:
+            // see `render::Isolated`)
+            let image = match many {
+                Some(m) => {
+                    let plan = Isolated::new(PassPlan {
+                        scene: self.scene,
+                        camera: &self.camera,
+                        options: m,
+                        spp: self.spp,
+                        seed: s.seed,
+                        sampler: self.sampler,
+                        passes: layout_passes,
+                        max_depth: self.max_depth,
+                        tile_size: s.tile_size,
+                    });
+                    pool.install(|| plan.render(pass, &mut report, &report_progress, cancel))
                 }
-                .render(pass, &mut report, &report_progress, cancel),
-                None => RayPass {
-                    scene: self.scene,
-                    camera: &self.camera,
-                    integrator: &tracer,
-                    spp: self.spp,
-                    seed: s.seed,
-                    sampler: self.sampler,
-                    pass,
-                    tile_size: s.tile_size,
+                None => {
+                    let ray_pass = Isolated::new(RayPass {
+                        scene: self.scene,
+                        camera: &self.camera,
+                        integrator: &**tracer,
+                        spp: self.spp,
+                        seed: s.seed,
+                        sampler: self.sampler,
+                        pass,
+                        tile_size: s.tile_size,
+                    });
+                    pool.install(|| ray_pass.render(&report_progress, cancel))
                 }
-                .render(&report_progress, cancel),
-            });
+            };
             let complete = image.complete;
             acc.add(image);
             if !complete {
