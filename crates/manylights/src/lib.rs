@@ -44,3 +44,8 @@ pub mod session;
 pub mod solve;
 pub mod stats;
 pub mod vpl;
+
+/// The README's Rust example, compiled with the doc tests.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeExample;
