@@ -132,13 +132,19 @@ struct RenderArgs {
     /// Image size WIDTHxHEIGHT [default: the scene's].
     #[arg(long, value_name = "WxH")]
     res: Option<String>,
-    /// Integrator: path (reference path tracer), direct, ir (instant radiosity, brute-force
-    /// sum), lightcuts, slc (stochastic lightcuts), mdlc (multidimensional lightcuts),
-    /// mrcs (matrix row-column sampling), lightslice, visclust (visibility clustering),
-    /// kmeans-vis (clustered visibility) [default: the scene's].
+    /// Integrator: auto (the automatic many-light pipeline: choose only --quality or
+    /// --time), scene (the scene file's own, with its sample count), path (reference path
+    /// tracer), direct, ir (instant radiosity, brute-force sum), lightcuts, slc (stochastic
+    /// lightcuts), mdlc (multidimensional lightcuts), mrcs (matrix row-column sampling),
+    /// lightslice, visclust (visibility clustering), kmeans-vis (clustered visibility)
+    /// [default: auto].
     #[arg(long)]
     integrator: Option<String>,
-    /// Render passes until SECONDS of wall time are spent (at least one).
+    /// auto: preview, draft, good or final (see the README's table) [default: good].
+    #[arg(long)]
+    quality: Option<String>,
+    /// Render until SECONDS of wall time are spent (loading excluded), the last pass sized
+    /// to end on it.
     #[arg(long, value_name = "SECONDS")]
     time: Option<f64>,
     #[command(flatten)]
@@ -231,6 +237,7 @@ impl RenderArgs {
         let ir = &self.ir;
         Ok(Options {
             integrator: self.integrator.clone(),
+            quality: self.quality.clone(),
             resolution: self.res.as_deref().map(parse_res).transpose()?,
             spp: self.spp,
             seed: Some(self.seed),

@@ -5,7 +5,7 @@ use anyhow::Result;
 use manylights::film::Film;
 use manylights::image;
 use manylights::manylight::{ManyLightReport, SolverOptions};
-use manylights::session::{Method, Progress, Session};
+use manylights::session::{Progress, Session};
 use std::path::{Path, PathBuf};
 
 pub fn progress_bar(quiet: bool) -> indicatif::ProgressBar {
@@ -52,8 +52,9 @@ pub fn write_cut_map(session: &Session, film: &Film, exr: &Path) -> Result<Optio
     let Some(cut) = film.aov("cut.Y") else {
         return Ok(None);
     };
-    let brute = matches!(&session.settings().method,
-        Method::ManyLight(m) if m.solver == SolverOptions::Brute);
+    let brute = session
+        .many_light()
+        .is_some_and(|m| m.solver == SolverOptions::Brute);
     if brute || !cut.iter().any(|&c| c > 0.0) {
         return Ok(None);
     }
@@ -82,7 +83,7 @@ pub fn print(session: &Session, film: &Film, report: Option<&ManyLightReport>, l
         samples / film.seconds / 1e6,
         film.stats.total_rays() as f64 / film.seconds / 1e6
     );
-    if let (Some(rep), Method::ManyLight(m)) = (report, &session.settings().method) {
+    if let (Some(rep), Some(m)) = (report, session.many_light()) {
         eprintln!(
             "instant radiosity: {} virtual lights/pass ({} bytes each), {} passes, generated in {:.2} s; clamp bound {} ; clamped away {:.2}% of the image{}",
             rep.vpls_per_pass.first().copied().unwrap_or(0),
@@ -129,6 +130,15 @@ pub fn print(session: &Session, film: &Film, report: Option<&ManyLightReport>, l
                 rep.tree_seconds
             );
         }
+    }
+    if let Some(e) = film.predicted_rel_mse {
+        eprintln!(
+            "{} passes, predicted relMSE {e:.2e} (from the spread between them)",
+            film.passes
+        );
+    }
+    for n in &film.notes {
+        eprintln!("note: {n}");
     }
     if film.stats.bad_samples > 0 {
         eprintln!(

@@ -365,8 +365,7 @@ fn every_many_light_integrator_renders_and_bad_options_are_refused() {
     let d = tmpdir("many");
     let scene = repo().join("scenes/cbox/cbox.xml");
     let s = scene.to_str().unwrap();
-    // every integrator but the path tracers
-    for &m in &manylights::session::INTEGRATORS[2..] {
+    for &m in manylights::session::MANY_LIGHT_INTEGRATORS {
         let out = d.join(format!("{m}.exr"));
         let (code, _, err) = run(&[
             "render",
@@ -520,6 +519,8 @@ fn an_interrupted_render_writes_nothing() {
         .args([
             "render",
             scene.to_str().unwrap(),
+            "--integrator",
+            "path",
             "--spp",
             "100000",
             "-o",

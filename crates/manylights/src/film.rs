@@ -1,13 +1,15 @@
 //! The film: a render's image and its named AOV planes (`error.Y`, `cut.Y`, …) with the
 //! metadata that describes them, and the one place where passes are averaged.
 //!
-//! A render adds each complete pass ([`PassImage`]) to an [`Accumulator`], which keeps the
-//! running sums in double precision and, per pixel, the sum of squared luminances: the
-//! mean of the passes is the image, and their spread gives `error.Y`, the standard error
-//! of the mean (with two or more passes). Planes are row-major, one value per pixel.
+//! A render adds each complete pass ([`PassImage`]) to an [`Accumulator`] with a weight
+//! (its samples per pixel: the last pass of a time budget may have fewer), which keeps the
+//! weighted sums in double precision and, per pixel, the weighted sum of squared
+//! luminances: the weighted mean of the passes is the image, and their spread gives
+//! `error.Y`, the standard error of that mean (with two or more passes), and the film's
+//! predicted relMSE. Planes are row-major, one value per pixel.
 
 use crate::image::{Image, ImageError};
-use crate::math::{luminance, Rgb};
+use crate::math::luminance;
 use crate::stats::RayStats;
 use glam::DVec3;
 use std::path::Path;
@@ -40,6 +42,12 @@ pub struct Film {
     /// The render was cancelled. The image is then the mean of the passes that completed;
     /// where none did, the first pass's finished tiles with the others black.
     pub cancelled: bool,
+    /// The image's relMSE predicted from the spread of its passes (the mean over pixels of
+    /// error.Y² / (Y² + 0.01), `compare`'s definition on luminance); None with one pass.
+    pub predicted_rel_mse: Option<f64>,
+    /// What the user should know about how the render went (a time budget too short for
+    /// one pass…), one sentence each.
+    pub notes: Vec<String>,
 }
 
 impl Film {
@@ -100,6 +108,8 @@ pub struct Accumulator {
     sum_lum2: Vec<f64>,
     cut_sum: Option<Vec<f32>>,
     passes: u32,
+    /// Σ of the passes' weights.
+    weight: f64,
     /// A pass that did not complete (kept only while no pass has).
     partial: Option<PassImage>,
     pub stats: RayStats,
@@ -114,6 +124,7 @@ impl Accumulator {
             sum_lum2: vec![0.0; width * height],
             cut_sum: None,
             passes: 0,
+            weight: 0.0,
             partial: None,
             stats: RayStats::default(),
         }
@@ -124,9 +135,9 @@ impl Accumulator {
         self.passes
     }
 
-    /// Adds a pass; an incomplete one (cancelled) is kept aside, and used only if no
-    /// pass completes.
-    pub fn add(&mut self, pass: PassImage) {
+    /// Adds a pass with weight `weight` (its samples per pixel, relative to the others');
+    /// an incomplete one (cancelled) is kept aside, and used only if no pass completes.
+    pub fn add(&mut self, pass: PassImage, weight: f64) {
         self.stats.add(&pass.stats);
         if !pass.complete {
             if self.passes == 0 {
@@ -135,9 +146,9 @@ impl Accumulator {
             return;
         }
         for (i, p) in pass.image.pixels.iter().enumerate() {
-            self.sum[i] += p.as_dvec3();
+            self.sum[i] += p.as_dvec3() * weight;
             let lum = luminance(*p) as f64;
-            self.sum_lum2[i] += lum * lum;
+            self.sum_lum2[i] += weight * lum * lum;
         }
         if let Some(cut) = pass.cut {
             let acc = self
@@ -148,12 +159,13 @@ impl Accumulator {
             }
         }
         self.passes += 1;
+        self.weight += weight;
     }
 
     /// The mean image and its planes: `error.Y` where `error` asks for it (the standard
     /// error of the mean over two or more passes, zero with one), `cut.Y` where the passes
-    /// had one (their mean).
-    pub fn finish(self, error: bool) -> (Image, Vec<Aov>) {
+    /// had one (their mean); and the predicted relMSE (two or more passes).
+    pub fn finish(self, error: bool) -> (Image, Vec<Aov>, Option<f64>) {
         let (w, h) = (self.width, self.height);
         if self.passes == 0 {
             if let Some(p) = self.partial {
@@ -170,21 +182,28 @@ impl Accumulator {
                         data: cut,
                     });
                 }
-                return (p.image, aovs);
+                return (p.image, aovs, None);
             }
         }
         let np = self.passes.max(1) as f64;
+        let sw = if self.weight > 0.0 { self.weight } else { 1.0 };
         let mut image = Image::new(w, h);
         let mut err = vec![0f32; w * h];
+        let mut rel = 0f64;
         for (i, e) in err.iter_mut().enumerate() {
-            let m = self.sum[i] / np;
+            let m = self.sum[i] / sw;
             image.pixels[i] = m.as_vec3();
             if self.passes > 1 {
+                // passes weighted by their samples (inverse variance): the mean's variance
+                // is Σ w (x − m)² / ((n − 1) Σ w), the usual estimate for equal weights
                 let ml = luminance(m.as_vec3()) as f64;
-                let var = (self.sum_lum2[i] / np - ml * ml).max(0.0) * np / (np - 1.0);
-                *e = (var / np).sqrt() as f32; // standard error of the mean
+                let var = (self.sum_lum2[i] / sw - ml * ml).max(0.0) * np / (np - 1.0);
+                let se2 = var / np;
+                *e = se2.sqrt() as f32; // standard error of the mean
+                rel += se2 / (ml * ml + 0.01);
             }
         }
+        let predicted = (self.passes > 1).then(|| rel / (w * h).max(1) as f64);
         let mut aovs = Vec::new();
         if error {
             aovs.push(Aov {
@@ -198,11 +217,6 @@ impl Accumulator {
                 data: cut.iter().map(|c| c / np as f32).collect(),
             });
         }
-        (image, aovs)
+        (image, aovs, predicted)
     }
-}
-
-/// The mean of an image's pixels by luminance (for reports).
-pub fn mean_luminance(pixels: &[Rgb]) -> f64 {
-    pixels.iter().map(|p| luminance(*p) as f64).sum::<f64>() / pixels.len().max(1) as f64
 }

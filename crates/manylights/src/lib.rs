@@ -26,6 +26,7 @@
 // came with; and `!(x > 0.0)` is how this code says "not positive, or NaN" on purpose.
 #![allow(clippy::excessive_precision, clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod auto;
 pub mod camera;
 pub mod compensate;
 pub mod film;

@@ -86,12 +86,13 @@ pub fn tiles(width: usize, height: usize, size: usize) -> Vec<Tile> {
 }
 
 /// Runs `work` over `tiles` on the current thread pool, in parallel; `progress(done,
-/// total)` after each tile. A tile not started when `cancel` is raised is skipped (`None`).
+/// total)` after each tile. A tile not started when `cancel` is raised is skipped (`None`);
+/// `work` may abandon one it is in (returning `None`) when it sees the flag raised.
 pub fn for_each_tile<T: Send>(
     tiles: &[Tile],
     progress: &(dyn Fn(u64, u64) + Sync),
     cancel: &AtomicBool,
-    work: &(dyn Fn(Tile) -> T + Sync),
+    work: &(dyn Fn(Tile) -> Option<T> + Sync),
 ) -> Vec<Option<T>> {
     use rayon::prelude::*;
     let total = tiles.len() as u64;
@@ -102,7 +103,7 @@ pub fn for_each_tile<T: Send>(
             if cancel.load(Ordering::Relaxed) {
                 return None;
             }
-            let r = work(t);
+            let r = work(t)?;
             progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
             Some(r)
         })
@@ -110,12 +111,14 @@ pub fn for_each_tile<T: Send>(
 }
 
 /// What a per-ray pass renders: every pixel's `spp` camera samples of pass `pass` (sample
-/// indices pass·spp … pass·spp + spp − 1).
+/// indices pass·stride … pass·stride + spp − 1).
 pub struct RayPass<'a> {
     pub scene: &'a Scene,
     pub camera: &'a Camera,
     pub integrator: &'a dyn Integrator,
     pub spp: u32,
+    /// Sample indices each pass owns (≥ `spp`).
+    pub stride: u32,
     pub seed: u64,
     pub sampler: SamplerKind,
     pub pass: u32,
@@ -129,13 +132,17 @@ impl RayPass<'_> {
         let cam = self.camera;
         let (w, h) = (cam.width, cam.height);
         let spp = self.spp.max(1);
-        let base = self.pass * spp;
+        let base = self.pass * self.stride.max(spp);
         let tiles = tiles(w, h, self.tile_size);
         let out = for_each_tile(&tiles, progress, cancel, &|t: Tile| {
             let mut stats = RayStats::default();
             let mut sampler = Sampler::new(self.sampler);
             let mut px = Vec::with_capacity(t.pixel_count());
             for (x, y) in t.pixels() {
+                // (a pixel of many samples is long: the flag is looked at before each)
+                if cancel.load(Ordering::Relaxed) {
+                    return None;
+                }
                 let mut sum = glam::DVec3::ZERO;
                 for s in 0..spp {
                     let ray = cam.sample_ray(x, y, base + s, self.seed, &mut sampler);
@@ -152,7 +159,7 @@ impl RayPass<'_> {
                 let c = (sum / spp as f64).as_vec3();
                 px.push(if c.is_finite() { c } else { Rgb::ZERO });
             }
-            (px, stats)
+            Some((px, stats))
         });
         let mut image = Image::new(w, h);
         let mut stats = RayStats::default();

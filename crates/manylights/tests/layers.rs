@@ -22,6 +22,7 @@ const LAYERS: &[&[&str]] = &[
     &["render"],
     &["reference"],
     &["manylight"],
+    &["auto"],
     &["session"],
 ];
 

@@ -222,10 +222,11 @@ fn every_integrator_renders_through_the_session() {
     let s = load_at("scenes/cbox/cbox.xml", 24, 16);
     for &name in manylights::session::INTEGRATORS {
         let many = !matches!(name, "path" | "direct");
+        let expert = manylights::session::MANY_LIGHT_INTEGRATORS.contains(&name);
         let o = Options {
             integrator: Some(name.into()),
             spp: Some(2),
-            vpls: many.then_some(1000),
+            vpls: expert.then_some(1000),
             rows: matches!(name, "mrcs" | "lightslice" | "visclust").then_some(32),
             columns: matches!(name, "mrcs" | "lightslice" | "visclust" | "kmeans-vis")
                 .then_some(64),
@@ -240,6 +241,7 @@ fn every_integrator_renders_through_the_session() {
         assert_eq!(f.rgb.count_non_finite(), 0, "{name}");
         assert!(f.rgb.mean().max_element() > 0.0, "{name}: black");
         assert_eq!(f.aov("cut.Y").is_some(), many, "{name}");
-        assert_eq!(f.meta("integrator"), Some(name), "{name}");
+        let label = if name == "auto" { "auto (good)" } else { name };
+        assert_eq!(f.meta("integrator"), Some(label), "{name}");
     }
 }

@@ -33,8 +33,11 @@ pub struct Gatherer<'a> {
     pub scene: &'a Scene,
     pub camera: &'a Camera,
     pub seed: u64,
-    /// Gather points (camera samples) per pixel and pass.
+    /// Gather points (camera samples) per pixel in this pass.
     pub spp: u32,
+    /// Camera sample indices each pass owns: pass p uses p·stride … p·stride + spp − 1
+    /// (≥ `spp`; the last pass of a time budget may take fewer samples than the others).
+    pub stride: u32,
     pub pass: u32,
     pub passes: u32,
     /// Camera samples per pixel for what the camera sees emit directly (light sources,
@@ -73,7 +76,7 @@ impl<'a> Gatherer<'a> {
         for k in 0..spp {
             let ray = self
                 .camera
-                .sample_ray(x, y, self.pass * spp + k, self.seed, sampler);
+                .sample_ray(x, y, self.pass * self.stride + k, self.seed, sampler);
             st.camera_rays += 1;
             let g = trace(scene, &ray, sampler, st, self.hide_emitters);
             emitted += g.emitted;
@@ -111,7 +114,7 @@ impl<'a> Gatherer<'a> {
             .max(n + EDGE_PROBES.min(self.emission_spp));
         // sample indices past the ones passes use for shading (a fixed stride per pass,
         // as the count varies between pixels)
-        let base = self.passes * self.spp.max(1) + self.pass * EDGE_EMISSION_SPP.max(first);
+        let base = self.passes * self.stride.max(1) + self.pass * EDGE_EMISSION_SPP.max(first);
         let mut emitted = |k: u32, st: &mut RayStats| {
             let ray = self.camera.sample_ray(x, y, base + k, self.seed, sampler);
             st.camera_rays += 1;

@@ -30,8 +30,10 @@ pub(crate) struct PassPlan<'a> {
     pub scene: &'a Scene,
     pub camera: &'a Camera,
     pub options: &'a ManyLightOptions,
-    /// Gather points (camera samples) per pixel and pass.
+    /// Gather points (camera samples) per pixel in this pass.
     pub spp: u32,
+    /// Camera sample indices each pass owns (≥ `spp`; see [`Gatherer::stride`]).
+    pub stride: u32,
     pub seed: u64,
     pub sampler: SamplerKind,
     /// Passes planned (sample indices of the emission estimate are laid out by it).
@@ -141,6 +143,7 @@ impl PassPlan<'_> {
             camera: self.camera,
             seed: self.seed,
             spp: self.spp.max(1),
+            stride: self.stride.max(self.spp.max(1)),
             pass,
             passes: self.passes.max(1),
             emission_spp: opts.emission_spp,
@@ -187,6 +190,11 @@ impl PassPlan<'_> {
                     };
                     t.pixels()
                         .map(|(x, y)| {
+                            // (a pixel of many gather points is long: the flag is looked
+                            // at before each)
+                            if cancel.load(std::sync::atomic::Ordering::Relaxed) {
+                                return None;
+                            }
                             let mut g = gather(Tile {
                                 x0: x,
                                 x1: x + 1,
@@ -195,9 +203,9 @@ impl PassPlan<'_> {
                             });
                             let s = solver.solver().solve(&cols, &g.set, &run);
                             g.stats.add(&s.stats);
-                            (g, s)
+                            Some((g, s))
                         })
-                        .collect::<Vec<_>>()
+                        .collect::<Option<Vec<_>>>()
                 });
                 for r in done {
                     let Some(rows) = r else {
@@ -213,7 +221,7 @@ impl PassPlan<'_> {
             Scope::Image => {
                 // gathering is the first half of the pass's progress, the solve the second
                 let half = |d: u64, _: u64| progress(d, 2 * unit);
-                let done = for_each_tile(&tiles, &half, cancel, &gather);
+                let done = for_each_tile(&tiles, &half, cancel, &|t| Some(gather(t)));
                 let mut parts = Vec::with_capacity(done.len());
                 for g in done {
                     let Some(g) = g else {

@@ -34,8 +34,12 @@
 
 mod options;
 
-pub use options::{check_resolution, Options, SettingsError, INTEGRATORS, MAX_PIXELS, MAX_SIDE};
+pub use options::{
+    check_resolution, Options, SettingsError, INTEGRATORS, MANY_LIGHT_INTEGRATORS, MAX_PIXELS,
+    MAX_SIDE,
+};
 
+use crate::auto::Quality;
 use crate::camera::Camera;
 use crate::film::{Accumulator, Film};
 use crate::manylight::pass::PassPlan;
@@ -56,6 +60,9 @@ pub enum Method {
     Direct,
     /// A many-light method: its virtual lights and the solver that sums them.
     ManyLight(ManyLightOptions),
+    /// The automatic pipeline at a quality level (see [`crate::auto`]): MDLC with
+    /// compensation, its settings fixed inside the renderer.
+    Auto(Quality),
 }
 
 impl Method {
@@ -66,11 +73,15 @@ impl Method {
             Method::Path => "path",
             Method::Direct => "direct",
             Method::ManyLight(m) => m.solver.name(),
+            Method::Auto(_) => "auto",
         }
     }
 
     /// The name with the options that change what is estimated (`mdlc+comp`, `ir+vsl`…).
     pub fn label(&self) -> String {
+        if let Method::Auto(q) = self {
+            return format!("auto ({})", q.name());
+        }
         let mut s = self.name().to_string();
         if let Method::ManyLight(m) = self {
             let l = &m.lights;
@@ -184,10 +195,134 @@ pub struct Session<'s> {
     spp: u32,
     max_depth: i32,
     sampler: SamplerKind,
+    /// The many-light method each pass runs (the automatic pipeline's, resolved); None:
+    /// the path tracer.
+    many: Option<ManyLightOptions>,
 }
 
 /// The most passes a time budget may run (each pass's work is its own).
 const MAX_TIMED_PASSES: u32 = 1 << 16;
+
+/// How many passes a render runs and what each takes: samples (gather points) per pixel,
+/// and for the automatic pipeline under a time budget, virtual lights. Without a budget:
+/// the planned passes, each of `full` samples (and the method's lights). With one: a first
+/// pass of a quarter of them measures what a pass costs — a part that grows with the lights
+/// (tracing them, their trees: measured), a part that grows with the samples (fitted to
+/// the last two passes of different sizes, else the rest of the last one) — then passes of
+/// `full` while one fits in the time left, and a last one sized to end on the budget. The
+/// automatic pipeline also sizes its light sets: a pass's lights may take at most a
+/// quarter of a full pass and of the time left, so that a short budget or a small image
+/// is not spent tracing lights.
+struct Schedule {
+    budget: Option<f64>,
+    max_passes: u32,
+    full: u32,
+    /// The automatic pipeline's lights per pass (its preset's), which a budget may lower.
+    lights: Option<usize>,
+}
+
+/// One pass's size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct PassSize {
+    spp: u32,
+    /// Virtual lights (None: the method's own).
+    vpls: Option<usize>,
+}
+
+/// What a finished pass cost: its size, seconds in all, and seconds spent on its lights.
+struct PassCost {
+    size: PassSize,
+    seconds: f64,
+    fixed: f64,
+}
+
+/// The fewest virtual lights the automatic pipeline gives a pass.
+const MIN_PASS_LIGHTS: usize = 5_000;
+
+impl Schedule {
+    fn new(s: &Settings, many: Option<&ManyLightOptions>, full: u32) -> Schedule {
+        let planned = many.map_or(1, |m| m.lights.passes.max(1));
+        let max_passes = match (s.time, &s.method) {
+            (None, _) => planned,
+            // an expert's passes are the most a budget may run; the automatic pipeline's
+            // and the path tracer's passes only serve the budget
+            (Some(_), Method::ManyLight(_)) if planned > 1 => planned,
+            (Some(_), _) => MAX_TIMED_PASSES,
+        };
+        let lights = match (s.time, &s.method, many) {
+            (Some(_), Method::Auto(_), Some(m)) => Some(m.lights.vpls),
+            _ => None,
+        };
+        Schedule {
+            budget: s.time,
+            max_passes,
+            full: full.max(1),
+            lights,
+        }
+    }
+
+    fn first(&self) -> PassSize {
+        match self.budget {
+            Some(_) => PassSize {
+                spp: self.full.div_ceil(4),
+                vpls: self.lights.map(|v| (v / 4).max(MIN_PASS_LIGHTS.min(v))),
+            },
+            None => PassSize {
+                spp: self.full,
+                vpls: None,
+            },
+        }
+    }
+
+    /// The next pass's size after the passes of `history`, with `elapsed` seconds of the
+    /// render gone; None: the render is done.
+    fn next(&self, history: &[PassCost], elapsed: f64) -> Option<PassSize> {
+        if history.len() as u32 >= self.max_passes {
+            return None;
+        }
+        let Some(budget) = self.budget else {
+            return Some(PassSize {
+                spp: self.full,
+                vpls: None,
+            });
+        };
+        let left = budget - elapsed;
+        let last = history.last()?;
+        // seconds per sample: the part of a pass that is not its lights, fitted to the last
+        // two passes with different samples, else the last one's
+        let rest = |c: &PassCost| (c.seconds - c.fixed).max(0.0);
+        let n1 = last.size.spp as f64;
+        let b = match history.iter().rev().find(|c| c.size.spp != last.size.spp) {
+            Some(c0) => (rest(last) - rest(c0)) / (n1 - c0.size.spp as f64),
+            None => rest(last) / n1,
+        }
+        .max(1e-9);
+        // the lights' seconds: the last pass's, or per light where their number may change
+        let (vpls, lights_s) = match (self.lights, last.size.vpls) {
+            (Some(most), Some(v)) => {
+                let per = last.fixed / v.max(1) as f64;
+                let cap = (b * self.full as f64 / 3.0).min(0.25 * left) / per.max(1e-12);
+                let v = (cap as usize).clamp(MIN_PASS_LIGHTS.min(most), most);
+                (Some(v), per * v as f64)
+            }
+            _ => (None, last.fixed),
+        };
+        let fits = ((left - lights_s) / b).floor();
+        if fits >= self.full as f64 {
+            Some(PassSize {
+                spp: self.full,
+                vpls,
+            })
+        } else if fits >= 1.0 {
+            Some(PassSize {
+                spp: fits as u32,
+                vpls,
+            })
+        } else {
+            None
+        }
+    }
+}
 
 impl<'s> Session<'s> {
     /// Resolves `settings` against `scene` and checks both: a settings error, a many-light
@@ -199,19 +334,17 @@ impl<'s> Session<'s> {
         if !(b.min.is_finite() && b.max.is_finite()) && scene.geometry.triangle_count() > 0 {
             return Err(SessionError::Geometry(format!("{:?} – {:?}", b.min, b.max)));
         }
-        if let Method::ManyLight(m) = &settings.method {
-            let lights = &scene.lights;
-            let emits = (0..lights.len()).any(|i| {
-                lights
-                    .power(crate::geometry::LightId(i as u32))
-                    .max_element()
-                    > 0.0
+        let lights = &scene.lights;
+        let emits = (0..lights.len()).any(|i| {
+            lights
+                .power(crate::geometry::LightId(i as u32))
+                .max_element()
+                > 0.0
+        });
+        if let (Method::ManyLight(m), false) = (&settings.method, emits) {
+            return Err(SessionError::NoLights {
+                method: m.solver.name(),
             });
-            if !emits {
-                return Err(SessionError::NoLights {
-                    method: m.solver.name(),
-                });
-            }
         }
         let camera = match settings.resolution {
             Some((w, h)) if (w, h) != (scene.camera.width, scene.camera.height) => {
@@ -219,18 +352,40 @@ impl<'s> Session<'s> {
             }
             _ => scene.camera.clone(),
         };
+        // the automatic pipeline's settings are its own: neither the scene's sample count
+        // nor its sampler (Mitsuba files always name one) weaken them; a scene without
+        // light is path traced (black)
+        let (many, spp, sampler) = match &settings.method {
+            Method::Auto(q) => {
+                let p = q.preset();
+                (
+                    emits.then(|| p.options()),
+                    settings.spp.unwrap_or(if emits { p.gather } else { 1 }),
+                    settings.sampler.unwrap_or(SamplerKind::Sobol),
+                )
+            }
+            m => (
+                match m {
+                    Method::ManyLight(o) => Some(o.clone()),
+                    _ => None,
+                },
+                settings.spp.unwrap_or(scene.spp),
+                settings
+                    .sampler
+                    .or(scene.integrator.sampler)
+                    .unwrap_or(SamplerKind::Sobol),
+            ),
+        };
         Ok(Session {
             scene,
-            spp: settings.spp.unwrap_or(scene.spp).max(1),
+            spp: spp.max(1),
             max_depth: match settings.method {
                 Method::Direct => 2,
                 _ => settings.max_depth.unwrap_or(scene.integrator.max_depth),
             },
-            sampler: settings
-                .sampler
-                .or(scene.integrator.sampler)
-                .unwrap_or(SamplerKind::Sobol),
+            sampler,
             camera,
+            many,
             settings,
         })
     }
@@ -251,6 +406,12 @@ impl<'s> Session<'s> {
 
     pub fn sampler(&self) -> SamplerKind {
         self.sampler
+    }
+
+    /// The many-light method each pass runs (for `auto`, the one it chose); None: the
+    /// path tracer.
+    pub fn many_light(&self) -> Option<&ManyLightOptions> {
+        self.many.as_ref()
     }
 
     /// Longest path in segments (-1: unlimited).
@@ -282,37 +443,25 @@ impl<'s> Session<'s> {
             .build()
             .map_err(|e| SessionError::Threads(s.threads, e.to_string()))?;
         let (w, h) = (self.camera.width, self.camera.height);
-        let planned = match &s.method {
-            Method::ManyLight(m) => m.lights.passes.max(1),
-            _ => 1,
-        };
-        let max_passes = if s.time.is_some() {
-            match &s.method {
-                Method::ManyLight(m) if m.lights.passes > 1 => m.lights.passes,
-                _ => MAX_TIMED_PASSES,
-            }
-        } else {
-            planned
-        };
-        // the layout of sample indices follows the passes the render may run
-        let layout_passes = max_passes;
+        let many = self.many.as_ref();
+        let schedule = Schedule::new(s, many, self.spp);
         let mut acc = Accumulator::new(w, h);
         let mut report = ManyLightReport::default();
-        let many = match &s.method {
-            Method::ManyLight(m) => Some(m),
-            _ => None,
-        };
         let tracer = Isolated::new(PathTracer {
             max_depth: self.max_depth,
             ..PathTracer::from_scene(self.scene)
         });
         let mut pass = 0;
-        let mut pass_seconds = 0f64;
+        let mut size = schedule.first();
+        let mut spp_total = 0u32;
+        let mut history: Vec<PassCost> = Vec::new();
+        let mut notes = Vec::new();
         let cancelled = loop {
             if cancel.load(Ordering::Relaxed) {
                 break true;
             }
             let tp = Instant::now();
+            let fixed_before = report.generate_seconds + report.tree_seconds;
             let report_progress = |done: u64, total: u64| {
                 let elapsed = t0.elapsed().as_secs_f64();
                 let (d, t, eta) = match s.time {
@@ -327,7 +476,7 @@ impl<'s> Session<'s> {
                     }
                     None => {
                         let d = pass as u64 * total + done;
-                        let t = max_passes as u64 * total;
+                        let t = schedule.max_passes as u64 * total;
                         let eta = (d > 0).then(|| elapsed * (t - d.min(t)) as f64 / d as f64);
                         (d, t, eta)
                     }
@@ -336,23 +485,30 @@ impl<'s> Session<'s> {
                     done: d,
                     total: t,
                     pass,
-                    passes: s.time.is_none().then_some(max_passes),
+                    passes: s.time.is_none().then_some(schedule.max_passes),
                     elapsed,
                     eta,
                 });
             };
             // (what the workers read for every sample is isolated on cache lines of its own:
             // see `render::Isolated`)
-            let image = match many {
+            let spp_now = size.spp;
+            let sized = size.vpls.zip(many).map(|(vpls, m)| {
+                let mut m = m.clone();
+                m.lights.vpls = vpls;
+                m
+            });
+            let image = match sized.as_ref().or(many) {
                 Some(m) => {
                     let plan = Isolated::new(PassPlan {
                         scene: self.scene,
                         camera: &self.camera,
                         options: m,
-                        spp: self.spp,
+                        spp: spp_now,
+                        stride: self.spp,
                         seed: s.seed,
                         sampler: self.sampler,
-                        passes: layout_passes,
+                        passes: schedule.max_passes,
                         max_depth: self.max_depth,
                         tile_size: s.tile_size,
                     });
@@ -363,7 +519,8 @@ impl<'s> Session<'s> {
                         scene: self.scene,
                         camera: &self.camera,
                         integrator: &**tracer,
-                        spp: self.spp,
+                        spp: spp_now,
+                        stride: self.spp,
                         seed: s.seed,
                         sampler: self.sampler,
                         pass,
@@ -373,25 +530,37 @@ impl<'s> Session<'s> {
                 }
             };
             let complete = image.complete;
-            acc.add(image);
+            acc.add(image, spp_now as f64);
             if !complete {
                 break true;
             }
+            spp_total += spp_now;
             pass += 1;
-            pass_seconds = pass_seconds.max(tp.elapsed().as_secs_f64());
-            if pass >= max_passes {
-                break false;
-            }
-            if let Some(budget) = s.time {
-                // stop where another pass would overrun the budget
-                if t0.elapsed().as_secs_f64() + pass_seconds > budget {
-                    break false;
+            let seconds = tp.elapsed().as_secs_f64();
+            let fixed = report.generate_seconds + report.tree_seconds - fixed_before;
+            history.push(PassCost {
+                size,
+                seconds,
+                fixed,
+            });
+            let elapsed = t0.elapsed().as_secs_f64();
+            if let (Some(budget), 1) = (s.time, pass) {
+                if elapsed > 1.5 * budget {
+                    notes.push(format!(
+                        "one pass takes {elapsed:.1} s here, more than the {budget} s asked for \
+                         ({fixed:.1} s of it virtual lights and trees): this is the cheapest \
+                         image the settings give"
+                    ));
                 }
+            }
+            match schedule.next(&history, elapsed) {
+                Some(n) => size = n,
+                None => break false,
             }
         };
         let passes = acc.passes();
         let stats = acc.stats;
-        let (rgb, aovs) = acc.finish(many.is_some() || passes > 1);
+        let (rgb, aovs, predicted_rel_mse) = acc.finish(many.is_some() || passes > 1);
         if many.is_some() {
             report.clamped_fraction =
                 crate::manylight::pass::clamped_fraction(report.clamped_fraction, &rgb, passes);
@@ -406,8 +575,8 @@ impl<'s> Session<'s> {
             }
         }
         let seconds = t0.elapsed().as_secs_f64();
-        let spp = self.spp * passes.max(1);
-        let metadata = vec![
+        let spp = if passes > 0 { spp_total } else { size.spp };
+        let mut metadata = vec![
             ("scene".to_string(), self.scene.source.display().to_string()),
             ("integrator".to_string(), s.method.label()),
             ("spp".to_string(), spp.to_string()),
@@ -420,6 +589,9 @@ impl<'s> Session<'s> {
                 format!("manylights {}", env!("CARGO_PKG_VERSION")),
             ),
         ];
+        if let Some(e) = predicted_rel_mse {
+            metadata.push(("predicted relMSE".to_string(), format!("{e:.3e}")));
+        }
         Ok((
             Film {
                 rgb,
@@ -430,6 +602,8 @@ impl<'s> Session<'s> {
                 seconds,
                 stats,
                 cancelled,
+                predicted_rel_mse,
+                notes,
             },
             many.map(|_| report),
         ))

@@ -4,6 +4,7 @@
 //! together become a [`SettingsError`] naming them.
 
 use super::{Method, Settings};
+use crate::auto::Quality;
 use crate::manylight::{
     LightOptions, LightcutsOptions, ManyLightOptions, MdlcOptions, SlcOptions, SolverOptions,
 };
@@ -53,7 +54,7 @@ impl SettingsError {
     pub fn describe(&self, name: &dyn Fn(&str) -> String) -> String {
         match self {
             SettingsError::UnknownIntegrator(i) => format!(
-                "unknown {} '{i}' ({})",
+                "unknown {} '{i}' ({}, or scene: the scene file's own)",
                 name("integrator"),
                 INTEGRATORS.join(", ")
             ),
@@ -113,9 +114,12 @@ pub const MAX_ROWS: usize = 100_000;
 /// is "not given": the scene's value or the method's default.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Options {
-    /// `path`, `direct`, `ir`, `lightcuts`, `slc`, `mdlc`, `mrcs`, `lightslice`,
-    /// `visclust`, `kmeans-vis`; default: the scene's.
+    /// `auto` (the default), `path`, `direct`, `ir`, `lightcuts`, `slc`, `mdlc`, `mrcs`,
+    /// `lightslice`, `visclust`, `kmeans-vis`, or `scene` (the scene file's own, with its
+    /// sample count).
     pub integrator: Option<String>,
+    /// The automatic pipeline's quality: `preview`, `draft`, `good` (the default), `final`.
+    pub quality: Option<String>,
     pub resolution: Option<(usize, usize)>,
     pub spp: Option<u32>,
     pub seed: Option<u64>,
@@ -146,10 +150,24 @@ pub struct Options {
     pub budget: Option<String>,
 }
 
-/// Every integrator's name, the path tracers first.
+/// Every integrator's name: the automatic pipeline, the path tracers, then
+/// [`MANY_LIGHT_INTEGRATORS`]. (`scene` is not one: it names the scene file's own.)
 pub const INTEGRATORS: &[&str] = &[
+    "auto",
     "path",
     "direct",
+    "ir",
+    "lightcuts",
+    "slc",
+    "mdlc",
+    "mrcs",
+    "lightslice",
+    "visclust",
+    "kmeans-vis",
+];
+
+/// The many-light methods an expert may name.
+pub const MANY_LIGHT_INTEGRATORS: &[&str] = &[
     "ir",
     "lightcuts",
     "slc",
@@ -166,12 +184,13 @@ const CUTS: &str = "lightcuts, slc and mdlc";
 const MATRIX: &str = "mrcs, lightslice, visclust and kmeans-vis";
 
 impl Options {
-    /// The typed settings these options give for `scene` (whose integrator is the default).
+    /// The typed settings these options give for `scene`.
     pub fn settings(&self, scene: &Scene) -> Result<Settings, SettingsError> {
-        let name = self
-            .integrator
-            .clone()
-            .unwrap_or_else(|| scene.integrator.name.clone());
+        let name = match self.integrator.as_deref() {
+            None => "auto".to_string(),
+            Some("scene") => scene.integrator.name.clone(),
+            Some(n) => n.to_string(),
+        };
         let method = self.method(&name)?;
         let sampler = match self.sampler.as_deref() {
             None => None,
@@ -213,13 +232,19 @@ impl Options {
             integrator: name.to_string(),
             applies_to,
         };
-        let many = INTEGRATORS[2..].contains(&name);
+        let many = MANY_LIGHT_INTEGRATORS.contains(&name);
         let cuts = matches!(name, "lightcuts" | "slc" | "mdlc");
         let matrix = matches!(name, "mrcs" | "lightslice" | "visclust" | "kmeans-vis");
-        if !matches!(name, "path" | "direct") && !many {
+        if !INTEGRATORS.contains(&name) {
             return Err(SettingsError::UnknownIntegrator(name.to_string()));
         }
         let given = [
+            (
+                "quality",
+                self.quality.is_some(),
+                name == "auto",
+                "--integrator auto",
+            ),
             ("vpls", self.vpls.is_some(), many, MANY),
             ("passes", self.passes.is_some(), many, MANY),
             ("clamp", self.clamp.is_some(), many, MANY),
@@ -243,6 +268,19 @@ impl Options {
             if is_given && !applies {
                 return Err(not_for(option, to));
             }
+        }
+        if name == "auto" {
+            let q = match self.quality.as_deref() {
+                None => Quality::Good,
+                Some(q) => Quality::parse(q).ok_or_else(|| {
+                    invalid(
+                        "quality",
+                        q,
+                        format!("expected {}", Quality::ALL.map(|q| q.name()).join(", ")),
+                    )
+                })?,
+            };
+            return Ok(Method::Auto(q));
         }
         if name == "path" {
             return Ok(Method::Path);
@@ -522,6 +560,26 @@ mod tests {
             ..Default::default()
         });
         assert!(e.contains("sampler halton"), "{e}");
+        // a quality with a typo lists the valid ones; with an expert's method it names both
+        let e = err(Options {
+            quality: Some("godo".into()),
+            ..Default::default()
+        });
+        assert!(
+            e.contains("quality godo") && e.contains("preview, draft, good, final"),
+            "{e}"
+        );
+        let e = err(Options {
+            integrator: Some("mdlc".into()),
+            quality: Some("good".into()),
+            ..Default::default()
+        });
+        assert!(e.contains("quality") && e.contains("mdlc"), "{e}");
+        let e = err(Options {
+            vpls: Some(1000),
+            ..Default::default()
+        });
+        assert!(e.contains("vpls") && e.contains("auto"), "{e}");
     }
 
     /// The scene's integrator is the default, and every name maps to its method.
@@ -537,7 +595,15 @@ mod tests {
             .unwrap();
             assert_eq!(st.method.name(), name);
         }
+        // the automatic pipeline is the default; `scene` is the file's own integrator
         let st = Options::default().settings(&s).unwrap();
+        assert_eq!(st.method, Method::Auto(Quality::Good));
+        let st = Options {
+            integrator: Some("scene".into()),
+            ..Default::default()
+        }
+        .settings(&s)
+        .unwrap();
         assert_eq!(st.method, Method::Path);
     }
 }

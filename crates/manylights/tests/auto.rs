@@ -1,0 +1,135 @@
+//! The automatic pipeline (`--integrator auto`): its images agree with the path tracer's
+//! (their means within their noise), its own settings are not weakened by the scene file's,
+//! a time budget is honoured, and a scene it cannot light renders black, not an error.
+
+mod common;
+use common::*;
+use manylights::auto::Quality;
+use manylights::math::luminance;
+use manylights::sampling::SamplerKind;
+use manylights::session::{Method, Options, Session, Settings};
+use std::sync::atomic::AtomicBool;
+
+fn auto(q: Quality) -> Settings {
+    Settings::new(Method::Auto(q))
+}
+
+/// Over seeds, the mean luminance of `auto` at `preview` agrees with the path tracer's
+/// (1024 spp) on every bundled scene: within three standard errors of the seeds' spread
+/// (a light set's own scatter: several percent on the interior, whose particles mostly land
+/// outside) and half a percent for the cuts.
+#[test]
+fn auto_means_agree_with_the_path_tracer() {
+    for rel in [
+        "scenes/cbox/cbox.xml",
+        "scenes/cbox/cbox-glossy.xml",
+        "scenes/cbox/cbox-manylights.xml",
+        "scenes/interior/interior.xml",
+    ] {
+        let s = load_at(rel, 32, 24);
+        let pt = luminance(path_trace(&s, 1024, 99).rgb.mean()) as f64;
+        let means: Vec<f64> = (1..=4)
+            .map(|seed| {
+                let f = Session::prepare(
+                    &s,
+                    Settings {
+                        seed,
+                        ..auto(Quality::Preview)
+                    },
+                )
+                .unwrap()
+                .render(&|_| {}, &AtomicBool::new(false))
+                .unwrap();
+                assert_eq!(f.rgb.count_non_finite(), 0);
+                luminance(f.rgb.mean()) as f64
+            })
+            .collect();
+        let n = means.len() as f64;
+        let m = means.iter().sum::<f64>() / n;
+        let sd = (means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)).sqrt();
+        let tol = 3.0 * sd / n.sqrt() + 0.005 * pt;
+        eprintln!(
+            "{rel}: auto {m:.5} ± {:.5} (seeds {means:?}), path {pt:.5}",
+            sd / n.sqrt()
+        );
+        assert!(
+            (m - pt).abs() <= tol,
+            "{rel}: auto {m} vs path {pt} (tolerance {tol})"
+        );
+    }
+}
+
+/// The automatic pipeline's samples are its own: Sobol, and its preset's gather points,
+/// whatever the scene file names (the cbox names an independent sampler and 1024 spp);
+/// `--integrator scene` takes the file's.
+#[test]
+fn the_scene_file_does_not_weaken_auto() {
+    let s = load("scenes/cbox/cbox.xml");
+    assert_eq!(s.integrator.sampler, Some(SamplerKind::Independent));
+    let a = Session::prepare(&s, Options::default().settings(&s).unwrap()).unwrap();
+    assert_eq!(a.settings().method, Method::Auto(Quality::Good));
+    assert_eq!(a.sampler(), SamplerKind::Sobol);
+    assert_eq!(a.spp(), Quality::Good.preset().gather);
+    assert!(a.many_light().is_some_and(|m| m.lights.compensate));
+    let sc = Options {
+        integrator: Some("scene".into()),
+        ..Default::default()
+    };
+    let b = Session::prepare(&s, sc.settings(&s).unwrap()).unwrap();
+    assert_eq!(b.settings().method, Method::Path);
+    assert_eq!((b.sampler(), b.spp()), (SamplerKind::Independent, s.spp));
+}
+
+/// `time` ends the render near the budget: passes until it is spent, the last sized to
+/// end on it (the ±10% figure is a benchmark's; a test on a shared machine allows more).
+#[test]
+fn a_time_budget_is_honoured() {
+    let s = load_at("scenes/cbox/cbox.xml", 64, 48);
+    for budget in [1.5, 4.0] {
+        let f = Session::prepare(
+            &s,
+            Settings {
+                time: Some(budget),
+                ..auto(Quality::Good)
+            },
+        )
+        .unwrap()
+        .render(&|_| {}, &AtomicBool::new(false))
+        .unwrap();
+        eprintln!(
+            "budget {budget} s: {:.2} s, {} passes, {} gather points per pixel",
+            f.seconds, f.passes, f.spp
+        );
+        assert!(f.passes >= 2);
+        assert!(
+            f.seconds > 0.6 * budget && f.seconds < 1.3 * budget,
+            "{} s for a budget of {budget} s",
+            f.seconds
+        );
+        assert!(f.predicted_rel_mse.is_some_and(|e| e > 0.0));
+        assert!(f.notes.is_empty(), "{:?}", f.notes);
+    }
+}
+
+/// A scene whose emitters give no light is path traced by `auto` (black), where an expert's
+/// many-light method is refused.
+#[test]
+fn auto_renders_a_scene_without_light_black() {
+    let dir = std::env::temp_dir().join(format!("ml-auto-dark-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("dark.xml");
+    std::fs::write(
+        &p,
+        r#"<scene version="3.0.0">
+    <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
+    <shape type="cube"><bsdf type="diffuse"/></shape>
+</scene>"#,
+    )
+    .unwrap();
+    let s = manylights::scene::load(&p, &Default::default()).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    let session = Session::prepare(&s, auto(Quality::Good)).unwrap();
+    assert!(session.many_light().is_none());
+    let f = session.render(&|_| {}, &AtomicBool::new(false)).unwrap();
+    assert!(f.rgb.pixels.iter().all(|p| *p == glam::Vec3::ZERO));
+}
