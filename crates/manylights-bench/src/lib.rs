@@ -7,6 +7,7 @@
 
 mod bvh;
 pub mod common;
+mod fixtures;
 mod many;
 mod matrix;
 mod pt;
@@ -57,6 +58,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "lightcuts" => many::bench_lightcuts(&root, &args, &mut report)?,
         "equal-time" => equal_time(&mut report)?,
         "matrix" => matrix::bench_matrix(&root, args.quick, &mut report)?,
+        "fixtures" => fixtures::bench_fixtures(&args, &args.out, &mut report)?,
         "suite-scenes" => {
             // the generated scenes of the report's suite (too large to keep in the repo)
             let p = scenes::highpoly_scene(&root, &args.out)?;
@@ -70,9 +72,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
             equal_time(&mut report)?;
             many::bench_ir(&root, &args.out, args.quick, &mut report)?;
             matrix::bench_matrix(&root, args.quick, &mut report)?;
+            fixtures::bench_fixtures(&args, &args.out, &mut report)?;
         }
         other => {
-            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, suite-scenes, all)")
+            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, fixtures, suite-scenes, all)")
         }
     }
     let path = args.out.join(format!("bench-{}.md", args.which));

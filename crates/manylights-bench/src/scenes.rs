@@ -67,3 +67,63 @@ pub fn highpoly_scene(root: &Path, out: &Path) -> Result<PathBuf> {
     std::fs::write(&path, xml)?;
     Ok(path)
 }
+
+/// A 40 m hall (floor, walls, ceiling, 16 pillars) lit by `n` small spherical lamps in a
+/// grid under the ceiling, one in 37 blue; their total power is the same whatever `n`, so
+/// images of every `n` are alike (the many-fixture case: string lights, a station hall).
+pub fn lamp_hall_xml(n: usize, width: usize, height: usize) -> String {
+    let cols = ((n as f64 / 4.0).sqrt().round() as usize).max(1);
+    let rows = n.div_ceil(cols);
+    let (length, wide, high) = (40.0f32, 10.0f32, 6.0f32);
+    let mut x = format!(
+        r#"<?xml version="1.0" encoding="utf-8"?>
+<!-- a hall lit by {n} spherical lamps (manylights-bench: scenes::lamp_hall_xml) -->
+<scene version="3.0.0">
+  <integrator type="path"><integer name="max_depth" value="6"/></integrator>
+  <sensor type="perspective">
+    <float name="fov" value="60"/>
+    <transform name="to_world"><lookat origin="0, 1.7, -19" target="0, 2.5, 0" up="0, 1, 0"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="16"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="{width}"/><integer name="height" value="{height}"/><rfilter type="box"/></film>
+  </sensor>
+  <bsdf type="diffuse" id="stone"><rgb name="reflectance" value="0.6, 0.58, 0.55"/></bsdf>
+  <bsdf type="diffuse" id="wood"><rgb name="reflectance" value="0.45, 0.3, 0.2"/></bsdf>
+  <shape type="rectangle"><transform name="to_world"><scale x="{hw}" y="{hl}"/><rotate x="1" angle="-90"/></transform><ref id="wood"/></shape>
+  <shape type="rectangle"><transform name="to_world"><scale x="{hw}" y="{hl}"/><rotate x="1" angle="90"/><translate y="{high}"/></transform><ref id="stone"/></shape>
+  <shape type="rectangle"><transform name="to_world"><scale x="{hl}" y="{hh}"/><rotate y="1" angle="90"/><translate x="{nhw}" y="{hh}"/></transform><ref id="stone"/></shape>
+  <shape type="rectangle"><transform name="to_world"><scale x="{hl}" y="{hh}"/><rotate y="1" angle="-90"/><translate x="{hw}" y="{hh}"/></transform><ref id="stone"/></shape>
+  <shape type="rectangle"><transform name="to_world"><scale x="{hw}" y="{hh}"/><rotate y="1" angle="180"/><translate y="{hh}" z="{hl}"/></transform><ref id="stone"/></shape>
+"#,
+        hw = wide / 2.0,
+        hl = length / 2.0,
+        hh = high / 2.0,
+        nhw = -wide / 2.0,
+    );
+    for k in 0..8 {
+        for px in [-3.0f32, 3.0] {
+            let z = -15.0 + k as f32 * 4.3;
+            x += &format!(
+                "  <shape type=\"cylinder\"><float name=\"radius\" value=\"0.3\"/><point name=\"p0\" x=\"{px}\" y=\"0\" z=\"{z}\"/><point name=\"p1\" x=\"{px}\" y=\"{high}\" z=\"{z}\"/><ref id=\"stone\"/></shape>\n"
+            );
+        }
+    }
+    let radius = 0.06f32;
+    let power = 2000.0 / n as f32;
+    let l = power / (std::f32::consts::PI * 4.0 * std::f32::consts::PI * radius * radius);
+    for i in 0..n {
+        let (r, c) = (i / cols, i % cols);
+        let px = -wide / 2.0 + (c as f32 + 0.5) * wide / cols as f32;
+        let pz = -length / 2.0 + (r as f32 + 0.5) * length / rows as f32;
+        let py = high - 0.4 - 0.3 * ((i * 7919) % 5) as f32 / 4.0;
+        let col = if i % 37 != 0 {
+            [1.0, 0.85, 0.6]
+        } else {
+            [0.3, 0.5, 1.0]
+        };
+        x += &format!(
+            "  <shape type=\"sphere\"><point name=\"center\" x=\"{px:.3}\" y=\"{py:.3}\" z=\"{pz:.3}\"/><float name=\"radius\" value=\"{radius}\"/><emitter type=\"area\"><rgb name=\"radiance\" value=\"{:.4}, {:.4}, {:.4}\"/></emitter></shape>\n",
+            l * col[0], l * col[1], l * col[2]
+        );
+    }
+    x + "</scene>\n"
+}

@@ -28,30 +28,9 @@ fn auto_means_agree_with_the_path_tracer() {
     ] {
         let s = load_at(rel, 32, 24);
         let pt = luminance(path_trace(&s, 1024, 99).rgb.mean()) as f64;
-        let means: Vec<f64> = (1..=4)
-            .map(|seed| {
-                let f = Session::prepare(
-                    &s,
-                    Settings {
-                        seed,
-                        ..auto(Quality::Preview)
-                    },
-                )
-                .unwrap()
-                .render(&|_| {}, &AtomicBool::new(false))
-                .unwrap();
-                assert_eq!(f.rgb.count_non_finite(), 0);
-                luminance(f.rgb.mean()) as f64
-            })
-            .collect();
-        let n = means.len() as f64;
-        let m = means.iter().sum::<f64>() / n;
-        let sd = (means.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)).sqrt();
-        let tol = 3.0 * sd / n.sqrt() + 0.005 * pt;
-        eprintln!(
-            "{rel}: auto {m:.5} ± {:.5} (seeds {means:?}), path {pt:.5}",
-            sd / n.sqrt()
-        );
+        let (m, se) = luminance_over_seeds(&s, &auto(Quality::Preview), 4);
+        let tol = 3.0 * se + 0.005 * pt;
+        eprintln!("{rel}: auto {m:.5} ± {se:.5}, path {pt:.5}");
         assert!(
             (m - pt).abs() <= tol,
             "{rel}: auto {m} vs path {pt} (tolerance {tol})"

@@ -53,6 +53,7 @@ fn closed_emitting_sphere_gives_e_over_one_minus_albedo() {
         let mut m = shapes::sphere(Vec3::ZERO, 2.0, 24);
         m.flip(); // face inwards
         desc.shapes.push(ShapeDesc {
+            analytic: None,
             mesh: m,
             to_world: Transform::IDENTITY,
             material: mat,
@@ -128,6 +129,7 @@ fn white_furnace_for_lossless_materials() {
         });
         for (c, r) in [(Vec3::ZERO, 1.0), (Vec3::new(1.2, -0.3, 0.5), 0.4)] {
             desc.shapes.push(ShapeDesc {
+                analytic: None,
                 mesh: shapes::sphere(c, r, 32),
                 to_world: Transform::IDENTITY,
                 material: mat,
@@ -176,6 +178,7 @@ fn scene_without_emitters_renders_black_with_a_warning() {
     };
     let mat = desc.add_material(Material::diffuse(Vec3::splat(0.5)));
     desc.shapes.push(ShapeDesc {
+        analytic: None,
         mesh: shapes::cube(),
         to_world: Transform::IDENTITY,
         material: mat,

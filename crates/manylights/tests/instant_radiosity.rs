@@ -108,6 +108,7 @@ fn furnace(rejection: Option<manylights::vpl::reject::Rejection>) {
     let mut sph = shapes::sphere(Vec3::ZERO, 2.0, 16);
     sph.flip();
     d.shapes.push(ShapeDesc {
+        analytic: None,
         mesh: sph,
         to_world: Transform::IDENTITY,
         material: m,

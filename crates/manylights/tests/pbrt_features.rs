@@ -139,14 +139,15 @@ fn area_power_per_pbrt_shape() {
         let pi = s.lights.power(LightId(i)).x;
         assert!(close(pi, 7.0, 1e-4), "triangle {i}: {pi}");
     }
-    // a quadric is one pbrt shape: L = power / (π · 4πr²) over the analytic area (the
-    // tessellated sphere is a little smaller)
+    // a quadric is one pbrt shape: L = power / (π · 4πr²) over the analytic area, and a
+    // sphere is one light with exactly that power
     let s = load(
         "as.pbrt",
         "AttributeBegin\nAreaLightSource \"diffuse\" \"rgb L\" [1 1 1] \"float power\" 5\nShape \"sphere\" \"float radius\" 0.5\nAttributeEnd\n",
     );
-    let p = light_power(&s, is_area);
-    assert!(p < 5.0 && close(p, 5.0, 0.01), "{p}");
+    assert_eq!(s.lights.len(), 1);
+    let p = light_power(&s, |l| matches!(l, Light::Sphere { .. }));
+    assert!(close(p, 5.0, 1e-4), "{p}");
 }
 
 #[test]

@@ -74,7 +74,7 @@ impl Compensation<'_> {
         let mut l = Rgb::ZERO;
         if self.direct == DirectMode::Vpl {
             if let Some(id) = si.light {
-                l += cols.scene.lights.le_area(id, si.b, si.wo);
+                l += cols.scene.lights.le_area(id, &si);
             }
         }
         if !bsdf.bsdf.is_delta() && depth < MAX_SPECULAR {

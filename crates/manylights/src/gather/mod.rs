@@ -104,7 +104,7 @@ pub fn trace<'a>(
         };
         if let Some(id) = si.light {
             if !(depth == 0 && hide_emitters) {
-                out.emitted += w * scene.lights.le_area(id, si.b, si.wo);
+                out.emitted += w * scene.lights.le_area(id, &si);
             }
         }
         let bsdf = scene.bsdf(&si);

@@ -40,11 +40,13 @@ pub struct Instance {
     pub light_base: u32,
 }
 
-/// Per-mesh emission bookkeeping: the offset of the mesh's triangles within its object's
-/// emissive triangles, if the mesh emits.
+/// Per-mesh emission bookkeeping: the offset of the mesh's lights within its object's
+/// lights, if the mesh emits, and whether each triangle is a light of its own (else the
+/// whole mesh is one light, an analytic emitter's tessellation).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct MeshEmission {
     pub offset: Option<u32>,
+    pub per_triangle: bool,
 }
 
 /// Everything ray tracing needs.
@@ -294,7 +296,9 @@ impl Geometry {
     /// The area light of triangle `tri` of mesh `mesh` in `instance`, if it emits.
     #[inline]
     pub fn light_at(&self, instance: u32, mesh: u32, tri: u32) -> Option<LightId> {
-        let off = self.mesh_emission.get(mesh as usize)?.offset?;
+        let e = self.mesh_emission.get(mesh as usize)?;
+        let off = e.offset?;
+        let tri = if e.per_triangle { tri } else { 0 };
         Some(LightId(
             self.instances[instance as usize].light_base + off + tri,
         ))
@@ -399,11 +403,12 @@ impl Geometry {
 /// Builds [`Geometry`] from meshes and a list of (object meshes, instance transforms).
 ///
 /// `world` lists meshes already in world space (one shared object, one identity instance);
-/// `groups` lists instanced objects with their transforms. `emissive[m]` says whether mesh m
-/// emits; emissive triangles get consecutive light ids in instance order starting at 0.
+/// `groups` lists instanced objects with their transforms. `emitters[m]` is how many lights
+/// mesh m is (0: it does not emit; 1: one light, whatever its triangles; else one per
+/// triangle); lights get consecutive ids in instance order starting at 0.
 pub fn build_geometry(
     meshes: Vec<Mesh>,
-    emissive: &[bool],
+    emitters: &[u32],
     world: Vec<u32>,
     groups: Vec<(Object, Vec<Transform>)>,
 ) -> Geometry {
@@ -423,9 +428,13 @@ pub fn build_geometry(
     for (oi, o) in objects.iter().enumerate() {
         let mut off = 0u32;
         for &m in &o.meshes {
-            if emissive.get(m as usize).copied().unwrap_or(false) {
-                mesh_emission[m as usize].offset = Some(off);
-                off += meshes[m as usize].triangle_count() as u32;
+            let n = emitters.get(m as usize).copied().unwrap_or(0);
+            if n > 0 {
+                mesh_emission[m as usize] = MeshEmission {
+                    offset: Some(off),
+                    per_triangle: n > 1,
+                };
+                off += n;
             }
         }
         object_emissive[oi] = off;
@@ -489,7 +498,7 @@ mod tests {
 
     #[test]
     fn hits_and_misses() {
-        let g = build_geometry(vec![shapes::cube()], &[false], vec![0], vec![]);
+        let g = build_geometry(vec![shapes::cube()], &[0], vec![0], vec![]);
         let r = Ray::new(Vec3::new(0.2, 0.3, 5.0), Vec3::NEG_Z, f32::INFINITY);
         let h = g.intersect(&r).expect("hit");
         assert!((h.t - 4.0).abs() < 1e-5);
@@ -521,7 +530,7 @@ mod tests {
             Transform::scale(Vec3::splat(0.5))
                 .then(&Transform::translate(Vec3::new(0.0, 4.0, 0.0))),
         ];
-        let g = build_geometry(vec![shapes::cube()], &[true], vec![], vec![(obj, xfs)]);
+        let g = build_geometry(vec![shapes::cube()], &[12], vec![], vec![(obj, xfs)]);
         assert_eq!(g.instanced_triangle_count(), 36);
         for (x, y, expect_t) in [(-3.0, 0.0, 9.0), (3.0, 0.0, 9.0), (0.0, 4.0, 9.5)] {
             let r = Ray::new(Vec3::new(x, y, 10.0), Vec3::NEG_Z, f32::INFINITY);
@@ -583,16 +592,11 @@ mod tests {
             name: "q".into(),
             meshes: vec![0],
         };
-        let inst = build_geometry(
-            vec![quad.clone()],
-            &[false],
-            vec![],
-            vec![(obj, vec![mirror])],
-        );
+        let inst = build_geometry(vec![quad.clone()], &[0], vec![], vec![(obj, vec![mirror])]);
         // baked into the world
         let mut baked = quad.clone();
         baked.transform(&mirror);
-        let world = build_geometry(vec![baked], &[false], vec![0], vec![]);
+        let world = build_geometry(vec![baked], &[0], vec![0], vec![]);
         for g in [&inst, &world] {
             let h = g.intersect(&down).expect("hit");
             let si0 = g.interaction(&down, &h);
@@ -617,7 +621,7 @@ mod tests {
             let mut m = plane(scale);
             m.transform(&Transform::rotate(Vec3::new(1.0, 2.0, 0.5), 37.0));
             m.transform(&Transform::translate(Vec3::new(0.3, -0.2, 0.7) * scale));
-            let g = build_geometry(vec![m], &[false], vec![0], vec![]);
+            let g = build_geometry(vec![m], &[0], vec![0], vec![]);
             let mut rng = Pcg32::new(9, scale as u64);
             let mut self_hits = 0;
             for _ in 0..20_000 {
@@ -663,7 +667,7 @@ mod tests {
         let mut wall = plane(1.0);
         wall.transform(&Transform::rotate(Vec3::Y, 90.0));
         wall.transform(&Transform::translate(Vec3::new(-1.0, 1.0, 0.0))); // x = -1, faces +x
-        let g = build_geometry(vec![floor, wall], &[false, false], vec![0, 1], vec![]);
+        let g = build_geometry(vec![floor, wall], &[0, 0], vec![0, 1], vec![]);
         let mut leaks = 0;
         for i in 0..1000 {
             let eps = 1e-6 * (1 + i) as f32;

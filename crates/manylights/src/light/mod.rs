@@ -6,6 +6,7 @@
 //! | light | Mitsuba plugin | parameters (units) |
 //! |---|---|---|
 //! | `Triangle` | `area` on any shape | radiance (W m⁻² sr⁻¹, texture); one triangle per light |
+//! | `Sphere` | `area` on a `sphere` | uniform radiance; the whole sphere one light, sampled by the cone it subtends |
 //! | `Point` | `point` | intensity (W sr⁻¹), position |
 //! | `Spot` | `spot` | intensity, cutoff_angle, beam_width (degrees), to_world |
 //! | `Directional` | `directional` | irradiance (W m⁻²), direction |
@@ -16,12 +17,13 @@
 pub mod envmap;
 pub mod profile;
 pub mod sampler;
+pub mod sphere;
 
 pub use envmap::Envmap;
 pub use profile::Profile;
 pub use sampler::{LightBounds, LightSampler};
 
-use crate::geometry::{offset_point, LightId};
+use crate::geometry::{offset_point, LightId, SurfaceInteraction};
 use crate::material::Texture;
 use crate::math::{Bounds3, Frame, Rgb, PI};
 use crate::sampling::warp;
@@ -92,6 +94,15 @@ pub enum Light {
         area: f32,
         emission: u32,
     },
+    /// A sphere emitting outwards with uniform radiance (`emission`'s constant): one light,
+    /// sampled by solid angle from outside (pbrt-v4's cone sampling) and by area from
+    /// inside. Rays find it as its tessellation (48 rings: its silhouette within 0.1% of
+    /// the sphere's), whose every triangle answers with this light.
+    Sphere {
+        center: Vec3,
+        radius: f32,
+        emission: u32,
+    },
     Point {
         p: Vec3,
         intensity: Rgb,
@@ -155,7 +166,7 @@ impl Light {
 
     pub fn type_name(&self) -> &'static str {
         match self {
-            Light::Triangle { .. } => "area",
+            Light::Triangle { .. } | Light::Sphere { .. } => "area",
             Light::Point { .. } => "point",
             Light::Spot { .. } => "spot",
             Light::Directional { .. } => "directional",
@@ -196,19 +207,26 @@ fn spot_falloff(cos_t: f32, cos_cutoff: f32, cutoff: f32, beam_width: f32) -> f3
 
 /// The connection from `ctx` to a point light at `p` whose intensity towards direction w
 /// (from the light) is `intensity(w)` (None: it sends nothing that way).
+/// The unit direction from `from` to `to`, their distance and its square (None where
+/// they coincide).
+#[inline]
+fn towards(from: Vec3, to: Vec3) -> Option<(Vec3, f32, f32)> {
+    let d = to - from;
+    let d2 = d.length_squared();
+    if d2 <= 0.0 {
+        return None;
+    }
+    let dist = d2.sqrt();
+    Some((d / dist, dist, d2))
+}
+
 #[inline]
 fn point_sample(
     p: Vec3,
     ctx: &LightCtx,
     intensity: impl FnOnce(Vec3) -> Option<Rgb>,
 ) -> Option<LightSample> {
-    let to = p - ctx.p;
-    let d2 = to.length_squared();
-    if d2 <= 0.0 {
-        return None;
-    }
-    let dist = d2.sqrt();
-    let wi = to / dist;
+    let (wi, dist, d2) = towards(ctx.p, p)?;
     let i = intensity(-wi)?;
     Some(LightSample {
         wi,
@@ -259,13 +277,22 @@ impl Lights {
         e.radiance.eval(uvp)
     }
 
-    /// Radiance emitted by area light `id` at barycentrics `b` towards `w`.
+    /// Radiance emitted by area light `id` at the surface point `si` (which found it)
+    /// towards `si.wo`.
     #[inline]
-    pub fn le_area(&self, id: LightId, b: Vec2, w: Vec3) -> Rgb {
+    pub fn le_area(&self, id: LightId, si: &SurfaceInteraction) -> Rgb {
         match self.get(id) {
             Light::Triangle {
                 uv, n, emission, ..
-            } => self.triangle_le(*emission, *uv, b, *n, w),
+            } => self.triangle_le(*emission, *uv, si.b, *n, si.wo),
+            Light::Sphere { emission, .. } => {
+                // (the tessellation's outward geometric normal tells the side)
+                if si.ng.dot(si.wo) <= 0.0 {
+                    Vec3::ZERO
+                } else {
+                    self.emissions[*emission as usize].radiance.mean()
+                }
+            }
             _ => Vec3::ZERO,
         }
     }
@@ -319,6 +346,35 @@ impl Lights {
                     p: offset_point(p, na, offset, ctx.p.into()).into(),
                     dist,
                     li: le,
+                    pdf,
+                    delta: false,
+                })
+            }
+            Light::Sphere {
+                center,
+                radius,
+                emission,
+            } => {
+                let (n, pdf_cone) = sphere::sample(*center, *radius, ctx.p, u);
+                let p = *center + *radius * n;
+                let (wi, dist, d2) = towards(ctx.p, p)?;
+                let cos_l = -n.dot(wi);
+                if cos_l <= 0.0 {
+                    return None; // inside: the far side faces away
+                }
+                let pdf = pdf_cone.unwrap_or_else(|| d2 / (cos_l * sphere::area(*radius)));
+                let li = self.emissions[*emission as usize].radiance.mean();
+                Some(LightSample {
+                    wi,
+                    p: offset_point(
+                        p.into(),
+                        n.into(),
+                        sphere::offset(*center, *radius),
+                        ctx.p.into(),
+                    )
+                    .into(),
+                    dist,
+                    li,
                     pdf,
                     delta: false,
                 })
@@ -390,6 +446,16 @@ impl Lights {
                     d2 / (cos_l * area)
                 }
             }
+            Light::Sphere { center, radius, .. } => sphere::pdf(*center, *radius, ctx.p)
+                .unwrap_or_else(|| {
+                    let n = (p_light - *center).normalize_or_zero();
+                    let cos_l = n.dot(wi).abs();
+                    if cos_l == 0.0 {
+                        0.0
+                    } else {
+                        (p_light - ctx.p).length_squared() / (cos_l * sphere::area(*radius))
+                    }
+                }),
             Light::Envmap(e) => e.pdf(wi),
             Light::Constant { .. } => warp::uniform_sphere_pdf(),
             _ => 0.0,
@@ -404,6 +470,9 @@ impl Lights {
                 let e = &self.emissions[*emission as usize];
                 e.radiance.mean() * (*area * PI * if e.two_sided { 2.0 } else { 1.0 })
             }
+            Light::Sphere {
+                radius, emission, ..
+            } => self.emissions[*emission as usize].radiance.mean() * (sphere::area(*radius) * PI),
             Light::Point { intensity, .. } => *intensity * (4.0 * PI),
             Light::Spot {
                 intensity,
@@ -438,6 +507,18 @@ impl Lights {
                     two_sided: self.emissions[*emission as usize].two_sided,
                 })
             }
+            Light::Sphere { center, radius, .. } => Some(LightBounds {
+                bounds: Bounds3 {
+                    min: *center - Vec3::splat(*radius),
+                    max: *center + Vec3::splat(*radius),
+                },
+                w: Vec3::Z,
+                phi,
+                // normals in every direction, each emitting into its hemisphere
+                cos_theta_o: -1.0,
+                cos_theta_e: 0.0,
+                two_sided: false,
+            }),
             Light::Point { p, .. } => Some(LightBounds {
                 bounds: Bounds3::from_point(*p),
                 w: Vec3::Z,
@@ -519,6 +600,23 @@ impl Lights {
                     n: ns,
                     weight,
                     offset,
+                })
+            }
+            Light::Sphere {
+                center,
+                radius,
+                emission,
+            } => {
+                let n = warp::square_to_uniform_sphere(u_pos);
+                let dir = Frame::from_normal(n).to_world(warp::square_to_cosine_hemisphere(u_dir));
+                let le = self.emissions[*emission as usize].radiance.mean();
+                Some(EmissionSample {
+                    p: *center + *radius * n,
+                    dir,
+                    n,
+                    // Le cos / (pdf_A · pdf_ω) = Le · area · π
+                    weight: le * (sphere::area(*radius) * PI),
+                    offset: sphere::offset(*center, *radius),
                 })
             }
             Light::Point { p, intensity } => Some(EmissionSample {

@@ -233,6 +233,18 @@ impl LightSampler {
         bounds: &[Option<LightBounds>],
         powers: &[f32],
     ) -> LightSampler {
+        Self::with_build(kind, bounds, powers, Build::DEFAULT)
+    }
+
+    /// [`LightSampler::new`] built as `build` says ([`Build::EARLIER`]: the benchmarks'
+    /// baseline).
+    #[doc(hidden)]
+    pub fn with_build(
+        kind: LightSamplerKind,
+        bounds: &[Option<LightBounds>],
+        powers: &[f32],
+        build: Build,
+    ) -> LightSampler {
         let n = bounds.len();
         let infinite: Vec<LightId> = (0..n)
             .filter(|&i| bounds[i].is_none() && powers[i] > 0.0)
@@ -254,7 +266,10 @@ impl LightSampler {
                 .filter_map(|(i, b)| b.filter(|b| b.phi > 0.0).map(|b| (i as u32, b)))
                 .collect();
             if !items.is_empty() {
-                s.build(&mut items, 0, 0);
+                let tree = Subtree::build(&mut items, 0, &build);
+                s.nodes = tree.nodes;
+                s.groups = tree.groups;
+                s.set_trails();
             }
         }
         s
@@ -264,42 +279,39 @@ impl LightSampler {
         self.nodes.len()
     }
 
-    /// Builds the subtree of `items` at the current end of `nodes`; returns its bounds.
-    fn build(&mut self, items: &mut [(u32, LightBounds)], trail: u64, depth: u32) -> LightBounds {
-        if items.len() == 1 {
-            let (id, lb) = items[0];
-            self.nodes.push(LightNode::new(&lb, id, true));
-            self.trails[id as usize] = trail;
-            return lb;
-        }
-        if groupable(items) {
-            let u = items[1..].iter().fold(items[0].1, |u, (_, b)| u.union(b));
-            let start = self.groups.len() as u32;
-            for &(id, b) in items.iter() {
-                self.groups.push((LightId(id), b.phi / u.phi));
-                self.trails[id as usize] = trail;
+    /// Bytes held: nodes, group entries, trails, the power alias table.
+    pub fn memory_bytes(&self) -> usize {
+        self.nodes.len() * std::mem::size_of::<LightNode>()
+            + self.groups.len() * std::mem::size_of::<(LightId, f32)>()
+            + self.trails.len() * 8
+            + self.infinite.len() * 4
+            + self.alias.memory_bytes()
+    }
+
+    /// Each light's path from the root (see `trails`).
+    fn set_trails(&mut self) {
+        let mut stack = vec![(0usize, 0u64, 0u32)];
+        while let Some((i, trail, depth)) = stack.pop() {
+            let node = &self.nodes[i];
+            if node.is_leaf() {
+                let k = node.child_or_light as usize;
+                match node.group_len() {
+                    0 => self.trails[k] = trail,
+                    len => {
+                        for &(id, _) in &self.groups[k..k + len] {
+                            self.trails[id.0 as usize] = trail;
+                        }
+                    }
+                }
+            } else {
+                stack.push((i + 1, trail, depth + 1));
+                stack.push((
+                    node.child_or_light as usize,
+                    trail | (1u64 << depth),
+                    depth + 1,
+                ));
             }
-            let mut node = LightNode::new(&u, start, true);
-            node.flags |= (items.len() as u32) << 8;
-            self.nodes.push(node);
-            return u;
         }
-        // trails hold 64 levels: past depth 40 split at the median, which bounds the depth
-        // by 40 + log2(n) whatever the cost function does with degenerate input
-        let split = if depth >= 40 {
-            items.len() / 2
-        } else {
-            best_split(items)
-        };
-        let me = self.nodes.len();
-        self.nodes.push(LightNode::new(&items[0].1, 0, false)); // placeholder
-        let (left, right) = items.split_at_mut(split);
-        let lb = self.build(left, trail, depth + 1);
-        let second = self.nodes.len() as u32;
-        let rb = self.build(right, trail | (1u64 << depth), depth + 1);
-        let u = lb.union(&rb);
-        self.nodes[me] = LightNode::new(&u, second, false);
-        u
     }
 
     fn p_infinite(&self) -> f32 {
@@ -445,61 +457,360 @@ impl LightSampler {
 /// Orientation-aware cost of a cluster (pbrt-v4's `EvaluateCost`): power × the solid angle
 /// measure of its emission cone × its surface area.
 fn cluster_cost(b: &LightBounds, kr: f32) -> f32 {
-    let theta_o = b.cos_theta_o.clamp(-1.0, 1.0).acos();
-    let theta_e = b.cos_theta_e.clamp(-1.0, 1.0).acos();
-    let theta_w = (theta_o + theta_e).min(PI);
-    let sin_o = theta_o.sin();
-    let m_omega = 2.0 * PI * (1.0 - b.cos_theta_o)
-        + PI / 2.0
-            * (2.0 * theta_w * sin_o - (theta_o - 2.0 * theta_w).cos() - 2.0 * theta_o * sin_o
-                + b.cos_theta_o);
-    b.phi * m_omega * kr * b.bounds.surface_area().max(1e-12)
+    b.phi * m_omega(b.cos_theta_o, b.cos_theta_e) * kr * b.bounds.surface_area().max(1e-12)
 }
 
-/// Index at which to split `items` (reordered in place): the cheapest of 12 buckets along
-/// each axis, or the median when every light sits at one point.
-fn best_split(items: &mut [(u32, LightBounds)]) -> usize {
-    const BUCKETS: usize = 12;
-    let mut cb = Bounds3::EMPTY;
-    let mut total = items[0].1;
-    for (k, (_, b)) in items.iter().enumerate() {
-        cb.extend(b.bounds.center());
-        if k > 0 {
-            total = total.union(b);
+/// The solid-angle measure of an emission cone (normals within θo, emission θe beyond).
+#[inline]
+fn m_omega(cos_theta_o: f32, cos_theta_e: f32) -> f32 {
+    // the common cones without their angles: one normal of diffuse emitters (π), and
+    // every normal (4π, whatever θe)
+    if cos_theta_o >= 1.0 && cos_theta_e == 0.0 {
+        return PI;
+    }
+    if cos_theta_o <= -1.0 {
+        return 4.0 * PI;
+    }
+    cone_measure(cos_theta_o, cos_theta_e)
+}
+
+/// [`m_omega`] in full (pbrt-v4's `EvaluateCost` without power and area).
+fn cone_measure(cos_theta_o: f32, cos_theta_e: f32) -> f32 {
+    let theta_o = cos_theta_o.clamp(-1.0, 1.0).acos();
+    let theta_e = cos_theta_e.clamp(-1.0, 1.0).acos();
+    let theta_w = (theta_o + theta_e).min(PI);
+    let sin_o = theta_o.sin();
+    2.0 * PI * (1.0 - cos_theta_o)
+        + PI / 2.0
+            * (2.0 * theta_w * sin_o - (theta_o - 2.0 * theta_w).cos() - 2.0 * theta_o * sin_o
+                + cos_theta_o)
+}
+
+/// A light tree being built: its nodes in depth-first order (an interior node's first
+/// child follows it; indices relative to the subtree's first node and first group entry).
+#[derive(Default)]
+struct Subtree {
+    nodes: Vec<LightNode>,
+    groups: Vec<(LightId, f32)>,
+    bounds: Option<LightBounds>,
+}
+
+/// How the tree is built (the constants below; [`Build::EARLIER`] for comparison).
+#[doc(hidden)]
+#[derive(Clone, Copy, Debug)]
+pub struct Build {
+    /// Nodes of up to this many lights cost their splits with exact cone unions.
+    pub exact_max: usize,
+    /// Nodes of more than four times this many cost their splits on this many.
+    pub sample: usize,
+    /// Nodes of at least this many build their two subtrees in parallel.
+    pub parallel_min: usize,
+}
+
+impl Build {
+    pub const DEFAULT: Build = Build {
+        exact_max: EXACT_MAX,
+        sample: SPLIT_SAMPLE,
+        parallel_min: 1 << 16,
+    };
+    /// The build before issue 34: exact unions, every light costed, one thread.
+    pub const EARLIER: Build = Build {
+        exact_max: usize::MAX,
+        sample: usize::MAX / 8,
+        parallel_min: usize::MAX,
+    };
+}
+
+impl Subtree {
+    /// The tree over `items` (reordered) at `depth`.
+    fn build(items: &mut [(u32, LightBounds)], depth: u32, b: &Build) -> Subtree {
+        let mut t = Subtree::default();
+        if items.len() < b.parallel_min {
+            t.bounds = Some(t.push(items, depth, b));
+            return t;
+        }
+        let split = Self::split(items, depth, b);
+        let (left, right) = items.split_at_mut(split);
+        let (l, r) = rayon::join(
+            || Subtree::build(left, depth + 1, b),
+            || Subtree::build(right, depth + 1, b),
+        );
+        let (lb, rb) = (l.bounds.expect("built"), r.bounds.expect("built"));
+        let u = lb.union(&rb);
+        let second = 1 + l.nodes.len() as u32;
+        t.nodes.reserve(1 + l.nodes.len() + r.nodes.len());
+        t.nodes.push(LightNode::new(&u, second, false));
+        t.append(l);
+        t.append(r);
+        t.bounds = Some(u);
+        t
+    }
+
+    /// Appends `o` after the nodes here, moving its relative indices.
+    fn append(&mut self, o: Subtree) {
+        let (node_off, group_off) = (self.nodes.len() as u32, self.groups.len() as u32);
+        self.nodes.extend(o.nodes.into_iter().map(|mut n| {
+            if !n.is_leaf() {
+                n.child_or_light += node_off;
+            } else if n.group_len() > 0 {
+                n.child_or_light += group_off;
+            }
+            n
+        }));
+        self.groups.extend(o.groups);
+    }
+
+    /// Where to split `items` (reordered): trails hold 64 levels, so past depth 40 at the
+    /// median, which bounds the depth by 40 + log2(n) whatever the cost function does with
+    /// degenerate input.
+    fn split(items: &mut [(u32, LightBounds)], depth: u32, b: &Build) -> usize {
+        if depth >= 40 {
+            items.len() / 2
+        } else {
+            best_split(items, b)
         }
     }
-    let diag = total.bounds.diagonal();
+
+    /// Builds the subtree of `items` at the current end of `nodes`; returns its bounds.
+    fn push(&mut self, items: &mut [(u32, LightBounds)], depth: u32, b: &Build) -> LightBounds {
+        if items.len() == 1 {
+            let (id, lb) = items[0];
+            self.nodes.push(LightNode::new(&lb, id, true));
+            return lb;
+        }
+        if groupable(items) {
+            let u = items[1..].iter().fold(items[0].1, |u, (_, b)| u.union(b));
+            let start = self.groups.len() as u32;
+            for &(id, b) in items.iter() {
+                self.groups.push((LightId(id), b.phi / u.phi));
+            }
+            let mut node = LightNode::new(&u, start, true);
+            node.flags |= (items.len() as u32) << 8;
+            self.nodes.push(node);
+            return u;
+        }
+        let split = Self::split(items, depth, b);
+        let me = self.nodes.len();
+        self.nodes.push(LightNode::new(&items[0].1, 0, false)); // placeholder
+        let (left, right) = items.split_at_mut(split);
+        let lb = self.push(left, depth + 1, b);
+        let second = self.nodes.len() as u32;
+        let rb = self.push(right, depth + 1, b);
+        let u = lb.union(&rb);
+        self.nodes[me] = LightNode::new(&u, second, false);
+        u
+    }
+}
+
+/// Buckets per axis of a split.
+const BUCKETS: usize = 12;
+
+/// Lights a large node's split cost is estimated from (nodes of more than four times as
+/// many are sampled).
+const SPLIT_SAMPLE: usize = 4096;
+
+/// Lights above which a split's buckets gather their bounds by [`Gather`] instead of exact
+/// cone unions (the cost of a split is a heuristic: it need not bound anything; the nodes'
+/// own bounds are exact unions of their children's).
+pub const EXACT_MAX: usize = 16;
+
+/// A bucket's lights summarised cheaply: their box, power, the box of their emission axes
+/// and their widest emission cone, from which a cone around the axes is made at the end
+/// (8 angles per split candidate instead of one cone union per light).
+#[derive(Clone, Copy)]
+struct Gather {
+    bounds: Bounds3,
+    wmin: Vec3,
+    wmax: Vec3,
+    /// The widest cone's cosine.
+    cos_o: f32,
+    cos_e: f32,
+    phi: f32,
+    two_sided: bool,
+    any: bool,
+}
+
+impl Gather {
+    const EMPTY: Gather = Gather {
+        bounds: Bounds3::EMPTY,
+        wmin: Vec3::splat(f32::INFINITY),
+        wmax: Vec3::splat(f32::NEG_INFINITY),
+        cos_o: 1.0,
+        cos_e: 1.0,
+        phi: 0.0,
+        two_sided: false,
+        any: false,
+    };
+
+    #[inline]
+    fn add(&mut self, b: &LightBounds) {
+        self.bounds = self.bounds.union(&b.bounds);
+        self.wmin = self.wmin.min(b.w);
+        self.wmax = self.wmax.max(b.w);
+        self.cos_o = self.cos_o.min(b.cos_theta_o);
+        self.cos_e = self.cos_e.min(b.cos_theta_e);
+        self.phi += b.phi;
+        self.two_sided |= b.two_sided;
+        self.any = true;
+    }
+
+    fn merge(&self, o: &Gather) -> Gather {
+        Gather {
+            bounds: self.bounds.union(&o.bounds),
+            wmin: self.wmin.min(o.wmin),
+            wmax: self.wmax.max(o.wmax),
+            cos_o: self.cos_o.min(o.cos_o),
+            cos_e: self.cos_e.min(o.cos_e),
+            phi: self.phi + o.phi,
+            two_sided: self.two_sided || o.two_sided,
+            any: self.any || o.any,
+        }
+    }
+
+    /// Bounds with a cone around the axes' box: its centre's direction, opened to the
+    /// box's farthest corner plus the widest cone (the whole sphere where the box holds
+    /// the origin or the corners are a right angle apart) — in cosines, without angles.
+    fn bounds(&self) -> LightBounds {
+        let c = 0.5 * (self.wmin + self.wmax);
+        let (w, cos_theta_o) = if c.length_squared() > 1e-12 && self.cos_o > -1.0 {
+            let axis = c.normalize();
+            let mut cos_w = 1f32;
+            for k in 0..8 {
+                let corner = Vec3::new(
+                    if k & 1 == 0 { self.wmin.x } else { self.wmax.x },
+                    if k & 2 == 0 { self.wmin.y } else { self.wmax.y },
+                    if k & 4 == 0 { self.wmin.z } else { self.wmax.z },
+                );
+                cos_w = cos_w.min(axis.dot(corner.normalize_or_zero()));
+            }
+            if cos_w > 0.0 {
+                // cos(θw + θo), or the sphere past π
+                let (sin_w, sin_o) = (
+                    safe_sqrt(1.0 - cos_w * cos_w),
+                    safe_sqrt(1.0 - sqr(self.cos_o)),
+                );
+                let cos = cos_w * self.cos_o - sin_w * sin_o;
+                let past_pi = cos_w < -self.cos_o; // θw > π − θo
+                (axis, if past_pi { -1.0 } else { cos })
+            } else {
+                (axis, -1.0)
+            }
+        } else {
+            (Vec3::Z, -1.0)
+        };
+        LightBounds {
+            bounds: self.bounds,
+            w,
+            phi: self.phi,
+            cos_theta_o,
+            cos_theta_e: self.cos_e,
+            two_sided: self.two_sided,
+        }
+    }
+}
+
+/// Each split's two sides (split k: buckets below k, and the rest), where both hold lights.
+type Sides = [Option<(LightBounds, LightBounds)>; BUCKETS];
+
+/// [`Sides`] from buckets of `B` (exact [`LightBounds`] or cheap [`Gather`]s), swept from
+/// both ends: 2·BUCKETS merges per axis rather than one per bucket per split.
+fn sweep<B: Copy>(
+    buckets: &[Option<B>; BUCKETS],
+    merge: impl Fn(&B, &B) -> B,
+    finish: impl Fn(&B) -> LightBounds,
+) -> Sides {
+    let (mut lefts, mut rights) = ([None; BUCKETS], [None; BUCKETS]);
+    let (mut l, mut r): (Option<B>, Option<B>) = (None, None);
+    let join = |acc: Option<B>, b: &Option<B>| match (acc, b) {
+        (Some(a), Some(b)) => Some(merge(&a, b)),
+        (a, b) => a.or(*b),
+    };
+    for k in 0..BUCKETS {
+        l = join(l, &buckets[k]);
+        lefts[k] = l;
+        r = join(r, &buckets[BUCKETS - 1 - k]);
+        rights[BUCKETS - 1 - k] = r;
+    }
+    let mut sides = [None; BUCKETS];
+    for k in 1..BUCKETS {
+        if let (Some(l), Some(r)) = (&lefts[k - 1], &rights[k]) {
+            sides[k] = Some((finish(l), finish(r)));
+        }
+    }
+    sides
+}
+
+/// [`Sides`] from exact cone unions of the buckets' lights.
+fn exact_sides(items: &[(u32, LightBounds)], bucket: impl Fn(&LightBounds) -> usize) -> Sides {
+    let mut bk: [Option<LightBounds>; BUCKETS] = [None; BUCKETS];
+    for (_, b) in items.iter() {
+        let t = bucket(b);
+        bk[t] = Some(match bk[t] {
+            None => *b,
+            Some(x) => x.union(b),
+        });
+    }
+    sweep(&bk, |a, b| a.union(b), |b| *b)
+}
+
+/// [`Sides`] from [`Gather`]ed buckets.
+fn gathered_sides(items: &[(u32, LightBounds)], bucket: impl Fn(&LightBounds) -> usize) -> Sides {
+    let mut g = [Gather::EMPTY; BUCKETS];
+    for (_, b) in items.iter() {
+        g[bucket(b)].add(b);
+    }
+    sweep(
+        &g.map(|g| g.any.then_some(g)),
+        Gather::merge,
+        Gather::bounds,
+    )
+}
+
+/// Index at which to split `items` (reordered in place): the cheapest of [`BUCKETS`]
+/// buckets along each axis, or the median when every light sits at one point.
+fn best_split(items: &mut [(u32, LightBounds)], build: &Build) -> usize {
+    if items.len() == 2 {
+        return 1; // (every split of two is this one)
+    }
+    // a large node's split is costed on an even sample of its lights (they lie in the
+    // order the splits above left them, roughly by place), then all are partitioned: one
+    // pass over them per level instead of five
+    let sampled: Vec<(u32, LightBounds)>;
+    let costed: &[(u32, LightBounds)] = if items.len() > 4 * build.sample {
+        let stride = items.len() / build.sample;
+        sampled = items.iter().step_by(stride).copied().collect();
+        &sampled
+    } else {
+        items
+    };
+    let mut cb = Bounds3::EMPTY;
+    let mut total = Bounds3::EMPTY;
+    for (_, b) in costed.iter() {
+        cb.extend(b.bounds.center());
+        total = total.union(&b.bounds);
+    }
+    let diag = total.diagonal();
     let mut best = (f32::INFINITY, 0usize, 0usize); // cost, dim, bucket
     for dim in 0..3 {
         let ext = cb.max[dim] - cb.min[dim];
         if !(ext > 0.0) {
             continue;
         }
-        let mut bk: Vec<Option<LightBounds>> = vec![None; BUCKETS];
-        for (_, b) in items.iter() {
-            let t = ((b.bounds.center()[dim] - cb.min[dim]) / ext * BUCKETS as f32) as usize;
-            let t = t.min(BUCKETS - 1);
-            bk[t] = Some(match bk[t] {
-                None => *b,
-                Some(x) => x.union(b),
-            });
-        }
+        let bucket = |b: &LightBounds| {
+            (((b.bounds.center()[dim] - cb.min[dim]) / ext * BUCKETS as f32) as usize)
+                .min(BUCKETS - 1)
+        };
+        let sides = if costed.len() <= build.exact_max {
+            exact_sides(costed, bucket)
+        } else {
+            gathered_sides(costed, bucket)
+        };
         let kr = diag.max_element() / diag[dim].max(1e-12);
-        for split in 1..BUCKETS {
-            let fold = |r: std::ops::Range<usize>| -> Option<LightBounds> {
-                bk[r]
-                    .iter()
-                    .flatten()
-                    .fold(None, |acc: Option<LightBounds>, b| {
-                        Some(match acc {
-                            None => *b,
-                            Some(a) => a.union(b),
-                        })
-                    })
-            };
-            let (Some(l), Some(r)) = (fold(0..split), fold(split..BUCKETS)) else {
-                continue;
-            };
+        for (split, (l, r)) in sides
+            .iter()
+            .enumerate()
+            .filter_map(|(k, s)| Some((k, (*s)?)))
+        {
             let cost = cluster_cost(&l, kr) + cluster_cost(&r, kr);
             if cost < best.0 {
                 best = (cost, dim, split);
@@ -511,8 +822,10 @@ fn best_split(items: &mut [(u32, LightBounds)]) -> usize {
     }
     let (_, dim, split) = best;
     let ext = cb.max[dim] - cb.min[dim];
+    // (lights outside the sample's range clamp to the end buckets)
     let bucket_of = |b: &LightBounds| {
-        (((b.bounds.center()[dim] - cb.min[dim]) / ext * BUCKETS as f32) as usize).min(BUCKETS - 1)
+        (((b.bounds.center()[dim] - cb.min[dim]) / ext * BUCKETS as f32).max(0.0) as usize)
+            .min(BUCKETS - 1)
     };
     // partition
     let mut i = 0;

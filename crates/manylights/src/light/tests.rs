@@ -58,6 +58,17 @@ fn test_lights() -> Lights {
             p: Vec3::new(0.0, 1.0, 0.0),
             intensity: Vec3::splat(3.0),
         },
+        // spheres far (the small-angle cone) and near, seen from the tests' points
+        Light::Sphere {
+            center: Vec3::new(-1.5, 0.5, 2.0),
+            radius: 0.6,
+            emission: 0,
+        },
+        Light::Sphere {
+            center: Vec3::new(40.0, 30.0, -20.0),
+            radius: 0.5,
+            emission: 1,
+        },
         Light::Spot {
             p: Vec3::new(0.0, 3.0, 0.0),
             frame: crate::math::Frame::from_normal(Vec3::NEG_Y),
@@ -103,7 +114,7 @@ fn test_lights() -> Lights {
                 two_sided: true,
             },
         ],
-        infinite: vec![LightId(4), LightId(5), LightId(6)],
+        infinite: vec![LightId(6), LightId(7), LightId(8)],
         sampler: LightSampler::default(),
         scene_center: Vec3::ZERO,
         scene_radius: 3.0,
@@ -144,6 +155,13 @@ fn sample_li_matches_pdf_li() {
                         .iter()
                         .all(|(e, a)| e.cross(p - *a).dot(*n) >= 0.0);
                     inside.then_some(p)
+                }
+                Light::Sphere { center, radius, .. } => {
+                    // the nearest intersection of the ray with the sphere
+                    let oc = ctx.p - *center;
+                    let b = oc.dot(wi);
+                    let disc = b * b - (oc.length_squared() - radius * radius);
+                    (disc >= 0.0 && -b - disc.sqrt() > 0.0).then(|| ctx.p + wi * (-b - disc.sqrt()))
                 }
                 _ => Some(ctx.p + wi * 100.0),
             }
@@ -383,5 +401,114 @@ fn emission_directions_match_cosine_profile() {
             },
         );
         assert!(r.p_value > 1e-4, "light {}: {r:?}", id.0);
+    }
+}
+
+/// From inside a sphere light the far side faces away: no sample carries light, and the
+/// density by area at the point a direction meets integrates to one over all directions.
+#[test]
+fn sphere_light_from_inside() {
+    let lights = test_lights();
+    let (i, (c, r)) = lights
+        .lights
+        .iter()
+        .enumerate()
+        .find_map(|(i, l)| match l {
+            Light::Sphere { center, radius, .. } => Some((i, (*center, *radius))),
+            _ => None,
+        })
+        .expect("a sphere");
+    let id = LightId(i as u32);
+    let ctx = LightCtx {
+        p: c + Vec3::new(0.1, -0.2, 0.15) * r,
+        n: Vec3::ZERO,
+    };
+    let mut rng = Pcg32::new(9, 2);
+    let mut integral = 0f64;
+    let n = 200_000;
+    for _ in 0..n {
+        let u = Vec2::new(rng.next_f32(), rng.next_f32());
+        assert!(lights.sample_li(id, &ctx, u).is_none());
+        let wi = crate::sampling::warp::square_to_uniform_sphere(Vec2::new(
+            rng.next_f32(),
+            rng.next_f32(),
+        ));
+        let oc = ctx.p - c;
+        let b = oc.dot(wi);
+        let t = -b + (b * b - (oc.length_squared() - r * r)).sqrt();
+        let pdf = lights.pdf_li(id, &ctx, wi, ctx.p + wi * t) as f64;
+        integral += pdf * 4.0 * std::f64::consts::PI;
+    }
+    let mean = integral / n as f64;
+    assert!((mean - 1.0).abs() < 0.01, "{mean}");
+}
+
+/// A tree over enough lights to be built in parallel subtrees, with sampled and gathered
+/// split costs, still gives each light the probability it samples it with.
+#[test]
+fn large_light_tree_matches_its_pmf() {
+    let mut rng = Pcg32::new(11, 3);
+    let n = 300_000;
+    let mut lights = Lights {
+        emissions: vec![AreaEmission {
+            radiance: Texture::Constant(Vec3::ONE),
+            two_sided: false,
+        }],
+        scene_radius: 3.0,
+        ..Default::default()
+    };
+    for _ in 0..n {
+        let p = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5) * 4.0;
+        let nrm = crate::sampling::warp::square_to_uniform_sphere(Vec2::new(
+            rng.next_f32(),
+            rng.next_f32(),
+        ));
+        let f = crate::math::Frame::from_normal(nrm);
+        let s = 0.01 + 0.02 * rng.next_f32();
+        let v = [p, p + f.s * s, p + f.t * s];
+        lights.lights.push(Light::Triangle {
+            v,
+            uv: [Vec2::ZERO; 3],
+            n: nrm,
+            area: 0.5 * s * s,
+            emission: 0,
+        });
+    }
+    lights.rebuild_sampler(LightSamplerKind::Bvh);
+    assert_eq!(lights.sampler.node_count(), 2 * n - 1);
+    let ctx = LightCtx {
+        p: Vec3::new(0.3, -0.2, 0.1),
+        n: Vec3::Y,
+    };
+    let total: f64 = (0..n)
+        .map(|i| lights.sampler.pmf(&ctx, LightId(i as u32)) as f64)
+        .sum();
+    let bounds: Vec<_> = (0..n).map(|i| lights.bounds(LightId(i as u32))).collect();
+    let powers: Vec<f32> = (0..n)
+        .map(|i| crate::math::luminance(lights.power(LightId(i as u32))))
+        .collect();
+    let earlier = LightSampler::with_build(
+        LightSamplerKind::Bvh,
+        &bounds,
+        &powers,
+        sampler::Build::EARLIER,
+    );
+    let total_earlier: f64 = (0..n)
+        .map(|i| earlier.pmf(&ctx, LightId(i as u32)) as f64)
+        .sum();
+    // (a point's normal zeroes whole subtrees whose parents' bounds still reach it: the
+    // mass lost there is the earlier build's too)
+    assert!(
+        total <= 1.0 + 1e-3 && (total - total_earlier).abs() < 0.01,
+        "pmfs sum to {total} (earlier build: {total_earlier})"
+    );
+    for _ in 0..20_000 {
+        if let Some((id, pmf)) = lights.sampler.sample(&ctx, rng.next_f32()) {
+            let expect = lights.sampler.pmf(&ctx, id);
+            assert!(
+                (pmf - expect).abs() <= 1e-4 * expect.max(1e-6),
+                "{pmf} vs {expect}"
+            );
+        }
     }
 }

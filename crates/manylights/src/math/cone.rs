@@ -51,6 +51,9 @@ pub fn union(a: Vec3, ta: f32, b: Vec3, tb: f32) -> (Vec3, f32) {
 /// [`union`] of cones given by the cosines of their half angles, returning the cosine (an
 /// input cone that holds the other is returned exactly as given).
 pub fn union_cos(a: Vec3, cos_a: f32, b: Vec3, cos_b: f32) -> (Vec3, f32) {
+    if cos_a <= -1.0 || cos_b <= -1.0 {
+        return (a, -1.0); // (either is the whole sphere: no angles needed)
+    }
     let angle = |c: f32| c.clamp(-1.0, 1.0).acos();
     match union_of(a, angle(cos_a), b, angle(cos_b)) {
         Union::A => (a, cos_a),

@@ -241,6 +241,20 @@ impl Transform {
         Mat3::from_mat4(self.inv).transpose() * n
     }
 
+    /// The scale factor of a similarity (rotation, mirror, uniform scale and translation;
+    /// columns orthogonal and of one length within 1e-4), None for any other transform.
+    pub fn uniform_scale(&self) -> Option<f32> {
+        let m = Mat3::from_mat4(self.m);
+        let l = [m.x_axis.length(), m.y_axis.length(), m.z_axis.length()];
+        let s = l[0];
+        let tol = 1e-4 * s;
+        let ortho = m.x_axis.dot(m.y_axis).abs() <= tol * s
+            && m.y_axis.dot(m.z_axis).abs() <= tol * s
+            && m.x_axis.dot(m.z_axis).abs() <= tol * s;
+        (s > 0.0 && s.is_finite() && (l[1] - s).abs() <= tol && (l[2] - s).abs() <= tol && ortho)
+            .then_some(s)
+    }
+
     /// Whether the transform flips orientation (negative determinant).
     pub fn swaps_handedness(&self) -> bool {
         Mat3::from_mat4(self.m).determinant() < 0.0

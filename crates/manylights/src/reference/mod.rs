@@ -90,7 +90,7 @@ impl Integrator for PathTracer {
             };
             if let Some(id) = si.light {
                 if !(depth == 0 && self.hide_emitters) {
-                    let le = lights.le_area(id, si.b, si.wo);
+                    let le = lights.le_area(id, &si);
                     if le != Rgb::ZERO {
                         let w = match prev {
                             Some((ctx, pdf, false)) => {

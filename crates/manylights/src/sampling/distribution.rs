@@ -162,6 +162,11 @@ pub struct AliasTable {
 }
 
 impl AliasTable {
+    /// Bytes held by the table.
+    pub fn memory_bytes(&self) -> usize {
+        self.bins.len() * std::mem::size_of::<(f32, u32)>() + self.pmf.len() * 4
+    }
+
     pub fn new(weights: &[f32]) -> AliasTable {
         let n = weights.len();
         if n == 0 {

@@ -1,23 +1,59 @@
 //! Stage 3: instantiate a [`SceneDesc`] into the runtime [`Scene`].
 
-use super::desc::{LightDesc, SceneDesc, ShapeDesc};
+use super::desc::{Analytic, LightDesc, SceneDesc, ShapeDesc};
 use super::{Scene, SceneError, SceneStats, Warning};
 use crate::camera::Camera;
 use crate::geometry::{build_geometry, LightId, Mesh, Object};
 use crate::image::MAX_PIXELS;
 use crate::light::{sampler::LightSamplerKind, AreaEmission, Envmap, Light, Lights};
+use crate::material::Texture;
 use crate::math::{Frame, Transform};
 use std::collections::BTreeMap;
 
-/// Mesh, emission and sanitising report for one shape.
-fn prepare(shape: ShapeDesc, warnings: &mut Vec<Warning>) -> (Mesh, Option<AreaEmission>) {
+/// What one shape becomes: its mesh (in the world, or in its group's space), its emission,
+/// and the analytic sphere it stands for when it is one light.
+struct Prepared {
+    mesh: Mesh,
+    emission: Option<AreaEmission>,
+    sphere: Option<(glam::Vec3, f32)>,
+}
+
+/// Rings of the tessellation rays find a sphere lamp by (its silhouette's solid angle
+/// within 0.1% of the sphere's, so that sampling the sphere and hitting the tessellation
+/// agree); one mesh shared by every lamp of a material.
+const LAMP_RINGS: u32 = 48;
+
+/// The world-space centre and radius of an emitting analytic sphere that is one light:
+/// uniform radiance, one-sided, under a similarity.
+fn lamp(
+    emission: &Option<AreaEmission>,
+    analytic: Option<Analytic>,
+    to_world: &Transform,
+) -> Option<(glam::Vec3, f32)> {
+    match (emission, analytic?.transformed(to_world)?) {
+        (
+            Some(AreaEmission {
+                radiance: Texture::Constant(_),
+                two_sided: false,
+            }),
+            Analytic::Sphere { center, radius },
+        ) if radius > 0.0 && center.is_finite() && radius.is_finite() => Some((center, radius)),
+        _ => None,
+    }
+}
+
+/// Mesh, emission and sanitising report for one shape. An emitting analytic sphere with
+/// uniform radiance under a similarity transform is one light ([`Light::Sphere`]).
+fn prepare(shape: ShapeDesc, warnings: &mut Vec<Warning>) -> Prepared {
     let ShapeDesc {
         mut mesh,
         to_world,
         material,
         emission,
+        analytic,
         loc,
     } = shape;
+    let sphere = lamp(&emission, analytic, &to_world);
     // into the world, or for a shape of a group into the group's space (Mitsuba lets a
     // shapegroup's shapes have their own to_world)
     if to_world != Transform::IDENTITY {
@@ -54,7 +90,11 @@ fn prepare(shape: ShapeDesc, warnings: &mut Vec<Warning>) -> (Mesh, Option<AreaE
             ),
         });
     }
-    (mesh, emission)
+    Prepared {
+        mesh,
+        emission,
+        sphere,
+    }
 }
 
 pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
@@ -102,15 +142,26 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
     // meshes: world shapes first, then each group's shapes
     let mut meshes = Vec::new();
     let mut emissions: Vec<Option<AreaEmission>> = Vec::new();
+    let mut spheres: Vec<Option<(glam::Vec3, f32)>> = Vec::new();
     let mut world = Vec::new();
+    // emitting spheres of the world: placements of one shared unit sphere per material,
+    // each one light (its centre, radius and emission)
+    let mut lamps: BTreeMap<u32, Vec<(Transform, AreaEmission)>> = BTreeMap::new();
     for s in shapes {
-        let (m, e) = prepare(s, &mut warnings);
-        if m.indices.is_empty() {
+        if let Some((c, r)) = lamp(&s.emission, s.analytic, &s.to_world) {
+            let xf = Transform::scale(glam::Vec3::splat(r)).then(&Transform::translate(c));
+            let e = s.emission.expect("a lamp emits");
+            lamps.entry(s.material.0).or_default().push((xf, e));
+            continue;
+        }
+        let p = prepare(s, &mut warnings);
+        if p.mesh.indices.is_empty() {
             continue;
         }
         world.push(meshes.len() as u32);
-        meshes.push(m);
-        emissions.push(e);
+        meshes.push(p.mesh);
+        emissions.push(p.emission);
+        spheres.push(p.sphere);
     }
     let mut group_objects: Vec<(Object, Vec<Transform>)> = Vec::new();
     let mut group_index = BTreeMap::new();
@@ -120,13 +171,14 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             meshes: Vec::new(),
         };
         for s in g.shapes {
-            let (m, e) = prepare(s, &mut warnings);
-            if m.indices.is_empty() {
+            let p = prepare(s, &mut warnings);
+            if p.mesh.indices.is_empty() {
                 continue;
             }
             obj.meshes.push(meshes.len() as u32);
-            meshes.push(m);
-            emissions.push(e);
+            meshes.push(p.mesh);
+            emissions.push(p.emission);
+            spheres.push(p.sphere);
         }
         group_index.insert(gi, group_objects.len());
         group_objects.push((obj, Vec::new()));
@@ -137,6 +189,32 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
         }
     }
     group_objects.retain(|(o, x)| !o.meshes.is_empty() && !x.is_empty());
+    let mut lamp_emissions: BTreeMap<usize, Vec<AreaEmission>> = BTreeMap::new();
+    for (material, placed) in lamps {
+        let mut mesh = crate::geometry::shapes::sphere(glam::Vec3::ZERO, 1.0, LAMP_RINGS);
+        mesh.name = "sphere lamps".into();
+        mesh.material = crate::geometry::MaterialId(material);
+        let obj = Object {
+            name: mesh.name.clone(),
+            meshes: vec![meshes.len() as u32],
+        };
+        emissions.push(Some(placed[0].1.clone()));
+        spheres.push(Some((glam::Vec3::ZERO, 1.0)));
+        meshes.push(mesh);
+        lamp_emissions.insert(
+            group_objects.len(),
+            placed.iter().map(|p| p.1.clone()).collect(),
+        );
+        group_objects.push((obj, placed.into_iter().map(|p| p.0).collect()));
+    }
+    // an instanced sphere stays one light only if every placement keeps it a sphere
+    for (o, xfs) in &group_objects {
+        if xfs.iter().any(|x| x.uniform_scale().is_none()) {
+            for &m in &o.meshes {
+                spheres[m as usize] = None;
+            }
+        }
+    }
 
     // area emissions, deduplicated per shape
     let mut area_emissions: Vec<AreaEmission> = Vec::new();
@@ -147,7 +225,31 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             area_emissions.len() as u32 - 1
         }));
     }
-    let emissive: Vec<bool> = mesh_emission_index.iter().map(|e| e.is_some()).collect();
+    // each lamp placement's own emission (object k + 1: the world is object 0)
+    let lamp_emission_index: BTreeMap<u32, Vec<u32>> = lamp_emissions
+        .into_iter()
+        .map(|(k, es)| {
+            let ids = es
+                .into_iter()
+                .map(|e| {
+                    area_emissions.push(e);
+                    area_emissions.len() as u32 - 1
+                })
+                .collect();
+            (k as u32 + 1, ids)
+        })
+        .collect();
+    // lights per mesh: one for an analytic sphere, else one per triangle
+    let emitters: Vec<u32> = mesh_emission_index
+        .iter()
+        .zip(&meshes)
+        .zip(&spheres)
+        .map(|((e, m), s)| match (e, s) {
+            (None, _) => 0,
+            (Some(_), Some(_)) => 1,
+            (Some(_), None) => m.triangle_count() as u32,
+        })
+        .collect();
     // tangents only where a normal map needs them (from the file, else from the uvs)
     let mut normal_mapped = 0usize;
     for m in &mut meshes {
@@ -172,17 +274,29 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
         })
         .collect();
     let alpha_tested = alpha.iter().filter(|a| a.is_some()).count();
-    let mut geometry = build_geometry(meshes, &emissive, world, group_objects);
+    let mut geometry = build_geometry(meshes, &emitters, world, group_objects);
     geometry.set_alpha(alpha);
 
     // one light per emissive triangle, in the id order build_geometry assigned
     let mut lights: Vec<Light> = Vec::new();
+    let mut placement = vec![0usize; geometry.objects.len()];
     for inst in &geometry.instances {
         let xf = &inst.to_world;
+        let k = placement[inst.object as usize];
+        placement[inst.object as usize] += 1;
+        let own = lamp_emission_index.get(&inst.object).map(|es| es[k]);
         for &mi in &geometry.objects[inst.object as usize].meshes {
             let Some(e) = mesh_emission_index[mi as usize] else {
                 continue;
             };
+            if let Some((c, r)) = spheres[mi as usize] {
+                lights.push(Light::Sphere {
+                    center: xf.point(c),
+                    radius: r * xf.uniform_scale().unwrap_or(1.0),
+                    emission: own.unwrap_or(e),
+                });
+                continue;
+            }
             let m = &geometry.meshes[mi as usize];
             for t in 0..m.triangle_count() {
                 let idx = m.indices[t];
@@ -213,8 +327,7 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
                 + geometry.objects[i.object as usize]
                     .meshes
                     .iter()
-                    .filter(|&&m| emissive[m as usize])
-                    .map(|&m| geometry.meshes[m as usize].triangle_count() as u32)
+                    .map(|&m| emitters[m as usize])
                     .sum::<u32>())
             .unwrap_or(0)
     );

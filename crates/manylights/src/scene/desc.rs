@@ -63,7 +63,31 @@ pub struct ShapeDesc {
     pub to_world: Transform,
     pub material: MaterialId,
     pub emission: Option<AreaEmission>,
+    /// The analytic shape `mesh` tessellates, where the loader made it from one with its
+    /// normals outwards: an emitting one becomes one light (see [`Analytic`]).
+    pub analytic: Option<Analytic>,
     pub loc: Option<Location>,
+}
+
+/// An analytic shape, in the space of its mesh (before the shape's `to_world`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Analytic {
+    Sphere { center: Vec3, radius: f32 },
+}
+
+impl Analytic {
+    /// The same shape after `xf`, if `xf` keeps it one (a similarity, for a sphere).
+    pub fn transformed(&self, xf: &Transform) -> Option<Analytic> {
+        match *self {
+            Analytic::Sphere { center, radius } => {
+                let s = xf.uniform_scale()?;
+                Some(Analytic::Sphere {
+                    center: xf.point(center),
+                    radius: radius * s,
+                })
+            }
+        }
+    }
 }
 
 /// A set of shapes placed several times (Mitsuba `shapegroup`, pbrt object).

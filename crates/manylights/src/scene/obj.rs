@@ -466,6 +466,7 @@ pub fn load_scene(path: &Path) -> Result<SceneDesc, SceneError> {
             }
         };
         desc.shapes.push(ShapeDesc {
+            analytic: None,
             mesh,
             to_world: Transform::IDENTITY,
             material: mat,

@@ -376,6 +376,7 @@ pub fn load_scene(path: &Path) -> Result<SceneDesc, SceneError> {
     m.two_sided = true;
     let mat = desc.add_material(m);
     desc.shapes.push(ShapeDesc {
+        analytic: None,
         mesh,
         to_world: Transform::IDENTITY,
         material: mat,

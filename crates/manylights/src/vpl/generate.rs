@@ -273,6 +273,7 @@ fn emitter_light(
             let two = lights.emissions[*emission as usize].two_sided;
             VirtualLight::emitter(e.p, e.n, flux / if two { 2.0 * PI } else { PI }, two)
         }
+        Light::Sphere { .. } => VirtualLight::emitter(e.p, e.n, flux / PI, false),
         // (delta emitters are not spread: see `delta_light`)
         Light::Point { .. }
         | Light::Spot { .. }
@@ -458,6 +459,7 @@ mod tests {
         let mut room = shapes::cube();
         room.flip();
         d.shapes.push(ShapeDesc {
+            analytic: None,
             mesh: room,
             to_world: Transform::IDENTITY,
             material: m,
@@ -468,6 +470,7 @@ mod tests {
             .then(&Transform::rotate(Vec3::X, 90.0))
             .then(&Transform::translate(Vec3::new(0.1, 0.9, 0.0)));
         d.shapes.push(ShapeDesc {
+            analytic: None,
             mesh: shapes::rectangle(),
             to_world: xf,
             material: m,

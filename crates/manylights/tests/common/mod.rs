@@ -97,3 +97,26 @@ pub fn gather_points(scene: &Scene) -> Vec<(usize, GatherPoint<'_>)> {
         .map(|(&p, gp)| (p as usize, gp))
         .collect()
 }
+
+/// The mean luminance of `settings`' images of `scene` over seeds 1..=`seeds`, and its
+/// standard error (from the seeds' spread); every image finite.
+pub fn luminance_over_seeds(scene: &Scene, settings: &Settings, seeds: u64) -> (f64, f64) {
+    let lum: Vec<f64> = (1..=seeds)
+        .map(|seed| {
+            let s = Settings {
+                seed,
+                ..settings.clone()
+            };
+            let f = Session::prepare(scene, s)
+                .unwrap()
+                .render(&|_| {}, &AtomicBool::new(false))
+                .unwrap();
+            assert_eq!(f.rgb.count_non_finite(), 0);
+            manylights::math::luminance(f.rgb.mean()) as f64
+        })
+        .collect();
+    let n = lum.len() as f64;
+    let m = lum.iter().sum::<f64>() / n;
+    let sd = (lum.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)).sqrt();
+    (m, sd / n.sqrt())
+}

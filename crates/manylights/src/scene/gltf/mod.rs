@@ -664,6 +664,7 @@ impl<'a> Loader<'a> {
             };
             let (material, emission) = (mat.id, mat.emission);
             out.push(ShapeDesc {
+                analytic: None,
                 mesh: Mesh {
                     name: what,
                     positions,

@@ -10,7 +10,7 @@ use crate::image::Image;
 use crate::light::AreaEmission;
 use crate::material::Texture;
 use crate::math::Transform;
-use crate::scene::desc::{GroupDesc, InstanceDesc, LightDesc, ShapeDesc};
+use crate::scene::desc::{Analytic, GroupDesc, InstanceDesc, LightDesc, ShapeDesc};
 use crate::scene::SceneError;
 use glam::Vec3;
 use std::sync::Arc;
@@ -63,6 +63,7 @@ impl<'a> Loader<'a> {
         let ty = p.ty().to_string();
         let to_world = p.transform("to_world")?.unwrap_or_default();
         let mut analytic = true;
+        let mut sphere = None;
         let mut mesh = match ty.as_str() {
             "rectangle" => shapes::rectangle(),
             "cube" => shapes::cube(),
@@ -76,6 +77,10 @@ impl<'a> Loader<'a> {
                         "sphere radius must be positive",
                     ));
                 }
+                sphere = Some(Analytic::Sphere {
+                    center: c,
+                    radius: r,
+                });
                 shapes::sphere(c, r, 48)
             }
             "cylinder" => {
@@ -162,6 +167,7 @@ impl<'a> Loader<'a> {
         }
         if p.bool("flip_normals", false)? {
             mesh.flip();
+            sphere = None; // (emitting inwards: its triangles stay the lights)
         }
         if mesh.name.is_empty() || analytic {
             mesh.name = el.attr("id").unwrap_or(&ty).to_string();
@@ -215,6 +221,7 @@ impl<'a> Loader<'a> {
             to_world,
             material,
             emission,
+            analytic: sphere,
             loc: Some(el.loc.clone()),
         };
         match group {

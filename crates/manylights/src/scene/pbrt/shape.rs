@@ -8,7 +8,7 @@ use crate::light::profile::equal_area_sphere_to_square;
 use crate::light::{AreaEmission, Profile};
 use crate::material::{AlphaCutout, AlphaMode, Texture};
 use crate::math::{Rgb, Transform};
-use crate::scene::desc::{spot_to_world, LightDesc, ShapeDesc};
+use crate::scene::desc::{spot_to_world, Analytic, LightDesc, ShapeDesc};
 use crate::scene::SceneError;
 use glam::{Mat4, Vec2, Vec3};
 use std::path::Path;
@@ -238,6 +238,7 @@ impl Loader {
         let mut oriented_by_normals = false;
         // pbrt's Area() of a quadric (object space, analytic), for area-light `power`
         let mut quadric_area = None;
+        let mut sphere_radius = None;
         let mut mesh = match ty.as_str() {
             "trianglemesh" | "bilinearmesh" | "loopsubdiv" => {
                 let pos: Vec<Vec3> = p
@@ -365,6 +366,7 @@ impl Loader {
                     self.warn(&d.loc, "partial spheres (zmin/zmax/phimax) are not supported; using the whole sphere");
                 }
                 quadric_area = Some(4.0 * std::f32::consts::PI * r * r);
+                sphere_radius = Some(r);
                 shapes::sphere(Vec3::ZERO, r, 48)
             }
             "disk" => {
@@ -472,6 +474,13 @@ impl Loader {
                 }
             },
         };
+        // a whole sphere with its normals outwards (not reversed, not mirrored) is one light
+        let analytic = sphere_radius
+            .filter(|_| pieces.len() == 1 && !self.gs.reverse && !to_world.swaps_handedness())
+            .map(|radius| Analytic::Sphere {
+                center: Vec3::ZERO,
+                radius,
+            });
         for (mut mesh, emission) in pieces {
             match &self.object {
                 Some((g, _)) => {
@@ -483,6 +492,7 @@ impl Loader {
                         to_world: Transform::IDENTITY,
                         material,
                         emission,
+                        analytic: analytic.and_then(|a| a.transformed(&to_world)),
                         loc: Some(d.loc.clone()),
                     });
                 }
@@ -491,6 +501,7 @@ impl Loader {
                     to_world,
                     material,
                     emission,
+                    analytic,
                     loc: Some(d.loc.clone()),
                 }),
             }

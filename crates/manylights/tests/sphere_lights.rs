@@ -1,0 +1,100 @@
+//! Spherical emitters are one light each (issue 34): a room lit by sphere lamps renders the
+//! same as with each lamp given as its triangles (the path tracer's means, a glossy floor
+//! included, so that light sampling and hitting the lamps agree under MIS), the automatic
+//! pipeline agrees with the path tracer there, and lamps of one material share one mesh.
+
+mod common;
+use common::luminance_over_seeds;
+use manylights::auto::Quality;
+use manylights::session::{Method, Settings};
+use std::path::Path;
+
+/// (centre, radius, radiance) of the lamps.
+const LAMPS: [([f32; 3], f32, [f32; 3]); 3] = [
+    ([-0.5, 0.6, 0.2], 0.25, [6.0, 5.0, 3.0]),
+    ([0.6, 0.3, -0.4], 0.08, [40.0, 40.0, 60.0]),
+    ([0.0, -0.7, 0.5], 0.15, [3.0, 8.0, 3.0]),
+];
+
+/// A box room with a rough metal floor, lit by [`LAMPS`]: as spheres, or as OBJ files of
+/// the same tessellation (each triangle its own light).
+fn room(dir: &Path, as_triangles: bool) -> std::path::PathBuf {
+    let mut shapes = String::new();
+    for (k, (c, r, l)) in LAMPS.iter().enumerate() {
+        let emitter = format!(
+            "<emitter type=\"area\"><rgb name=\"radiance\" value=\"{}, {}, {}\"/></emitter>",
+            l[0], l[1], l[2]
+        );
+        if as_triangles {
+            let m = manylights::geometry::shapes::sphere(glam::Vec3::from(*c), *r, 48);
+            let mut obj = String::new();
+            for p in &m.positions {
+                obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
+            }
+            for t in &m.indices {
+                obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+            }
+            let name = format!("lamp{k}.obj");
+            std::fs::write(dir.join(&name), obj).unwrap();
+            shapes += &format!(
+                "<shape type=\"obj\"><string name=\"filename\" value=\"{name}\"/><ref id=\"white\"/>{emitter}</shape>\n"
+            );
+        } else {
+            shapes += &format!(
+                "<shape type=\"sphere\"><point name=\"center\" x=\"{}\" y=\"{}\" z=\"{}\"/><float name=\"radius\" value=\"{r}\"/><ref id=\"white\"/>{emitter}</shape>\n",
+                c[0], c[1], c[2]
+            );
+        }
+    }
+    let xml = format!(
+        r#"<scene version="3.0.0">
+  <sensor type="perspective"><float name="fov" value="50"/>
+    <transform name="to_world"><lookat origin="0, 0, 3.4" target="0, 0, 0" up="0, 1, 0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="24"/><integer name="height" value="24"/></film></sensor>
+  <bsdf type="diffuse" id="white"><rgb name="reflectance" value="0.7, 0.7, 0.7"/></bsdf>
+  <bsdf type="roughconductor" id="metal"><float name="alpha" value="0.08"/></bsdf>
+  <shape type="rectangle"><transform name="to_world"><rotate x="1" angle="-90"/><translate y="-1"/></transform><ref id="metal"/></shape>
+  <shape type="rectangle"><transform name="to_world"><translate z="-1"/></transform><ref id="white"/></shape>
+  <shape type="rectangle"><transform name="to_world"><rotate x="1" angle="90"/><translate y="1"/></transform><ref id="white"/></shape>
+  <shape type="rectangle"><transform name="to_world"><rotate y="1" angle="90"/><translate x="-1"/></transform><ref id="white"/></shape>
+  <shape type="rectangle"><transform name="to_world"><rotate y="1" angle="-90"/><translate x="1"/></transform><ref id="white"/></shape>
+{shapes}</scene>"#
+    );
+    let path = dir.join(if as_triangles {
+        "triangles.xml"
+    } else {
+        "spheres.xml"
+    });
+    std::fs::write(&path, xml).unwrap();
+    path
+}
+
+fn mean_over_seeds(scene: &manylights::scene::Scene, method: &Method, spp: u32) -> (f64, f64) {
+    let mut s = Settings::new(method.clone());
+    s.spp = Some(spp);
+    luminance_over_seeds(scene, &s, 4)
+}
+
+#[test]
+fn sphere_lamps_render_as_their_triangles_do() {
+    let dir = std::env::temp_dir().join(format!("ml-sphere-lights-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let load = |p: &Path| manylights::scene::load(p, &Default::default()).unwrap();
+    let spheres = load(&room(&dir, false));
+    let tris = load(&room(&dir, true));
+    assert_eq!(spheres.lights.len(), 3, "one light per lamp");
+    assert_eq!(tris.lights.len(), 3 * 9024); // (48 rings of 96, the poles fans)
+                                             // the lamps share one mesh of their material, placed three times
+    assert_eq!(spheres.geometry.objects.len(), 2);
+    assert_eq!(spheres.geometry.instances.len(), 4);
+    let (a, ea) = mean_over_seeds(&spheres, &Method::Path, 256);
+    let (b, eb) = mean_over_seeds(&tris, &Method::Path, 256);
+    // (the tessellation's area is 0.1% below the sphere's)
+    let tol = 3.0 * (ea * ea + eb * eb).sqrt() + 0.004 * b;
+    assert!((a - b).abs() < tol, "spheres {a} vs triangles {b} (±{tol})");
+    // the automatic pipeline's virtual lights leave the spheres as particles do
+    let (c, ec) = mean_over_seeds(&spheres, &Method::Auto(Quality::Preview), 4);
+    let tol = 3.0 * (ea * ea + ec * ec).sqrt() + 0.01 * a;
+    assert!((c - a).abs() < tol, "auto {c} vs path {a} (±{tol})");
+    std::fs::remove_dir_all(&dir).ok();
+}
