@@ -116,7 +116,7 @@ pub fn bench_fixtures(args: &BenchArgs, out: &Path, report: &mut String) -> Resu
         "A 40 m hall lit by n spherical lamps (the same total power), {w}×{h}, each lamp one \
          light. Load is parsing and building (BVH, light tree); `auto` is the automatic \
          pipeline at `preview`; `+NEE` the same pass with direct light from the emitters \
-         (light-tree sampling) and virtual lights for the indirect only; `path` the path \
+         (16 light-tree samples per gather point) and virtual lights for the indirect only; `path` the path \
          tracer given auto's time. relMSE against a 256 spp path-traced reference.\n\n\
          | lamps | lights | load (s) | auto (s) | auto relMSE | mean cut | +NEE (s) | +NEE relMSE | path relMSE at auto's time |\n|---|---|---|---|---|---|---|---|---|"
     );
@@ -143,6 +143,7 @@ pub fn bench_fixtures(args: &BenchArgs, out: &Path, report: &mut String) -> Resu
         let auto_s = t.elapsed().as_secs_f64();
         let mut nee = preset.options();
         nee.lights.direct = DirectMode::Emitters;
+        nee.lights.direct_samples = 16;
         let t = Instant::now();
         let (nee_film, _) = render_with(
             &scene,
