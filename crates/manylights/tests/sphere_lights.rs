@@ -1,5 +1,5 @@
-//! Spherical emitters are one light each (issue 34): a room lit by sphere lamps renders the
-//! same as with each lamp given as its triangles (the path tracer's means, a glossy floor
+//! Spherical and disk emitters are one light each (issue 34): a room lit by sphere lamps
+//! and a disk downlight renders the same as with each lamp given as its triangles (the path tracer's means, a glossy floor
 //! included, so that light sampling and hitting the lamps agree under MIS), the automatic
 //! pipeline agrees with the path tracer there, and lamps of one material share one mesh.
 
@@ -18,9 +18,9 @@ const LAMPS: [([f32; 3], f32, [f32; 3]); 3] = [
 
 /// A box room with a rough metal floor, lit by [`LAMPS`]: as spheres, or as OBJ files of
 /// the same tessellation (each triangle its own light).
-fn room(dir: &Path, as_triangles: bool) -> std::path::PathBuf {
+fn room(dir: &Path, as_triangles: bool, spheres: bool) -> std::path::PathBuf {
     let mut shapes = String::new();
-    for (k, (c, r, l)) in LAMPS.iter().enumerate() {
+    for (k, (c, r, l)) in LAMPS.iter().enumerate().filter(|_| spheres) {
         let emitter = format!(
             "<emitter type=\"area\"><rgb name=\"radiance\" value=\"{}, {}, {}\"/></emitter>",
             l[0], l[1], l[2]
@@ -45,6 +45,33 @@ fn room(dir: &Path, as_triangles: bool) -> std::path::PathBuf {
                 c[0], c[1], c[2]
             );
         }
+    }
+    // a downlight in the ceiling: a disk facing down
+    let disk_xf = manylights::math::Transform::scale(glam::Vec3::splat(0.3))
+        .then(&manylights::math::Transform::rotate(glam::Vec3::X, 90.0))
+        .then(&manylights::math::Transform::translate(glam::Vec3::new(
+            0.2, 0.97, -0.2,
+        )));
+    let disk_emitter =
+        "<emitter type=\"area\"><rgb name=\"radiance\" value=\"9, 8, 7\"/></emitter>";
+    if as_triangles {
+        let mut m = manylights::geometry::shapes::disk(64);
+        m.transform(&disk_xf);
+        let mut obj = String::new();
+        for p in &m.positions {
+            obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
+        }
+        for t in &m.indices {
+            obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+        }
+        std::fs::write(dir.join("disk.obj"), obj).unwrap();
+        shapes += &format!(
+            "<shape type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/><ref id=\"white\"/>{disk_emitter}</shape>\n"
+        );
+    } else {
+        shapes += &format!(
+            "<shape type=\"disk\"><transform name=\"to_world\"><scale value=\"0.3\"/><rotate x=\"1\" angle=\"90\"/><translate x=\"0.2\" y=\"0.97\" z=\"-0.2\"/></transform><ref id=\"white\"/>{disk_emitter}</shape>\n"
+        );
     }
     let xml = format!(
         r#"<scene version="3.0.0">
@@ -80,11 +107,11 @@ fn sphere_lamps_render_as_their_triangles_do() {
     let dir = std::env::temp_dir().join(format!("ml-sphere-lights-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let load = |p: &Path| manylights::scene::load(p, &Default::default()).unwrap();
-    let spheres = load(&room(&dir, false));
-    let tris = load(&room(&dir, true));
-    assert_eq!(spheres.lights.len(), 3, "one light per lamp");
-    assert_eq!(tris.lights.len(), 3 * 9024); // (48 rings of 96, the poles fans)
-                                             // the lamps share one mesh of their material, placed three times
+    let spheres = load(&room(&dir, false, true));
+    let tris = load(&room(&dir, true, true));
+    assert_eq!(spheres.lights.len(), 4, "one light per lamp");
+    assert_eq!(tris.lights.len(), 3 * 9024 + 64); // (48 rings of 96, the poles fans)
+                                                  // the lamps share one mesh of their material, placed three times
     assert_eq!(spheres.geometry.objects.len(), 2);
     assert_eq!(spheres.geometry.instances.len(), 4);
     let (a, ea) = mean_over_seeds(&spheres, &Method::Path, 256);
@@ -96,5 +123,13 @@ fn sphere_lamps_render_as_their_triangles_do() {
     let (c, ec) = mean_over_seeds(&spheres, &Method::Auto(Quality::Preview), 4);
     let tol = 3.0 * (ea * ea + ec * ec).sqrt() + 0.01 * a;
     assert!((c - a).abs() < tol, "auto {c} vs path {a} (±{tol})");
+    // the downlight alone (it is a small part of the room's light above)
+    let (a, ea) = mean_over_seeds(&load(&room(&dir, false, false)), &Method::Path, 256);
+    let (b, eb) = mean_over_seeds(&load(&room(&dir, true, false)), &Method::Path, 256);
+    let tol = 3.0 * (ea * ea + eb * eb).sqrt() + 0.002 * b;
+    assert!(
+        (a - b).abs() < tol,
+        "disk {a} vs its triangles {b} (±{tol})"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

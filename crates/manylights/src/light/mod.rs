@@ -7,6 +7,7 @@
 //! |---|---|---|
 //! | `Triangle` | `area` on any shape | radiance (W m⁻² sr⁻¹, texture); one triangle per light |
 //! | `Sphere` | `area` on a `sphere` | uniform radiance; the whole sphere one light, sampled by the cone it subtends |
+//! | `Disk` | `area` on a `disk` | uniform radiance; the whole disk one light, sampled by area |
 //! | `Point` | `point` | intensity (W sr⁻¹), position |
 //! | `Spot` | `spot` | intensity, cutoff_angle, beam_width (degrees), to_world |
 //! | `Directional` | `directional` | irradiance (W m⁻²), direction |
@@ -14,6 +15,7 @@
 //! | `Constant` | `constant` | radiance |
 //! | `Profiled` | (pbrt-v4 `goniometric`, `projection`) | scale (W/sr), an intensity image ([`Profile`]), frame |
 
+pub mod disk;
 pub mod envmap;
 pub mod profile;
 pub mod sampler;
@@ -103,6 +105,14 @@ pub enum Light {
         radius: f32,
         emission: u32,
     },
+    /// A disk emitting to the side of a × b with uniform radiance: one light, the polygon
+    /// of its tessellation ([`disk`]) sampled by area.
+    Disk {
+        center: Vec3,
+        a: Vec3,
+        b: Vec3,
+        emission: u32,
+    },
     Point {
         p: Vec3,
         intensity: Rgb,
@@ -166,7 +176,7 @@ impl Light {
 
     pub fn type_name(&self) -> &'static str {
         match self {
-            Light::Triangle { .. } | Light::Sphere { .. } => "area",
+            Light::Triangle { .. } | Light::Sphere { .. } | Light::Disk { .. } => "area",
             Light::Point { .. } => "point",
             Light::Spot { .. } => "spot",
             Light::Directional { .. } => "directional",
@@ -207,6 +217,12 @@ fn spot_falloff(cos_t: f32, cos_cutoff: f32, cutoff: f32, beam_width: f32) -> f3
 
 /// The connection from `ctx` to a point light at `p` whose intensity towards direction w
 /// (from the light) is `intensity(w)` (None: it sends nothing that way).
+/// Rounding-error bound of a point on a disk lamp.
+#[inline]
+fn disk_offset(center: Vec3, a: Vec3) -> f32 {
+    crate::geometry::gamma(6) * (center.abs().max_element() + a.length()) * 4.0
+}
+
 /// The unit direction from `from` to `to`, their distance and its square (None where
 /// they coincide).
 #[inline]
@@ -285,7 +301,7 @@ impl Lights {
             Light::Triangle {
                 uv, n, emission, ..
             } => self.triangle_le(*emission, *uv, si.b, *n, si.wo),
-            Light::Sphere { emission, .. } => {
+            Light::Sphere { emission, .. } | Light::Disk { emission, .. } => {
                 // (the tessellation's outward geometric normal tells the side)
                 if si.ng.dot(si.wo) <= 0.0 {
                     Vec3::ZERO
@@ -379,6 +395,30 @@ impl Lights {
                     delta: false,
                 })
             }
+            Light::Disk {
+                center,
+                a,
+                b,
+                emission,
+            } => {
+                let n = a.cross(*b).normalize();
+                let p = disk::sample(*center, *a, *b, u);
+                let (wi, dist, d2) = towards(ctx.p, p)?;
+                let cos_l = -n.dot(wi);
+                if cos_l <= 0.0 {
+                    return None; // behind it
+                }
+                let li = self.emissions[*emission as usize].radiance.mean();
+                Some(LightSample {
+                    wi,
+                    p: offset_point(p.into(), n.into(), disk_offset(*center, *a), ctx.p.into())
+                        .into(),
+                    dist,
+                    li,
+                    pdf: d2 / (cos_l * disk::area(*a, *b)),
+                    delta: false,
+                })
+            }
             Light::Point { p, intensity } => point_sample(*p, ctx, |_| Some(*intensity)),
             Light::Spot {
                 p,
@@ -456,6 +496,14 @@ impl Lights {
                         (p_light - ctx.p).length_squared() / (cos_l * sphere::area(*radius))
                     }
                 }),
+            Light::Disk { a, b, .. } => {
+                let cos_l = a.cross(*b).normalize().dot(wi).abs();
+                if cos_l == 0.0 {
+                    0.0
+                } else {
+                    (p_light - ctx.p).length_squared() / (cos_l * disk::area(*a, *b))
+                }
+            }
             Light::Envmap(e) => e.pdf(wi),
             Light::Constant { .. } => warp::uniform_sphere_pdf(),
             _ => 0.0,
@@ -473,6 +521,9 @@ impl Lights {
             Light::Sphere {
                 radius, emission, ..
             } => self.emissions[*emission as usize].radiance.mean() * (sphere::area(*radius) * PI),
+            Light::Disk { a, b, emission, .. } => {
+                self.emissions[*emission as usize].radiance.mean() * (disk::area(*a, *b) * PI)
+            }
             Light::Point { intensity, .. } => *intensity * (4.0 * PI),
             Light::Spot {
                 intensity,
@@ -519,6 +570,20 @@ impl Lights {
                 cos_theta_e: 0.0,
                 two_sided: false,
             }),
+            Light::Disk { center, a, b, .. } => {
+                let e = Vec3::new(a.x.hypot(b.x), a.y.hypot(b.y), a.z.hypot(b.z));
+                Some(LightBounds {
+                    bounds: Bounds3 {
+                        min: *center - e,
+                        max: *center + e,
+                    },
+                    w: a.cross(*b).normalize(),
+                    phi,
+                    cos_theta_o: 1.0,
+                    cos_theta_e: 0.0,
+                    two_sided: false,
+                })
+            }
             Light::Point { p, .. } => Some(LightBounds {
                 bounds: Bounds3::from_point(*p),
                 w: Vec3::Z,
@@ -617,6 +682,23 @@ impl Lights {
                     // Le cos / (pdf_A · pdf_ω) = Le · area · π
                     weight: le * (sphere::area(*radius) * PI),
                     offset: sphere::offset(*center, *radius),
+                })
+            }
+            Light::Disk {
+                center,
+                a,
+                b,
+                emission,
+            } => {
+                let n = a.cross(*b).normalize();
+                let dir = Frame::from_normal(n).to_world(warp::square_to_cosine_hemisphere(u_dir));
+                let le = self.emissions[*emission as usize].radiance.mean();
+                Some(EmissionSample {
+                    p: disk::sample(*center, *a, *b, u_pos),
+                    dir,
+                    n,
+                    weight: le * (disk::area(*a, *b) * PI),
+                    offset: disk_offset(*center, *a),
                 })
             }
             Light::Point { p, intensity } => Some(EmissionSample {

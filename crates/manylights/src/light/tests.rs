@@ -69,6 +69,12 @@ fn test_lights() -> Lights {
             radius: 0.5,
             emission: 1,
         },
+        Light::Disk {
+            center: Vec3::new(0.3, 1.5, 0.1),
+            a: Vec3::new(0.6, 0.0, 0.0),
+            b: Vec3::new(0.0, 0.0, 0.6),
+            emission: 0,
+        },
         Light::Spot {
             p: Vec3::new(0.0, 3.0, 0.0),
             frame: crate::math::Frame::from_normal(Vec3::NEG_Y),
@@ -114,7 +120,7 @@ fn test_lights() -> Lights {
                 two_sided: true,
             },
         ],
-        infinite: vec![LightId(6), LightId(7), LightId(8)],
+        infinite: vec![LightId(7), LightId(8), LightId(9)],
         sampler: LightSampler::default(),
         scene_center: Vec3::ZERO,
         scene_radius: 3.0,
@@ -155,6 +161,24 @@ fn sample_li_matches_pdf_li() {
                         .iter()
                         .all(|(e, a)| e.cross(p - *a).dot(*n) >= 0.0);
                     inside.then_some(p)
+                }
+                Light::Disk { center, a, b, .. } => {
+                    // the plane, then inside the polygon: the sector's edge
+                    let n = a.cross(*b).normalize();
+                    let denom = n.dot(wi);
+                    if denom == 0.0 {
+                        return None;
+                    }
+                    let t = n.dot(*center - ctx.p) / denom;
+                    let p = ctx.p + wi * t;
+                    let (x, y) = ((p - *center).dot(*a), (p - *center).dot(*b));
+                    let r2 = a.length_squared();
+                    let seg = 2.0 * std::f32::consts::PI / disk::SEGMENTS as f32;
+                    let k = (y.atan2(x).rem_euclid(2.0 * std::f32::consts::PI) / seg).floor();
+                    let mid = (k + 0.5) * seg;
+                    // distance along the sector's bisector within the edge's
+                    let along = (x * mid.cos() + y * mid.sin()) / r2.sqrt();
+                    (t > 0.0 && along <= r2.sqrt() * (0.5 * seg).cos()).then_some(p)
                 }
                 Light::Sphere { center, radius, .. } => {
                     // the nearest intersection of the ray with the sphere

@@ -15,7 +15,7 @@ use std::collections::BTreeMap;
 struct Prepared {
     mesh: Mesh,
     emission: Option<AreaEmission>,
-    sphere: Option<(glam::Vec3, f32)>,
+    lamp: Option<Analytic>,
 }
 
 /// Rings of the tessellation rays find a sphere lamp by (its silhouette's solid angle
@@ -23,21 +23,27 @@ struct Prepared {
 /// agree); one mesh shared by every lamp of a material.
 const LAMP_RINGS: u32 = 48;
 
-/// The world-space centre and radius of an emitting analytic sphere that is one light:
-/// uniform radiance, one-sided, under a similarity.
+/// The analytic shape (placed) of an emitter that is one light: uniform radiance,
+/// one-sided, a sphere or disk under a similarity.
 fn lamp(
     emission: &Option<AreaEmission>,
     analytic: Option<Analytic>,
     to_world: &Transform,
-) -> Option<(glam::Vec3, f32)> {
-    match (emission, analytic?.transformed(to_world)?) {
-        (
-            Some(AreaEmission {
-                radiance: Texture::Constant(_),
-                two_sided: false,
-            }),
-            Analytic::Sphere { center, radius },
-        ) if radius > 0.0 && center.is_finite() && radius.is_finite() => Some((center, radius)),
+) -> Option<Analytic> {
+    let a = analytic?.transformed(to_world)?;
+    let finite = match a {
+        Analytic::Sphere { center, radius } => {
+            radius > 0.0 && center.is_finite() && radius.is_finite()
+        }
+        Analytic::Disk { center, a, b } => {
+            center.is_finite() && a.is_finite() && b.is_finite() && a.cross(b).length() > 0.0
+        }
+    };
+    match emission {
+        Some(AreaEmission {
+            radiance: Texture::Constant(_),
+            two_sided: false,
+        }) if finite => Some(a),
         _ => None,
     }
 }
@@ -53,7 +59,7 @@ fn prepare(shape: ShapeDesc, warnings: &mut Vec<Warning>) -> Prepared {
         analytic,
         loc,
     } = shape;
-    let sphere = lamp(&emission, analytic, &to_world);
+    let lamp = lamp(&emission, analytic, &to_world);
     // into the world, or for a shape of a group into the group's space (Mitsuba lets a
     // shapegroup's shapes have their own to_world)
     if to_world != Transform::IDENTITY {
@@ -93,7 +99,7 @@ fn prepare(shape: ShapeDesc, warnings: &mut Vec<Warning>) -> Prepared {
     Prepared {
         mesh,
         emission,
-        sphere,
+        lamp,
     }
 }
 
@@ -142,13 +148,18 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
     // meshes: world shapes first, then each group's shapes
     let mut meshes = Vec::new();
     let mut emissions: Vec<Option<AreaEmission>> = Vec::new();
-    let mut spheres: Vec<Option<(glam::Vec3, f32)>> = Vec::new();
+    // per mesh: the one light it is, where it is a lamp (in its object's space)
+    let mut lamps_of: Vec<Option<Analytic>> = Vec::new();
     let mut world = Vec::new();
     // emitting spheres of the world: placements of one shared unit sphere per material,
     // each one light (its centre, radius and emission)
     let mut lamps: BTreeMap<u32, Vec<(Transform, AreaEmission)>> = BTreeMap::new();
     for s in shapes {
-        if let Some((c, r)) = lamp(&s.emission, s.analytic, &s.to_world) {
+        if let Some(Analytic::Sphere {
+            center: c,
+            radius: r,
+        }) = lamp(&s.emission, s.analytic, &s.to_world)
+        {
             let xf = Transform::scale(glam::Vec3::splat(r)).then(&Transform::translate(c));
             let e = s.emission.expect("a lamp emits");
             lamps.entry(s.material.0).or_default().push((xf, e));
@@ -161,7 +172,7 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
         world.push(meshes.len() as u32);
         meshes.push(p.mesh);
         emissions.push(p.emission);
-        spheres.push(p.sphere);
+        lamps_of.push(p.lamp);
     }
     let mut group_objects: Vec<(Object, Vec<Transform>)> = Vec::new();
     let mut group_index = BTreeMap::new();
@@ -178,7 +189,7 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             obj.meshes.push(meshes.len() as u32);
             meshes.push(p.mesh);
             emissions.push(p.emission);
-            spheres.push(p.sphere);
+            lamps_of.push(p.lamp);
         }
         group_index.insert(gi, group_objects.len());
         group_objects.push((obj, Vec::new()));
@@ -199,7 +210,10 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             meshes: vec![meshes.len() as u32],
         };
         emissions.push(Some(placed[0].1.clone()));
-        spheres.push(Some((glam::Vec3::ZERO, 1.0)));
+        lamps_of.push(Some(Analytic::Sphere {
+            center: glam::Vec3::ZERO,
+            radius: 1.0,
+        }));
         meshes.push(mesh);
         lamp_emissions.insert(
             group_objects.len(),
@@ -207,11 +221,11 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
         );
         group_objects.push((obj, placed.into_iter().map(|p| p.0).collect()));
     }
-    // an instanced sphere stays one light only if every placement keeps it a sphere
+    // an instanced lamp stays one light only if every placement keeps its shape
     for (o, xfs) in &group_objects {
         if xfs.iter().any(|x| x.uniform_scale().is_none()) {
             for &m in &o.meshes {
-                spheres[m as usize] = None;
+                lamps_of[m as usize] = None;
             }
         }
     }
@@ -239,11 +253,11 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             (k as u32 + 1, ids)
         })
         .collect();
-    // lights per mesh: one for an analytic sphere, else one per triangle
+    // lights per mesh: one for a lamp, else one per triangle
     let emitters: Vec<u32> = mesh_emission_index
         .iter()
         .zip(&meshes)
-        .zip(&spheres)
+        .zip(&lamps_of)
         .map(|((e, m), s)| match (e, s) {
             (None, _) => 0,
             (Some(_), Some(_)) => 1,
@@ -289,11 +303,20 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             let Some(e) = mesh_emission_index[mi as usize] else {
                 continue;
             };
-            if let Some((c, r)) = spheres[mi as usize] {
-                lights.push(Light::Sphere {
-                    center: xf.point(c),
-                    radius: r * xf.uniform_scale().unwrap_or(1.0),
-                    emission: own.unwrap_or(e),
+            if let Some(a) = lamps_of[mi as usize].and_then(|a| a.transformed(xf)) {
+                let emission = own.unwrap_or(e);
+                lights.push(match a {
+                    Analytic::Sphere { center, radius } => Light::Sphere {
+                        center,
+                        radius,
+                        emission,
+                    },
+                    Analytic::Disk { center, a, b } => Light::Disk {
+                        center,
+                        a,
+                        b,
+                        emission,
+                    },
                 });
                 continue;
             }

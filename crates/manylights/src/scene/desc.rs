@@ -72,7 +72,17 @@ pub struct ShapeDesc {
 /// An analytic shape, in the space of its mesh (before the shape's `to_world`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Analytic {
-    Sphere { center: Vec3, radius: f32 },
+    Sphere {
+        center: Vec3,
+        radius: f32,
+    },
+    /// The disk `shapes::disk(DISK_SEGMENTS)` tessellates, centre + cos φ·`a` + sin φ·`b`
+    /// (its normal a × b).
+    Disk {
+        center: Vec3,
+        a: Vec3,
+        b: Vec3,
+    },
 }
 
 impl Analytic {
@@ -84,6 +94,21 @@ impl Analytic {
                 Some(Analytic::Sphere {
                     center: xf.point(center),
                     radius: radius * s,
+                })
+            }
+            Analytic::Disk { center, a, b } => {
+                xf.uniform_scale()?;
+                // (a mirror keeps the disk's normal: its loader turns the winding back)
+                let (a, b) = (xf.vector(a), xf.vector(b));
+                let (a, b) = if xf.swaps_handedness() {
+                    (b, a)
+                } else {
+                    (a, b)
+                };
+                Some(Analytic::Disk {
+                    center: xf.point(center),
+                    a,
+                    b,
                 })
             }
         }

@@ -273,7 +273,9 @@ fn emitter_light(
             let two = lights.emissions[*emission as usize].two_sided;
             VirtualLight::emitter(e.p, e.n, flux / if two { 2.0 * PI } else { PI }, two)
         }
-        Light::Sphere { .. } => VirtualLight::emitter(e.p, e.n, flux / PI, false),
+        Light::Sphere { .. } | Light::Disk { .. } => {
+            VirtualLight::emitter(e.p, e.n, flux / PI, false)
+        }
         // (delta emitters are not spread: see `delta_light`)
         Light::Point { .. }
         | Light::Spot { .. }

@@ -67,7 +67,14 @@ impl<'a> Loader<'a> {
         let mut mesh = match ty.as_str() {
             "rectangle" => shapes::rectangle(),
             "cube" => shapes::cube(),
-            "disk" => shapes::disk(64),
+            "disk" => {
+                sphere = Some(Analytic::Disk {
+                    center: Vec3::ZERO,
+                    a: Vec3::X,
+                    b: Vec3::Y,
+                });
+                shapes::disk(crate::light::disk::SEGMENTS)
+            }
             "sphere" => {
                 let c = p.point("center")?.unwrap_or(Vec3::ZERO);
                 let r = p.float("radius", 1.0)?;
