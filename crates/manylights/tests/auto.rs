@@ -94,19 +94,7 @@ fn a_time_budget_is_honoured() {
 /// many-light method is refused.
 #[test]
 fn auto_renders_a_scene_without_light_black() {
-    let dir = std::env::temp_dir().join(format!("ml-auto-dark-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join("dark.xml");
-    std::fs::write(
-        &p,
-        r#"<scene version="3.0.0">
-    <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
-    <shape type="cube"><bsdf type="diffuse"/></shape>
-</scene>"#,
-    )
-    .unwrap();
-    let s = manylights::scene::load(&p, &Default::default()).unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
+    let s = dark_scene("auto-dark");
     let session = Session::prepare(&s, auto(Quality::Good)).unwrap();
     assert!(session.many_light().is_none());
     let f = session.render(&|_| {}, &AtomicBool::new(false)).unwrap();

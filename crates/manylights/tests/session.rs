@@ -163,19 +163,7 @@ fn a_time_budget_renders_passes_until_it_is_spent() {
 /// method, not a black image; so is a settings error, before anything renders.
 #[test]
 fn a_session_refuses_what_cannot_render() {
-    let dir = std::env::temp_dir().join(format!("ml-session-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let p = dir.join("dark.xml");
-    std::fs::write(
-        &p,
-        r#"<scene version="3.0.0">
-    <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
-    <shape type="cube"><bsdf type="diffuse"/></shape>
-</scene>"#,
-    )
-    .unwrap();
-    let s = manylights::scene::load(&p, &Default::default()).unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
+    let s = dark_scene("session");
     for solver in [
         SolverOptions::Brute,
         SolverOptions::Mdlc(Default::default()),

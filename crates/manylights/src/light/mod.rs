@@ -278,6 +278,11 @@ impl Lights {
         self.lights.is_empty()
     }
 
+    /// Whether any light emits (power above zero in some channel).
+    pub fn emit(&self) -> bool {
+        (0..self.len()).any(|i| self.power(LightId(i as u32)).max_element() > 0.0)
+    }
+
     #[inline]
     pub fn get(&self, id: LightId) -> &Light {
         &self.lights[id.0 as usize]

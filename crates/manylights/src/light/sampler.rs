@@ -642,18 +642,22 @@ impl Gather {
         any: false,
     };
 
+    /// One light's gather.
     #[inline]
-    fn add(&mut self, b: &LightBounds) {
-        self.bounds = self.bounds.union(&b.bounds);
-        self.wmin = self.wmin.min(b.w);
-        self.wmax = self.wmax.max(b.w);
-        self.cos_o = self.cos_o.min(b.cos_theta_o);
-        self.cos_e = self.cos_e.min(b.cos_theta_e);
-        self.phi += b.phi;
-        self.two_sided |= b.two_sided;
-        self.any = true;
+    fn of(b: &LightBounds) -> Gather {
+        Gather {
+            bounds: b.bounds,
+            wmin: b.w,
+            wmax: b.w,
+            cos_o: b.cos_theta_o,
+            cos_e: b.cos_theta_e,
+            phi: b.phi,
+            two_sided: b.two_sided,
+            any: true,
+        }
     }
 
+    #[inline]
     fn merge(&self, o: &Gather) -> Gather {
         Gather {
             bounds: self.bounds.union(&o.bounds),
@@ -757,7 +761,8 @@ fn exact_sides(items: &[(u32, LightBounds)], bucket: impl Fn(&LightBounds) -> us
 fn gathered_sides(items: &[(u32, LightBounds)], bucket: impl Fn(&LightBounds) -> usize) -> Sides {
     let mut g = [Gather::EMPTY; BUCKETS];
     for (_, b) in items.iter() {
-        g[bucket(b)].add(b);
+        let k = bucket(b);
+        g[k] = g[k].merge(&Gather::of(b));
     }
     sweep(
         &g.map(|g| g.any.then_some(g)),

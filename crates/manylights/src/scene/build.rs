@@ -3,7 +3,7 @@
 use super::desc::{Analytic, LightDesc, SceneDesc, ShapeDesc};
 use super::{Scene, SceneError, SceneStats, Warning};
 use crate::camera::Camera;
-use crate::geometry::{build_geometry, LightId, Mesh, Object};
+use crate::geometry::{build_geometry, Mesh, Object};
 use crate::image::MAX_PIXELS;
 use crate::light::{sampler::LightSamplerKind, AreaEmission, Envmap, Light, Lights};
 use crate::material::Texture;
@@ -422,9 +422,7 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             message: "the scene has no geometry".into(),
         });
     }
-    let emits =
-        (0..light_set.len()).any(|i| light_set.power(LightId(i as u32)).max_element() > 0.0);
-    if !emits {
+    if !light_set.emit() {
         warnings.push(Warning {
             loc: Some(super::Location::new(&source, 0)),
             message: "the scene has no emitters: the image will be black".into(),

@@ -334,13 +334,7 @@ impl<'s> Session<'s> {
         if !(b.min.is_finite() && b.max.is_finite()) && scene.geometry.triangle_count() > 0 {
             return Err(SessionError::Geometry(format!("{:?} – {:?}", b.min, b.max)));
         }
-        let lights = &scene.lights;
-        let emits = (0..lights.len()).any(|i| {
-            lights
-                .power(crate::geometry::LightId(i as u32))
-                .max_element()
-                > 0.0
-        });
+        let emits = scene.lights.emit();
         if let (Method::ManyLight(m), false) = (&settings.method, emits) {
             return Err(SessionError::NoLights {
                 method: m.solver.name(),

@@ -120,3 +120,22 @@ pub fn luminance_over_seeds(scene: &Scene, settings: &Settings, seeds: u64) -> (
     let sd = (lum.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)).sqrt();
     (m, sd / n.sqrt())
 }
+
+/// An 8×8 scene of one diffuse cube and nothing that emits (`tag` names its temporary
+/// folder).
+pub fn dark_scene(tag: &str) -> Scene {
+    let dir = std::env::temp_dir().join(format!("ml-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("dark.xml");
+    std::fs::write(
+        &p,
+        r#"<scene version="3.0.0">
+    <sensor type="perspective"><film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
+    <shape type="cube"><bsdf type="diffuse"/></shape>
+</scene>"#,
+    )
+    .unwrap();
+    let s = scene::load(&p, &Default::default()).unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+    s
+}

@@ -63,12 +63,12 @@ impl<'a> Loader<'a> {
         let ty = p.ty().to_string();
         let to_world = p.transform("to_world")?.unwrap_or_default();
         let mut analytic = true;
-        let mut sphere = None;
+        let mut shape_kind = None; // the analytic shape, for an emitter that is one light
         let mut mesh = match ty.as_str() {
             "rectangle" => shapes::rectangle(),
             "cube" => shapes::cube(),
             "disk" => {
-                sphere = Some(Analytic::Disk {
+                shape_kind = Some(Analytic::Disk {
                     center: Vec3::ZERO,
                     a: Vec3::X,
                     b: Vec3::Y,
@@ -84,7 +84,7 @@ impl<'a> Loader<'a> {
                         "sphere radius must be positive",
                     ));
                 }
-                sphere = Some(Analytic::Sphere {
+                shape_kind = Some(Analytic::Sphere {
                     center: c,
                     radius: r,
                 });
@@ -174,7 +174,7 @@ impl<'a> Loader<'a> {
         }
         if p.bool("flip_normals", false)? {
             mesh.flip();
-            sphere = None; // (emitting inwards: its triangles stay the lights)
+            shape_kind = None; // (emitting inwards: its triangles stay the lights)
         }
         if mesh.name.is_empty() || analytic {
             mesh.name = el.attr("id").unwrap_or(&ty).to_string();
@@ -228,7 +228,7 @@ impl<'a> Loader<'a> {
             to_world,
             material,
             emission,
-            analytic: sphere,
+            analytic: shape_kind,
             loc: Some(el.loc.clone()),
         };
         match group {
