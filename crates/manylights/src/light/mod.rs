@@ -12,6 +12,7 @@
 //! | `Spot` | `spot` | intensity, cutoff_angle, beam_width (degrees), to_world |
 //! | `Directional` | `directional` | irradiance (W m⁻²), direction |
 //! | `Envmap` | `envmap` | filename (lat-long EXR/HDR), scale, to_world |
+//! | `Envmap` + `Sun` | `sunsky` | the sky rasterised, the sun a disk ([`sunsky`]) |
 //! | `Constant` | `constant` | radiance |
 //! | `Profiled` | (pbrt-v4 `goniometric`, `projection`) | scale (W/sr), an intensity image ([`Profile`]), frame |
 
@@ -20,6 +21,7 @@ pub mod envmap;
 pub mod profile;
 pub mod sampler;
 pub mod sphere;
+pub mod sunsky;
 
 pub use envmap::Envmap;
 pub use profile::Profile;
@@ -131,6 +133,14 @@ pub enum Light {
         irradiance: Rgb,
     },
     Envmap(Box<Envmap>),
+    /// A distant disk of uniform radiance seen within 1 − cos θ ≤ `one_minus_cos` of `dir`
+    /// (the sun of a [`sunsky::SunSky`]): sampled uniformly over its cone.
+    Sun {
+        /// Unit direction towards the sun.
+        dir: Vec3,
+        one_minus_cos: f32,
+        radiance: Rgb,
+    },
     Constant {
         radiance: Rgb,
     },
@@ -160,7 +170,10 @@ impl Light {
     pub fn is_infinite(&self) -> bool {
         matches!(
             self,
-            Light::Directional { .. } | Light::Envmap(_) | Light::Constant { .. }
+            Light::Directional { .. }
+                | Light::Envmap(_)
+                | Light::Sun { .. }
+                | Light::Constant { .. }
         )
     }
 
@@ -181,6 +194,7 @@ impl Light {
             Light::Spot { .. } => "spot",
             Light::Directional { .. } => "directional",
             Light::Envmap(_) => "envmap",
+            Light::Sun { .. } => "sun",
             Light::Constant { .. } => "constant",
             Light::Profiled { profile, .. } => profile.type_name(),
         }
@@ -199,6 +213,30 @@ impl Light {
             _ => Vec3::ZERO,
         }
     }
+}
+
+/// Solid angle of a cone with 1 − cos θ = `one_minus_cos`.
+#[inline]
+pub fn sun_solid_angle(one_minus_cos: f32) -> f32 {
+    2.0 * PI * one_minus_cos
+}
+
+/// Whether direction `d` lies in the cone of half angle θ (1 − cos θ = `one_minus_cos`)
+/// around unit `axis`, tested on the sine, which keeps its precision at small angles.
+#[inline]
+fn sun_contains(axis: Vec3, one_minus_cos: f32, d: Vec3) -> bool {
+    let d = d.normalize_or_zero();
+    d.dot(axis) > 0.0 && axis.cross(d).length_squared() <= one_minus_cos * (2.0 - one_minus_cos)
+}
+
+/// A uniform direction in the cone of 1 − cos θ ≤ `one_minus_cos` around +z, computed from
+/// 1 − cos θ so that a cone a quarter of a degree wide keeps its shape in f32.
+#[inline]
+fn sun_cone_sample(one_minus_cos: f32, u: Vec2) -> Vec3 {
+    let om = u.x * one_minus_cos;
+    let sin_t = (om * (2.0 - om)).max(0.0).sqrt();
+    let (s, c) = (2.0 * PI * u.y).sin_cos();
+    Vec3::new(c * sin_t, s * sin_t, 1.0 - om)
 }
 
 #[inline]
@@ -321,15 +359,29 @@ impl Lights {
     /// Radiance arriving along a ray that escaped the scene in direction `d`, from all
     /// infinite lights.
     pub fn le_escaped(&self, d: Vec3) -> Rgb {
-        let mut l = Vec3::ZERO;
-        for id in &self.infinite {
-            l += match self.get(*id) {
-                Light::Envmap(e) => e.eval(d),
-                Light::Constant { radiance } => *radiance,
-                _ => Vec3::ZERO,
-            };
+        self.infinite.iter().map(|&id| self.le_infinite(id, d)).sum()
+    }
+
+    /// Radiance of infinite light `id` along a ray that escaped in direction `d` (zero
+    /// for the other lights and for delta directions).
+    #[inline]
+    pub fn le_infinite(&self, id: LightId, d: Vec3) -> Rgb {
+        match self.get(id) {
+            Light::Envmap(e) => e.eval(d),
+            Light::Constant { radiance } => *radiance,
+            Light::Sun {
+                dir,
+                one_minus_cos,
+                radiance,
+            } => {
+                if sun_contains(*dir, *one_minus_cos, d) {
+                    *radiance
+                } else {
+                    Vec3::ZERO
+                }
+            }
+            _ => Vec3::ZERO,
         }
-        l
     }
 
     /// Samples a point/direction on light `id` as seen from `ctx`.
@@ -459,6 +511,22 @@ impl Lights {
                     delta: false,
                 })
             }
+            Light::Sun {
+                dir,
+                one_minus_cos,
+                radiance,
+            } => {
+                let wi = Frame::from_normal(*dir).to_world(sun_cone_sample(*one_minus_cos, u));
+                let dist = 2.0 * self.scene_radius.max(1e-3) + (ctx.p - self.scene_center).length();
+                Some(LightSample {
+                    wi,
+                    p: ctx.p + wi * dist,
+                    dist,
+                    li: *radiance,
+                    pdf: 1.0 / sun_solid_angle(*one_minus_cos),
+                    delta: false,
+                })
+            }
             Light::Constant { radiance } => {
                 let wi = warp::square_to_uniform_sphere(u);
                 let dist = 2.0 * self.scene_radius.max(1e-3) + (ctx.p - self.scene_center).length();
@@ -510,6 +578,15 @@ impl Lights {
                 }
             }
             Light::Envmap(e) => e.pdf(wi),
+            Light::Sun {
+                dir, one_minus_cos, ..
+            } => {
+                if sun_contains(*dir, *one_minus_cos, wi) {
+                    1.0 / sun_solid_angle(*one_minus_cos)
+                } else {
+                    0.0
+                }
+            }
             Light::Constant { .. } => warp::uniform_sphere_pdf(),
             _ => 0.0,
         }
@@ -541,6 +618,11 @@ impl Lights {
             }
             Light::Directional { irradiance, .. } => *irradiance * (PI * r * r),
             Light::Envmap(e) => e.mean_radiance() * (4.0 * PI * PI * r * r),
+            Light::Sun {
+                one_minus_cos,
+                radiance,
+                ..
+            } => *radiance * (sun_solid_angle(*one_minus_cos) * PI * r * r),
             Light::Constant { radiance } => *radiance * (4.0 * PI * PI * r * r),
             Light::Profiled { scale, profile, .. } => *scale * profile.integral(),
         }
@@ -744,10 +826,19 @@ impl Lights {
                     offset: 0.0,
                 })
             }
-            Light::Envmap(_) | Light::Constant { .. } => {
+            Light::Envmap(_) | Light::Sun { .. } | Light::Constant { .. } => {
                 let r = self.scene_radius.max(1e-3);
                 let (wi, pdf_dir, li) = match self.get(id) {
                     Light::Envmap(e) => e.sample(u_dir)?,
+                    Light::Sun {
+                        dir,
+                        one_minus_cos,
+                        radiance,
+                    } => (
+                        Frame::from_normal(*dir).to_world(sun_cone_sample(*one_minus_cos, u_dir)),
+                        1.0 / sun_solid_angle(*one_minus_cos),
+                        *radiance,
+                    ),
                     Light::Constant { radiance } => (
                         warp::square_to_uniform_sphere(u_dir),
                         warp::uniform_sphere_pdf(),

@@ -70,11 +70,10 @@ impl Integrator for PathTracer {
                 let hidden = depth == 0 && self.hide_emitters;
                 if !lights.infinite.is_empty() && !hidden {
                     for &id in &lights.infinite {
-                        let le = match lights.get(id) {
-                            crate::light::Light::Envmap(e) => e.eval(ray.d),
-                            crate::light::Light::Constant { radiance } => *radiance,
-                            _ => continue,
-                        };
+                        let le = lights.le_infinite(id, ray.d);
+                        if le == Rgb::ZERO {
+                            continue;
+                        }
                         let w = match prev {
                             Some((ctx, pdf, false)) => {
                                 let lp = lights.sampler.pmf(&ctx, id)

@@ -103,6 +103,30 @@ fn prepare(shape: ShapeDesc, warnings: &mut Vec<Warning>) -> Prepared {
     }
 }
 
+/// The lights of a sun and sky: the sky rasterised as an environment map, the sun's disk
+/// (while it is above the horizon); each only when its scale is above zero.
+fn sunsky_lights(sky: &crate::light::sunsky::SunSky) -> Vec<Light> {
+    use crate::light::sunsky::{SKY_HEIGHT, SKY_WIDTH};
+    let mut out = Vec::new();
+    if sky.sky_scale > 0.0 {
+        let (image, to_world) = sky.bake_sky(SKY_WIDTH, SKY_HEIGHT);
+        out.push(Light::Envmap(Box::new(Envmap::new(
+            std::sync::Arc::new(image),
+            to_world,
+            1.0,
+        ))));
+    }
+    let radiance = sky.sun_radiance();
+    if radiance.max_element() > 0.0 {
+        out.push(Light::Sun {
+            dir: sky.sun_world(),
+            one_minus_cos: sky.sun_cone().1,
+            radiance,
+        });
+    }
+    out
+}
+
 pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
     let t0 = std::time::Instant::now();
     let SceneDesc {
@@ -355,6 +379,10 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
             .unwrap_or(0)
     );
     for ld in light_descs {
+        if let LightDesc::SunSky(sky) = &ld {
+            lights.extend(sunsky_lights(sky));
+            continue;
+        }
         lights.push(match ld {
             LightDesc::Point {
                 position,
@@ -392,6 +420,7 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
                 scale,
             } => Light::Envmap(Box::new(Envmap::new(image, to_world, scale))),
             LightDesc::Constant { radiance } => Light::Constant { radiance },
+            LightDesc::SunSky(_) => unreachable!("handled above"),
             LightDesc::Profiled {
                 position,
                 frame,

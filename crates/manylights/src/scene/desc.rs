@@ -152,6 +152,8 @@ pub enum LightDesc {
     Constant {
         radiance: Rgb,
     },
+    /// Sun and sky (Hošek–Wilkie): the sky becomes an environment map, the sun a disk.
+    SunSky(crate::light::sunsky::SunSky),
     /// A goniometric or projection light: intensity `scale` × the profile, in `frame`
     /// (the profile's local axes in world space).
     Profiled {

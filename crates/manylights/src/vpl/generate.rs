@@ -115,7 +115,8 @@ pub fn generate(scene: &Scene, camera: &Camera, s: &GenerateSettings) -> Virtual
         );
         let spread: Vec<f32> = (0..n)
             .map(|i| {
-                if lights.get(LightId(i as u32)).is_delta() {
+                let id = LightId(i as u32);
+                if delta_light(lights.get(id), id).is_some() {
                     0.0
                 } else {
                     powers[i]
@@ -221,7 +222,7 @@ pub fn generate(scene: &Scene, camera: &Camera, s: &GenerateSettings) -> Virtual
     out
 }
 
-/// The one virtual light that stands for a delta emitter (None for the others).
+/// The one virtual light that stands for a delta emitter or the sun (None for the others).
 fn delta_light(light: &Light, id: LightId) -> Option<VirtualLight> {
     Some(match light {
         Light::Point { p, intensity } => VirtualLight::omni(*p, *intensity),
@@ -234,6 +235,15 @@ fn delta_light(light: &Light, id: LightId) -> Option<VirtualLight> {
             ..
         } => VirtualLight::spot(*p, frame.n, *intensity, *cos_cutoff, beam_width.cos()),
         Light::Directional { dir, irradiance } => VirtualLight::directional(*dir, *irradiance),
+        // the sun's disk (a quarter of a degree) as one directional light with its irradiance
+        Light::Sun {
+            dir,
+            one_minus_cos,
+            radiance,
+        } => VirtualLight::directional(
+            -*dir,
+            *radiance * crate::light::sun_solid_angle(*one_minus_cos),
+        ),
         Light::Profiled {
             p,
             frame,
@@ -280,6 +290,7 @@ fn emitter_light(
         Light::Point { .. }
         | Light::Spot { .. }
         | Light::Directional { .. }
+        | Light::Sun { .. }
         | Light::Profiled { .. } => return None,
         Light::Envmap(_) | Light::Constant { .. } => {
             let r = lights.scene_radius.max(1e-3);
