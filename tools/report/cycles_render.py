@@ -431,6 +431,12 @@ def add_lights(doc, images):
             ld.angle = 0.0
             ob.rotation_mode = "QUATERNION"
             ob.rotation_quaternion = Vector(l["direction"]).to_track_quat("-Z", "Y")
+        elif ty == "sun":
+            # the sun's disk: Cycles' sun of the same irradiance and angular diameter
+            ob, ld = light_object(f"sun{k}", "SUN", l["irradiance"], 1.0)
+            ld.angle = math.radians(l["angle_deg"])
+            ob.rotation_mode = "QUATERNION"
+            ob.rotation_quaternion = Vector(l["direction"]).to_track_quat("-Z", "Y")
         elif ty == "constant":
             bg = N.new("ShaderNodeBackground")
             bg.inputs["Color"].default_value = tuple(l["radiance"]) + (1.0,)

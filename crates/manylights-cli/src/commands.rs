@@ -112,6 +112,7 @@ pub fn cmd_export(args: &crate::ExportArgs) -> Result<()> {
     }
     let opts = LoadOptions {
         params: parse_defines(&args.define)?,
+        daylight: args.daylight.daylight()?,
         ..Default::default()
     };
     let mut desc: SceneDesc = scene::load_desc(&args.scene, &opts)?;
@@ -176,9 +177,10 @@ fn human_bytes(b: usize) -> String {
     }
 }
 
-pub fn cmd_info(path: &Path, define: &[String]) -> Result<()> {
+pub fn cmd_info(path: &Path, define: &[String], daylight: &crate::DaylightArgs) -> Result<()> {
     let opts = LoadOptions {
         params: parse_defines(define)?,
+        daylight: daylight.daylight()?,
         ..Default::default()
     };
     let s = scene::load(path, &opts)?;

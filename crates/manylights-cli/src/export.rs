@@ -188,7 +188,34 @@ pub fn export(desc: &SceneDesc, dir: &Path) -> Result<ExportSummary> {
     }
 
     let mut lights = Vec::new();
+    // (baked skies live until the export is written: `tex` knows images by address)
+    let mut baked = Vec::new();
     for l in &desc.lights {
+        if let LightDesc::SunSky(sky) = l {
+            // the sky as the environment map we render, the sun as a distant disk
+            use manylights::light::sunsky::{SKY_HEIGHT, SKY_WIDTH};
+            if sky.sky_scale > 0.0 {
+                let (image, to_world) = sky.bake_sky(SKY_WIDTH, SKY_HEIGHT);
+                baked.push(std::sync::Arc::new(image));
+                lights.push(json!({
+                    "type": "envmap",
+                    "file": tex.image(&baked[baked.len() - 1])?,
+                    "to_world": mat4_rows(&to_world),
+                    "scale": 1.0,
+                }));
+            }
+            let radiance = sky.sun_radiance();
+            if radiance.max_element() > 0.0 {
+                let omega = manylights::light::sun_solid_angle(sky.sun_cone().1);
+                lights.push(json!({
+                    "type": "sun",
+                    "direction": v3(-sky.sun_world()),
+                    "irradiance": v3(radiance * omega),
+                    "angle_deg": sky.sun_aperture_deg,
+                }));
+            }
+            continue;
+        }
         lights.push(match l {
             LightDesc::Point {
                 position,
@@ -229,6 +256,7 @@ pub fn export(desc: &SceneDesc, dir: &Path) -> Result<ExportSummary> {
             LightDesc::Constant { radiance } => {
                 json!({"type": "constant", "radiance": v3(*radiance)})
             }
+            LightDesc::SunSky(_) => unreachable!("written above"),
             LightDesc::Profiled {
                 position,
                 frame,

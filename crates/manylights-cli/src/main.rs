@@ -79,6 +79,8 @@ enum Cmd {
         /// Set a scene parameter ($name in Mitsuba files), e.g. -D spp=64.
         #[arg(short = 'D', value_name = "NAME=VALUE")]
         define: Vec<String>,
+        #[command(flatten)]
+        daylight: DaylightArgs,
     },
     /// Run the benchmarks (the `manylights-bench` binary built beside this one).
     #[command(disable_help_flag = true)]
@@ -110,12 +112,51 @@ pub struct ExportArgs {
     /// Set a scene parameter ($name in Mitsuba files), e.g. -D spp=64.
     #[arg(short = 'D', value_name = "NAME=VALUE")]
     pub define: Vec<String>,
+    #[command(flatten)]
+    pub daylight: DaylightArgs,
+}
+
+/// Daylight for any scene: a Hošek–Wilkie sky and sun in place of its environment and
+/// distant lights.
+#[derive(clap::Args, Clone, Default)]
+pub struct DaylightArgs {
+    /// Light by the sun (and sky): ELEVATION,AZIMUTH in degrees (azimuth from north
+    /// through east), a place and local time YYYY-MM-DDTHH:MM@LAT,LON,TZ (e.g.
+    /// 2024-06-21T15:00@48.85,2.35,2), or `off` for the sky alone.
+    #[arg(long, value_name = "SPEC", allow_hyphen_values = true)]
+    pub sun: Option<String>,
+    /// Light by the sky (and sun) of this turbidity (1 clear – 10 hazy); with --sun alone: 3.
+    #[arg(long, value_name = "TURBIDITY")]
+    pub sky: Option<f32>,
+    /// The scene's up axis for --sun/--sky: y (glTF, OBJ, Mitsuba; north −z) or z (pbrt,
+    /// CAD; north +y).
+    #[arg(long, value_name = "AXIS", default_value = "y")]
+    pub up: String,
+}
+
+impl DaylightArgs {
+    pub fn daylight(&self) -> Result<Option<manylights::light::sunsky::SunSky>> {
+        use manylights::light::sunsky::{daylight, Up};
+        if self.sun.is_none() && self.sky.is_none() {
+            return Ok(None);
+        }
+        let up = match self.up.as_str() {
+            "y" | "Y" => Up::Y,
+            "z" | "Z" => Up::Z,
+            other => anyhow::bail!("--up '{other}': expected y or z"),
+        };
+        Ok(Some(
+            daylight(self.sun.as_deref(), self.sky, up).map_err(anyhow::Error::msg)?,
+        ))
+    }
 }
 
 #[derive(clap::Args)]
 struct RenderArgs {
     /// Scene file (.xml, .obj, .ply, .gltf/.glb, .pbrt).
     scene: PathBuf,
+    #[command(flatten)]
+    daylight: DaylightArgs,
     /// Do not light a scene without emitters with the default white sky (glTF).
     #[arg(long)]
     no_default_sky: bool,
@@ -277,6 +318,7 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
         params: parse_defines(&args.define)?,
         no_default_sky: args.no_default_sky,
         camera: args.camera.clone(),
+        daylight: args.daylight.daylight()?,
     };
     let t0 = std::time::Instant::now();
     let scene = scene::load(&args.scene, &load)?;
@@ -349,7 +391,11 @@ fn main() {
             exposure,
             downsample,
         } => commands::cmd_convert(&input, &output, exposure, downsample),
-        Cmd::Info { scene, define } => commands::cmd_info(&scene, &define),
+        Cmd::Info {
+            scene,
+            define,
+            daylight,
+        } => commands::cmd_info(&scene, &define, &daylight),
         Cmd::Bench { args } => cmd_bench(&args),
         Cmd::Export(a) => commands::cmd_export(&a),
     };

@@ -281,6 +281,28 @@ pub const DEFAULT_DATE: DateTime = DateTime {
     second: 0.0,
 };
 
+/// Ranges of a place and a date: latitude ±90°, longitude ±180°, time zone ±14 h, month
+/// 1–12, day 1–31, hour 0–24, minute and second 0–60, year 1–9999.
+pub fn check_place_and_time(at: &Location, when: &DateTime) -> Result<(), String> {
+    let checks: [(&str, f64, f64, f64); 9] = [
+        ("latitude", at.latitude, -90.0, 90.0),
+        ("longitude", at.longitude, -180.0, 360.0),
+        ("timezone", at.timezone, -14.0, 14.0),
+        ("year", when.year as f64, 1.0, 9999.0),
+        ("month", when.month as f64, 1.0, 12.0),
+        ("day", when.day as f64, 1.0, 31.0),
+        ("hour", when.hour, 0.0, 24.0),
+        ("minute", when.minute, 0.0, 60.0),
+        ("second", when.second, 0.0, 60.0),
+    ];
+    for (name, v, lo, hi) in checks {
+        if !(lo..=hi).contains(&v) {
+            return Err(format!("'{name}' = {v} is outside {lo}–{hi}"));
+        }
+    }
+    Ok(())
+}
+
 /// The sun's zenith angle and azimuth (radians; azimuth from north through east) seen from
 /// `at` at local time `when` (the PSA algorithm, accurate to about 0.01° for 1999–2015 and
 /// well beyond for rendering elsewhere).
@@ -354,6 +376,97 @@ pub fn sun_direction_y_up(zenith: f64, azimuth: f64) -> Vec3 {
 /// a Mitsuba 0.6 sky's `toWorld` is applied after it.
 pub fn y_up() -> Transform {
     Transform::new(envmap_to_model().inv)
+}
+
+/// The up axis of a scene lit by [`daylight`]: +y (north −z, east +x: glTF, OBJ, Mitsuba)
+/// or +z (north +y, east +x: pbrt, most CAD exports).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Up {
+    #[default]
+    Y,
+    Z,
+}
+
+/// Daylight for any scene, as the command line states it: `sun` is `ELEVATION,AZIMUTH`
+/// (degrees above the horizon, and from north through east), `YYYY-MM-DDTHH:MM[:SS]@LAT,LON,TZ`
+/// (a place and its local time), or `off` (sky only); None: Mitsuba's default place and
+/// time (Tokyo, 10 July 2010, 15:00). `turbidity` defaults to 3.
+pub fn daylight(sun: Option<&str>, turbidity: Option<f32>, up: Up) -> Result<SunSky, String> {
+    let to_world = match up {
+        Up::Y => y_up(),
+        Up::Z => Transform::IDENTITY,
+    };
+    let turbidity = turbidity.unwrap_or(3.0);
+    if !(TURBIDITY_RANGE.0..=TURBIDITY_RANGE.1).contains(&turbidity) {
+        return Err(format!("--sky: turbidity {turbidity} is outside the model's range 1–10"));
+    }
+    // (zenith, azimuth from north through east)
+    let from_time = |when: &DateTime, at: &Location| -> Result<(f64, f64), String> {
+        check_place_and_time(at, when).map_err(|e| format!("--sun: {e}"))?;
+        Ok(sun_position(when, at))
+    };
+    let mut sun_scale = 1.0;
+    let (zenith, azimuth) = match sun.map(str::trim) {
+        None => from_time(&DEFAULT_DATE, &TOKYO)?,
+        Some("off") => {
+            sun_scale = 0.0;
+            (0.0, 0.0)
+        }
+        Some(spec) if spec.contains('@') => {
+            let (when, at) = parse_place_and_time(spec)?;
+            from_time(&when, &at)?
+        }
+        Some(spec) => {
+            let v: Vec<f64> = spec
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .map_err(|_| format!("--sun '{spec}': expected ELEVATION,AZIMUTH in degrees, YYYY-MM-DDTHH:MM@LAT,LON,TZ or off"))?;
+            match v[..] {
+                [e, a] if (-90.0..=90.0).contains(&e) && a.is_finite() => {
+                    ((90.0 - e).to_radians(), a.to_radians())
+                }
+                _ => return Err(format!("--sun '{spec}': expected ELEVATION (−90–90) and AZIMUTH in degrees")),
+            }
+        }
+    };
+    let y_up_dir = sun_direction_y_up(zenith, azimuth);
+    let world = match up {
+        // north −z, east +x
+        Up::Y => y_up_dir,
+        // north +y, east +x
+        Up::Z => Vec3::new(y_up_dir.x, -y_up_dir.z, y_up_dir.y),
+    };
+    Ok(SunSky {
+        sun: to_world.inv.transform_vector3(world).normalize(),
+        to_world,
+        turbidity,
+        sun_scale,
+        ..Default::default()
+    })
+}
+
+/// `YYYY-MM-DDTHH:MM[:SS]@LAT,LON,TZ`.
+fn parse_place_and_time(spec: &str) -> Result<(DateTime, Location), String> {
+    let bad = || format!("--sun '{spec}': expected YYYY-MM-DDTHH:MM[:SS]@LATITUDE,LONGITUDE,TIMEZONE");
+    let (date_time, place) = spec.split_once('@').ok_or_else(bad)?;
+    let (date, time) = date_time.split_once(['T', ' ']).ok_or_else(bad)?;
+    let d: Vec<i32> = date.split('-').map(|x| x.parse()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    let t: Vec<f64> = time.split(':').map(|x| x.parse()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    let p: Vec<f64> = place.split(',').map(|x| x.trim().parse()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    let ([year, month, day], [latitude, longitude, timezone]) = match (&d[..], &p[..]) {
+        (&[y, mo, da], &[la, lo, tz]) => ([y, mo, da], [la, lo, tz]),
+        _ => return Err(bad()),
+    };
+    let (hour, minute, second) = match t[..] {
+        [h, m] => (h, m, 0.0),
+        [h, m, s] => (h, m, s),
+        _ => return Err(bad()),
+    };
+    Ok((
+        DateTime { year, month, day, hour, minute, second },
+        Location { latitude, longitude, timezone },
+    ))
 }
 
 #[cfg(test)]

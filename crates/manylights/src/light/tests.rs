@@ -107,6 +107,12 @@ fn test_lights() -> Lights {
             scale: Vec3::splat(4.0),
             profile: Arc::new(Profile::projection(Arc::new(profile_image(24, 12)), 50.0)),
         },
+        // a sun of 20° aperture (the real one's quarter degree gives chi-square no bins)
+        Light::Sun {
+            dir: Vec3::new(0.4, 0.8, -0.2).normalize(),
+            one_minus_cos: 1.0 - 10f32.to_radians().cos(),
+            radiance: Vec3::new(3.0, 2.0, 1.0),
+        },
     ];
     let mut l = Lights {
         lights,

@@ -233,6 +233,30 @@ pub struct LoadOptions {
     /// Camera to use by name, for formats with several (glTF: the camera's or its node's
     /// name); the first one when unset.
     pub camera: Option<String>,
+    /// Light the scene by this sun and sky instead of its own environment and distant
+    /// lights (the CLI's `--sun`/`--sky`, for any format).
+    pub daylight: Option<crate::light::sunsky::SunSky>,
+}
+
+/// Replaces the environment, constant, distant and daylight emitters of `desc` by `sky`
+/// (its local lights stay), saying so in a warning when it removes any.
+pub fn set_daylight(desc: &mut SceneDesc, sky: crate::light::sunsky::SunSky) {
+    use desc::LightDesc as L;
+    let before = desc.lights.len();
+    desc.lights.retain(|l| {
+        !matches!(
+            l,
+            L::Envmap { .. } | L::Constant { .. } | L::Directional { .. } | L::SunSky(_)
+        )
+    });
+    let removed = before - desc.lights.len();
+    if removed > 0 {
+        desc.warn(
+            None,
+            format!("daylight (--sun/--sky) replaces the scene's {removed} environment/distant light(s)"),
+        );
+    }
+    desc.lights.push(L::SunSky(sky));
 }
 
 /// Loads a scene file of any supported format (by extension) into its description.
@@ -248,7 +272,7 @@ pub fn load_desc(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneErro
     if path.is_dir() {
         return Err(SceneError::io(path, "is a directory, not a scene file"));
     }
-    match ext.as_str() {
+    let mut desc = match ext.as_str() {
         "xml" => mitsuba::load(path, opts),
         "obj" => obj::load_scene(path),
         "ply" => ply::load_scene(path),
@@ -261,7 +285,11 @@ pub fn load_desc(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneErro
                  .gltf/.glb (glTF 2.0), .pbrt (pbrt-v4))"
             ),
         )),
+    }?;
+    if let Some(sky) = &opts.daylight {
+        set_daylight(&mut desc, sky.clone());
     }
+    Ok(desc)
 }
 
 /// Loads and instantiates a scene.

@@ -135,3 +135,53 @@ fn out_of_range_inputs_stay_finite() {
         assert!(s.sun_radiance().is_finite());
     }
 }
+
+/// The real sun (a quarter degree): every sample lies in its disk, sees its radiance and
+/// has the density 1/Ω of its disk, and rays just outside the disk miss it.
+#[test]
+fn the_sun_disk_is_sampled_within_itself() {
+    use crate::light::{Light, LightCtx, Lights};
+    let sky = SunSky {
+        sun: Vec3::new(0.2, 0.5, 0.8).normalize(),
+        ..Default::default()
+    };
+    let (half, one_minus_cos) = sky.sun_cone();
+    let dir = sky.sun_world();
+    let mut lights = Lights {
+        lights: vec![Light::Sun {
+            dir,
+            one_minus_cos,
+            radiance: sky.sun_radiance(),
+        }],
+        scene_radius: 1.0,
+        ..Default::default()
+    };
+    lights.rebuild_sampler(crate::light::sampler::LightSamplerKind::Bvh);
+    let id = crate::geometry::LightId(0);
+    let ctx = LightCtx {
+        p: Vec3::ZERO,
+        n: Vec3::ZERO,
+    };
+    let omega = crate::light::sun_solid_angle(one_minus_cos) as f64;
+    let exact = 4.0 * std::f64::consts::PI * (0.5 * half as f64).sin().powi(2);
+    assert!((omega / exact - 1.0).abs() < 1e-5, "{omega} vs {exact}");
+    let mut rng = crate::sampling::Pcg32::new(3, 0);
+    let mut max_angle = 0.0f32;
+    for _ in 0..20_000 {
+        let s = lights
+            .sample_li(id, &ctx, glam::Vec2::new(rng.next_f32(), rng.next_f32()))
+            .unwrap();
+        assert_eq!(lights.le_infinite(id, s.wi), sky.sun_radiance());
+        assert!((s.pdf as f64 * omega - 1.0).abs() < 1e-5);
+        assert_eq!(lights.pdf_li(id, &ctx, s.wi, s.p), s.pdf);
+        max_angle = max_angle.max(s.wi.cross(dir).length().asin());
+    }
+    assert!(max_angle <= half * 1.001 && max_angle > half * 0.99, "{max_angle} vs {half}");
+    let f = crate::math::Frame::from_normal(dir);
+    let outside = f.to_world(Vec3::new((half * 1.02).sin(), 0.0, (half * 1.02).cos()));
+    assert_eq!(lights.le_infinite(id, outside), Rgb::ZERO);
+    // its power is its irradiance over the scene's disk
+    let e = sun_irradiance(sky.turbidity, sky.sun_elevation());
+    let p = lights.power(id) / (PI * 1.0);
+    assert!(((p - e).abs() / e).max_element() < 1e-4, "{p} vs {e}");
+}

@@ -9,6 +9,7 @@
 //! textures bitmap, checkerboard; `<default>`/`$param`, `<ref>`, `<include>` and transforms.
 //! Anything else — an unknown plugin, an unused parameter — is a warning with file:line.
 
+mod daylight;
 mod material;
 mod props;
 mod shape;
@@ -38,6 +39,8 @@ struct Loader<'a> {
     images: HashMap<(PathBuf, bool), Arc<Image>>,
     groups: HashMap<String, usize>,
     default_material: Option<MaterialId>,
+    /// A Mitsuba 3 file (not 0.x): frames of version-dependent plugins differ.
+    v3: bool,
 }
 
 fn register_ids<'a>(
@@ -78,6 +81,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         images: HashMap::new(),
         groups: HashMap::new(),
         default_material: None,
+        v3: parsed.version_major >= 2,
     };
     let mut have_sensor = false;
     for c in &root.children {

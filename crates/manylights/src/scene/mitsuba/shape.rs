@@ -1,6 +1,6 @@
 //! Mitsuba shapes and emitters → shape and light descriptions: mesh files, the analytic
 //! shapes (tessellated), shape groups and instances, area emitters on shapes, and the
-//! point, spot, directional, environment and constant emitters.
+//! point, spot, directional, environment and constant emitters (daylight: `daylight.rs`).
 
 use super::props::Props;
 use super::xml::Element;
@@ -313,6 +313,12 @@ impl<'a> Loader<'a> {
                     .color("radiance", &mut self.desc.warnings)?
                     .unwrap_or(Vec3::ONE),
             },
+            "sunsky" | "sun" | "sky" if ty == "sunsky" || !self.v3 => {
+                let lights = self.daylight(&p, &ty, self.v3, to_world)?;
+                self.finish(p);
+                self.desc.lights.extend(lights);
+                return Ok(());
+            }
             "area" => {
                 return Err(SceneError::invalid(
                     &el.loc,
