@@ -53,7 +53,8 @@ def near_sun(sun, deg):
 def main():
     lines = ["//! Mitsuba 3.9.1's `sunsky` (scalar_rgb), written by `tools/sunsky/mitsuba_values.py`:",
              "//! per case its parameters, the sun direction it used, sky radiance (sun off) at view",
-             "//! directions and the sun's radiance at its centre (sky off).", "",
+             "//! directions and the sun's radiance at its centre (sky off).",
+             "#![allow(clippy::approx_constant, clippy::type_complexity)]", "",
              "pub struct Case {", "    pub name: &'static str,",
              "    pub turbidity: f32,", "    pub albedo: [f32; 3],", "    pub sun_scale: f32,",
              "    pub sky_scale: f32,", "    pub sun_aperture_deg: f32,",

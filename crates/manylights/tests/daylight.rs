@@ -119,7 +119,10 @@ fn mitsuba_06_daylight_emitters() {
     let s = sunsky_of(&d)[0];
     // +y up in the world: the sun 45° high towards +z
     let w = s.sun_world();
-    assert!((w - glam::Vec3::new(0.0, 1.0, 1.0).normalize()).length() < 1e-5, "{w}");
+    assert!(
+        (w - glam::Vec3::new(0.0, 1.0, 1.0).normalize()).length() < 1e-5,
+        "{w}"
+    );
     assert!((s.sun_elevation().to_degrees() - 45.0).abs() < 1e-3);
     assert!((s.sun_aperture_deg - 4.0 * 0.5358).abs() < 1e-5);
     assert_eq!((s.sky_scale, s.turbidity), (2.0, 4.0));
@@ -131,7 +134,12 @@ fn mitsuba_06_daylight_emitters() {
     let irr = |x: &manylights::light::sunsky::SunSky| {
         x.sun_radiance() * manylights::light::sun_solid_angle(x.sun_cone().1)
     };
-    assert!(((irr(s) - irr(&standard)) / irr(&standard)).abs().max_element() < 1e-4);
+    assert!(
+        ((irr(s) - irr(&standard)) / irr(&standard))
+            .abs()
+            .max_element()
+            < 1e-4
+    );
 
     for (ty, sun_on, sky_on) in [("sun", true, false), ("sky", false, true)] {
         let p = write(
@@ -161,7 +169,10 @@ fn bad_daylight_input_warns_and_renders() {
             r#"<vector name="sunDirection" x="1" y="1" z="0"/><integer name="year" value="2020"/>"#,
             "direction wins",
         ),
-        (r#"<vector name="sunDirection" x="1" y="-0.3" z="0"/>"#, "below the horizon"),
+        (
+            r#"<vector name="sunDirection" x="1" y="-0.3" z="0"/>"#,
+            "below the horizon",
+        ),
     ];
     for (i, (params, warning)) in cases.iter().enumerate() {
         let p = write(
@@ -181,14 +192,21 @@ fn bad_daylight_input_warns_and_renders() {
         let s = scene::build::build(d).unwrap();
         let film = path_trace(&s, 4, 1);
         assert!(film.rgb.pixels.iter().all(|p| p.is_finite()));
-        assert!(film.rgb.pixels.iter().any(|p| p.max_element() > 0.0), "{params}: black");
+        assert!(
+            film.rgb.pixels.iter().any(|p| p.max_element() > 0.0),
+            "{params}: black"
+        );
     }
     let p = write(
         &dir,
         "zero.xml",
-        &scene_06(r#"<emitter type="sunsky"><vector name="sunDirection" x="0" y="0" z="0"/></emitter>"#),
+        &scene_06(
+            r#"<emitter type="sunsky"><vector name="sunDirection" x="0" y="0" z="0"/></emitter>"#,
+        ),
     );
-    let e = scene::load_desc(&p, &LoadOptions::default()).unwrap_err().to_string();
+    let e = scene::load_desc(&p, &LoadOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("sun_direction") && e.contains("zero.xml"), "{e}");
 }
 
@@ -220,14 +238,30 @@ fn daylight_lights_any_scene() {
     assert!((w - want).length() < 1e-5, "{w} vs {want}");
     // z up: north +y
     let z = daylight(Some("30,0"), None, Up::Z).unwrap().sun_world();
-    assert!((z - glam::Vec3::new(0.0, 30f32.to_radians().cos(), 0.5)).length() < 1e-5, "{z}");
+    assert!(
+        (z - glam::Vec3::new(0.0, 30f32.to_radians().cos(), 0.5)).length() < 1e-5,
+        "{z}"
+    );
     // a place and time; the sky alone; bad specs name the flag
     let paris = daylight(Some("2024-06-21T13:00@48.85,2.35,2"), None, Up::Y).unwrap();
     assert!(paris.sun_elevation().to_degrees() > 60.0);
-    assert_eq!(daylight(Some("off"), None, Up::Y).unwrap().sun_radiance().max_element(), 0.0);
-    for bad in ["north", "95,10", "2024-13-01T10:00@0,0,0", "2024-06-01T10:00@0,0"] {
+    assert_eq!(
+        daylight(Some("off"), None, Up::Y)
+            .unwrap()
+            .sun_radiance()
+            .max_element(),
+        0.0
+    );
+    for bad in [
+        "north",
+        "95,10",
+        "2024-13-01T10:00@0,0,0",
+        "2024-06-01T10:00@0,0",
+    ] {
         let e = daylight(Some(bad), None, Up::Y).unwrap_err();
         assert!(e.contains("--sun"), "{bad}: {e}");
     }
-    assert!(daylight(None, Some(11.0), Up::Y).unwrap_err().contains("--sky"));
+    assert!(daylight(None, Some(11.0), Up::Y)
+        .unwrap_err()
+        .contains("--sky"));
 }

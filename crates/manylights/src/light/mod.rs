@@ -359,7 +359,10 @@ impl Lights {
     /// Radiance arriving along a ray that escaped the scene in direction `d`, from all
     /// infinite lights.
     pub fn le_escaped(&self, d: Vec3) -> Rgb {
-        self.infinite.iter().map(|&id| self.le_infinite(id, d)).sum()
+        self.infinite
+            .iter()
+            .map(|&id| self.le_infinite(id, d))
+            .sum()
     }
 
     /// Radiance of infinite light `id` along a ray that escaped in direction `d` (zero
@@ -580,13 +583,7 @@ impl Lights {
             Light::Envmap(e) => e.pdf(wi),
             Light::Sun {
                 dir, one_minus_cos, ..
-            } => {
-                if sun_contains(*dir, *one_minus_cos, wi) {
-                    1.0 / sun_solid_angle(*one_minus_cos)
-                } else {
-                    0.0
-                }
-            }
+            } if sun_contains(*dir, *one_minus_cos, wi) => 1.0 / sun_solid_angle(*one_minus_cos),
             Light::Constant { .. } => warp::uniform_sphere_pdf(),
             _ => 0.0,
         }

@@ -164,10 +164,7 @@ pub fn sun_irradiance(turbidity: f32, elevation: f32) -> Rgb {
         return Rgb::ZERO;
     }
     let (ti, tf) = lerp_index(turbidity as f64 - 1.0, TURBIDITIES);
-    let (ei, ef) = lerp_index(
-        (elevation.to_degrees() as f64 - 2.0) / 3.0,
-        SUN_ELEVATIONS,
-    );
+    let (ei, ef) = lerp_index((elevation.to_degrees() as f64 - 2.0) / 3.0, SUN_ELEVATIONS);
     let base = SKY_PARAMS_LEN + SKY_RADIANCE_LEN;
     let mut out = [0.0f32; 3];
     for (c, o) in out.iter_mut().enumerate() {
@@ -319,10 +316,10 @@ pub fn sun_position(when: &DateTime, at: &Location) -> (f64, f64) {
     let omega = 2.1429 - 0.001_039_459_4 * n;
     let mean_longitude = 4.895_063 + 0.017_202_791_698 * n;
     let anomaly = 6.240_06 + 0.017_201_969_9 * n;
-    let ecliptic_longitude = mean_longitude + 0.033_416_07 * anomaly.sin()
-        + 0.000_348_94 * (2.0 * anomaly).sin()
-        - 0.000_113_4
-        - 0.000_020_3 * omega.sin();
+    let ecliptic_longitude =
+        mean_longitude + 0.033_416_07 * anomaly.sin() + 0.000_348_94 * (2.0 * anomaly).sin()
+            - 0.000_113_4
+            - 0.000_020_3 * omega.sin();
     let obliquity = 0.409_092_8 - 6.214e-9 * n + 0.000_039_6 * omega.cos();
     // celestial coordinates
     let sin_l = ecliptic_longitude.sin();
@@ -340,8 +337,8 @@ pub fn sun_position(when: &DateTime, at: &Location) -> (f64, f64) {
         + declination.sin() * lat.sin())
     .clamp(-1.0, 1.0)
     .acos();
-    let mut azimuth = (-hour_angle.sin())
-        .atan2(declination.tan() * lat.cos() - lat.sin() * hour_angle.cos());
+    let mut azimuth =
+        (-hour_angle.sin()).atan2(declination.tan() * lat.cos() - lat.sin() * hour_angle.cos());
     if azimuth < 0.0 {
         azimuth += 2.0 * std::f64::consts::PI;
     }
@@ -398,7 +395,9 @@ pub fn daylight(sun: Option<&str>, turbidity: Option<f32>, up: Up) -> Result<Sun
     };
     let turbidity = turbidity.unwrap_or(3.0);
     if !(TURBIDITY_RANGE.0..=TURBIDITY_RANGE.1).contains(&turbidity) {
-        return Err(format!("--sky: turbidity {turbidity} is outside the model's range 1–10"));
+        return Err(format!(
+            "--sky: turbidity {turbidity} is outside the model's range 1–10"
+        ));
     }
     // (zenith, azimuth from north through east)
     let from_time = |when: &DateTime, at: &Location| -> Result<(f64, f64), String> {
@@ -426,7 +425,11 @@ pub fn daylight(sun: Option<&str>, turbidity: Option<f32>, up: Up) -> Result<Sun
                 [e, a] if (-90.0..=90.0).contains(&e) && a.is_finite() => {
                     ((90.0 - e).to_radians(), a.to_radians())
                 }
-                _ => return Err(format!("--sun '{spec}': expected ELEVATION (−90–90) and AZIMUTH in degrees")),
+                _ => {
+                    return Err(format!(
+                        "--sun '{spec}': expected ELEVATION (−90–90) and AZIMUTH in degrees"
+                    ))
+                }
             }
         }
     };
@@ -448,12 +451,25 @@ pub fn daylight(sun: Option<&str>, turbidity: Option<f32>, up: Up) -> Result<Sun
 
 /// `YYYY-MM-DDTHH:MM[:SS]@LAT,LON,TZ`.
 fn parse_place_and_time(spec: &str) -> Result<(DateTime, Location), String> {
-    let bad = || format!("--sun '{spec}': expected YYYY-MM-DDTHH:MM[:SS]@LATITUDE,LONGITUDE,TIMEZONE");
+    let bad =
+        || format!("--sun '{spec}': expected YYYY-MM-DDTHH:MM[:SS]@LATITUDE,LONGITUDE,TIMEZONE");
     let (date_time, place) = spec.split_once('@').ok_or_else(bad)?;
     let (date, time) = date_time.split_once(['T', ' ']).ok_or_else(bad)?;
-    let d: Vec<i32> = date.split('-').map(|x| x.parse()).collect::<Result<_, _>>().map_err(|_| bad())?;
-    let t: Vec<f64> = time.split(':').map(|x| x.parse()).collect::<Result<_, _>>().map_err(|_| bad())?;
-    let p: Vec<f64> = place.split(',').map(|x| x.trim().parse()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    let d: Vec<i32> = date
+        .split('-')
+        .map(|x| x.parse())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
+    let t: Vec<f64> = time
+        .split(':')
+        .map(|x| x.parse())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
+    let p: Vec<f64> = place
+        .split(',')
+        .map(|x| x.trim().parse())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
     let ([year, month, day], [latitude, longitude, timezone]) = match (&d[..], &p[..]) {
         (&[y, mo, da], &[la, lo, tz]) => ([y, mo, da], [la, lo, tz]),
         _ => return Err(bad()),
@@ -464,8 +480,19 @@ fn parse_place_and_time(spec: &str) -> Result<(DateTime, Location), String> {
         _ => return Err(bad()),
     };
     Ok((
-        DateTime { year, month, day, hour, minute, second },
-        Location { latitude, longitude, timezone },
+        DateTime {
+            year,
+            month,
+            day,
+            hour,
+            minute,
+            second,
+        },
+        Location {
+            latitude,
+            longitude,
+            timezone,
+        },
     ))
 }
 

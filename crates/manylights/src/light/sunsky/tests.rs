@@ -51,7 +51,11 @@ fn sky_radiance_matches_mitsuba() {
         for (d, want) in c.sky {
             let got = sky.sky_radiance(&model, Vec3::from_array(*d));
             let e = rel(got, Rgb::from_array(*want));
-            assert!(e < 0.01, "{}: {d:?}: {got} vs Mitsuba {want:?} ({e:.4})", c.name);
+            assert!(
+                e < 0.01,
+                "{}: {d:?}: {got} vs Mitsuba {want:?} ({e:.4})",
+                c.name
+            );
         }
     }
 }
@@ -63,7 +67,12 @@ fn sun_radiance_matches_mitsuba() {
     for c in CASES {
         let got = case_sky(c).sun_radiance();
         let e = rel(got, Rgb::from_array(c.sun_radiance).max(Rgb::ZERO));
-        assert!(e < 0.01, "{}: {got} vs Mitsuba {:?} ({e:.4})", c.name, c.sun_radiance);
+        assert!(
+            e < 0.01,
+            "{}: {got} vs Mitsuba {:?} ({e:.4})",
+            c.name,
+            c.sun_radiance
+        );
     }
 }
 
@@ -92,14 +101,22 @@ fn baked_sky_is_the_model() {
         let mut rng = crate::sampling::Pcg32::new(7, 0);
         let mut checked = 0;
         while checked < 2000 {
-            let d = crate::sampling::warp::square_to_uniform_sphere(glam::Vec2::new(rng.next_f32(), rng.next_f32()));
+            let d = crate::sampling::warp::square_to_uniform_sphere(glam::Vec2::new(
+                rng.next_f32(),
+                rng.next_f32(),
+            ));
             let local = sky.to_world.inv.transform_vector3(d);
             if local.z < 0.02 || d.dot(sun) > 3f32.to_radians().cos() {
                 continue;
             }
             let want = sky.sky_radiance(&model, d);
             let e = rel(env.eval(d), want);
-            assert!(e < 0.01, "{}: {d}: {} vs {want} ({e:.4})", c.name, env.eval(d));
+            assert!(
+                e < 0.01,
+                "{}: {d}: {} vs {want} ({e:.4})",
+                c.name,
+                env.eval(d)
+            );
             checked += 1;
         }
         // and below the horizon it is black
@@ -119,7 +136,10 @@ fn out_of_range_inputs_stay_finite() {
     assert_eq!(below.sun_radiance(), Rgb::ZERO);
     let m = below.sky_model();
     let l = m.eval(Vec3::new(0.0, 0.6, 0.8));
-    assert!(l.is_finite() && l.min_element() >= 0.0 && l.max_element() > 0.0, "{l}");
+    assert!(
+        l.is_finite() && l.min_element() >= 0.0 && l.max_element() > 0.0,
+        "{l}"
+    );
     for t in [-5.0, 0.0, 1.0, 10.0, 25.0] {
         let s = SunSky {
             turbidity: t,
@@ -176,7 +196,10 @@ fn the_sun_disk_is_sampled_within_itself() {
         assert_eq!(lights.pdf_li(id, &ctx, s.wi, s.p), s.pdf);
         max_angle = max_angle.max(s.wi.cross(dir).length().asin());
     }
-    assert!(max_angle <= half * 1.001 && max_angle > half * 0.99, "{max_angle} vs {half}");
+    assert!(
+        max_angle <= half * 1.001 && max_angle > half * 0.99,
+        "{max_angle} vs {half}"
+    );
     let f = crate::math::Frame::from_normal(dir);
     let outside = f.to_world(Vec3::new((half * 1.02).sin(), 0.0, (half * 1.02).cos()));
     assert_eq!(lights.le_infinite(id, outside), Rgb::ZERO);

@@ -49,7 +49,9 @@ impl<'a> Loader<'a> {
             let t = turbidity.clamp(TURBIDITY_RANGE.0, TURBIDITY_RANGE.1);
             self.warn(
                 &loc,
-                format!("{what}: turbidity {turbidity} is outside the model's range 1–10; using {t}"),
+                format!(
+                    "{what}: turbidity {turbidity} is outside the model's range 1–10; using {t}"
+                ),
             );
             turbidity = t;
         }
@@ -197,13 +199,16 @@ impl<'a> Loader<'a> {
             minute: f("minute", d.minute)?,
             second: f("second", d.second)?,
         };
-        sunsky::check_place_and_time(&at, &when).map_err(|m| SceneError::invalid(&loc, format!("{what}: {m}")))?;
+        sunsky::check_place_and_time(&at, &when)
+            .map_err(|m| SceneError::invalid(&loc, format!("{what}: {m}")))?;
         let (zenith, azimuth) = sun_position(&when, &at);
         Ok(if v3 {
             sun_direction_z_up(zenith, azimuth)
         } else {
             // Mitsuba 0.6's +y-up frame, turned into the model's
-            sunsky::y_up().inv.transform_vector3(sun_direction_y_up(zenith, azimuth))
+            sunsky::y_up()
+                .inv
+                .transform_vector3(sun_direction_y_up(zenith, azimuth))
         })
     }
 }
