@@ -387,6 +387,21 @@ impl Lights {
         }
     }
 
+    /// The connection from `ctx` to a light at infinity in direction `wi` (its point beyond
+    /// the scene's bounding sphere).
+    #[inline]
+    fn distant_sample(&self, ctx: &LightCtx, wi: Vec3, li: Rgb, pdf: f32) -> LightSample {
+        let dist = 2.0 * self.scene_radius.max(1e-3) + (ctx.p - self.scene_center).length();
+        LightSample {
+            wi,
+            p: ctx.p + wi * dist,
+            dist,
+            li,
+            pdf,
+            delta: false,
+        }
+    }
+
     /// Samples a point/direction on light `id` as seen from `ctx`.
     pub fn sample_li(&self, id: LightId, ctx: &LightCtx, u: Vec2) -> Option<LightSample> {
         match self.get(id) {
@@ -504,44 +519,24 @@ impl Lights {
             }
             Light::Envmap(e) => {
                 let (wi, pdf, li) = e.sample(u)?;
-                let dist = 2.0 * self.scene_radius.max(1e-3) + (ctx.p - self.scene_center).length();
-                Some(LightSample {
-                    wi,
-                    p: ctx.p + wi * dist,
-                    dist,
-                    li,
-                    pdf,
-                    delta: false,
-                })
+                Some(self.distant_sample(ctx, wi, li, pdf))
             }
             Light::Sun {
                 dir,
                 one_minus_cos,
                 radiance,
-            } => {
-                let wi = Frame::from_normal(*dir).to_world(sun_cone_sample(*one_minus_cos, u));
-                let dist = 2.0 * self.scene_radius.max(1e-3) + (ctx.p - self.scene_center).length();
-                Some(LightSample {
-                    wi,
-                    p: ctx.p + wi * dist,
-                    dist,
-                    li: *radiance,
-                    pdf: 1.0 / sun_solid_angle(*one_minus_cos),
-                    delta: false,
-                })
-            }
-            Light::Constant { radiance } => {
-                let wi = warp::square_to_uniform_sphere(u);
-                let dist = 2.0 * self.scene_radius.max(1e-3) + (ctx.p - self.scene_center).length();
-                Some(LightSample {
-                    wi,
-                    p: ctx.p + wi * dist,
-                    dist,
-                    li: *radiance,
-                    pdf: warp::uniform_sphere_pdf(),
-                    delta: false,
-                })
-            }
+            } => Some(self.distant_sample(
+                ctx,
+                Frame::from_normal(*dir).to_world(sun_cone_sample(*one_minus_cos, u)),
+                *radiance,
+                1.0 / sun_solid_angle(*one_minus_cos),
+            )),
+            Light::Constant { radiance } => Some(self.distant_sample(
+                ctx,
+                warp::square_to_uniform_sphere(u),
+                *radiance,
+                warp::uniform_sphere_pdf(),
+            )),
             l @ Light::Profiled { p, .. } => point_sample(*p, ctx, |w| {
                 let i = l.profiled_intensity(w);
                 (i != Vec3::ZERO).then_some(i)
