@@ -224,6 +224,12 @@ fn daylight_lights_any_scene() {
     };
     let d = scene::load_desc(&file, &opts).unwrap();
     assert_eq!(sunsky_of(&d).len(), 1);
+    // (the white sky it would have had goes, and so does its warning)
+    assert!(
+        !d.warnings.iter().any(|w| w.message.contains("sky")),
+        "{:?}",
+        d.warnings
+    );
     assert!(!d
         .lights
         .iter()

@@ -270,12 +270,13 @@ pub fn default_sky(desc: &mut SceneDesc) -> bool {
     desc.lights.push(LightDesc::Constant {
         radiance: Vec3::ONE,
     });
-    desc.warn(
-        None,
-        "the scene has no emitters: lighting it with a uniform white sky (radiance 1)",
-    );
+    desc.warn(None, DEFAULT_SKY_WARNING);
     true
 }
+
+/// What [`default_sky`] tells the user (daylight from the command line takes it back).
+pub const DEFAULT_SKY_WARNING: &str =
+    "the scene has no emitters: lighting it with a uniform white sky (radiance 1)";
 
 /// The frame of a spot light at `pos` shining along `dir` (its +z), as [`LightDesc::Spot`]
 /// takes it.

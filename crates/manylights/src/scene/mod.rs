@@ -249,7 +249,12 @@ pub fn set_daylight(desc: &mut SceneDesc, sky: crate::light::sunsky::SunSky) {
             L::Envmap { .. } | L::Constant { .. } | L::Directional { .. } | L::SunSky(_)
         )
     });
-    let removed = before - desc.lights.len();
+    let mut removed = before - desc.lights.len();
+    // the white sky a loader added for want of emitters is no light of the scene's
+    let n = desc.warnings.len();
+    desc.warnings
+        .retain(|w| w.message != desc::DEFAULT_SKY_WARNING);
+    removed -= n - desc.warnings.len();
     if removed > 0 {
         desc.warn(
             None,
