@@ -278,7 +278,7 @@ pub const DEFAULT_DATE: DateTime = DateTime {
     second: 0.0,
 };
 
-/// Ranges of a place and a date: latitude ±90°, longitude ±180°, time zone ±14 h, month
+/// Ranges of a place and a date: latitude ±90°, longitude −180° to 360°, time zone ±14 h, month
 /// 1–12, day 1–31, hour 0–24, minute and second 0–60, year 1–9999.
 pub fn check_place_and_time(at: &Location, when: &DateTime) -> Result<(), String> {
     let checks: [(&str, f64, f64, f64); 9] = [

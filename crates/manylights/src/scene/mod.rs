@@ -254,7 +254,7 @@ pub fn set_daylight(desc: &mut SceneDesc, sky: crate::light::sunsky::SunSky) {
     let n = desc.warnings.len();
     desc.warnings
         .retain(|w| w.message != desc::DEFAULT_SKY_WARNING);
-    removed -= n - desc.warnings.len();
+    removed = removed.saturating_sub(n - desc.warnings.len());
     if removed > 0 {
         desc.warn(
             None,

@@ -92,7 +92,7 @@ impl<'a> Loader<'a> {
         if !(0.0..180.0).contains(&aperture) {
             return Err(SceneError::invalid(
                 &loc,
-                format!("{what}: the sun's aperture must lie in (0°, 180°) (got {aperture}°)"),
+                format!("{what}: the sun's aperture must lie in [0°, 180°) (0: a directional sun; got {aperture}°)"),
             ));
         }
         if p.bool("complex_sun", false)? {
@@ -121,7 +121,7 @@ impl<'a> Loader<'a> {
             albedo,
             sun_scale,
             sky_scale,
-            sun_aperture_deg: aperture.max(0.0),
+            sun_aperture_deg: aperture,
         };
         if sky.sun_elevation() < 0.0 && sun_scale > 0.0 {
             self.warn(
