@@ -257,14 +257,31 @@ impl Image {
         .map_err(err)
     }
 
-    /// Writes an 8-bit sRGB PNG after scaling by 2^exposure (clamped), atomically.
-    pub fn write_png(&self, path: &Path, exposure: f32) -> Result<(), ImageError> {
+    /// The image as 8-bit sRGB after scaling by 2^exposure (clamped).
+    fn to_srgb8(&self, exposure: f32) -> image::RgbImage {
         let scale = 2f32.powf(exposure);
         let mut buf = image::RgbImage::new(self.width as u32, self.height as u32);
         for (i, p) in buf.pixels_mut().enumerate() {
             let c = linear_to_srgb(self.pixels[i] * scale);
             *p = image::Rgb([to_u8(c.x), to_u8(c.y), to_u8(c.z)]);
         }
+        buf
+    }
+
+    /// The bytes of an 8-bit sRGB PNG of the image at `exposure` stops (for a notebook's
+    /// inline display or an HTTP response).
+    pub fn encode_png(&self, exposure: f32) -> Vec<u8> {
+        let mut out = std::io::Cursor::new(Vec::new());
+        // writing into memory cannot fail for an RGB8 image
+        let _ = self
+            .to_srgb8(exposure)
+            .write_to(&mut out, image::ImageFormat::Png);
+        out.into_inner()
+    }
+
+    /// Writes an 8-bit sRGB PNG after scaling by 2^exposure (clamped), atomically.
+    pub fn write_png(&self, path: &Path, exposure: f32) -> Result<(), ImageError> {
+        let buf = self.to_srgb8(exposure);
         atomic_write(path, |tmp| {
             buf.save_with_format(tmp, image::ImageFormat::Png)
                 .map_err(|e| e.to_string())

@@ -233,3 +233,116 @@ fn every_integrator_renders_through_the_session() {
         assert_eq!(f.meta("integrator"), Some(label), "{name}");
     }
 }
+
+/// Passes rendered one by one, in any order, and merged make the image a whole render
+/// makes, bit for bit, planes and all (a distributed render's promise); what is not a
+/// complete set of passes is refused.
+#[test]
+fn passes_rendered_apart_and_merged_equal_the_whole_render() {
+    let s = load("scenes/cbox/cbox.xml");
+    let none = |_: &Progress| {};
+    let go = AtomicBool::new(false);
+    let cases = [
+        (
+            "path",
+            Options {
+                integrator: Some("path".into()),
+                spp: Some(2),
+                passes: Some(3),
+                ..Default::default()
+            },
+        ),
+        (
+            "mdlc",
+            Options {
+                integrator: Some("mdlc".into()),
+                vpls: Some(1500),
+                spp: Some(1),
+                passes: Some(3),
+                compensate: true,
+                ..Default::default()
+            },
+        ),
+        (
+            "auto good",
+            Options {
+                quality: Some("good".into()),
+                ..Default::default()
+            },
+        ),
+    ];
+    for (name, mut o) in cases {
+        o.resolution = Some((24, 16));
+        o.seed = Some(5);
+        let session = Session::prepare(&s, o.settings(&s).unwrap()).unwrap();
+        let passes = session.planned_passes().unwrap();
+        assert!(passes >= 2, "{name}: {passes} passes");
+        let whole = session.render(&none, &go).unwrap();
+        let parts: Vec<_> = (0..passes)
+            .rev()
+            .map(|k| session.render_pass(k, &none, &go).unwrap())
+            .collect();
+        let (merged, _) = session.merge(parts, 1.0).unwrap();
+        assert!(
+            merged.rgb.pixels == whole.rgb.pixels,
+            "{name}: images differ"
+        );
+        assert_eq!(merged.aovs, whole.aovs, "{name}: planes differ");
+        assert_eq!(
+            (merged.spp, merged.passes),
+            (whole.spp, whole.passes),
+            "{name}"
+        );
+        assert_eq!(merged.predicted_rel_mse, whole.predicted_rel_mse, "{name}");
+        // a missing or repeated pass, or one that does not exist
+        let one = vec![session.render_pass(0, &none, &go).unwrap()];
+        assert!(matches!(
+            session.merge(one, 1.0),
+            Err(SessionError::Passes { .. })
+        ));
+        assert!(matches!(
+            session.render_pass(passes, &none, &go),
+            Err(SessionError::Pass { .. })
+        ));
+    }
+    // the path tracer's passes are its samples in sets: as many in all, other sequences
+    let o = Options {
+        integrator: Some("path".into()),
+        spp: Some(2),
+        passes: Some(3),
+        resolution: Some((24, 16)),
+        ..Default::default()
+    };
+    let film = Session::prepare(&s, o.settings(&s).unwrap())
+        .unwrap()
+        .render(&none, &go)
+        .unwrap();
+    assert_eq!((film.spp, film.passes), (6, 3));
+    // a time budget has no planned passes
+    let timed = Options {
+        integrator: Some("path".into()),
+        time: Some(1.0),
+        ..Default::default()
+    };
+    let session = Session::prepare(&s, timed.settings(&s).unwrap()).unwrap();
+    assert_eq!(session.planned_passes(), None);
+    assert!(matches!(
+        session.render_pass(0, &none, &go),
+        Err(SessionError::Budget)
+    ));
+    let zero = Options {
+        integrator: Some("path".into()),
+        passes: Some(0),
+        ..Default::default()
+    };
+    assert!(zero.settings(&s).is_err());
+    let wrong = Options {
+        quality: Some("good".into()),
+        passes: Some(2),
+        ..Default::default()
+    };
+    assert!(
+        wrong.settings(&s).is_err(),
+        "auto's passes are its preset's"
+    );
+}

@@ -198,6 +198,31 @@ pub struct ManyLightReport {
     pub matrix: Option<matrix::Report>,
 }
 
+impl ManyLightReport {
+    /// Adds the figures of another pass (rendered apart: a distributed render's), as
+    /// rendering it after these would have.
+    pub fn merge(&mut self, o: ManyLightReport) {
+        self.vpls_per_pass.extend(o.vpls_per_pass);
+        self.paths_per_pass.extend(o.paths_per_pass);
+        self.generate_seconds += o.generate_seconds;
+        self.tree_seconds += o.tree_seconds;
+        self.candidates += o.candidates;
+        self.kept += o.kept;
+        self.clamped_fraction += o.clamped_fraction;
+        if o.light_bytes > 0 {
+            (self.light_bytes, self.clamp_bound) = (o.light_bytes, o.clamp_bound);
+        }
+        self.tree_bytes = self.tree_bytes.max(o.tree_bytes);
+        if let Some(m) = o.matrix {
+            let r = self.matrix.get_or_insert_with(Default::default);
+            (r.rows, r.columns, r.predicted_error) = (m.rows, m.columns, m.predicted_error);
+            r.row_seconds += m.row_seconds;
+            r.cluster_seconds += m.cluster_seconds;
+            r.column_seconds += m.column_seconds;
+        }
+    }
+}
+
 /// Particle bounces that keep paths within `max_depth` segments (Mitsuba counts segments:
 /// camera → gather point → virtual light of bounce k is k + 2 segments; -1: unlimited).
 pub fn effective_bounces(max_depth: i32, s: &LightOptions) -> u32 {

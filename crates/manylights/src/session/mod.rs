@@ -41,7 +41,7 @@ pub use options::{
 
 use crate::auto::Quality;
 use crate::camera::Camera;
-use crate::film::{Accumulator, Film};
+use crate::film::{Accumulator, Film, PassImage};
 use crate::manylight::pass::PassPlan;
 use crate::manylight::{ManyLightOptions, ManyLightReport};
 use crate::reference::PathTracer;
@@ -121,6 +121,9 @@ pub struct Settings {
     pub time: Option<f64>,
     /// Side of the square tiles the image is cut into.
     pub tile_size: usize,
+    /// The path tracer's passes (independent sets of `spp` samples, averaged: `spp` ×
+    /// `passes` in all; None: one). A many-light method's are in its options.
+    pub passes: Option<u32>,
 }
 
 impl Settings {
@@ -136,6 +139,7 @@ impl Settings {
             sampler: None,
             time: None,
             tile_size: 16,
+            passes: None,
         }
     }
 
@@ -184,6 +188,30 @@ pub enum SessionError {
     Geometry(String),
     #[error("cannot start {0} threads: {1}")]
     Threads(usize, String),
+    /// Passes asked of a render with a time budget, whose passes are not planned.
+    #[error("a render with a time budget has no planned passes to render one by one (give spp and passes instead of time)")]
+    Budget,
+    #[error("pass {index} does not exist: the render has {passes} passes (0 … {})", passes - 1)]
+    Pass { index: u32, passes: u32 },
+    #[error("passes {got:?} given to merge, where the render has passes 0 … {} once each", planned - 1)]
+    Passes { got: Vec<u32>, planned: u32 },
+    #[error("pass {index} is {}x{}, the render {}x{}", got.0, got.1, want.0, want.1)]
+    PassSize {
+        index: u32,
+        got: (usize, usize),
+        want: (usize, usize),
+    },
+}
+
+/// One pass of a render, as [`Session::render_pass`] returns it for [`Session::merge`].
+pub struct PassOutput {
+    pub index: u32,
+    /// Samples (gather points) per pixel it took.
+    pub spp: u32,
+    pub image: PassImage,
+    /// Its many-light figures (empty for the path tracer).
+    pub report: ManyLightReport,
+    pub seconds: f64,
 }
 
 /// A render prepared for a scene: the settings resolved against it (camera at the asked
@@ -201,7 +229,7 @@ pub struct Session<'s> {
 }
 
 /// The most passes a time budget may run (each pass's work is its own).
-const MAX_TIMED_PASSES: u32 = 1 << 16;
+pub(crate) const MAX_TIMED_PASSES: u32 = 1 << 16;
 
 /// How many passes a render runs and what each takes: samples (gather points) per pixel,
 /// and for the automatic pipeline under a time budget, virtual lights. Without a budget:
@@ -241,7 +269,9 @@ const MIN_PASS_LIGHTS: usize = 5_000;
 
 impl Schedule {
     fn new(s: &Settings, many: Option<&ManyLightOptions>, full: u32) -> Schedule {
-        let planned = many.map_or(1, |m| m.lights.passes.max(1));
+        let planned = many
+            .map_or(s.passes.unwrap_or(1), |m| m.lights.passes)
+            .max(1);
         let max_passes = match (s.time, &s.method) {
             (None, _) => planned,
             // an expert's passes are the most a budget may run; the automatic pipeline's
@@ -432,19 +462,11 @@ impl<'s> Session<'s> {
     ) -> Result<(Film, Option<ManyLightReport>), SessionError> {
         let t0 = Instant::now();
         let s = &self.settings;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(s.threads)
-            .build()
-            .map_err(|e| SessionError::Threads(s.threads, e.to_string()))?;
+        let pool = self.pool()?;
         let (w, h) = (self.camera.width, self.camera.height);
-        let many = self.many.as_ref();
-        let schedule = Schedule::new(s, many, self.spp);
+        let schedule = self.schedule();
         let mut acc = Accumulator::new(w, h);
         let mut report = ManyLightReport::default();
-        let tracer = Isolated::new(PathTracer {
-            max_depth: self.max_depth,
-            ..PathTracer::from_scene(self.scene)
-        });
         let mut pass = 0;
         let mut size = schedule.first();
         let mut spp_total = 0u32;
@@ -456,79 +478,22 @@ impl<'s> Session<'s> {
             }
             let tp = Instant::now();
             let fixed_before = report.generate_seconds + report.tree_seconds;
-            let report_progress = |done: u64, total: u64| {
-                let elapsed = t0.elapsed().as_secs_f64();
-                let (d, t, eta) = match s.time {
-                    // a budget: the time is the work
-                    Some(budget) => {
-                        let frac = (elapsed / budget).min(1.0);
-                        (
-                            (frac * 1000.0) as u64,
-                            1000,
-                            Some((budget - elapsed).max(0.0)),
-                        )
-                    }
-                    None => {
-                        let d = pass as u64 * total + done;
-                        let t = schedule.max_passes as u64 * total;
-                        let eta = (d > 0).then(|| elapsed * (t - d.min(t)) as f64 / d as f64);
-                        (d, t, eta)
-                    }
-                };
-                progress(&Progress {
-                    done: d,
-                    total: t,
-                    pass,
-                    passes: s.time.is_none().then_some(schedule.max_passes),
-                    elapsed,
-                    eta,
-                });
-            };
-            // (what the workers read for every sample is isolated on cache lines of its own:
-            // see `render::Isolated`)
-            let spp_now = size.spp;
-            let sized = size.vpls.zip(many).map(|(vpls, m)| {
-                let mut m = m.clone();
-                m.lights.vpls = vpls;
-                m
-            });
-            let image = match sized.as_ref().or(many) {
-                Some(m) => {
-                    let plan = Isolated::new(PassPlan {
-                        scene: self.scene,
-                        camera: &self.camera,
-                        options: m,
-                        spp: spp_now,
-                        stride: self.spp,
-                        seed: s.seed,
-                        sampler: self.sampler,
-                        passes: schedule.max_passes,
-                        max_depth: self.max_depth,
-                        tile_size: s.tile_size,
-                    });
-                    pool.install(|| plan.render(pass, &mut report, &report_progress, cancel))
-                }
-                None => {
-                    let ray_pass = Isolated::new(RayPass {
-                        scene: self.scene,
-                        camera: &self.camera,
-                        integrator: &**tracer,
-                        spp: spp_now,
-                        stride: self.spp,
-                        seed: s.seed,
-                        sampler: self.sampler,
-                        pass,
-                        tile_size: s.tile_size,
-                    });
-                    pool.install(|| ray_pass.render(&report_progress, cancel))
-                }
-            };
+            let image = self.run_pass(
+                &pool,
+                &schedule,
+                pass,
+                size,
+                t0,
+                &mut report,
+                progress,
+                cancel,
+            );
             let complete = image.complete;
-            acc.add(image, spp_now as f64);
+            acc.add(image, size.spp as f64);
             if !complete {
                 break true;
             }
-            spp_total += spp_now;
+            spp_total += size.spp;
             pass += 1;
             let seconds = tp.elapsed().as_secs_f64();
             let fixed = report.generate_seconds + report.tree_seconds - fixed_before;
@@ -552,6 +517,213 @@ impl<'s> Session<'s> {
                 None => break false,
             }
         };
+        let spp = if acc.passes() > 0 {
+            spp_total
+        } else {
+            size.spp
+        };
+        let seconds = t0.elapsed().as_secs_f64();
+        Ok(self.finish(acc, report, spp, seconds, cancelled, notes))
+    }
+
+    /// The passes a render without a time budget runs (each of [`Session::spp`] samples);
+    /// None with a budget, whose passes depend on the time they take.
+    pub fn planned_passes(&self) -> Option<u32> {
+        let schedule = self.schedule();
+        schedule.budget.is_none().then_some(schedule.max_passes)
+    }
+
+    /// Renders pass `index` alone (of [`Session::planned_passes`]): a distributed render's
+    /// unit of work. Each pass has virtual lights and samples of its own, fixed by the seed
+    /// and its index, so that passes rendered anywhere and given to [`Session::merge`] make
+    /// the image [`Session::render`] makes, bit for bit.
+    pub fn render_pass(
+        &self,
+        index: u32,
+        progress: &(dyn Fn(&Progress) + Sync),
+        cancel: &AtomicBool,
+    ) -> Result<PassOutput, SessionError> {
+        let schedule = self.schedule();
+        if schedule.budget.is_some() {
+            return Err(SessionError::Budget);
+        }
+        let passes = schedule.max_passes;
+        if index >= passes {
+            return Err(SessionError::Pass { index, passes });
+        }
+        let t0 = Instant::now();
+        let pool = self.pool()?;
+        let mut report = ManyLightReport::default();
+        let size = schedule.first();
+        let image = self.run_pass(
+            &pool,
+            &schedule,
+            index,
+            size,
+            t0,
+            &mut report,
+            progress,
+            cancel,
+        );
+        Ok(PassOutput {
+            index,
+            spp: size.spp,
+            image,
+            report,
+            seconds: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The film of passes rendered by [`Session::render_pass`] (anywhere, in any order):
+    /// averaged in the order of their indices, as [`Session::render`] does. Every planned
+    /// pass must be there once; `seconds` is the render's wall time.
+    pub fn merge(
+        &self,
+        mut passes: Vec<PassOutput>,
+        seconds: f64,
+    ) -> Result<(Film, Option<ManyLightReport>), SessionError> {
+        let planned = self.planned_passes().ok_or(SessionError::Budget)?;
+        passes.sort_by_key(|p| p.index);
+        let indices: Vec<u32> = passes.iter().map(|p| p.index).collect();
+        if indices != (0..planned).collect::<Vec<u32>>() {
+            return Err(SessionError::Passes {
+                got: indices,
+                planned,
+            });
+        }
+        let (w, h) = (self.camera.width, self.camera.height);
+        let mut acc = Accumulator::new(w, h);
+        let mut report = ManyLightReport::default();
+        let (mut spp, mut cancelled) = (0, false);
+        for p in passes {
+            if (p.image.image.width, p.image.image.height) != (w, h) {
+                return Err(SessionError::PassSize {
+                    index: p.index,
+                    got: (p.image.image.width, p.image.image.height),
+                    want: (w, h),
+                });
+            }
+            cancelled |= !p.image.complete;
+            spp += p.spp;
+            report.merge(p.report);
+            acc.add(p.image, p.spp as f64);
+        }
+        Ok(self.finish(acc, report, spp, seconds, cancelled, Vec::new()))
+    }
+
+    /// The passes this session's render runs and their sizes.
+    fn schedule(&self) -> Schedule {
+        Schedule::new(&self.settings, self.many.as_ref(), self.spp)
+    }
+
+    fn pool(&self) -> Result<rayon::ThreadPool, SessionError> {
+        let n = self.settings.threads;
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| SessionError::Threads(n, e.to_string()))
+    }
+
+    /// Renders pass `pass` of `size` on `pool`, adding its figures to `report`.
+    #[allow(clippy::too_many_arguments)]
+    fn run_pass(
+        &self,
+        pool: &rayon::ThreadPool,
+        schedule: &Schedule,
+        pass: u32,
+        size: PassSize,
+        t0: Instant,
+        report: &mut ManyLightReport,
+        progress: &(dyn Fn(&Progress) + Sync),
+        cancel: &AtomicBool,
+    ) -> PassImage {
+        let s = &self.settings;
+        let many = self.many.as_ref();
+        let report_progress = |done: u64, total: u64| {
+            let elapsed = t0.elapsed().as_secs_f64();
+            let (d, t, eta) = match s.time {
+                // a budget: the time is the work
+                Some(budget) => {
+                    let frac = (elapsed / budget).min(1.0);
+                    (
+                        (frac * 1000.0) as u64,
+                        1000,
+                        Some((budget - elapsed).max(0.0)),
+                    )
+                }
+                None => {
+                    let d = pass as u64 * total + done;
+                    let t = schedule.max_passes as u64 * total;
+                    let eta = (d > 0).then(|| elapsed * (t - d.min(t)) as f64 / d as f64);
+                    (d, t, eta)
+                }
+            };
+            progress(&Progress {
+                done: d,
+                total: t,
+                pass,
+                passes: s.time.is_none().then_some(schedule.max_passes),
+                elapsed,
+                eta,
+            });
+        };
+        // (what the workers read for every sample is isolated on cache lines of its own:
+        // see `render::Isolated`)
+        let sized = size.vpls.zip(many).map(|(vpls, m)| {
+            let mut m = m.clone();
+            m.lights.vpls = vpls;
+            m
+        });
+        match sized.as_ref().or(many) {
+            Some(m) => {
+                let plan = Isolated::new(PassPlan {
+                    scene: self.scene,
+                    camera: &self.camera,
+                    options: m,
+                    spp: size.spp,
+                    stride: self.spp,
+                    seed: s.seed,
+                    sampler: self.sampler,
+                    passes: schedule.max_passes,
+                    max_depth: self.max_depth,
+                    tile_size: s.tile_size,
+                });
+                pool.install(|| plan.render(pass, report, &report_progress, cancel))
+            }
+            None => {
+                let tracer = Isolated::new(PathTracer {
+                    max_depth: self.max_depth,
+                    ..PathTracer::from_scene(self.scene)
+                });
+                let ray_pass = Isolated::new(RayPass {
+                    scene: self.scene,
+                    camera: &self.camera,
+                    integrator: &**tracer,
+                    spp: size.spp,
+                    stride: self.spp,
+                    seed: s.seed,
+                    sampler: self.sampler,
+                    pass,
+                    tile_size: s.tile_size,
+                });
+                pool.install(|| ray_pass.render(&report_progress, cancel))
+            }
+        }
+    }
+
+    /// The film of the passes in `acc` and the render's figures.
+    fn finish(
+        &self,
+        acc: Accumulator,
+        mut report: ManyLightReport,
+        spp: u32,
+        seconds: f64,
+        cancelled: bool,
+        notes: Vec<String>,
+    ) -> (Film, Option<ManyLightReport>) {
+        let s = &self.settings;
+        let many = self.many.as_ref();
+        let (w, h) = (self.camera.width, self.camera.height);
         let passes = acc.passes();
         let stats = acc.stats;
         let (rgb, aovs, predicted_rel_mse) = acc.finish(many.is_some() || passes > 1);
@@ -568,8 +740,6 @@ impl<'s> Session<'s> {
                 report.max_cut = cmax;
             }
         }
-        let seconds = t0.elapsed().as_secs_f64();
-        let spp = if passes > 0 { spp_total } else { size.spp };
         let mut metadata = vec![
             ("scene".to_string(), self.scene.source.display().to_string()),
             ("integrator".to_string(), s.method.label()),
@@ -586,7 +756,7 @@ impl<'s> Session<'s> {
         if let Some(e) = predicted_rel_mse {
             metadata.push(("predicted relMSE".to_string(), format!("{e:.3e}")));
         }
-        Ok((
+        (
             Film {
                 rgb,
                 aovs,
@@ -600,6 +770,6 @@ impl<'s> Session<'s> {
                 notes,
             },
             many.map(|_| report),
-        ))
+        )
     }
 }

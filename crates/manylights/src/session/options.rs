@@ -210,8 +210,12 @@ impl Options {
                 }
             }
         }
+        let passes = matches!(method, Method::Path | Method::Direct)
+            .then_some(self.passes)
+            .flatten();
         let settings = Settings {
             method,
+            passes,
             resolution: self.resolution,
             spp: self.spp,
             seed: self.seed.unwrap_or(0),
@@ -246,7 +250,12 @@ impl Options {
                 "--integrator auto",
             ),
             ("vpls", self.vpls.is_some(), many, MANY),
-            ("passes", self.passes.is_some(), many, MANY),
+            (
+                "passes",
+                self.passes.is_some(),
+                many || matches!(name, "path" | "direct"),
+                "path, direct and the many-light methods",
+            ),
             ("clamp", self.clamp.is_some(), many, MANY),
             ("compensate", self.compensate, many, MANY),
             ("vsl", self.vsl, many, MANY),
@@ -406,6 +415,11 @@ pub(super) fn validate(s: &Settings) -> Result<(), SettingsError> {
     }
     if s.tile_size == 0 {
         return Err(invalid("tile-size", 0, "must be at least 1"));
+    }
+    if let Some(p) = s.passes {
+        if p == 0 || p > super::MAX_TIMED_PASSES {
+            return Err(invalid("passes", p, "must be between 1 and 65536"));
+        }
     }
     let Method::ManyLight(m) = &s.method else {
         return Ok(());
