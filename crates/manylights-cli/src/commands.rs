@@ -275,3 +275,63 @@ pub fn cmd_info(path: &Path, define: &[String], daylight: &crate::DaylightArgs) 
     }
     Ok(())
 }
+
+/// `render --ray ADDRESS`: the render on Ray through the Python package
+/// (`python -m manylights.distributed`), its options as the keywords of
+/// `manylights.render`.
+pub fn render_on_ray(
+    scene: &Path,
+    address: &str,
+    o: &manylights::session::Options,
+    load: &serde_json::Value,
+    exr: &Path,
+    exposure: f32,
+    quiet: bool,
+) -> Result<()> {
+    let options = serde_json::json!({
+        "integrator": o.integrator, "quality": o.quality, "time": o.time,
+        "resolution": o.resolution.map(|(w, h)| [w, h]), "spp": o.spp, "seed": o.seed,
+        "threads": o.threads.filter(|&t| t > 0), "max_depth": o.max_depth,
+        "sampler": o.sampler, "vpls": o.vpls, "passes": o.passes, "clamp": o.clamp,
+        "compensate": o.compensate, "vsl": o.vsl, "vpl_rejection": o.vpl_rejection,
+        "direct": o.direct, "error": o.error, "max_cut": o.max_cut,
+        "reconstruct": o.reconstruct, "rows": o.rows, "columns": o.columns,
+        "budget": o.budget,
+    });
+    let python = std::env::var("MANYLIGHTS_PYTHON").unwrap_or_else(|_| "python3".into());
+    let mut cmd = std::process::Command::new(&python);
+    cmd.args(["-m", "manylights.distributed"])
+        .arg(scene)
+        .arg("-o")
+        .arg(exr)
+        .args(["--options", &options.to_string()])
+        .args(["--load-options", &load.to_string()])
+        .args(["--exposure", &exposure.to_string()]);
+    match address.strip_prefix("local:") {
+        Some(n) => {
+            let n: usize =
+                n.parse().ok().filter(|&n| n > 0).with_context(|| {
+                    format!("--ray local:N needs a positive N, got '{address}'")
+                })?;
+            cmd.args(["--workers", &n.to_string()]);
+        }
+        None => {
+            cmd.args(["--address", address]);
+        }
+    }
+    if quiet {
+        cmd.arg("-q");
+    }
+    let status = cmd.status().with_context(|| {
+        format!(
+            "--ray runs '{python} -m manylights.distributed' (pip install \"./crates/manylights-py[distributed]\"; MANYLIGHTS_PYTHON names the interpreter)"
+        )
+    })?;
+    if !status.success() {
+        bail!(
+            "the render on Ray failed (exit status {})",
+            status.code().unwrap_or(-1)
+        );
+    }
+    Ok(())
+}

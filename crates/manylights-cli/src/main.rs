@@ -166,6 +166,13 @@ struct RenderArgs {
     /// Output image; both NAME.exr and NAME.png are written [default: SCENE-NAME.exr here].
     #[arg(short, long, value_name = "FILE")]
     output: Option<PathBuf>,
+    /// Render on Ray, its passes spread over the cluster at ADDRESS (HOST:PORT), or over
+    /// N local workers with `local:N`: the same image as here, bit for bit. Runs the
+    /// Python package's `manylights.distributed` (pip install
+    /// "./crates/manylights-py[distributed]") with $MANYLIGHTS_PYTHON [default: python3];
+    /// the scene must be at the same path on every machine.
+    #[arg(long, value_name = "ADDRESS")]
+    ray: Option<String>,
     /// Samples per pixel [default: the scene's]; a many-light method's gather points per
     /// pixel and pass.
     #[arg(long)]
@@ -221,8 +228,8 @@ struct IrArgs {
     /// Virtual lights per pass [default: 10000].
     #[arg(long, help_heading = "Instant radiosity")]
     vpls: Option<usize>,
-    /// Independent sets of virtual lights, averaged (the image converges as they grow)
-    /// [default: 1].
+    /// Independent sets of virtual lights, averaged (the image converges as they grow);
+    /// for path and direct, sets of --spp samples [default: 1].
     #[arg(long, help_heading = "Instant radiosity")]
     passes: Option<u32>,
     /// Bound on the geometry term: auto (the virtual-light density, relaxing as lights
@@ -273,6 +280,22 @@ struct IrArgs {
 }
 
 impl RenderArgs {
+    /// `manylights.load`'s keywords for what was given, as JSON (for --ray).
+    fn load_json(&self) -> Result<serde_json::Value> {
+        let params: serde_json::Map<String, serde_json::Value> = parse_defines(&self.define)?
+            .into_iter()
+            .map(|(k, v)| (k, v.into()))
+            .collect();
+        Ok(serde_json::json!({
+            "params": params,
+            "camera": self.camera,
+            "no_default_sky": self.no_default_sky,
+            "sun": self.daylight.sun,
+            "sky": self.daylight.sky,
+            "up": self.daylight.up,
+        }))
+    }
+
     /// The library's options for what was given.
     fn options(&self) -> Result<Options> {
         let ir = &self.ir;
@@ -314,6 +337,17 @@ static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 fn cmd_render(args: RenderArgs) -> Result<()> {
     let (exr_path, png_path) = outputs(args.output.as_deref(), &args.scene)?;
     let options = args.options()?;
+    if let Some(address) = &args.ray {
+        return commands::render_on_ray(
+            &args.scene,
+            address,
+            &options,
+            &args.load_json()?,
+            &exr_path,
+            args.exposure,
+            args.quiet,
+        );
+    }
     let load = LoadOptions {
         params: parse_defines(&args.define)?,
         no_default_sky: args.no_default_sky,
