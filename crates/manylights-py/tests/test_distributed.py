@@ -1,0 +1,157 @@
+"""One image on Ray: the same image as one process, a worker killed mid-pass, bad input.
+
+Starts a local Ray cluster of two single-CPU nodes on this machine (127.0.0.1); skipped
+when Ray is not installed (tools/test.sh installs it)."""
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+ray = pytest.importorskip("ray")
+from ray.cluster_utils import Cluster  # noqa: E402
+
+import manylights as ml  # noqa: E402
+import manylights.distributed as mld  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[3]
+CBOX = str(ROOT / "scenes" / "cbox" / "cbox.xml")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    c.add_node(num_cpus=1)
+    c.wait_for_nodes()
+    yield c.address
+    c.shutdown()
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(integrator="path", spp=3, passes=4),
+        dict(integrator="mdlc", vpls=2000, spp=1, passes=3, compensate=True),
+        dict(quality="good"),
+    ],
+)
+def test_same_image_as_one_process(cluster, kw):
+    kw = dict(kw, resolution=(40, 32), seed=9)
+    img = mld.render(CBOX, address=cluster, **kw)
+    one = ml.render(ml.load(CBOX), **kw)
+    assert np.array_equal(img.rgb, one.rgb), "the distributed image differs"
+    assert img.aovs.keys() == one.aovs.keys()
+    for k in one.aovs:
+        assert np.array_equal(img.aovs[k], one.aovs[k]), k
+    assert img.stats["workers"] == 2
+    assert img.stats["passes"] == one.stats["passes"]
+    assert set(img.stats["distributed"]) >= {"start", "render", "merge", "total"}
+
+
+def _render_pass_pids():
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                cmd = Path(f"/proc/{d}/cmdline").read_bytes()
+            except OSError:
+                continue
+            if b"ray::_Worker.render_pass" in cmd:
+                pids.append(int(d))
+    return pids
+
+
+def test_a_worker_killed_mid_pass_is_replaced(cluster):
+    kw = dict(integrator="path", spp=48, passes=4, resolution=(96, 96), seed=2)
+    out = {}
+    t = threading.Thread(target=lambda: out.update(img=mld.render(CBOX, address=cluster, **kw)))
+    t.start()
+    killed = None
+    deadline = time.time() + 60
+    while killed is None and time.time() < deadline and t.is_alive():
+        pids = _render_pass_pids()
+        if pids:
+            killed = pids[0]
+            os.kill(killed, signal.SIGKILL)
+        time.sleep(0.05)
+    t.join(timeout=180)
+    assert killed is not None, "no worker was seen rendering"
+    assert not t.is_alive(), "the render did not finish after a worker died"
+    one = ml.render(ml.load(CBOX), **kw)
+    assert np.array_equal(out["img"].rgb, one.rgb)
+
+
+def test_bad_input(cluster, monkeypatch):
+    with pytest.raises(ValueError, match="workers"):
+        mld.render(CBOX, workers=0)
+    with pytest.raises(TypeError, match="spps"):
+        mld.render(CBOX, address=cluster, spps=4)
+    with pytest.raises(ml.SettingsError, match="time"):
+        mld.render(CBOX, address=cluster, time=5)
+    with pytest.raises(FileNotFoundError):
+        mld.render("/no/such/scene.xml", address=cluster)
+    t0 = time.time()
+    with pytest.raises(ConnectionError, match="127.0.0.1:9"):
+        mld.render(CBOX, address="127.0.0.1:9", connect_timeout=2)
+    assert time.time() - t0 < 10
+    # the driver loads the scene, the workers cannot: the loader's message, not a traceback
+    real = ml.load(CBOX)
+    monkeypatch.setattr(mld, "load", lambda path, **kw: real)
+    with pytest.raises(ml.SceneError, match="does not exist") as e:
+        mld.render("/only/on/the/driver.xml", address=cluster, integrator="path", spp=1)
+    assert "Traceback" not in str(e.value)
+
+
+def test_cli_ray_flag_gives_the_cli_image(tmp_path):
+    cli = os.environ.get("MANYLIGHTS_CLI") or str(ROOT / "target" / "release" / "manylights")
+    if not Path(cli).is_file():
+        pytest.skip("the CLI is not built")
+    args = [CBOX, "--integrator", "mdlc", "--vpls", "1500", "--spp", "1", "--passes", "3",
+            "--res", "32x24", "--seed", "4", "-q"]  # fmt: skip
+    env = dict(os.environ, MANYLIGHTS_PYTHON=sys.executable)
+    ray_exr, one_exr = tmp_path / "ray.exr", tmp_path / "one.exr"
+    subprocess.run([cli, "render", *args, "--ray", "local:2", "-o", str(ray_exr)], check=True, env=env)
+    subprocess.run([cli, "render", *args, "-o", str(one_exr)], check=True)
+    assert np.array_equal(ml.read_image(ray_exr).rgb, ml.read_image(one_exr).rgb)
+    assert (tmp_path / "ray.png").is_file()
+
+
+def test_shipped_scene_folder(cluster, tmp_path, monkeypatch):
+    # a scene the workers find only in what the driver ships: its folder is moved away
+    # after the driver has packed it, and the image is still the one of one process
+    import shutil
+
+    folder = tmp_path / "scene"
+    shutil.copytree(ROOT / "scenes" / "mcguire-cornell", folder)
+    scene = folder / "CornellBox-Original.obj"
+    kw = dict(integrator="path", spp=2, passes=2, resolution=(24, 24), seed=1)
+    one = ml.render(ml.load(scene), **kw)
+    real_pack = mld._pack
+
+    def pack_then_hide(path):
+        data = real_pack(path)
+        shutil.move(str(folder), str(tmp_path / "hidden"))
+        return data
+
+    monkeypatch.setattr(mld, "_pack", pack_then_hide)
+    img = mld.render(str(scene), address=cluster, ship=True, **kw)
+    assert not folder.exists()
+    assert np.array_equal(img.rgb, one.rgb)
+
+
+def test_unpack_refuses_members_outside_the_folder():
+    import io
+    import zipfile
+
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w") as z:
+        z.writestr("../escape.txt", "x")
+    with pytest.raises(ValueError, match="outside"):
+        mld._unpack(buf.getvalue(), "scene.xml")
