@@ -23,6 +23,7 @@ macro_rules! outln {
 
 mod commands;
 mod export;
+mod serve;
 mod summary;
 
 use anyhow::Result;
@@ -91,6 +92,8 @@ enum Cmd {
     /// Write the loaded scene in a neutral form for other renderers: DIR/scene.json
     /// (camera, film, materials, emitters, depth) and world-space binary PLY meshes.
     Export(ExportArgs),
+    /// Run the render service: an HTTP API and a web render gallery.
+    Serve(Box<serve::ServeArgs>),
 }
 
 #[derive(clap::Args)]
@@ -406,6 +409,14 @@ fn cmd_bench(args: &[String]) -> Result<()> {
 
 fn main() {
     let cli = Cli::parse();
+    if let Cmd::Serve(a) = cli.cmd {
+        // the service stops on Ctrl-C by itself, finishing its requests
+        if let Err(e) = serve::cmd_serve(*a) {
+            eprintln!("error: {e:#}");
+            std::process::exit(1);
+        }
+        return;
+    }
     // a first Ctrl-C cancels the render between tiles; a second one ends the process
     let _ = ctrlc::set_handler(|| {
         if INTERRUPTED.swap(true, Ordering::SeqCst) {
@@ -432,6 +443,7 @@ fn main() {
         } => commands::cmd_info(&scene, &define, &daylight),
         Cmd::Bench { args } => cmd_bench(&args),
         Cmd::Export(a) => commands::cmd_export(&a),
+        Cmd::Serve(_) => unreachable!("served above"),
     };
     if let Err(e) = r {
         // one line: the chain of causes joined

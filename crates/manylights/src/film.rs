@@ -135,6 +135,18 @@ impl Accumulator {
         self.passes
     }
 
+    /// The mean of the complete passes so far (black before the first): a progressive
+    /// render's preview.
+    pub fn mean(&self) -> Image {
+        let mut image = Image::new(self.width, self.height);
+        if self.weight > 0.0 {
+            for (p, s) in image.pixels.iter_mut().zip(&self.sum) {
+                *p = (*s / self.weight).as_vec3();
+            }
+        }
+        image
+    }
+
     /// Adds a pass with weight `weight` (its samples per pixel, relative to the others');
     /// an incomplete one (cancelled) is kept aside, and used only if no pass completes.
     pub fn add(&mut self, pass: PassImage, weight: f64) {

@@ -460,6 +460,18 @@ impl<'s> Session<'s> {
         progress: &(dyn Fn(&Progress) + Sync),
         cancel: &AtomicBool,
     ) -> Result<(Film, Option<ManyLightReport>), SessionError> {
+        self.render_watched(progress, cancel, &|_, _| {})
+    }
+
+    /// [`Session::render_with_report`], calling `pass_done` after each complete pass with
+    /// the mean of the passes so far and how many they are: a progressive render's
+    /// preview, as the render service shows it.
+    pub fn render_watched(
+        &self,
+        progress: &(dyn Fn(&Progress) + Sync),
+        cancel: &AtomicBool,
+        pass_done: &dyn Fn(&crate::image::Image, u32),
+    ) -> Result<(Film, Option<ManyLightReport>), SessionError> {
         let t0 = Instant::now();
         let s = &self.settings;
         let pool = self.pool()?;
@@ -495,6 +507,7 @@ impl<'s> Session<'s> {
             }
             spp_total += size.spp;
             pass += 1;
+            pass_done(&acc.mean(), pass);
             let seconds = tp.elapsed().as_secs_f64();
             let fixed = report.generate_seconds + report.tree_seconds - fixed_before;
             history.push(PassCost {
