@@ -12,6 +12,7 @@ mod many;
 mod matrix;
 mod pt;
 pub mod scenes;
+mod serve;
 
 use anyhow::{bail, Context, Result};
 pub use common::BenchArgs;
@@ -59,6 +60,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "equal-time" => equal_time(&mut report)?,
         "matrix" => matrix::bench_matrix(&root, args.quick, &mut report)?,
         "fixtures" => fixtures::bench_fixtures(&args, &args.out, &mut report)?,
+        "serve" => serve::bench_serve(&args, &root, &mut report)?,
         "suite-scenes" => {
             // the generated scenes of the report's suite (too large to keep in the repo)
             let p = scenes::highpoly_scene(&root, &args.out)?;
@@ -75,7 +77,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
             fixtures::bench_fixtures(&args, &args.out, &mut report)?;
         }
         other => {
-            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, fixtures, suite-scenes, all)")
+            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, fixtures, serve, suite-scenes, all)")
         }
     }
     let path = args.out.join(format!("bench-{}.md", args.which));

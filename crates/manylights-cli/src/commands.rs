@@ -279,14 +279,23 @@ pub fn cmd_info(path: &Path, define: &[String], daylight: &crate::DaylightArgs) 
 /// `render --ray ADDRESS`: the render on Ray through the Python package
 /// (`python -m manylights.distributed`), its options as the keywords of
 /// `manylights.render`.
+/// How `render --ray` hands a render to Ray.
+pub struct OnRay<'a> {
+    /// `HOST:PORT` or `local:N`.
+    pub address: &'a str,
+    /// Send the scene's folder to the workers.
+    pub ship: bool,
+    /// Of the PNG, in stops.
+    pub exposure: f32,
+    pub quiet: bool,
+}
+
 pub fn render_on_ray(
     scene: &Path,
-    address: &str,
+    ray: &OnRay,
     o: &manylights::session::Options,
     load: &serde_json::Value,
     exr: &Path,
-    exposure: f32,
-    quiet: bool,
 ) -> Result<()> {
     let options = serde_json::json!({
         "integrator": o.integrator, "quality": o.quality, "time": o.time,
@@ -299,27 +308,18 @@ pub fn render_on_ray(
         "budget": o.budget,
     });
     let python = std::env::var("MANYLIGHTS_PYTHON").unwrap_or_else(|_| "python3".into());
-    let mut cmd = std::process::Command::new(&python);
-    cmd.args(["-m", "manylights.distributed"])
-        .arg(scene)
+    manylights_serve::runner::check_ray_address(ray.address).map_err(anyhow::Error::msg)?;
+    let mut cmd = manylights_serve::runner::ray_command(&python, ray.address);
+    cmd.arg(scene)
         .arg("-o")
         .arg(exr)
         .args(["--options", &options.to_string()])
         .args(["--load-options", &load.to_string()])
-        .args(["--exposure", &exposure.to_string()]);
-    match address.strip_prefix("local:") {
-        Some(n) => {
-            let n: usize =
-                n.parse().ok().filter(|&n| n > 0).with_context(|| {
-                    format!("--ray local:N needs a positive N, got '{address}'")
-                })?;
-            cmd.args(["--workers", &n.to_string()]);
-        }
-        None => {
-            cmd.args(["--address", address]);
-        }
+        .args(["--exposure", &ray.exposure.to_string()]);
+    if ray.ship {
+        cmd.arg("--ship");
     }
-    if quiet {
+    if ray.quiet {
         cmd.arg("-q");
     }
     let status = cmd.status().with_context(|| {

@@ -173,9 +173,13 @@ struct RenderArgs {
     /// N local workers with `local:N`: the same image as here, bit for bit. Runs the
     /// Python package's `manylights.distributed` (pip install
     /// "./crates/manylights-py[distributed]") with $MANYLIGHTS_PYTHON [default: python3];
-    /// the scene must be at the same path on every machine.
+    /// the scene must be at the same path on every machine, or sent with --ship.
     #[arg(long, value_name = "ADDRESS")]
     ray: Option<String>,
+    /// With --ray: send the scene's folder to the workers through Ray's object store (for
+    /// machines that do not share its path).
+    #[arg(long, requires = "ray")]
+    ship: bool,
     /// Samples per pixel [default: the scene's]; a many-light method's gather points per
     /// pixel and pass.
     #[arg(long)]
@@ -341,15 +345,13 @@ fn cmd_render(args: RenderArgs) -> Result<()> {
     let (exr_path, png_path) = outputs(args.output.as_deref(), &args.scene)?;
     let options = args.options()?;
     if let Some(address) = &args.ray {
-        return commands::render_on_ray(
-            &args.scene,
+        let ray = commands::OnRay {
             address,
-            &options,
-            &args.load_json()?,
-            &exr_path,
-            args.exposure,
-            args.quiet,
-        );
+            ship: args.ship,
+            exposure: args.exposure,
+            quiet: args.quiet,
+        };
+        return commands::render_on_ray(&args.scene, &ray, &options, &args.load_json()?, &exr_path);
     }
     let load = LoadOptions {
         params: parse_defines(&args.define)?,

@@ -59,6 +59,11 @@ pub struct ServeArgs {
     /// Jobs one user may have queued or rendering.
     #[arg(long, default_value_t = 64)]
     pub max_queued: i64,
+    /// Render jobs across a Ray cluster (HOST:PORT, or local:N for N local workers) with
+    /// python -m manylights.distributed, from the interpreter MANYLIGHTS_PYTHON names
+    /// [default: python3]; jobs with a time budget still render here.
+    #[arg(long, value_name = "ADDRESS")]
+    pub ray: Option<String>,
 }
 
 #[derive(clap::Subcommand)]
@@ -96,6 +101,8 @@ pub fn cmd_serve(a: ServeArgs) -> Result<()> {
         concurrent: a.concurrent.max(1),
         threads: a.threads,
         limits,
+        ray: a.ray,
+        python: std::env::var("MANYLIGHTS_PYTHON").unwrap_or_else(|_| "python3".into()),
     };
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .enable_all()

@@ -2,8 +2,8 @@
 //! port, driven over HTTP by a small client here. SQLite always; PostgreSQL too where
 //! `MANYLIGHTS_TEST_POSTGRES` gives a server's URL (`tools/test.sh` starts a throwaway one).
 
-use std::io::{BufRead, BufReader, Read, Write};
-use std::net::TcpStream;
+use manylights_serve::client::{Client, Response};
+use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -77,40 +77,11 @@ fn start(data: &Path, database: Option<&str>, extra: &[&str]) -> Server {
     }
 }
 
-struct Response {
-    status: u16,
-    headers: String,
-    body: Vec<u8>,
-}
-
-impl Response {
-    fn json(&self) -> serde_json::Value {
-        serde_json::from_slice(&self.body)
-            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&self.body)))
-    }
-
-    fn error(&self) -> String {
-        self.json()["error"].as_str().unwrap_or("").to_string()
-    }
-}
-
-fn dechunk(mut b: &[u8]) -> Vec<u8> {
-    let mut out = Vec::new();
-    loop {
-        let Some(nl) = b.windows(2).position(|w| w == b"\r\n") else {
-            return out;
-        };
-        let size =
-            usize::from_str_radix(std::str::from_utf8(&b[..nl]).unwrap().trim(), 16).unwrap_or(0);
-        if size == 0 {
-            return out;
-        }
-        out.extend_from_slice(&b[nl + 2..nl + 2 + size]);
-        b = &b[nl + 2 + size + 2..];
-    }
-}
-
 impl Server {
+    fn client(&self, token: Option<&str>) -> Client {
+        Client::new(&self.addr, token)
+    }
+
     fn request(
         &self,
         method: &str,
@@ -119,42 +90,9 @@ impl Server {
         headers: &[(&str, &str)],
         body: &[u8],
     ) -> Response {
-        let mut s = TcpStream::connect(&self.addr).unwrap();
-        s.set_read_timeout(Some(Duration::from_secs(120))).unwrap();
-        let mut req = format!(
-            "{method} {path} HTTP/1.1\r\nHost: {}\r\nConnection: close\r\nContent-Length: {}\r\n",
-            self.addr,
-            body.len()
-        );
-        if let Some(t) = token {
-            req += &format!("Authorization: Bearer {t}\r\n");
-        }
-        for (k, v) in headers {
-            req += &format!("{k}: {v}\r\n");
-        }
-        req += "\r\n";
-        s.write_all(req.as_bytes()).unwrap();
-        s.write_all(body).unwrap();
-        let mut raw = Vec::new();
-        let _ = s.read_to_end(&mut raw);
-        let split = raw
-            .windows(4)
-            .position(|w| w == b"\r\n\r\n")
-            .expect("an HTTP response");
-        let head = String::from_utf8_lossy(&raw[..split]).to_string();
-        let status = head.split_whitespace().nth(1).unwrap().parse().unwrap();
-        let mut body = raw[split + 4..].to_vec();
-        if head
-            .to_ascii_lowercase()
-            .contains("transfer-encoding: chunked")
-        {
-            body = dechunk(&body);
-        }
-        Response {
-            status,
-            headers: head,
-            body,
-        }
+        self.client(token)
+            .request(method, path, headers, body)
+            .unwrap_or_else(|e| panic!("{method} {path}: {e}"))
     }
 
     fn get(&self, path: &str, token: Option<&str>) -> Response {
@@ -177,30 +115,10 @@ impl Server {
         files: &[(&str, Vec<u8>)],
         fields: &[(&str, &str)],
     ) -> Response {
-        let boundary = "----manylights-test-boundary-7c1f";
-        let mut body = Vec::new();
-        for (name, bytes) in files {
-            body.extend_from_slice(format!("--{boundary}\r\nContent-Disposition: form-data; name=\"file\"; filename=\"{name}\"\r\nContent-Type: application/octet-stream\r\n\r\n").as_bytes());
-            body.extend_from_slice(bytes);
-            body.extend_from_slice(b"\r\n");
-        }
-        for (k, v) in fields {
-            body.extend_from_slice(
-                format!(
-                    "--{boundary}\r\nContent-Disposition: form-data; name=\"{k}\"\r\n\r\n{v}\r\n"
-                )
-                .as_bytes(),
-            );
-        }
-        body.extend_from_slice(format!("--{boundary}--\r\n").as_bytes());
-        let ct = format!("multipart/form-data; boundary={boundary}");
-        self.request(
-            "POST",
-            "/api/scenes",
-            token,
-            &[("Content-Type", &ct)],
-            &body,
-        )
+        let files: Vec<(&str, &[u8])> = files.iter().map(|(n, b)| (*n, b.as_slice())).collect();
+        self.client(token)
+            .upload(&files, fields)
+            .unwrap_or_else(|e| panic!("upload: {e}"))
     }
 
     /// Waits until job `id` has ended; its last state.
@@ -679,7 +597,7 @@ fn service_limits_answer_413_and_open_mode_needs_no_token() {
             "--max-side",
             "64",
             "--max-queued",
-            "1",
+            "3",
         ],
     );
     let big = vec![b' '; 3 << 20];
@@ -705,12 +623,44 @@ fn service_limits_answer_413_and_open_mode_needs_no_token() {
     assert_eq!(r.status, 400);
     let a = server.post_json("/api/jobs", None, &serde_json::json!({"scene": s["id"], "integrator": "path", "spp": 4096, "resolution": "64x64"}));
     assert_eq!(a.status, 201);
+    // seven submissions at the same moment, two places left: two queued, five refused
+    let statuses: Vec<u16> = std::thread::scope(|sc| {
+        let hs: Vec<_> = (0..7)
+            .map(|_| {
+                sc.spawn(|| {
+                    server
+                        .post_json(
+                            "/api/jobs",
+                            None,
+                            &serde_json::json!({"scene": s["id"], "quality": "preview"}),
+                        )
+                        .status
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    assert_eq!(
+        statuses.iter().filter(|&&c| c == 201).count(),
+        2,
+        "{statuses:?}"
+    );
+    assert_eq!(
+        statuses.iter().filter(|&&c| c == 429).count(),
+        5,
+        "{statuses:?}"
+    );
     let r = server.post_json(
         "/api/jobs",
         None,
         &serde_json::json!({"scene": s["id"], "quality": "preview"}),
     );
     assert_eq!(r.status, 429, "{}", String::from_utf8_lossy(&r.body));
+    assert!(
+        r.error().contains("3 jobs are queued or rendering"),
+        "{}",
+        r.error()
+    );
     assert_eq!(server.get("/api/me", None).json()["name"], "local");
 }
 

@@ -155,3 +155,72 @@ def test_unpack_refuses_members_outside_the_folder():
         z.writestr("../escape.txt", "x")
     with pytest.raises(ValueError, match="outside"):
         mld._unpack(buf.getvalue(), "scene.xml")
+
+
+def _multipart(path):
+    boundary = "----manylights-pytest-boundary"
+    data = Path(path).read_bytes()
+    body = (
+        f'--{boundary}\r\nContent-Disposition: form-data; name="file"; filename="{Path(path).name}"\r\n'
+        "Content-Type: application/octet-stream\r\n\r\n"
+    ).encode() + data + f"\r\n--{boundary}--\r\n".encode()
+    return body, f"multipart/form-data; boundary={boundary}"
+
+
+def test_service_dispatches_jobs_to_ray(tmp_path):
+    # manylights serve --ray local:2: a job rendered by Ray workers gives the CLI's image,
+    # and a job whose scene cannot render there fails with the loader's words
+    import json
+    import urllib.request
+
+    cli = os.environ.get("MANYLIGHTS_CLI") or str(ROOT / "target" / "release" / "manylights")
+    if not Path(cli).is_file():
+        pytest.skip("the CLI is not built")
+    env = dict(os.environ, MANYLIGHTS_PYTHON=sys.executable)
+    server = subprocess.Popen(
+        [cli, "serve", "--open", "--listen", "127.0.0.1:0", "--data", str(tmp_path / "data"), "--ray", "local:2"],
+        stdout=subprocess.PIPE, env=env, text=True,
+    )  # fmt: skip
+    try:
+        line = server.stdout.readline()
+        assert "rendering on Ray at local:2" in line, line
+        url = "http://" + line.split("http://")[1].split()[0]
+
+        def call(method, path, body=None, ctype="application/json"):
+            req = urllib.request.Request(url + path, data=body, method=method, headers={"Content-Type": ctype})
+            with urllib.request.urlopen(req, timeout=60) as r:
+                return r.read()
+
+        body, ctype = _multipart(CBOX)
+        scene = json.loads(call("POST", "/api/scenes", body, ctype))["id"]
+        req = dict(scene=scene, quality="good", seed=4, resolution="32x24")  # two passes
+        job = json.loads(call("POST", "/api/jobs", json.dumps(req).encode()))["id"]
+        t0 = time.time()
+        while True:
+            j = json.loads(call("GET", f"/api/jobs/{job}"))
+            if j["state"] in ("done", "failed", "cancelled"):
+                break
+            assert time.time() - t0 < 300, j
+            time.sleep(0.5)
+        assert j["state"] == "done", j
+        assert j["result"]["workers"] == 2, j
+        (tmp_path / "served.exr").write_bytes(call("GET", f"/api/jobs/{job}/image.exr"))
+        one = tmp_path / "one.exr"
+        args = ["--quality", "good", "--seed", "4", "--res", "32x24", "-q"]
+        subprocess.run([cli, "render", CBOX, *args, "-o", str(one)], check=True)
+        assert np.array_equal(ml.read_image(tmp_path / "served.exr").rgb, ml.read_image(one).rgb)
+        assert call("GET", f"/api/jobs/{job}/thumb.png")[:4] == b"\x89PNG"
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+
+
+def test_service_refuses_ray_without_the_package(tmp_path):
+    cli = os.environ.get("MANYLIGHTS_CLI") or str(ROOT / "target" / "release" / "manylights")
+    if not Path(cli).is_file():
+        pytest.skip("the CLI is not built")
+    for ray_arg, words in [("local:0", "positive N"), ("nowhere", "HOST:PORT"), ("local:2", "needs manylights and Ray")]:
+        env = dict(os.environ, MANYLIGHTS_PYTHON=sys.executable if ray_arg != "local:2" else "/bin/false")
+        r = subprocess.run([cli, "serve", "--open", "--listen", "127.0.0.1:0", "--data", str(tmp_path / "d"), "--ray", ray_arg],
+                           capture_output=True, text=True, env=env, timeout=60)  # fmt: skip
+        assert r.returncode != 0 and words in r.stderr, (ray_arg, r.stderr)

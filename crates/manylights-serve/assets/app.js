@@ -304,7 +304,7 @@ $("#compare-btn").onclick = async () => {
   const base = el("img"); base.src = ub; base.alt = "right";
   const top = el("div", "top"); const ti = el("img"); ti.src = ua; ti.alt = "left"; top.append(ti);
   const handle = el("div", "handle");
-  wrap.append(base, top, handle, el("span", "label l", preset(a.request) + " · " + a.id), el("span", "label r", preset(b.request) + " · " + b.id));
+  wrap.append(base, top, handle, el("span", "label l", preset(a.request)), el("span", "label r", preset(b.request)));
   $("#stage").replaceChildren(wrap);
   const slider = el("input"); slider.type = "range"; slider.min = 0; slider.max = 1000; slider.value = 500; slider.setAttribute("aria-label", "Split");
   const set = (f) => {

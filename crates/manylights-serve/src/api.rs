@@ -364,6 +364,7 @@ async fn queue(
         .scene(user, &req.scene)
         .await?
         .ok_or_else(|| ApiError::not_found("scene", &req.scene).field("scene"))?;
+    let _one_at_a_time = st.submitting.lock().await;
     let active = st.store.active_jobs(user).await?;
     if active >= st.config.limits.queued_per_user {
         return Err(ApiError::new(

@@ -17,6 +17,7 @@
 
 pub mod api;
 pub mod auth;
+pub mod client;
 pub mod error;
 mod gallery;
 pub mod runner;
@@ -80,6 +81,11 @@ pub struct Config {
     /// Threads per render (0: all cores).
     pub threads: usize,
     pub limits: Limits,
+    /// Render jobs across a Ray cluster at this address (`HOST:PORT`, or `local:N` for N
+    /// local workers) with `python -m manylights.distributed`; None: on this machine.
+    pub ray: Option<String>,
+    /// The interpreter with the `manylights[distributed]` package, for `ray`.
+    pub python: String,
 }
 
 impl Config {
@@ -92,6 +98,8 @@ impl Config {
             concurrent: 1,
             threads: 0,
             limits: Limits::default(),
+            ray: None,
+            python: "python3".into(),
         }
     }
 
@@ -122,6 +130,9 @@ pub struct AppState {
     pub hub: runner::Hub,
     /// The local user of `--open` mode.
     pub open_user: Option<store::User>,
+    /// Held from counting a user's active jobs to queueing the new one, so that
+    /// submissions at the same moment cannot pass the limit together.
+    pub submitting: tokio::sync::Mutex<()>,
 }
 
 pub type Shared = Arc<AppState>;
@@ -153,6 +164,7 @@ pub async fn open(config: Config) -> anyhow::Result<Shared> {
         config,
         store,
         open_user,
+        submitting: tokio::sync::Mutex::new(()),
     }))
 }
 
@@ -186,6 +198,9 @@ fn clear_dir(dir: &Path) {
 /// Runs the service until Ctrl-C (or SIGTERM): re-queues the jobs a stopped server left
 /// running, starts the renderer and answers requests on `config.listen`.
 pub async fn serve(config: Config) -> anyhow::Result<()> {
+    if let Some(ray) = &config.ray {
+        check_ray(&config.python, ray)?;
+    }
     let listener = tokio::net::TcpListener::bind(config.listen)
         .await
         .map_err(|e| anyhow::anyhow!("cannot listen on {}: {e}", config.listen))?;
@@ -209,6 +224,10 @@ pub async fn serve(config: Config) -> anyhow::Result<()> {
     } else {
         "API tokens: manylights serve token create NAME".to_string()
     };
+    let mode = match &state.config.ray {
+        Some(r) => format!("{mode}; rendering on Ray at {r}"),
+        None => mode,
+    };
     // the line a script waits for
     println!("manylights serve: listening on http://{addr} ({mode})");
     axum::serve(listener, api::router(state.clone()))
@@ -216,6 +235,24 @@ pub async fn serve(config: Config) -> anyhow::Result<()> {
         .await?;
     state.hub.cancel_all();
     state.store.close().await;
+    Ok(())
+}
+
+/// That `ray` is an address or `local:N`, and that `python` has the distributed package:
+/// a clear error at start, not a failed first job.
+fn check_ray(python: &str, ray: &str) -> anyhow::Result<()> {
+    runner::check_ray_address(ray).map_err(anyhow::Error::msg)?;
+    let out = std::process::Command::new(python)
+        .args(["-c", "import manylights.distributed, ray"])
+        .output()
+        .map_err(|e| anyhow::anyhow!("--ray runs '{python}' (MANYLIGHTS_PYTHON names it): {e}"))?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        anyhow::bail!(
+            "--ray needs manylights and Ray in '{python}' (pip install \"./crates/manylights-py[distributed]\"; MANYLIGHTS_PYTHON names the interpreter): {}",
+            err.lines().last().unwrap_or("")
+        );
+    }
     Ok(())
 }
 

@@ -363,6 +363,12 @@ fn render_job(
     cancel: &AtomicBool,
 ) -> Result<Option<String>, String> {
     let req: JobRequest = serde_json::from_str(&job.request).map_err(|e| e.to_string())?;
+    if let Some(ray) = &state.config.ray {
+        // a time budget has no planned passes to spread: such a job renders here
+        if req.time.is_none() {
+            return render_on_ray(state, handle, job, &req, ray, cancel);
+        }
+    }
     let t0 = Instant::now();
     let scene = load_scene(state, handle, job, &req)?;
     let load_seconds = t0.elapsed().as_secs_f64();
@@ -423,11 +429,7 @@ fn render_job(
         .map_err(|e| e.to_string())?;
     film.write_png(&dir.join(IMAGE_PNG), 0.0)
         .map_err(|e| e.to_string())?;
-    let factor = film.rgb.width.max(film.rgb.height).div_ceil(320).max(1);
-    let thumb = film.rgb.downsample(factor);
-    thumb
-        .write_png(&dir.join(THUMB_PNG), 0.0)
-        .map_err(|e| e.to_string())?;
+    write_thumb(&film.rgb, &dir)?;
     let result = serde_json::json!({
         "seconds": film.seconds,
         "load_seconds": load_seconds,
@@ -437,6 +439,198 @@ fn render_job(
         "integrator": session.settings().method.label(),
         "predicted_rel_mse": film.predicted_rel_mse,
         "notes": film.notes,
+    });
+    Ok(Some(result.to_string()))
+}
+
+/// `thumb.png` in `dir`: `rgb` shrunk to at most 320 pixels a side.
+fn write_thumb(rgb: &Image, dir: &Path) -> Result<(), String> {
+    let factor = rgb.width.max(rgb.height).div_ceil(320).max(1);
+    rgb.downsample(factor)
+        .write_png(&dir.join(THUMB_PNG), 0.0)
+        .map_err(|e| e.to_string())
+}
+
+/// That `ray` is `HOST:PORT` or `local:N` with N > 0.
+pub fn check_ray_address(ray: &str) -> Result<(), String> {
+    match ray.strip_prefix("local:") {
+        Some(n) if n.parse::<usize>().is_ok_and(|n| n > 0) => Ok(()),
+        Some(_) => Err(format!("--ray local:N needs a positive N, got '{ray}'")),
+        None if ray
+            .rsplit_once(':')
+            .is_some_and(|(h, p)| !h.is_empty() && p.parse::<u16>().is_ok()) =>
+        {
+            Ok(())
+        }
+        None => Err(format!(
+            "--ray needs HOST:PORT of a Ray cluster or local:N, got '{ray}'"
+        )),
+    }
+}
+
+/// The `python -m manylights.distributed` command for a Ray address (`local:N`: a local
+/// cluster of N workers).
+pub fn ray_command(python: &str, ray: &str) -> std::process::Command {
+    let mut cmd = std::process::Command::new(python);
+    cmd.args(["-m", "manylights.distributed"]);
+    match ray.strip_prefix("local:") {
+        Some(n) => cmd.args(["--workers", n]),
+        None => cmd.args(["--address", ray]),
+    };
+    cmd
+}
+
+/// Renders `job` across a Ray cluster: the scene's folder is shipped to the workers by
+/// `python -m manylights.distributed`, whose progress lines feed the job's progress; a
+/// cancel ends the driver (and with it its actors). Ok(None) when cancelled.
+fn render_on_ray(
+    state: &Shared,
+    handle: &tokio::runtime::Handle,
+    job: &JobRow,
+    req: &JobRequest,
+    ray: &str,
+    cancel: &AtomicBool,
+) -> Result<Option<String>, String> {
+    use std::io::Read;
+    let row = handle
+        .block_on(state.store.scene_any(&job.scene_id))
+        .map_err(|e| e.to_string())?
+        .ok_or_else(|| format!("the scene '{}' is gone", job.scene_id))?;
+    let scene_dir = state.config.scenes_dir().join(&row.id);
+    let dir = state.config.jobs_dir().join(&job.id);
+    let work = dir.join("ray");
+    let _ = std::fs::remove_dir_all(&work);
+    std::fs::create_dir_all(&work).map_err(|e| format!("cannot create the job's folder: {e}"))?;
+    let o = req.options(state.config.threads);
+    let options = serde_json::json!({
+        "integrator": o.integrator, "quality": o.quality,
+        "resolution": o.resolution.map(|(w, h)| [w, h]), "spp": o.spp, "seed": o.seed,
+    });
+    let load = match &req.camera {
+        Some(c) => serde_json::json!({ "camera": c }),
+        None => serde_json::json!({}),
+    };
+    let t0 = Instant::now();
+    let mut child = ray_command(&state.config.python, ray)
+        .arg(scene_dir.join(&row.main_file))
+        .arg("-o")
+        .arg(work.join(IMAGE_EXR))
+        .args(["--options", &options.to_string()])
+        .args(["--load-options", &load.to_string()])
+        .arg("--stats")
+        .arg(work.join("stats.json"))
+        .arg("--ship")
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .map_err(|e| {
+            format!(
+                "cannot run '{} -m manylights.distributed': {e}",
+                state.config.python
+            )
+        })?;
+    let mut stderr = child.stderr.take().ok_or("the Ray driver's output")?;
+    let id = job.id.clone();
+    let st = state.clone();
+    // the driver's lines: "\rrendering on Ray: 40%" as passes end, "error: …" when it fails
+    let reader = std::thread::spawn(move || {
+        let mut lines: Vec<String> = Vec::new();
+        let mut cur = Vec::new();
+        let mut byte = [0u8; 1];
+        let start = Instant::now();
+        while let Ok(1) = stderr.read(&mut byte) {
+            if byte[0] != b'\r' && byte[0] != b'\n' {
+                cur.push(byte[0]);
+                continue;
+            }
+            let line = String::from_utf8_lossy(&cur).trim().to_string();
+            cur.clear();
+            if let Some(pct) = line
+                .strip_prefix("rendering on Ray:")
+                .and_then(|p| p.trim().trim_end_matches('%').parse::<f64>().ok())
+            {
+                let f = (pct / 100.0).clamp(0.0, 1.0);
+                let elapsed = start.elapsed().as_secs_f64();
+                let eta = (f > 0.0).then(|| elapsed * (1.0 - f) / f);
+                st.hub.update(&id, |l| {
+                    l.progress = f;
+                    l.eta = eta;
+                    l.elapsed = elapsed;
+                });
+                st.hub.send(
+                    &id,
+                    "progress",
+                    serde_json::json!({ "progress": f, "eta": eta, "elapsed": elapsed }),
+                );
+            } else if !line.is_empty() {
+                lines.push(line);
+                if lines.len() > 40 {
+                    lines.remove(0);
+                }
+            }
+        }
+        if !cur.is_empty() {
+            lines.push(String::from_utf8_lossy(&cur).trim().to_string());
+        }
+        lines
+    });
+    let status = loop {
+        if cancel.load(Ordering::Relaxed) {
+            let _ = child.kill();
+            let _ = child.wait();
+            let _ = reader.join();
+            let _ = std::fs::remove_dir_all(&work);
+            return Ok(None);
+        }
+        match child.try_wait() {
+            Ok(Some(s)) => break s,
+            Ok(None) => std::thread::sleep(Duration::from_millis(100)),
+            Err(e) => return Err(format!("the Ray driver: {e}")),
+        }
+    };
+    let lines = reader.join().unwrap_or_default();
+    if !status.success() {
+        let _ = std::fs::remove_dir_all(&work);
+        let why = lines
+            .iter()
+            .rev()
+            .find_map(|l| l.strip_prefix("error: "))
+            .map(str::to_string)
+            .or_else(|| lines.last().cloned())
+            .unwrap_or_else(|| format!("exit status {}", status.code().unwrap_or(-1)));
+        return Err(format!(
+            "the render on Ray failed: {}",
+            strip_dir(&why, &scene_dir)
+        ));
+    }
+    let stats: serde_json::Value = std::fs::read(work.join("stats.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice(&b).ok())
+        .ok_or("the Ray driver wrote no statistics")?;
+    let rgb = Image::read(&work.join(IMAGE_EXR), true).map_err(|e| e.to_string())?;
+    if rgb.count_non_finite() > 0 {
+        return Err("the render has pixels that are not finite".into());
+    }
+    // complete files, renamed into place: never a torn image
+    std::fs::rename(work.join(IMAGE_EXR), dir.join(IMAGE_EXR)).map_err(|e| e.to_string())?;
+    std::fs::rename(work.join(IMAGE_PNG), dir.join(IMAGE_PNG)).map_err(|e| e.to_string())?;
+    write_thumb(&rgb, &dir)?;
+    let _ = std::fs::remove_dir_all(&work);
+    let mut notes: Vec<serde_json::Value> = stats["notes"].as_array().cloned().unwrap_or_default();
+    notes.push(serde_json::json!(format!(
+        "rendered on Ray by {} workers",
+        stats["workers"].as_u64().unwrap_or(0)
+    )));
+    let result = serde_json::json!({
+        "seconds": t0.elapsed().as_secs_f64(),
+        "spp": stats["spp"],
+        "passes": stats["passes"],
+        "resolution": [rgb.width, rgb.height],
+        "integrator": stats["method"],
+        "predicted_rel_mse": stats["predicted_rel_mse"],
+        "notes": notes,
+        "workers": stats["workers"],
     });
     Ok(Some(result.to_string()))
 }

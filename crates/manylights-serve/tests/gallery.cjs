@@ -37,14 +37,16 @@ function check(cond, what) {
 (async () => {
   const data = fs.mkdtempSync(path.join(os.tmpdir(), "manylights-gallery-"));
   const { child, url } = await startServer(data);
-  const browser = await chromium.launch({
-    executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
-    args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-      "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-dev-shm-usage",
-      "--user-data-dir=" + path.join(data, "chromium")],
-  });
+  // the server goes with this process, however it ends
+  process.on("exit", () => child.kill());
+  let browser = null;
   let failed = null;
   try {
+    browser = await chromium.launch({
+      executablePath: process.env.CHROMIUM || "/usr/bin/chromium",
+      args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync", "--disable-dev-shm-usage"],
+    });
     const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
     const errors = [];
     page.on("pageerror", (e) => errors.push(e.message));
@@ -83,7 +85,9 @@ function check(cond, what) {
     // open it
     await page.click(".card .thumb");
     await page.waitForSelector("#stage img", { timeout: 20000 });
-    check((await page.textContent("#viewer-info")).includes("preview") || true, "the viewer opens");
+    await page.waitForFunction(() => { const im = document.querySelector("#stage img"); return im && im.complete && im.naturalWidth === 320; }, null, { timeout: 20000 });
+    const infoText = await page.textContent("#viewer-info");
+    check(infoText.includes("320×320") && infoText.includes("Download EXR"), "the viewer shows the 320×320 image, its details and downloads");
     await page.screenshot({ path: path.join(shots, "viewer.png") });
     await page.click("#viewer-close");
 
@@ -92,10 +96,11 @@ function check(cond, what) {
     await page.click(".scene .render");
     await page.waitForFunction(() => document.querySelectorAll(".card .badge").length === 2 &&
       Array.from(document.querySelectorAll(".card .badge")).every((b) => b.textContent === "done"), null, { timeout: 180000 });
-    const picks = await page.$$(".card .actions button:text('Pick')");
+    const picks = await page.$$(".card .actions button:text-is('Pick')");
     check(picks.length === 2, "both renders can be picked");
     await picks[0].click();
-    await (await page.$$(".card .actions button:text('Pick')"))[0].click();
+    await (await page.$$(".card .actions button:text-is('Pick')"))[0].click();
+    check((await page.$$(".card.picked")).length === 2, "both cards show as picked");
     check(!(await page.isDisabled("#compare-btn")), "two picked renders can be compared");
     await page.click("#compare-btn");
     await page.waitForSelector(".compare .handle");
@@ -123,7 +128,7 @@ function check(cond, what) {
   } catch (e) {
     failed = e;
   } finally {
-    await browser.close();
+    if (browser) await browser.close();
     child.kill();
     fs.rmSync(data, { recursive: true, force: true });
   }

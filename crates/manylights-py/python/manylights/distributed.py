@@ -301,6 +301,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     p.add_argument("--load-options", default="{}", help="manylights.load's keywords, as JSON")
     p.add_argument("--exposure", type=float, default=0.0, help="of the PNG, in stops")
     p.add_argument("--ship", action="store_true", help="send the scene's folder to the workers")
+    p.add_argument("--stats", help="write the render's statistics here, as JSON")
     p.add_argument("-q", "--quiet", action="store_true")
     a = p.parse_args(argv)
     options = json.loads(a.options)
@@ -321,6 +322,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         )
         img.save(out)
         img.save(out[: -len(".exr")] + ".png", exposure=a.exposure)
+        if a.stats:
+            with open(a.stats, "w") as f:
+                json.dump(img.stats, f, default=str)
     except (OSError, ValueError, TypeError, SceneError, SettingsError, RenderError) as e:
         print(f"\nerror: {e}", file=sys.stderr)
         return 1
