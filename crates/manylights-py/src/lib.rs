@@ -7,7 +7,7 @@ use manylights::film::{Film, PassImage};
 use manylights::image::{self, Image};
 use manylights::manylight::ManyLightReport;
 use manylights::scene::{self, LoadOptions};
-use manylights::session::{Options, PassOutput, Progress, Session, SessionError};
+use manylights::session::{Method, Options, PassOutput, Progress, Session, SessionError};
 use manylights::stats::RayStats;
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::create_exception;
@@ -500,6 +500,43 @@ fn planned_passes(scene: &Scene, options: &Bound<'_, PyDict>) -> PyResult<Option
     Ok(session(&scene.inner, options)?.planned_passes())
 }
 
+/// `options` with the automatic pipeline's choice made (`Session::pinned`): the path
+/// tracer at its samples, or the many-light pipeline at its gather points, either way
+/// without a pilot. What a distributed render sends its workers, so that all render the
+/// same method.
+#[pyfunction]
+fn pinned_options<'py>(
+    py: Python<'py>,
+    scene: &Scene,
+    options: &Bound<'py, PyDict>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let settings = to_options(options)?
+        .settings(&scene.inner)
+        .map_err(settings_err)?;
+    let inner = &scene.inner;
+    let (pinned, auto) = py
+        .detach(|| {
+            Session::prepare(inner, settings).map(|s| {
+                let auto = matches!(s.settings().method, Method::Auto(_));
+                (s.pinned(), auto)
+            })
+        })
+        .map_err(session_err)?;
+    let out = options.copy()?;
+    if auto {
+        out.set_item("spp", pinned.spp)?;
+        if pinned.method == Method::Path {
+            out.set_item("integrator", "path")?;
+            if out.contains("quality")? {
+                out.del_item("quality")?;
+            }
+            out.set_item("sampler", pinned.sampler.map(|k| k.name()))?;
+            out.set_item("max_depth", pinned.max_depth)?;
+        }
+    }
+    Ok(out)
+}
+
 /// Renders pass `index` of the render `options` describe, for [`merge`]: a dict with its
 /// `index`, `spp`, `rgb` (H×W×3 float32), `cut` (H×W or None), `complete`, ray counts,
 /// `seconds` and its many-light figures.
@@ -694,6 +731,7 @@ fn _manylights(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(render, m)?)?;
     m.add_function(wrap_pyfunction!(planned_passes, m)?)?;
+    m.add_function(wrap_pyfunction!(pinned_options, m)?)?;
     m.add_function(wrap_pyfunction!(render_pass, m)?)?;
     m.add_function(wrap_pyfunction!(merge, m)?)?;
     m.add_function(wrap_pyfunction!(read_image, m)?)?;

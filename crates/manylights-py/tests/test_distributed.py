@@ -224,3 +224,17 @@ def test_service_refuses_ray_without_the_package(tmp_path):
         r = subprocess.run([cli, "serve", "--open", "--listen", "127.0.0.1:0", "--data", str(tmp_path / "d"), "--ray", ray_arg],
                            capture_output=True, text=True, env=env, timeout=60)  # fmt: skip
         assert r.returncode != 0 and words in r.stderr, (ray_arg, r.stderr)
+
+
+def test_the_automatic_pipelines_choice_is_made_once_for_the_workers():
+    # on the glossy box auto's pilot chooses the path tracer: the driver pins that choice,
+    # so that no worker runs a pilot of its own (it measures time, and could choose apart)
+    from manylights import _native, _render_options
+
+    glossy = ml.load(str(ROOT / "scenes" / "cbox" / "cbox-glossy.xml"))
+    opts = _render_options(dict(mld._RENDER_KEYWORDS, quality="preview", resolution=(48, 48)))
+    pinned = _native.pinned_options(glossy, opts)
+    assert pinned["integrator"] == "path" and pinned["spp"] > 4 and "quality" not in pinned
+    assert pinned["sampler"] == "sobol"
+    box = _native.pinned_options(ml.load(CBOX), opts)
+    assert box["spp"] == 4 and box.get("integrator") in (None, "auto")

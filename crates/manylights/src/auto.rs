@@ -101,3 +101,125 @@ impl Preset {
         }
     }
 }
+
+/// Below this share of gather points on surfaces that are not diffuse, the automatic
+/// pipeline keeps the many-light method without a pilot: it is what virtual lights are
+/// good at, and the pilot would only cost time.
+pub const PILOT_GLOSSY_SHARE: f64 = 0.1;
+
+/// The path tracer must be predicted this much cheaper (at equal error) for the automatic
+/// pipeline to choose it: the pilot's estimates are noisy, and the many-light method's
+/// error is the smoother one.
+pub const PILOT_MARGIN: f64 = 0.7;
+
+/// What a pilot measured of one method on a small image, scaled to the full one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PilotRun {
+    /// Seconds of one full-size pass: its fixed part (virtual lights, trees) plus its
+    /// per-pixel part times the pixels.
+    pub pass_cost: f64,
+    /// relMSE of one pass (two independent passes compared).
+    pub pass_rel_mse: f64,
+    /// Samples (gather points) per pixel of that pass.
+    pub spp: u32,
+}
+
+/// What the automatic pipeline renders with, as its pilot decided.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Choice {
+    /// The quality's many-light pipeline.
+    ManyLight,
+    /// The path tracer, at this many samples per pixel (the quality's predicted error), or
+    /// per pass of a time budget.
+    Path { spp: u32 },
+}
+
+/// The path tracer's samples per pass under a time budget.
+pub const PATH_PASS_SPP: u32 = 16;
+
+/// Chooses between the many-light pipeline (`passes` passes, as `many` measured) and the
+/// path tracer (as `path` measured): with a quality level, the cheaper at the error the
+/// many-light pipeline would reach; with a time budget, the one with less error per second.
+/// The path tracer must win by [`PILOT_MARGIN`]. Returns the choice and a sentence for
+/// the render's notes.
+pub fn choose(many: &PilotRun, passes: u32, path: &PilotRun, timed: bool) -> (Choice, String) {
+    let passes = passes.max(1) as f64;
+    let many_time = many.pass_cost * passes;
+    let many_err = many.pass_rel_mse / passes;
+    // the path tracer's error falls as 1/spp: its cost per unit of 1/error
+    let path_per_spp = path.pass_cost / path.spp.max(1) as f64;
+    let path_err_1 = path.pass_rel_mse * path.spp.max(1) as f64;
+    let sane = |x: f64| x.is_finite() && x > 0.0;
+    if !(sane(many_time) && sane(many_err) && sane(path_per_spp) && sane(path_err_1)) {
+        return (Choice::ManyLight, String::new());
+    }
+    if timed {
+        let (m, p) = (many_err * many_time, path_err_1 * path_per_spp);
+        if p < PILOT_MARGIN * m {
+            let note = format!(
+                "auto chose the path tracer: its pilot's error × time is {:.1}× below the many-light pipeline's",
+                m / p
+            );
+            return (Choice::Path { spp: PATH_PASS_SPP }, note);
+        }
+        return (Choice::ManyLight, String::new());
+    }
+    let spp = (path_err_1 / many_err)
+        .ceil()
+        .clamp(1.0, 1u32.wrapping_shl(16) as f64) as u32;
+    let path_time = spp as f64 * path_per_spp;
+    if path_time < PILOT_MARGIN * many_time {
+        let note = format!(
+            "auto chose the path tracer at {spp} spp: its pilot predicts the relMSE of the many-light pipeline ({many_err:.1e}) in {:.1}× less time",
+            many_time / path_time
+        );
+        return (Choice::Path { spp }, note);
+    }
+    (Choice::ManyLight, String::new())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(pass_cost: f64, pass_rel_mse: f64, spp: u32) -> PilotRun {
+        PilotRun {
+            pass_cost,
+            pass_rel_mse,
+            spp,
+        }
+    }
+
+    #[test]
+    fn the_path_tracer_is_chosen_only_when_clearly_cheaper() {
+        // many-light: 2 passes of 5 s at relMSE 1e-3 each → 10 s for 5e-4
+        let many = run(5.0, 1e-3, 16);
+        // path: 8 spp in 0.1 s at relMSE 1e-2 → 1 spp: 0.0125 s, 8e-2; 160 spp for 5e-4 in 2 s
+        let (c, note) = choose(&many, 2, &run(0.1, 1e-2, 8), false);
+        assert_eq!(c, Choice::Path { spp: 160 });
+        assert!(note.contains("160 spp"), "{note}");
+        // path 5× costlier per sample: 10 s against 10 s is not enough
+        assert_eq!(
+            choose(&many, 2, &run(0.5, 1e-2, 8), false).0,
+            Choice::ManyLight
+        );
+        // under a time budget: error × time 5e-3 against 1e-3 → path; against 6e-3 → many
+        assert!(matches!(
+            choose(&many, 2, &run(0.1, 1e-2, 8), true).0,
+            Choice::Path { .. }
+        ));
+        assert_eq!(
+            choose(&many, 2, &run(0.6, 1e-2, 8), true).0,
+            Choice::ManyLight
+        );
+        // a pilot that measured nothing (black, or no time) keeps the many-light pipeline
+        assert_eq!(
+            choose(&many, 2, &run(0.1, 0.0, 8), false).0,
+            Choice::ManyLight
+        );
+        assert_eq!(
+            choose(&run(5.0, f64::NAN, 16), 2, &run(0.1, 1e-2, 8), false).0,
+            Choice::ManyLight
+        );
+    }
+}

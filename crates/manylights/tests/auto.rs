@@ -59,32 +59,38 @@ fn the_scene_file_does_not_weaken_auto() {
     assert_eq!((b.sampler(), b.spp()), (SamplerKind::Independent, s.spp));
 }
 
+/// `auto` at `good` with a time budget, checked to end near it (the pilot's time included).
+fn render_within(s: &manylights::scene::Scene, budget: f64) -> manylights::film::Film {
+    let f = Session::prepare(
+        s,
+        Settings {
+            time: Some(budget),
+            ..auto(Quality::Good)
+        },
+    )
+    .unwrap()
+    .render(&|_| {}, &AtomicBool::new(false))
+    .unwrap();
+    eprintln!(
+        "budget {budget} s: {:.2} s, {} passes, {} samples per pixel",
+        f.seconds, f.passes, f.spp
+    );
+    assert!(
+        f.seconds > 0.6 * budget && f.seconds < 1.3 * budget,
+        "{} s for a budget of {budget} s",
+        f.seconds
+    );
+    f
+}
+
 /// `time` ends the render near the budget: passes until it is spent, the last sized to
 /// end on it (the ±10% figure is a benchmark's; a test on a shared machine allows more).
 #[test]
 fn a_time_budget_is_honoured() {
     let s = load_at("scenes/cbox/cbox.xml", 64, 48);
     for budget in [1.5, 4.0] {
-        let f = Session::prepare(
-            &s,
-            Settings {
-                time: Some(budget),
-                ..auto(Quality::Good)
-            },
-        )
-        .unwrap()
-        .render(&|_| {}, &AtomicBool::new(false))
-        .unwrap();
-        eprintln!(
-            "budget {budget} s: {:.2} s, {} passes, {} gather points per pixel",
-            f.seconds, f.passes, f.spp
-        );
+        let f = render_within(&s, budget);
         assert!(f.passes >= 2);
-        assert!(
-            f.seconds > 0.6 * budget && f.seconds < 1.3 * budget,
-            "{} s for a budget of {budget} s",
-            f.seconds
-        );
         assert!(f.predicted_rel_mse.is_some_and(|e| e > 0.0));
         assert!(f.notes.is_empty(), "{:?}", f.notes);
     }
@@ -99,4 +105,51 @@ fn auto_renders_a_scene_without_light_black() {
     assert!(session.many_light().is_none());
     let f = session.render(&|_| {}, &AtomicBool::new(false)).unwrap();
     assert!(f.rgb.pixels.iter().all(|p| *p == glam::Vec3::ZERO));
+}
+
+/// Where much of the image is glossy, `auto` pilots both methods on a small image and
+/// renders with the cheaper at its quality's error: the glossy box goes to the path tracer
+/// (a glossy virtual light's bound is its lobe's peak, so its cuts refine far down), the
+/// diffuse box keeps the many-light pipeline without a pilot. The choice is counted in rays,
+/// not seconds, so preparing again chooses the same; a time budget pays for the pilot.
+#[test]
+fn a_pilot_sends_glossy_scenes_to_the_path_tracer() {
+    let glossy = load_at("scenes/cbox/cbox-glossy.xml", 64, 64);
+    let a = Session::prepare(&glossy, auto(Quality::Preview)).unwrap();
+    assert!(
+        a.many_light().is_none(),
+        "the glossy box keeps virtual lights"
+    );
+    let again = Session::prepare(&glossy, auto(Quality::Preview)).unwrap();
+    assert_eq!(again.spp(), a.spp());
+    assert!(a.spp() > Quality::Preview.preset().gather);
+    let f = a.render(&|_| {}, &AtomicBool::new(false)).unwrap();
+    assert!(
+        f.notes
+            .iter()
+            .any(|n| n.contains("auto chose the path tracer")),
+        "{:?}",
+        f.notes
+    );
+    let pt = luminance(path_trace(&glossy, 1024, 5).rgb.mean()) as f64;
+    let m = luminance(f.rgb.mean()) as f64;
+    assert!((m - pt).abs() < 0.02 * pt, "auto {m} vs path {pt}");
+
+    let diffuse = load_at("scenes/cbox/cbox.xml", 64, 64);
+    let b = Session::prepare(&diffuse, auto(Quality::Preview)).unwrap();
+    assert!(b.many_light().is_some());
+    let f = b.render(&|_| {}, &AtomicBool::new(false)).unwrap();
+    assert!(f.notes.is_empty(), "{:?}", f.notes);
+
+    // an expert's samples per pixel choose the method: no pilot
+    let given = Settings {
+        spp: Some(2),
+        ..auto(Quality::Preview)
+    };
+    assert!(Session::prepare(&glossy, given)
+        .unwrap()
+        .many_light()
+        .is_some());
+
+    render_within(&glossy, 3.0);
 }

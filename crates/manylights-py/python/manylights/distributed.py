@@ -196,6 +196,9 @@ def render(
     # the driver loads the scene too: the loader's errors come from here, before any
     # cluster starts, and merging needs the session
     local = load(path, **load_kwargs)
+    # the automatic pipeline decides here, once (its pilot measures time): the workers
+    # render what it chose
+    options = _native.pinned_options(local, options)
     planned = _native.planned_passes(local, options)
     if planned is None:
         raise SettingsError("the render has no planned passes (a time budget)")

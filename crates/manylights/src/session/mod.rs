@@ -33,13 +33,14 @@
 //! ```
 
 mod options;
+mod pilot;
 
 pub use options::{
     check_resolution, Options, SettingsError, INTEGRATORS, MANY_LIGHT_INTEGRATORS, MAX_PIXELS,
     MAX_SIDE,
 };
 
-use crate::auto::Quality;
+use crate::auto::{Choice, Quality};
 use crate::camera::Camera;
 use crate::film::{Accumulator, Film, PassImage};
 use crate::manylight::pass::PassPlan;
@@ -226,6 +227,11 @@ pub struct Session<'s> {
     /// The many-light method each pass runs (the automatic pipeline's, resolved); None:
     /// the path tracer.
     many: Option<ManyLightOptions>,
+    /// What preparing decided that the film should say (the automatic pipeline's choice).
+    notes: Vec<String>,
+    /// Seconds the automatic pipeline's pilot took in `prepare`: part of the render's time
+    /// (and of its budget).
+    pilot_seconds: f64,
 }
 
 /// The most passes a time budget may run (each pass's work is its own).
@@ -379,14 +385,27 @@ impl<'s> Session<'s> {
         // the automatic pipeline's settings are its own: neither the scene's sample count
         // nor its sampler (Mitsuba files always name one) weaken them; a scene without
         // light is path traced (black)
+        let mut notes = Vec::new();
+        let t_pilot = Instant::now();
+        let mut pilot_seconds = 0.0;
         let (many, spp, sampler) = match &settings.method {
             Method::Auto(q) => {
                 let p = q.preset();
-                (
-                    emits.then(|| p.options()),
-                    settings.spp.unwrap_or(if emits { p.gather } else { 1 }),
-                    settings.sampler.unwrap_or(SamplerKind::Sobol),
-                )
+                let mut many = emits.then(|| p.options());
+                let mut spp = settings.spp.unwrap_or(if emits { p.gather } else { 1 });
+                // where much of the image is glossy, a pilot may choose the path tracer
+                // (not when the samples per pixel were given: then the method was chosen)
+                if emits && settings.spp.is_none() {
+                    if let Some((Choice::Path { spp: n }, note)) =
+                        pilot::run(scene, &settings, &camera, *q)
+                    {
+                        many = None;
+                        spp = n;
+                        notes.push(note);
+                    }
+                    pilot_seconds = t_pilot.elapsed().as_secs_f64();
+                }
+                (many, spp, settings.sampler.unwrap_or(SamplerKind::Sobol))
             }
             m => (
                 match m {
@@ -411,11 +430,34 @@ impl<'s> Session<'s> {
             camera,
             many,
             settings,
+            notes,
+            pilot_seconds,
         })
     }
 
     pub fn settings(&self) -> &Settings {
         &self.settings
+    }
+
+    /// Settings that render this session's image again without deciding anything: the
+    /// automatic pipeline's choice made explicit (the path tracer at its samples, or the
+    /// many-light pipeline at its gather points, either way without a pilot). Where a render
+    /// is split across machines, each prepares these, so that all render the same method.
+    pub fn pinned(&self) -> Settings {
+        match (&self.settings.method, &self.many) {
+            (Method::Auto(_), None) => Settings {
+                method: Method::Path,
+                spp: Some(self.spp),
+                sampler: Some(self.sampler),
+                max_depth: Some(self.max_depth),
+                ..self.settings.clone()
+            },
+            (Method::Auto(_), Some(_)) => Settings {
+                spp: Some(self.spp),
+                ..self.settings.clone()
+            },
+            _ => self.settings.clone(),
+        }
     }
 
     /// The camera the session renders through (the scene's at the settings' resolution).
@@ -472,7 +514,10 @@ impl<'s> Session<'s> {
         cancel: &AtomicBool,
         pass_done: &dyn Fn(&crate::image::Image, u32),
     ) -> Result<(Film, Option<ManyLightReport>), SessionError> {
-        let t0 = Instant::now();
+        // the pilot's time is the render's: in its seconds, and spent from its budget
+        let t0 = Instant::now()
+            .checked_sub(std::time::Duration::from_secs_f64(self.pilot_seconds))
+            .unwrap_or_else(Instant::now);
         let s = &self.settings;
         let pool = self.pool()?;
         let (w, h) = (self.camera.width, self.camera.height);
@@ -483,7 +528,7 @@ impl<'s> Session<'s> {
         let mut size = schedule.first();
         let mut spp_total = 0u32;
         let mut history: Vec<PassCost> = Vec::new();
-        let mut notes = Vec::new();
+        let mut notes = self.notes.clone();
         let cancelled = loop {
             if cancel.load(Ordering::Relaxed) {
                 break true;
@@ -621,7 +666,7 @@ impl<'s> Session<'s> {
             report.merge(p.report);
             acc.add(p.image, p.spp as f64);
         }
-        Ok(self.finish(acc, report, spp, seconds, cancelled, Vec::new()))
+        Ok(self.finish(acc, report, spp, seconds, cancelled, self.notes.clone()))
     }
 
     /// The passes this session's render runs and their sizes.

@@ -1,0 +1,172 @@
+//! The automatic pipeline's pilot: before it renders, `auto` looks at where the camera's
+//! rays land, and where many of them land on glossy surfaces (which virtual lights sum
+//! badly: a glossy light's bound is its lobe's peak, so cuts refine far down the tree),
+//! measures both the many-light pass of its quality and the path tracer on a small image,
+//! and renders with the one that reaches the quality's error sooner ([`crate::auto::choose`]).
+//!
+//! The small image has about 1/64 of the pixels (at least 1024, at most a quarter); each
+//! method renders it twice with other seeds, and the two renders' difference gives one
+//! pass's relMSE; its time, split into the fixed part (virtual lights and trees) and the
+//! part per pixel, gives a full pass's. Seconds, not rays: a glossy pair of a cut costs
+//! several times a path tracer's ray (its BSDF and bounds are evaluated too), and counted
+//! rays chose the slower method. The choice therefore depends on the machine where the two
+//! are close; it is in the film's notes, [`Session::pinned`] gives settings that render the
+//! same method again without a pilot (what a distributed render sends its workers), and a
+//! diffuse scene skips the pilot, at no cost.
+
+use super::{Method, Session, Settings};
+use crate::auto::{self, Choice, PilotRun, Quality};
+use crate::camera::Camera;
+use crate::gather::GatherSet;
+use crate::image::Image;
+use crate::sampling::SamplerKind;
+use crate::scene::Scene;
+use crate::vpl::is_diffuse;
+use std::sync::atomic::AtomicBool;
+use std::time::Instant;
+
+/// The path tracer's samples per pixel in the pilot: many, as they are cheap, so that its
+/// rare bright paths (the tail that dominates its error) are seen.
+const PILOT_PATH_SPP: u32 = 64;
+
+/// The pilot image's size for a `w × h` render.
+fn pilot_size(w: usize, h: usize) -> (usize, usize) {
+    let n = (w * h) as f64;
+    let target = (n / 64.0).max(1024.0).min(n / 4.0).max(16.0);
+    let s = (target / n).sqrt();
+    (
+        ((w as f64 * s).round() as usize).clamp(1, w.max(1)),
+        ((h as f64 * s).round() as usize).clamp(1, h.max(1)),
+    )
+}
+
+/// The share of the pilot image's gather points on surfaces that are not diffuse.
+fn glossy_share(scene: &Scene, camera: &Camera) -> f64 {
+    let g = GatherSet::one_per_pixel(scene, camera);
+    if g.points.is_empty() {
+        return 0.0;
+    }
+    let glossy = g
+        .points
+        .iter()
+        .filter(|p| !is_diffuse(&p.bsdf.bsdf))
+        .count();
+    glossy as f64 / g.points.len() as f64
+}
+
+/// Renders `settings` twice (two seeds): the two images and one render's seconds, in all
+/// and the part spent on its virtual lights and trees (the two renders' mean).
+fn twice(scene: &Scene, settings: &Settings) -> Option<([Image; 2], f64, f64)> {
+    let mut images = Vec::new();
+    let (mut all, mut fixed) = (0.0, 0.0);
+    for k in 0..2u64 {
+        let st = Settings {
+            seed: settings.seed ^ (0x9e37_79b9_7f4a_7c15 ^ k),
+            ..settings.clone()
+        };
+        let session = Session::prepare(scene, st).ok()?;
+        let t = Instant::now();
+        let (film, report) = session
+            .render_with_report(&|_| {}, &AtomicBool::new(false))
+            .ok()?;
+        all += t.elapsed().as_secs_f64();
+        if let Some(r) = report {
+            fixed += r.generate_seconds + r.tree_seconds;
+        }
+        images.push(film.rgb);
+    }
+    let b = images.pop()?;
+    let a = images.pop()?;
+    Some(([a, b], all / 2.0, fixed / 2.0))
+}
+
+/// One pass's relMSE from two independent renders, against the mean of all the pilot's
+/// renders (`reference`): E[(a − b)²] is twice a render's variance.
+fn pass_rel_mse(pair: &[Image; 2], reference: &[glam::DVec3]) -> f64 {
+    let mut e = 0.0;
+    for ((a, b), r) in pair[0].pixels.iter().zip(&pair[1].pixels).zip(reference) {
+        let d = a.as_dvec3() - b.as_dvec3();
+        for c in 0..3 {
+            e += d[c] * d[c] / (2.0 * (r[c] * r[c] + 0.01));
+        }
+    }
+    e / (3 * reference.len()).max(1) as f64
+}
+
+/// The pilot of `auto` at quality `q` for `settings` on `camera`'s image: None where it
+/// does not run (a diffuse scene) or measured nothing; else the choice and its note.
+pub(super) fn run(
+    scene: &Scene,
+    settings: &Settings,
+    camera: &Camera,
+    q: Quality,
+) -> Option<(Choice, String)> {
+    let (w, h) = (camera.width, camera.height);
+    let (pw, ph) = pilot_size(w, h);
+    if glossy_share(scene, &camera.with_resolution(pw, ph)) < auto::PILOT_GLOSSY_SHARE {
+        return None;
+    }
+    // a time budget pays for its pilot: that pilots the cheapest level (the choice is by
+    // error per ray, much the same at every level); a quality pilots its own level, whose
+    // error it must predict
+    let timed = settings.time.is_some();
+    let preset = if timed { Quality::Preview } else { q }.preset();
+    let mut one_pass = preset.options();
+    one_pass.lights.passes = 1;
+    let base = Settings {
+        resolution: Some((pw, ph)),
+        sampler: Some(SamplerKind::Sobol),
+        time: None,
+        passes: None,
+        ..settings.clone()
+    };
+    let many = Settings {
+        method: Method::ManyLight(one_pass),
+        spp: Some(preset.gather),
+        ..base.clone()
+    };
+    let path = Settings {
+        method: Method::Path,
+        spp: Some(PILOT_PATH_SPP),
+        ..base
+    };
+    let (many_img, many_s, many_fixed) = twice(scene, &many)?;
+    let (path_img, path_s, _) = twice(scene, &path)?;
+    let reference: Vec<glam::DVec3> = (0..pw * ph)
+        .map(|i| {
+            (many_img[0].pixels[i].as_dvec3()
+                + many_img[1].pixels[i].as_dvec3()
+                + path_img[0].pixels[i].as_dvec3()
+                + path_img[1].pixels[i].as_dvec3())
+                / 4.0
+        })
+        .collect();
+    let scale = (w * h) as f64 / (pw * ph) as f64;
+    let many_run = PilotRun {
+        pass_cost: many_fixed + (many_s - many_fixed).max(0.0) * scale,
+        pass_rel_mse: pass_rel_mse(&many_img, &reference),
+        spp: preset.gather,
+    };
+    let path_run = PilotRun {
+        pass_cost: path_s * scale,
+        pass_rel_mse: pass_rel_mse(&path_img, &reference),
+        spp: PILOT_PATH_SPP,
+    };
+    let (choice, note) = auto::choose(&many_run, preset.passes, &path_run, timed);
+    Some((choice, note))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pilot_image_is_about_a_64th_and_never_degenerate() {
+        assert_eq!(pilot_size(1280, 720), (160, 90));
+        let (w, h) = pilot_size(256, 256);
+        assert_eq!((w, h), (32, 32)); // 1024 pixels, the least
+        let (w, h) = pilot_size(32, 24);
+        assert!(w * h <= 32 * 24 / 4 + 8 && w >= 4 && h >= 4, "{w}x{h}");
+        assert_eq!(pilot_size(1, 1), (1, 1));
+    }
+}
