@@ -175,6 +175,19 @@ impl Camera {
         c
     }
 
+    /// The middle `width × height` pixels of this camera's image, at its pixel density: a
+    /// narrower field of view (each axis scaled by the width's share; keep the aspect).
+    pub fn center_crop(&self, width: usize, height: usize) -> Camera {
+        let f = width as f32 / self.width.max(1) as f32;
+        let half = (0.5 * self.fov_deg.to_radians()).tan() * f;
+        let mut c = Camera {
+            fov_deg: (2.0 * half.atan()).to_degrees(),
+            ..self.clone()
+        };
+        c = c.with_resolution(width, height);
+        c
+    }
+
     /// Camera sample `index` of pixel (x, y): the sampler is positioned there (dimensions
     /// 0–3 are used: filter offset, lens) and the ray through the sampled film position is
     /// returned. Each pixel's samples depend only on (seed, pixel, index).

@@ -153,3 +153,18 @@ fn a_pilot_sends_glossy_scenes_to_the_path_tracer() {
 
     render_within(&glossy, 3.0);
 }
+
+/// A budget too short for the first many-light pass (a quarter of the level's) is path
+/// traced, with a note, and ends on time: the interior's cuts are large (its first `good`
+/// pass takes seconds even at 160×120), the path tracer's passes as small as need be.
+#[test]
+fn a_budget_too_short_for_a_many_light_pass_is_path_traced() {
+    let s = load_at("scenes/interior/interior.xml", 160, 120);
+    let f = render_within(&s, 2.0);
+    assert!(
+        f.notes.iter().any(|n| n.contains("auto path traced")),
+        "{:?}",
+        f.notes
+    );
+    assert!(f.spp > 1);
+}

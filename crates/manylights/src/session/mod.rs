@@ -40,7 +40,7 @@ pub use options::{
     MAX_SIDE,
 };
 
-use crate::auto::{Choice, Quality};
+use crate::auto::{self, Choice, Quality};
 use crate::camera::Camera;
 use crate::film::{Accumulator, Film, PassImage};
 use crate::manylight::pass::PassPlan;
@@ -402,6 +402,32 @@ impl<'s> Session<'s> {
                         many = None;
                         spp = n;
                         notes.push(note);
+                    }
+                    // a budget must hold its first pass (a quarter of the level's gather
+                    // points and lights, as `Schedule::first`): where it would not, the
+                    // path tracer, whose passes are as small as need be, takes the budget
+                    // (the measure, on the image's middle, runs 20–40% high on the boxes:
+                    // hence 1.2, not 1)
+                    if let (Some(budget), Some(_)) = (settings.time, &many) {
+                        let lights = (p.vpls / 4).max(MIN_PASS_LIGHTS.min(p.vpls));
+                        let first = pilot::first_pass_seconds(
+                            scene,
+                            &settings,
+                            &camera,
+                            *q,
+                            spp.div_ceil(4),
+                            lights,
+                            0.5 * budget,
+                        );
+                        if let Some(m) = first.filter(|&m| m > 1.2 * budget) {
+                            many = None;
+                            spp = auto::PATH_PASS_SPP;
+                            notes.push(if m.is_finite() {
+                                format!("auto path traced: a first many-light pass takes about {m:.1} s here, more than the {budget} s asked for allows")
+                            } else {
+                                format!("auto path traced: a first many-light pass takes more than {:.1} s here, more than the {budget} s asked for allows", 8.0 * budget)
+                            });
+                        }
                     }
                     pilot_seconds = t_pilot.elapsed().as_secs_f64();
                 }

@@ -156,6 +156,60 @@ pub(super) fn run(
     Some((choice, note))
 }
 
+/// Seconds the first pass of a time budget (`spp` gather points per pixel, `lights`
+/// virtual lights, level `q`'s cut) takes on `camera`'s image:
+/// its fixed part (lights, trees) and its part per pixel, from one render of the middle of
+/// the image (a sixteenth of it, at least 1024 pixels) at the image's own pixel density —
+/// a smaller image of the whole view would cost more per pixel, its neighbouring gather
+/// points too far apart to share their cuts. That render stops after `limit` seconds (the
+/// pass is then taken as endless). None where it could not be measured.
+pub(super) fn first_pass_seconds(
+    scene: &Scene,
+    settings: &Settings,
+    camera: &Camera,
+    q: Quality,
+    spp: u32,
+    lights: usize,
+    limit: f64,
+) -> Option<f64> {
+    let (w, h) = (camera.width, camera.height);
+    let n = (w * h) as f64;
+    let s = ((n / 16.0).max(1024.0).min(n) / n).sqrt();
+    let (cw, ch) = (
+        ((w as f64 * s).round() as usize).clamp(1, w.max(1)),
+        ((h as f64 * s).round() as usize).clamp(1, h.max(1)),
+    );
+    let mut one = q.preset().options();
+    one.lights.passes = 1;
+    one.lights.vpls = lights;
+    let st = Settings {
+        method: Method::ManyLight(one),
+        resolution: None,
+        spp: Some(spp),
+        sampler: Some(SamplerKind::Sobol),
+        time: None,
+        passes: None,
+        ..settings.clone()
+    };
+    let mut session = Session::prepare(scene, st).ok()?;
+    session.camera = camera.center_crop(cw, ch);
+    let t = Instant::now();
+    // a sixteenth of the pass that takes longer than `limit` tells enough: it is stopped
+    let stop = AtomicBool::new(false);
+    let watch = |_: &super::Progress| {
+        if t.elapsed().as_secs_f64() > limit {
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    };
+    let (film, report) = session.render_with_report(&watch, &stop).ok()?;
+    if film.cancelled {
+        return Some(f64::INFINITY);
+    }
+    let all = t.elapsed().as_secs_f64();
+    let fixed = report.map_or(0.0, |r| r.generate_seconds + r.tree_seconds);
+    Some(fixed + (all - fixed).max(0.0) * n / (cw * ch) as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
