@@ -698,4 +698,37 @@ fn a_job_rendering_when_the_server_is_killed_completes_after_a_restart() {
     assert_eq!(png.status, 200);
     let img = manylights::image::Image::decode(&png.body, false, Path::new("x.png")).unwrap();
     assert_eq!((img.width, img.height), (128, 128));
+
+    // stopped politely (SIGTERM) mid-render: the job goes back to the queue, that try not
+    // counted, and completes after the next start
+    let r = server.post_json("/api/jobs", Some(&alice), &serde_json::json!({"scene": s["id"], "integrator": "path", "spp": 1024, "resolution": "128x128", "seed": 2}));
+    let id = r.json()["id"].as_str().unwrap().to_string();
+    let t0 = Instant::now();
+    while server.get(&format!("/api/jobs/{id}"), Some(&alice)).json()["state"] != "running" {
+        assert!(t0.elapsed().as_secs() < 60, "the job did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let mut server = server;
+    let term = Command::new("kill")
+        .args(["-TERM", &server.child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(term.success());
+    let code = server.child.wait().unwrap();
+    assert!(code.success(), "the server ended with {code}");
+    assert!(
+        !server
+            .data
+            .join("jobs")
+            .join(&id)
+            .join("image.png")
+            .exists(),
+        "the job ended before the server was stopped"
+    );
+    let (d, db) = (server.data.clone(), server.database.clone());
+    drop(server);
+    let server = start(&d, db.as_deref(), &[]);
+    let j = server.wait(&alice, &id, 180);
+    assert_eq!(j["state"], "done", "{j}");
+    assert_eq!(j["attempts"], 1, "{j}");
 }

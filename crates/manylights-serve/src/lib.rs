@@ -233,7 +233,18 @@ pub async fn serve(config: Config) -> anyhow::Result<()> {
     axum::serve(listener, api::router(state.clone()))
         .with_graceful_shutdown(shutdown())
         .await?;
+    // the renders stop between tiles and queue their jobs again before the database closes
+    let n = state.hub.running();
+    if n > 0 {
+        eprintln!("manylights serve: stopping {n} render(s); their jobs are queued again");
+    }
     state.hub.cancel_all();
+    for _ in 0..600 {
+        if state.hub.running() == 0 {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
     state.store.close().await;
     Ok(())
 }

@@ -170,6 +170,8 @@ pub struct Hub {
     /// Raised when a job is queued.
     pub queued: Notify,
     slots: Arc<Semaphore>,
+    /// Raised when the server shuts down: the renders it stops go back to the queue.
+    stopping: AtomicBool,
 }
 
 impl Hub {
@@ -179,6 +181,7 @@ impl Hub {
             events: broadcast::channel(1024).0,
             queued: Notify::new(),
             slots: Arc::new(Semaphore::new(concurrent.max(1))),
+            stopping: AtomicBool::new(false),
         }
     }
 
@@ -212,10 +215,17 @@ impl Hub {
         }
     }
 
+    /// Stops every render, for the server's shutdown: they are queued again.
     pub fn cancel_all(&self) {
+        self.stopping.store(true, Ordering::Relaxed);
         for l in self.live.lock().unwrap().values() {
             l.cancel.store(true, Ordering::Relaxed);
         }
+    }
+
+    /// Jobs rendering now.
+    pub fn running(&self) -> usize {
+        self.live.lock().unwrap().len()
     }
 }
 
@@ -227,6 +237,10 @@ pub fn start(state: Shared) {
                 Ok(p) => p,
                 Err(_) => return,
             };
+            // the server is shutting down: nothing more is taken from the queue
+            if state.hub.stopping.load(Ordering::Relaxed) {
+                return;
+            }
             let job = match state.store.claim_next().await {
                 Ok(j) => j,
                 Err(e) => {
@@ -299,7 +313,8 @@ pub fn strip_dir(message: &str, dir: &Path) -> String {
 
 fn run_job(state: &Shared, handle: &tokio::runtime::Handle, job: JobRow) {
     let id = job.id.clone();
-    let cancel = Arc::new(AtomicBool::new(false));
+    // (a job claimed as the server began to stop is stopped at once, and queued again)
+    let cancel = Arc::new(AtomicBool::new(state.hub.stopping.load(Ordering::Relaxed)));
     state.hub.live.lock().unwrap().insert(
         id.clone(),
         Live {
@@ -321,6 +336,14 @@ fn run_job(state: &Shared, handle: &tokio::runtime::Handle, job: JobRow) {
             .unwrap_or_default();
         Err(format!("the renderer failed: {what}"))
     });
+    if matches!(outcome, Ok(None)) && state.hub.stopping.load(Ordering::Relaxed) {
+        // stopped by the shutdown, not by its user: rendered again at the next start
+        if let Err(e) = handle.block_on(state.store.requeue(&id)) {
+            eprintln!("manylights serve: cannot queue job {id} again: {e}");
+        }
+        state.hub.live.lock().unwrap().remove(&id);
+        return;
+    }
     let progress = state.hub.live(&id).map_or(0.0, |l| l.progress);
     let (st, error, result) = match outcome {
         Ok(Some(result)) => (store::DONE, None, Some(result)),

@@ -402,6 +402,20 @@ impl Store {
         Ok(())
     }
 
+    /// A job stopped by the server's own shutdown goes back to the queue, that try not
+    /// counted (it was not the job's doing); nothing where it is no longer running (a
+    /// user's cancel came first).
+    pub async fn requeue(&self, id: &str) -> Result<(), sqlx::Error> {
+        sqlx::query(
+            "UPDATE jobs SET state = 'queued', progress = 0.0, started = NULL, \
+             attempts = attempts - 1 WHERE id = $1 AND state = 'running'",
+        )
+        .bind(id)
+        .execute(&self.pool)
+        .await?;
+        Ok(())
+    }
+
     /// At start: the jobs that were rendering when the server stopped are queued again
     /// (once: a job the server stopped on twice fails). Returns (re-queued, failed).
     pub async fn recover(&self, max_attempts: i64) -> Result<(u64, u64), sqlx::Error> {
