@@ -32,8 +32,13 @@ const PILOT_PATH_SPP: u32 = 64;
 /// The pilot image's size for a `w × h` render.
 fn pilot_size(w: usize, h: usize) -> (usize, usize) {
     let n = (w * h) as f64;
-    let target = (n / 64.0).max(1024.0).min(n / 4.0).max(16.0);
-    let s = (target / n).sqrt();
+    scaled(w, h, (n / 64.0).max(1024.0).min(n / 4.0).max(16.0))
+}
+
+/// `w × h` scaled on both axes to about `pixels` pixels (at least one a side, at most the
+/// image).
+fn scaled(w: usize, h: usize, pixels: f64) -> (usize, usize) {
+    let s = (pixels / (w * h).max(1) as f64).sqrt();
     (
         ((w as f64 * s).round() as usize).clamp(1, w.max(1)),
         ((h as f64 * s).round() as usize).clamp(1, h.max(1)),
@@ -174,11 +179,7 @@ pub(super) fn first_pass_seconds(
 ) -> Option<f64> {
     let (w, h) = (camera.width, camera.height);
     let n = (w * h) as f64;
-    let s = ((n / 16.0).max(1024.0).min(n) / n).sqrt();
-    let (cw, ch) = (
-        ((w as f64 * s).round() as usize).clamp(1, w.max(1)),
-        ((h as f64 * s).round() as usize).clamp(1, h.max(1)),
-    );
+    let (cw, ch) = scaled(w, h, (n / 16.0).max(1024.0).min(n));
     let mut one = q.preset().options();
     one.lights.passes = 1;
     one.lights.vpls = lights;
