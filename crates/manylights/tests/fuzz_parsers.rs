@@ -112,6 +112,31 @@ const CBOX_XML: &str = include_str!("../../../scenes/cbox/cbox-glossy.xml");
 const OBJ: &str = include_str!("../../../scenes/mcguire-cornell/CornellBox-Original.obj");
 const PLY: &[u8] = b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nproperty float u\nproperty float v\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0 0 0\n1 0 0 1 0\n1 1 0 1 1\n0 1 0 0 1\n3 0 1 2\n4 0 2 3 1\n";
 
+/// An IES file and its profile: mangled input is an error or a distribution, with every
+/// value finite and nothing negative.
+fn ies_check(data: &[u8]) {
+    use manylights::scene::ies::Ies;
+    let text = String::from_utf8_lossy(data);
+    let mut w = Vec::new();
+    if let Ok(i) = Ies::parse(&text, std::path::Path::new("f.ies"), &mut w) {
+        let p = i.profile();
+        let total = p.integral();
+        assert!(total.is_finite() && total.min_element() >= 0.0, "{total}");
+        for k in 0..64 {
+            let d = manylights::sampling::warp::square_to_uniform_sphere(glam::Vec2::new(
+                (k % 8) as f32 / 8.0 + 0.01,
+                (k / 8) as f32 / 8.0 + 0.01,
+            ));
+            let c = i.candela(d);
+            assert!(c.is_finite() && c >= 0.0, "{d}: {c}");
+        }
+    }
+}
+
+fn ies_seed() -> String {
+    common::ies::washer()
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, ..ProptestConfig::default() })]
 
@@ -119,6 +144,18 @@ proptest! {
     fn mitsuba_xml_never_panics(edits in prop::collection::vec((any::<usize>(), any::<u8>(), any::<u8>()), 1..8)) {
         let p = tmp("f.xml", &mutate(CBOX_XML.as_bytes(), &edits));
         load_and_build(&p);
+    }
+
+    #[test]
+    fn ies_never_panics(edits in prop::collection::vec((any::<usize>(), any::<u8>(), any::<u8>()), 1..8)) {
+        ies_check(&mutate(ies_seed().as_bytes(), &edits));
+    }
+
+    #[test]
+    fn ies_random_numbers_never_panic(toks in prop::collection::vec(prop::sample::select(vec![
+        "0", "1", "2", "3", "-1", "90", "180", "360", "270", "45", "1e30", "1e19", "-5", "0.5", "nan", ",", "\n",
+    ]), 0..80)) {
+        ies_check(format!("IESNA:LM-63-2002\nTILT=NONE\n{}", toks.join(" ")).as_bytes());
     }
 
     #[test]

@@ -152,6 +152,12 @@ fn lightcuts_matches_brute_force_with_goniometric_and_projection_lights() {
 }
 
 #[test]
+fn lightcuts_matches_brute_force_with_ies_fixtures() {
+    let p = common::ies::room("lc", 8, 8, common::ies::DEFAULT_LIGHTS);
+    check_against_brute(p.to_str().unwrap(), 4000, false);
+}
+
+#[test]
 fn lightcuts_matches_brute_force_with_vsls() {
     check_against_brute("scenes/cbox/cbox-glossy.xml", 4000, true);
 }

@@ -6,31 +6,9 @@
 mod common;
 use common::profiled::{diagram, room, slide, DEFAULT_LIGHTS};
 use common::*;
-use glam::{Vec2, Vec3};
-use manylights::geometry::LightId;
-use manylights::image::compare;
+use glam::Vec3;
 use manylights::light::profile::equal_area_sphere_to_square;
-use manylights::light::{Light, LightCtx};
-use manylights::manylight::{LightOptions, ManyLightOptions, SolverOptions};
-use manylights::scene::{self, Scene};
-use manylights::vpl::ClampSetting;
-
-fn find<'a>(s: &'a Scene, ty: &str) -> (LightId, &'a Light) {
-    let i = (0..s.lights.len())
-        .find(|&i| s.lights.lights[i].type_name() == ty)
-        .unwrap_or_else(|| panic!("no {ty} light"));
-    (LightId(i as u32), &s.lights.lights[i])
-}
-
-fn li_at(s: &Scene, id: LightId, p: Vec3) -> Vec3 {
-    s.lights
-        .sample_li(id, &LightCtx { p, n: Vec3::ZERO }, Vec2::ZERO)
-        .map_or(Vec3::ZERO, |x| x.li)
-}
-
-fn close(a: Vec3, b: Vec3, rel: f32) -> bool {
-    (a - b).abs().max_element() <= rel * b.abs().max_element().max(1e-6)
-}
+use manylights::scene;
 
 #[test]
 fn images_land_where_pbrt_puts_them() {
@@ -46,7 +24,7 @@ fn images_land_where_pbrt_puts_them() {
     // projector at (0, 0.9, −0.2) looking down (Rotate 90 about x takes +z to −y and +y to
     // +z): fov 60 across the slide's shorter side, its top row towards +z, its left column
     // towards −x
-    let (pid, _) = find(&s, "projection");
+    let (pid, _) = find_light(&s, "projection");
     let (half_h, half_w) = (
         30f32.to_radians().tan(),
         30f32.to_radians().tan() * 8.0 / 6.0,
@@ -76,7 +54,7 @@ fn images_land_where_pbrt_puts_them() {
 
     // goniometric diagram at (−0.5, 0.3, −0.4) turned 30° about z: pbrt looks the light-space
     // direction (x, y, z) up at the equal-area square of (x, z, y), channels averaged
-    let (gid, _) = find(&s, "goniometric");
+    let (gid, _) = find_light(&s, "goniometric");
     let origin = Vec3::new(-0.5, 0.3, -0.4);
     let rot = glam::Mat3::from_rotation_z(30f32.to_radians());
     let img = diagram();
@@ -113,11 +91,11 @@ LightSource "goniometric" "string filename" "diagram.exr" "rgb I" [1 0.8 0.6] "f
     assert!(s.warnings.iter().all(|w| !w.message.contains("power")));
     // pbrt-v4 multiplies its scale by power / k_e, so the light emits scale × power.
     // projection: k_e is the luminance of the slide's integral
-    let (pid, _) = find(&s, "projection");
+    let (pid, _) = find_light(&s, "projection");
     let lum = manylights::math::luminance(s.lights.power(pid));
     assert!((lum - 3.0 * 20.0).abs() < 1e-3 * 60.0, "{lum}");
     // goniometric: k_e is the grey diagram's integral, so the power is I × scale × power
-    let (gid, _) = find(&s, "goniometric");
+    let (gid, _) = find_light(&s, "goniometric");
     let p = s.lights.power(gid);
     assert!(close(p, Vec3::new(1.0, 0.8, 0.6) * 0.4 * 10.0, 1e-4), "{p}");
 }
@@ -157,24 +135,5 @@ fn bad_profiled_lights_are_errors_naming_file_and_line() {
 #[test]
 fn instant_radiosity_matches_the_path_tracer() {
     let s = scene::load(&room("ir", 24, DEFAULT_LIGHTS), &Default::default()).unwrap();
-    let reference = path_trace(&s, 256, 11);
-    let st = ManyLightOptions {
-        lights: LightOptions {
-            vpls: 6000,
-            passes: 2,
-            clamp: ClampSetting::Off,
-            ..Default::default()
-        },
-        solver: SolverOptions::Brute,
-    };
-    let (img, _) = many_light(&s, &st, 2, 5);
-    let c = compare(&img.rgb, &reference.rgb).unwrap();
-    eprintln!(
-        "IR vs path tracer: mean ratio {:?}, relMSE {:.2e}",
-        c.mean_ratio, c.rel_mse
-    );
-    for m in c.mean_ratio {
-        assert!((m - 1.0).abs() < 0.02, "mean ratio {:?}", c.mean_ratio);
-    }
-    assert!(img.rgb.count_non_finite() == 0);
+    ir_matches_path_tracer(&s);
 }

@@ -14,7 +14,7 @@
 //! | `Envmap` | `envmap` | filename (lat-long EXR/HDR), scale, to_world |
 //! | `Envmap` + `Sun` | `sunsky` | the sky rasterised, the sun a disk ([`sunsky`]) |
 //! | `Constant` | `constant` | radiance |
-//! | `Profiled` | (pbrt-v4 `goniometric`, `projection`) | scale (W/sr), an intensity image ([`Profile`]), frame |
+//! | `Profiled` | (pbrt-v4 `goniometric`, `projection`; IES files, [`crate::scene::ies`]) | scale (W/sr), an intensity image ([`Profile`]), frame |
 
 pub mod disk;
 pub mod envmap;

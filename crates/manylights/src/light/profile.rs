@@ -77,6 +77,8 @@ pub struct Profile {
     max: Rgb,
     /// Cosine of the half-angle of a cone around +z that holds every lit direction.
     cos_cone: f32,
+    /// What the light is called (`goniometric`, `projection`, `ies`).
+    label: &'static str,
 }
 
 fn clean(c: Rgb) -> Rgb {
@@ -95,7 +97,13 @@ impl Profile {
         for (o, c) in grey.pixels.iter_mut().zip(&image.pixels) {
             *o = Vec3::splat(crate::math::mean(clean(*c)));
         }
-        Profile::build(ProfileKind::Goniometric, Arc::new(grey))
+        Profile::build(ProfileKind::Goniometric, Arc::new(grey), "goniometric")
+    }
+
+    /// An intensity distribution already in the equal-area square (an IES file's, say),
+    /// called `label`.
+    pub fn equal_area(image: Arc<Image>, label: &'static str) -> Profile {
+        Profile::build(ProfileKind::Goniometric, image, label)
     }
 
     /// A projector with field of view `fov_deg` across the image's shorter side.
@@ -107,10 +115,14 @@ impl Profile {
         } else {
             (t, t / aspect)
         };
-        Profile::build(ProfileKind::Projection { half_w, half_h }, image)
+        Profile::build(
+            ProfileKind::Projection { half_w, half_h },
+            image,
+            "projection",
+        )
     }
 
-    fn build(kind: ProfileKind, image: Arc<Image>) -> Profile {
+    fn build(kind: ProfileKind, image: Arc<Image>, label: &'static str) -> Profile {
         let (w, h) = (image.width, image.height);
         let mut weights = vec![0.0f32; w * h];
         let mut integral = glam::DVec3::ZERO;
@@ -129,7 +141,7 @@ impl Profile {
             }
         }
         let cos_cone = match kind {
-            ProfileKind::Goniometric => -1.0,
+            ProfileKind::Goniometric => lit_cone(&weights, w, h),
             ProfileKind::Projection { half_w, half_h } => {
                 1.0 / (1.0 + half_w * half_w + half_h * half_h).sqrt()
             }
@@ -141,6 +153,7 @@ impl Profile {
             integral: integral.as_vec3(),
             max,
             cos_cone,
+            label,
         }
     }
 
@@ -200,15 +213,35 @@ impl Profile {
     }
 
     pub fn type_name(&self) -> &'static str {
-        match self.kind {
-            ProfileKind::Goniometric => "goniometric",
-            ProfileKind::Projection { .. } => "projection",
-        }
+        self.label
     }
 
     pub fn bytes(&self) -> usize {
         self.image.pixels.len() * (std::mem::size_of::<Rgb>() + 2 * 4)
     }
+}
+
+/// Cosine of the narrowest cone around +z holding every pixel of an equal-area image with
+/// a non-zero weight: the lowest z of their corners (z depends only on |u| + |v| there,
+/// which is extreme at a pixel's corners, since no pixel straddles u = 0 or v = 0 in an
+/// image of even side; an odd side gets the whole sphere), less a rounding margin.
+fn lit_cone(weights: &[f32], w: usize, h: usize) -> f32 {
+    if !w.is_multiple_of(2) || !h.is_multiple_of(2) {
+        return -1.0;
+    }
+    let mut lowest = 1.0f32;
+    for y in 0..h {
+        for x in 0..w {
+            if weights[y * w + x] <= 0.0 {
+                continue;
+            }
+            for (cx, cy) in [(x, y), (x + 1, y), (x, y + 1), (x + 1, y + 1)] {
+                let st = Vec2::new(cx as f32 / w as f32, cy as f32 / h as f32);
+                lowest = lowest.min(equal_area_square_to_sphere(st).z);
+            }
+        }
+    }
+    (lowest - 1e-4).max(-1.0)
 }
 
 /// Clarberg's equal-area mapping of the unit sphere to [0,1]² (pbrt-v4's

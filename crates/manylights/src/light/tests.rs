@@ -19,6 +19,15 @@ fn profile_image(w: usize, h: usize) -> crate::image::Image {
     img
 }
 
+fn ies_spot() -> Profile {
+    let text = "IESNA:LM-63-2002\nTILT=NONE\n1 -1 1 5 3 1 2 0 0 0\n1 1 10\n\
+                0 10 20 30 180\n0 90 180\n\
+                30 30 30 0 0  10 10 10 0 0  20 25 20 0 0\n";
+    crate::scene::ies::Ies::parse(text, std::path::Path::new("spot.ies"), &mut Vec::new())
+        .unwrap()
+        .profile()
+}
+
 fn test_lights() -> Lights {
     let mut env = crate::image::Image::new(32, 16);
     for y in 0..16 {
@@ -106,6 +115,13 @@ fn test_lights() -> Lights {
             frame: crate::math::Frame::from_normal(Vec3::new(0.1, -1.0, 0.3).normalize()),
             scale: Vec3::splat(4.0),
             profile: Arc::new(Profile::projection(Arc::new(profile_image(24, 12)), 50.0)),
+        },
+        // an IES spot: full to 20°, out by 30°, brighter towards 0° than 90° horizontally
+        Light::Profiled {
+            p: Vec3::new(0.8, 2.0, 0.2),
+            frame: crate::math::Frame::from_normal(Vec3::new(-0.3, -1.0, 0.2).normalize()),
+            scale: Vec3::new(1.0, 0.9, 0.8),
+            profile: Arc::new(ies_spot()),
         },
         // a sun of 20° aperture (the real one's quarter degree gives chi-square no bins)
         Light::Sun {

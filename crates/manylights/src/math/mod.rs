@@ -139,6 +139,19 @@ impl Frame {
         }
     }
 
+    /// The frame of a transform's images of x, y and z: `z` normalised as the normal, `x`
+    /// made orthogonal to it, the third axis on `y`'s side (a mirroring transform keeps
+    /// its handedness). None where the axes are degenerate (a singular transform).
+    pub fn from_axes(x: Vec3, y: Vec3, z: Vec3) -> Option<Frame> {
+        let n = z.try_normalize()?;
+        let s = (x - n * n.dot(x)).try_normalize()?;
+        let mut t = n.cross(s);
+        if t.dot(y) < 0.0 {
+            t = -t;
+        }
+        (t.dot(y).abs() > 1e-6 * y.length()).then_some(Frame { s, t, n })
+    }
+
     #[inline]
     pub fn to_local(&self, v: Vec3) -> Vec3 {
         Vec3::new(v.dot(self.s), v.dot(self.t), v.dot(self.n))

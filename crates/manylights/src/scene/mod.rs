@@ -12,6 +12,7 @@
 pub mod build;
 pub mod desc;
 pub mod gltf;
+pub mod ies;
 pub mod mitsuba;
 pub mod obj;
 pub mod pbrt;

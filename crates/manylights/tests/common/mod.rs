@@ -1,6 +1,7 @@
 //! Shared helpers of the integration tests.
 #![allow(dead_code)]
 
+pub mod ies;
 pub mod pair;
 pub mod profiled;
 pub mod quad;
@@ -138,4 +139,57 @@ pub fn dark_scene(tag: &str) -> Scene {
     let s = scene::load(&p, &Default::default()).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
     s
+}
+
+/// The first light called `ty` (its `type_name`).
+pub fn find_light<'a>(
+    s: &'a Scene,
+    ty: &str,
+) -> (manylights::geometry::LightId, &'a manylights::light::Light) {
+    let i = (0..s.lights.len())
+        .find(|&i| s.lights.lights[i].type_name() == ty)
+        .unwrap_or_else(|| panic!("no {ty} light"));
+    (manylights::geometry::LightId(i as u32), &s.lights.lights[i])
+}
+
+/// The radiance arriving at `p` from light `id` (one sample: exact for point lights).
+pub fn li_at(s: &Scene, id: manylights::geometry::LightId, p: glam::Vec3) -> glam::Vec3 {
+    let ctx = manylights::light::LightCtx {
+        p,
+        n: glam::Vec3::ZERO,
+    };
+    s.lights
+        .sample_li(id, &ctx, glam::Vec2::ZERO)
+        .map_or(glam::Vec3::ZERO, |x| x.li)
+}
+
+/// `a` within `rel` of `b` (relative to b's largest channel).
+pub fn close(a: glam::Vec3, b: glam::Vec3, rel: f32) -> bool {
+    (a - b).abs().max_element() <= rel * b.abs().max_element().max(1e-6)
+}
+
+/// Instant radiosity (6000 unclamped virtual lights in two passes, brute force) agrees
+/// with the path tracer (256 spp) on `s`: image means within 2% per channel, no NaN.
+pub fn ir_matches_path_tracer(s: &Scene) {
+    use manylights::manylight::SolverOptions;
+    let reference = path_trace(s, 256, 11);
+    let st = ManyLightOptions {
+        lights: LightOptions {
+            vpls: 6000,
+            passes: 2,
+            clamp: manylights::vpl::ClampSetting::Off,
+            ..Default::default()
+        },
+        solver: SolverOptions::Brute,
+    };
+    let (img, _) = many_light(s, &st, 2, 5);
+    let c = manylights::image::compare(&img.rgb, &reference.rgb).unwrap();
+    eprintln!(
+        "IR vs path tracer: mean ratio {:?}, relMSE {:.2e}",
+        c.mean_ratio, c.rel_mse
+    );
+    for m in c.mean_ratio {
+        assert!((m - 1.0).abs() < 0.02, "mean ratio {:?}", c.mean_ratio);
+    }
+    assert_eq!(img.rgb.count_non_finite(), 0);
 }

@@ -85,6 +85,12 @@ impl<'b> TexRef<'b> {
     }
 }
 
+/// The bytes of a resource, or the file that holds them.
+pub(super) enum Resource<'b> {
+    Bytes(std::borrow::Cow<'b, [u8]>),
+    File(PathBuf),
+}
+
 /// How an image is decoded: colour (sRGB), raw (linear data), or its alpha channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub(super) enum ImageKind {
@@ -375,6 +381,42 @@ impl Loader<'_> {
         Ok(img)
     }
 
+    /// Where the bytes of a glTF resource (`what`: an image, an IES profile) are: a
+    /// bufferView's range, a base64 data URI, or a file beside the glTF.
+    pub(super) fn resource(
+        &self,
+        what: &str,
+        uri: Option<&str>,
+        view: Option<usize>,
+    ) -> Result<Resource<'_>, SceneError> {
+        if let Some(v) = view {
+            let view = self
+                .doc
+                .views()
+                .nth(v)
+                .ok_or_else(|| self.err(format!("{what}: bufferView {v} does not exist")))?;
+            let data = &self.buffers[view.buffer().index()].0;
+            // check_views made this range safe
+            let bytes = data
+                .get(view.offset()..view.offset() + view.length())
+                .ok_or_else(|| self.err(format!("{what}: bufferView out of range")))?;
+            return Ok(Resource::Bytes(std::borrow::Cow::Borrowed(bytes)));
+        }
+        let Some(uri) = uri else {
+            return Err(self.err(format!("{what} has neither a uri nor a bufferView")));
+        };
+        if let Some(rest) = uri.strip_prefix("data:") {
+            let b64 = rest
+                .split_once(";base64,")
+                .map(|(_, d)| d)
+                .ok_or_else(|| self.err(format!("{what}: data URI is not base64")))?;
+            let bytes = base64_decode(b64)
+                .ok_or_else(|| self.err(format!("{what}: bad base64 in data URI")))?;
+            return Ok(Resource::Bytes(std::borrow::Cow::Owned(bytes)));
+        }
+        Ok(Resource::File(self.base.join(percent_decode(uri))))
+    }
+
     /// Decodes image `index` as `kind` (`None`: an alpha channel the image lacks).
     fn decode(&self, index: usize, kind: ImageKind) -> Result<Option<Arc<Image>>, SceneError> {
         let json = self
@@ -392,38 +434,14 @@ impl Loader<'_> {
                 Image::decode(bytes, raw, &what).map(Some)
             }
         };
-        let img = if let Some(v) = &json.buffer_view {
-            let view = self.doc.views().nth(v.value()).ok_or_else(|| {
-                self.err(format!(
-                    "image {index}: bufferView {} does not exist",
-                    v.value()
-                ))
-            })?;
-            let data = &self.buffers[view.buffer().index()].0;
-            // check_views made this range safe
-            let bytes = data
-                .get(view.offset()..view.offset() + view.length())
-                .ok_or_else(|| self.err(format!("image {index}: bufferView out of range")))?;
-            dec(bytes)
-        } else if let Some(uri) = &json.uri {
-            if let Some(rest) = uri.strip_prefix("data:") {
-                let b64 = rest
-                    .split_once(";base64,")
-                    .map(|(_, d)| d)
-                    .ok_or_else(|| self.err(format!("image {index}: data URI is not base64")))?;
-                let bytes = base64_decode(b64)
-                    .ok_or_else(|| self.err(format!("image {index}: bad base64 in data URI")))?;
-                dec(&bytes)
-            } else {
-                let file = self.base.join(percent_decode(uri));
-                if kind == ImageKind::Alpha {
-                    Image::read_alpha(&file)
-                } else {
-                    Image::read(&file, raw).map(Some)
-                }
-            }
-        } else {
-            return Err(self.err(format!("image {index} has neither a uri nor a bufferView")));
+        let img = match self.resource(
+            &format!("image {index}"),
+            json.uri.as_deref(),
+            json.buffer_view.map(|v| v.value()),
+        )? {
+            Resource::Bytes(bytes) => dec(&bytes),
+            Resource::File(file) if kind == ImageKind::Alpha => Image::read_alpha(&file),
+            Resource::File(file) => Image::read(&file, raw).map(Some),
         }
         .map_err(|e| self.err(format!("image {index}: {e}")))?;
         Ok(img.map(Arc::new))

@@ -16,6 +16,7 @@
 //! | alphaMode BLEND | stochastic alpha: present with probability alpha, by a hash of the ray and triangle (deterministic, transmittance 1 − alpha in expectation) — not sorted blending |
 //! | emissive factor × KHR_materials_emissive_strength × emissiveTexture | diffuse area light, radiance in W m⁻² sr⁻¹ (1:1) |
 //! | KHR_lights_punctual point / spot / directional | point / spot (outer cone = cutoff, inner = beam width) / directional |
+//! | EXT_lights_ies (`uri`, data URI or `bufferView`; node `light`, `multiplier`, `color`) | an IES-profiled point light ([`crate::scene::ies`]), aimed down the node's −z ([`ies`]) |
 //! | first camera (or [`LoadOptions::camera`] by name), yfov, aspectRatio, znear/zfar | perspective camera |
 //!
 //! **Light units.** KHR_lights_punctual gives point and spot intensities in candela (lm/sr)
@@ -35,6 +36,7 @@
 //! A file without a camera gets [`super::desc::default_camera`]; without emitters,
 //! [`super::desc::default_sky`] unless [`LoadOptions::no_default_sky`].
 
+mod ies;
 mod material;
 
 use super::desc::{CameraDesc, FilmDesc, GroupDesc, InstanceDesc, LightDesc, SceneDesc, ShapeDesc};
@@ -57,6 +59,7 @@ const MAX_NODE_DEPTH: usize = 256;
 
 /// Extensions whose meaning we honour (others named in `extensionsUsed` are warned about).
 const SUPPORTED_EXTENSIONS: &[&str] = &[
+    ies::EXTENSION,
     "KHR_lights_punctual",
     "KHR_materials_emissive_strength",
     "KHR_texture_transform",
@@ -114,6 +117,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         camera: None,
         cameras_seen: 0,
         want_camera: opts.camera.clone(),
+        ies: HashMap::new(),
     };
     l.check_views()?;
     for ext in document.extensions_used() {
@@ -219,6 +223,8 @@ struct Loader<'a> {
     camera: Option<(CameraDesc, Option<f32>)>,
     cameras_seen: usize,
     want_camera: Option<String>,
+    /// EXT_lights_ies profiles read, by index.
+    ies: HashMap<usize, Arc<crate::light::Profile>>,
 }
 
 fn dims_name(d: Dimensions) -> &'static str {
@@ -380,6 +386,7 @@ impl<'a> Loader<'a> {
         if let Some(light) = n.light() {
             self.light_node(&light, world);
         }
+        self.ies_node(n, world)?;
         for c in n.children() {
             self.node(&c, world, depth + 1)?;
         }

@@ -5,7 +5,8 @@
 //! obj, ply, rectangle, cube, sphere, disk, cylinder, shapegroup/instance; bsdfs diffuse,
 //! conductor, roughconductor, plastic, roughplastic, dielectric, thindielectric,
 //! roughdielectric, twosided, null (bumpmap, normalmap and mask are ignored with a warning,
-//! keeping their nested BSDF); emitters area, point, spot, directional, envmap, constant;
+//! keeping their nested BSDF); emitters area, point, spot (either with an IES file as `filename`: [`crate::scene::ies`]),
+//! directional, envmap, constant;
 //! textures bitmap, checkerboard; `<default>`/`$param`, `<ref>`, `<include>` and transforms.
 //! Anything else — an unknown plugin, an unused parameter — is a warning with file:line.
 
@@ -37,6 +38,8 @@ struct Loader<'a> {
     materials: HashMap<String, MaterialId>,
     textures: HashMap<String, Texture>,
     images: HashMap<(PathBuf, bool), Arc<Image>>,
+    /// IES files read, shared by the fixtures that name them.
+    ies: HashMap<PathBuf, Arc<crate::light::Profile>>,
     groups: HashMap<String, usize>,
     default_material: Option<MaterialId>,
     /// A Mitsuba 3 file (not 0.x): frames of version-dependent plugins differ.
@@ -79,6 +82,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         materials: HashMap::new(),
         textures: HashMap::new(),
         images: HashMap::new(),
+        ies: HashMap::new(),
         groups: HashMap::new(),
         default_material: None,
         v3: parsed.version_major >= 2,

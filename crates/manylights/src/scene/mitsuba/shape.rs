@@ -9,9 +9,9 @@ use crate::geometry::{shapes, Mesh};
 use crate::image::Image;
 use crate::light::AreaEmission;
 use crate::material::Texture;
-use crate::math::Transform;
+use crate::math::{Frame, Transform};
 use crate::scene::desc::{Analytic, GroupDesc, InstanceDesc, LightDesc, ShapeDesc};
-use crate::scene::SceneError;
+use crate::scene::{ies, SceneError};
 use glam::Vec3;
 use std::sync::Arc;
 
@@ -240,11 +240,59 @@ impl<'a> Loader<'a> {
 
     // ----------------------------------------------------------------------- emitters
 
+    /// A `point` or `spot` with an IES file (`filename`, our extension): the fixture at
+    /// `position` or `to_world`'s origin, its axis (the IES nadir) along `to_world`'s +z,
+    /// 0° along +x and 90° along −y, its candela values × `intensity` (default 1).
+    fn ies_emitter(
+        &mut self,
+        p: &Props<'a>,
+        el: &'a Element,
+        ty: &str,
+        to_world: Option<Transform>,
+    ) -> Result<LightDesc, SceneError> {
+        let (file, _) = p
+            .string("filename")
+            .ok_or_else(|| SceneError::invalid(&el.loc, "filename must be a string"))?;
+        let to_world = to_world.unwrap_or_default();
+        let position = match p.point("position")? {
+            Some(x) => x,
+            None => to_world.point(Vec3::ZERO),
+        };
+        let profile =
+            ies::cached_profile(&mut self.ies, &el.dir.join(&file), &mut self.desc.warnings)?;
+        if ty == "spot" {
+            for name in ["cutoff_angle", "beam_width"] {
+                if p.has(name) {
+                    self.warn(
+                        &el.loc,
+                        format!("spot \"{name}\" is ignored: the IES file gives the beam"),
+                    );
+                }
+            }
+            p.ignore(&["cutoff_angle", "beam_width"]);
+        }
+        let frame = Frame::from_axes(
+            to_world.vector(Vec3::X),
+            to_world.vector(Vec3::Y),
+            to_world.vector(Vec3::Z),
+        )
+        .ok_or_else(|| SceneError::invalid(&el.loc, format!("{ty}: to_world is singular")))?;
+        Ok(LightDesc::Profiled {
+            position,
+            frame,
+            scale: p
+                .color("intensity", &mut self.desc.warnings)?
+                .unwrap_or(Vec3::ONE),
+            profile,
+        })
+    }
+
     pub(super) fn emitter(&mut self, el: &'a Element) -> Result<(), SceneError> {
         let p = Props::new(el, "emitter");
         let ty = p.ty().to_string();
         let to_world = p.transform("to_world")?;
         let light = match ty.as_str() {
+            "point" | "spot" if p.has("filename") => self.ies_emitter(&p, el, &ty, to_world)?,
             "point" => {
                 let pos = match p.point("position")? {
                     Some(x) => x,

@@ -84,6 +84,7 @@ pub fn load(path: &Path, _opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         search_dir: path.parent().unwrap_or(Path::new(".")).to_path_buf(),
         camera_seen: false,
         images: HashMap::new(),
+        ies: HashMap::new(),
     };
     l.desc.integrator.max_depth = 6;
     l.file(path, 0)?;
@@ -147,6 +148,8 @@ struct Loader {
     search_dir: PathBuf,
     camera_seen: bool,
     images: HashMap<(PathBuf, bool), Arc<Image>>,
+    /// IES files read, shared by the fixtures that name them.
+    ies: HashMap<PathBuf, Arc<crate::light::Profile>>,
 }
 
 fn nums<const N: usize>(d: &Directive) -> R<[f32; N]> {

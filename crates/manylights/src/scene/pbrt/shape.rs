@@ -7,9 +7,10 @@ use crate::image::Image;
 use crate::light::profile::equal_area_sphere_to_square;
 use crate::light::{AreaEmission, Profile};
 use crate::material::{AlphaCutout, AlphaMode, Texture};
+use crate::math::Frame;
 use crate::math::{Rgb, Transform};
 use crate::scene::desc::{spot_to_world, Analytic, LightDesc, ShapeDesc};
-use crate::scene::SceneError;
+use crate::scene::{ies, Location, SceneError};
 use glam::{Mat4, Vec2, Vec3};
 use std::path::Path;
 use std::sync::Arc;
@@ -117,19 +118,6 @@ impl Loader {
                         format!("{what} needs \"string filename\" (its intensity image)"),
                     ));
                 };
-                let img = self.image(&dir.join(&file), false, &floc)?;
-                if img.width == 0 || img.height == 0 {
-                    return Err(SceneError::invalid(
-                        &floc,
-                        format!("{what}: \"{file}\" is empty"),
-                    ));
-                }
-                if img.count_non_finite() > 0 {
-                    return Err(SceneError::invalid(
-                        &floc,
-                        format!("{what}: \"{file}\" has NaN or infinite pixels"),
-                    ));
-                }
                 // the light sits at the origin of the current transform
                 let (x, y, z) = (
                     m.transform_vector3(Vec3::X),
@@ -138,9 +126,25 @@ impl Loader {
                 );
                 // pbrt-v4 swaps y and z for the goniometric diagram (its pole is the light's
                 // +y) and scales it by I; the projector looks along +z with the image's top
-                // at +y. `power` divides by k_e, the profile's integral: its mean channel for
-                // the diagram, its luminance for the projector
-                let (profile, frame, mut s, k_e) = if ty == "goniometric" {
+                // at +y. An IES file (our extension) hangs its nadir along the light's −y
+                // (pbrt scenes are y-up), 0° along +x and 90° along −z. `power` divides by
+                // k_e, the profile's integral: its mean channel for the diagram and the IES
+                // distribution, its luminance for the projector
+                let (profile, frame, mut s, k_e) = if ty == "goniometric" && is_ies(&file) {
+                    let profile = ies::cached_profile(
+                        &mut self.ies,
+                        &dir.join(&file),
+                        &mut self.desc.warnings,
+                    )?;
+                    let k_e = crate::math::mean(profile.integral());
+                    (
+                        profile,
+                        Frame::from_axes(x, z, -y),
+                        colour(self, "I", scale)?,
+                        k_e,
+                    )
+                } else if ty == "goniometric" {
+                    let img = self.profile_image(&dir.join(&file), &file, &floc, &what)?;
                     if img.width != img.height {
                         return Err(SceneError::invalid(
                             &floc,
@@ -153,12 +157,13 @@ impl Loader {
                     let profile = Profile::goniometric(&img);
                     let k_e = crate::math::mean(profile.integral());
                     (
-                        profile,
-                        light_frame(x, z, y),
+                        Arc::new(profile),
+                        Frame::from_axes(x, z, y),
                         colour(self, "I", scale)?,
                         k_e,
                     )
                 } else {
+                    let img = self.profile_image(&dir.join(&file), &file, &floc, &what)?;
                     let fov = p.float("fov", 90.0)?;
                     if !(fov > 0.0 && fov < 180.0) {
                         return Err(SceneError::invalid(
@@ -168,7 +173,12 @@ impl Loader {
                     }
                     let profile = Profile::projection(img, fov);
                     let k_e = crate::math::luminance(profile.integral());
-                    (profile, light_frame(x, y, z), Vec3::splat(scale), k_e)
+                    (
+                        Arc::new(profile),
+                        Frame::from_axes(x, y, z),
+                        Vec3::splat(scale),
+                        k_e,
+                    )
                 };
                 let Some(frame) = frame else {
                     return Err(SceneError::invalid(
@@ -183,7 +193,7 @@ impl Loader {
                     position: m.transform_point3(Vec3::ZERO),
                     frame,
                     scale: s,
-                    profile: Arc::new(profile),
+                    profile,
                 }
             }
             "infinite" => match p.string("filename")? {
@@ -226,6 +236,30 @@ impl Loader {
         self.finish(p, &what);
         self.desc.lights.push(light);
         Ok(())
+    }
+
+    /// The intensity image of a goniometric or projection light, checked.
+    fn profile_image(
+        &mut self,
+        path: &Path,
+        file: &str,
+        floc: &Location,
+        what: &str,
+    ) -> R<Arc<Image>> {
+        let img = self.image(path, false, floc)?;
+        if img.width == 0 || img.height == 0 {
+            return Err(SceneError::invalid(
+                floc,
+                format!("{what}: \"{file}\" is empty"),
+            ));
+        }
+        if img.count_non_finite() > 0 {
+            return Err(SceneError::invalid(
+                floc,
+                format!("{what}: \"{file}\" has NaN or infinite pixels"),
+            ));
+        }
+        Ok(img)
     }
 
     // ------------------------------------------------------------------ shapes
@@ -686,16 +720,11 @@ fn orient(mesh: &mut Mesh, by_normals: bool, reverse: bool, swaps: bool) {
     }
 }
 
-/// An orthonormal frame from a transform's images of the light's axes (x, y, z), keeping
-/// their handedness; None for a singular transform.
-fn light_frame(x: Vec3, y: Vec3, z: Vec3) -> Option<crate::math::Frame> {
-    let n = z.try_normalize()?;
-    let s = (x - n * n.dot(x)).try_normalize()?;
-    let mut t = n.cross(s);
-    if t.dot(y) < 0.0 {
-        t = -t;
-    }
-    (t.dot(y).abs() > 1e-6 * y.length()).then_some(crate::math::Frame { s, t, n })
+/// Whether a goniometric light's file is an IES photometric file (by its extension).
+fn is_ies(file: &str) -> bool {
+    Path::new(file)
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("ies"))
 }
 
 /// Resamples pbrt-v4's equal-area octahedral environment image into our lat-long layout
