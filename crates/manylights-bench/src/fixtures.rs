@@ -4,7 +4,7 @@
 //! load, path-traced and automatic renders, their cost against the number of fixtures.
 
 use crate::common::{emit, median, render_with, BenchArgs};
-use crate::scenes::{bumpy_sphere, lamp_hall_xml};
+use crate::scenes::{bumpy_sphere, downlight_ies, lamp_hall_xml, Fixture};
 use anyhow::Result;
 use glam::Vec3;
 use manylights::auto::Quality;
@@ -113,18 +113,31 @@ pub fn bench_fixtures(args: &BenchArgs, out: &Path, report: &mut String) -> Resu
     };
     let _ = writeln!(
         report,
-        "A 40 m hall lit by n spherical lamps (the same total power), {w}×{h}, each lamp one \
-         light. Load is parsing and building (BVH, light tree); `auto` is the automatic \
-         pipeline at `preview`; `+NEE` the same pass with direct light from the emitters \
-         (16 light-tree samples per gather point) and virtual lights for the indirect only; `path` the path \
-         tracer given auto's time. relMSE against a 256 spp path-traced reference.\n\n\
-         | lamps | lights | load (s) | auto (s) | auto relMSE | mean cut | +NEE (s) | +NEE relMSE | path relMSE at auto's time |\n|---|---|---|---|---|---|---|---|---|"
+        "A 40 m hall lit by n spherical lamps or n IES downlights (`scenes::lamp_hall_xml`, \
+         the same total power), {w}×{h}, each fixture one light. Load is parsing and building (BVH, light tree); `auto` is the automatic \
+         pipeline at `preview` as a user gets it (its pilot, included in its time, chooses \
+         where direct light comes from, or the path tracer); `VPL direct` is its pass with \
+         direct light from virtual lights (MDLC over all of them, the choice before the \
+         pilot weighed the emitters); `+NEE` the pass with direct light from the emitters \
+         ({} light-tree samples per gather point) and virtual lights for the indirect only; \
+         `path` the path tracer given auto's time. relMSE against a 256 spp path-traced \
+         reference.\n\n\
+         | fixtures | lights | load (s) | auto (s) | auto relMSE | auto's direct light | VPL direct (s) | relMSE | mean cut | +NEE (s) | +NEE relMSE | path relMSE at auto's time |\n|---|---|---|---|---|---|---|---|---|---|---|---|",
+        manylights::auto::DIRECT_SAMPLES
     );
     let dir = out.join("fixtures");
     std::fs::create_dir_all(&dir)?;
-    for &n in counts {
-        let path = dir.join(format!("hall-{n}.xml"));
-        std::fs::write(&path, lamp_hall_xml(n, w, h))?;
+    std::fs::write(dir.join("downlight.ies"), downlight_ies())?;
+    let runs = [Fixture::Sphere, Fixture::Ies]
+        .into_iter()
+        .flat_map(|k| counts.iter().map(move |&n| (k, n)));
+    for (kind, n) in runs {
+        let name = match kind {
+            Fixture::Sphere => "spheres",
+            Fixture::Ies => "IES spots",
+        };
+        let path = dir.join(format!("hall-{name}-{n}.xml").replace(' ', "-"));
+        std::fs::write(&path, lamp_hall_xml(n, w, h, kind))?;
         let t = Instant::now();
         let scene = manylights::scene::load(&path, &Default::default())?;
         let load = t.elapsed().as_secs_f64();
@@ -133,17 +146,32 @@ pub fn bench_fixtures(args: &BenchArgs, out: &Path, report: &mut String) -> Resu
             Ok(compare(&f.rgb, &reference.rgb)?.rel_mse)
         };
         let preset = Quality::Preview.preset();
+        // auto as a user gets it: no samples given, so its pilot runs
         let t = Instant::now();
-        let (auto, rep) = render_with(
+        let session = manylights::session::Session::prepare(
             &scene,
-            Settings::new(Method::Auto(Quality::Preview)),
+            Settings {
+                seed: 1,
+                ..Settings::new(Method::Auto(Quality::Preview))
+            },
+        )?;
+        let choice = match session.many_light() {
+            None => "path traced",
+            Some(m) if m.lights.direct == DirectMode::Emitters => "emitters",
+            Some(_) => "virtual lights",
+        };
+        let auto = session.render(&|_| {}, &std::sync::atomic::AtomicBool::new(false))?;
+        let auto_s = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let (vpl, rep) = render_with(
+            &scene,
+            Settings::new(Method::ManyLight(preset.options())),
             preset.gather,
             1,
         )?;
-        let auto_s = t.elapsed().as_secs_f64();
+        let vpl_s = t.elapsed().as_secs_f64();
         let mut nee = preset.options();
-        nee.lights.direct = DirectMode::Emitters;
-        nee.lights.direct_samples = 16;
+        manylights::auto::set_direct(&mut nee, DirectMode::Emitters);
         let t = Instant::now();
         let (nee_film, _) = render_with(
             &scene,
@@ -159,9 +187,10 @@ pub fn bench_fixtures(args: &BenchArgs, out: &Path, report: &mut String) -> Resu
         let pt = manylights::session::Session::prepare(&scene, timed)?
             .render(&|_| {}, &std::sync::atomic::AtomicBool::new(false))?;
         let line = format!(
-            "| {n} | {} | {load:.2} | {auto_s:.2} | {:.2e} | {:.0} | {nee_s:.2} | {:.2e} | {:.2e} |",
+            "| {n} {name} | {} | {load:.2} | {auto_s:.2} | {:.2e} | {choice} | {vpl_s:.2} | {:.2e} | {:.0} | {nee_s:.2} | {:.2e} | {:.2e} |",
             scene.lights.len(),
             err(&auto)?,
+            err(&vpl)?,
             rep.map_or(0.0, |r| r.mean_cut),
             err(&nee_film)?,
             err(&pt)?,

@@ -71,13 +71,53 @@ pub fn highpoly_scene(root: &Path, out: &Path) -> Result<PathBuf> {
 /// A 40 m hall (floor, walls, ceiling, 16 pillars) lit by `n` small spherical lamps in a
 /// grid under the ceiling, one in 37 blue; their total power is the same whatever `n`, so
 /// images of every `n` are alike (the many-fixture case: string lights, a station hall).
-pub fn lamp_hall_xml(n: usize, width: usize, height: usize) -> String {
+/// What lights the hall of [`lamp_hall_xml`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fixture {
+    /// Small spherical lamps (one light each).
+    Sphere,
+    /// IES downlights ([`DOWNLIGHT_IES`], beside the scene as `downlight.ies`), aimed at
+    /// the floor.
+    Ies,
+}
+
+/// A downlight's LM-63-2002 file (type C, rotationally symmetric, 5° steps): a cos^4
+/// beam to 60° from the nadir with a little uplight, as recessed downlights are measured.
+pub fn downlight_ies() -> String {
+    let v: Vec<f32> = (0..=36).map(|k| k as f32 * 5.0).collect();
+    let c: Vec<String> = v
+        .iter()
+        .map(|&a| {
+            let d = if a <= 60.0 {
+                a.to_radians().cos().powi(4)
+            } else if a < 90.0 {
+                0.0625 * (90.0 - a) / 30.0
+            } else {
+                0.02
+            };
+            format!("{:.2}", 1000.0 * d)
+        })
+        .collect();
+    let list = |a: &[String]| a.join(" ");
+    format!(
+        "IESNA:LM-63-2002\n[TEST] manylights-bench synthetic downlight\n[LUMINAIRE] recessed \
+         downlight\nTILT=NONE\n1 -1 1 {} 1 1 2 0.15 0.15 0\n1 1 20\n{}\n0\n{}\n",
+        v.len(),
+        list(&v.iter().map(|x| x.to_string()).collect::<Vec<_>>()),
+        list(&c)
+    )
+}
+
+/// The hall's scene file: `n` fixtures of one kind (the same total power) over a 40 m
+/// hall, seen at `width` × `height`. With [`Fixture::Ies`] the file needs
+/// [`downlight_ies`] beside it as `downlight.ies`.
+pub fn lamp_hall_xml(n: usize, width: usize, height: usize, kind: Fixture) -> String {
     let cols = ((n as f64 / 4.0).sqrt().round() as usize).max(1);
     let rows = n.div_ceil(cols);
     let (length, wide, high) = (40.0f32, 10.0f32, 6.0f32);
     let mut x = format!(
         r#"<?xml version="1.0" encoding="utf-8"?>
-<!-- a hall lit by {n} spherical lamps (manylights-bench: scenes::lamp_hall_xml) -->
+<!-- a hall lit by {n} fixtures (manylights-bench: scenes::lamp_hall_xml) -->
 <scene version="3.0.0">
   <integrator type="path"><integer name="max_depth" value="6"/></integrator>
   <sensor type="perspective">
@@ -120,10 +160,17 @@ pub fn lamp_hall_xml(n: usize, width: usize, height: usize) -> String {
         } else {
             [0.3, 0.5, 1.0]
         };
-        x += &format!(
-            "  <shape type=\"sphere\"><point name=\"center\" x=\"{px:.3}\" y=\"{py:.3}\" z=\"{pz:.3}\"/><float name=\"radius\" value=\"{radius}\"/><emitter type=\"area\"><rgb name=\"radiance\" value=\"{:.4}, {:.4}, {:.4}\"/></emitter></shape>\n",
-            l * col[0], l * col[1], l * col[2]
-        );
+        x += &match kind {
+            Fixture::Sphere => format!(
+                "  <shape type=\"sphere\"><point name=\"center\" x=\"{px:.3}\" y=\"{py:.3}\" z=\"{pz:.3}\"/><float name=\"radius\" value=\"{radius}\"/><emitter type=\"area\"><rgb name=\"radiance\" value=\"{:.4}, {:.4}, {:.4}\"/></emitter></shape>\n",
+                l * col[0], l * col[1], l * col[2]
+            ),
+            // the downlight's flux is about 1000 cd × 1.2 sr: scaled to the lamp's power
+            Fixture::Ies => format!(
+                "  <emitter type=\"spot\"><string name=\"filename\" value=\"downlight.ies\"/><rgb name=\"intensity\" value=\"{:.5}, {:.5}, {:.5}\"/><transform name=\"to_world\"><lookat origin=\"{px:.3}, {py:.3}, {pz:.3}\" target=\"{px:.3}, 0, {pz:.3}\" up=\"0, 0, 1\"/></transform></emitter>\n",
+                power / 1200.0 * col[0], power / 1200.0 * col[1], power / 1200.0 * col[2]
+            ),
+        };
     }
     x + "</scene>\n"
 }

@@ -255,7 +255,7 @@ struct IrArgs {
     #[arg(long, help_heading = "Instant radiosity")]
     vpl_rejection: bool,
     /// Direct light from virtual lights (vpl) or from the emitters themselves (emitters)
-    /// [default: vpl].
+    /// [default: vpl; with auto, its pilot chooses where many emitters light the scene].
     #[arg(long, help_heading = "Instant radiosity")]
     direct: Option<String>,
     /// Lightcuts, slc, mdlc: relative error threshold of a cut (Weber's law) [default:

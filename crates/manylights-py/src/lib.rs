@@ -525,6 +525,14 @@ fn pinned_options<'py>(
     let out = options.copy()?;
     if auto {
         out.set_item("spp", pinned.spp)?;
+        if let Some(d) = pinned.direct {
+            use manylights::vpl::generate::DirectMode;
+            let name = match d {
+                DirectMode::Vpl => "vpl",
+                DirectMode::Emitters => "emitters",
+            };
+            out.set_item("direct", name)?;
+        }
         if pinned.method == Method::Path {
             out.set_item("integrator", "path")?;
             if out.contains("quality")? {

@@ -20,6 +20,25 @@
 //! With a time budget the pass is `good`'s (or the level's asked for), repeated.
 
 use crate::manylight::{LightOptions, ManyLightOptions, MdlcOptions, SolverOptions};
+use crate::vpl::generate::DirectMode;
+
+/// Light-tree samples per gather point where the automatic pipeline takes direct light
+/// from the emitters.
+pub const DIRECT_SAMPLES: u32 = 16;
+
+/// Sets where a pass's direct light comes from (see [`DIRECT_SAMPLES`]).
+pub fn set_direct(m: &mut ManyLightOptions, direct: DirectMode) {
+    m.lights.direct = direct;
+    if direct == DirectMode::Emitters {
+        m.lights.direct_samples = DIRECT_SAMPLES;
+    }
+}
+
+/// From this many emitters (lights that are not at infinity: area-light triangles, lamps,
+/// points) the pilot also measures direct light from the emitters: where hundreds of
+/// fixtures of like power light a point, its light cut refines into each of them, while
+/// the light tree samples them at a cost that hardly grows with their number.
+pub const PILOT_MANY_EMITTERS: usize = 64;
 
 /// How good the automatic pipeline's image is to be.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -127,8 +146,8 @@ pub struct PilotRun {
 /// What the automatic pipeline renders with, as its pilot decided.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Choice {
-    /// The quality's many-light pipeline.
-    ManyLight,
+    /// The quality's many-light pipeline, its direct light as said.
+    ManyLight { direct: DirectMode },
     /// The path tracer, at this many samples per pixel (the quality's predicted error), or
     /// per pass of a time budget.
     Path { spp: u32 },
@@ -137,21 +156,53 @@ pub enum Choice {
 /// The path tracer's samples per pass under a time budget.
 pub const PATH_PASS_SPP: u32 = 16;
 
-/// Chooses between the many-light pipeline (`passes` passes, as `many` measured) and the
-/// path tracer (as `path` measured): with a quality level, the cheaper at the error the
-/// many-light pipeline would reach; with a time budget, the one with less error per second.
-/// The path tracer must win by [`PILOT_MARGIN`]. Returns the choice and a sentence for
-/// the render's notes.
-pub fn choose(many: &PilotRun, passes: u32, path: &PilotRun, timed: bool) -> (Choice, String) {
+/// Chooses among the many-light pipeline's variants (`many`: its direct light from virtual
+/// lights first, then any other measured, each for `passes` passes) and the path tracer
+/// (`path`). A variant other than the first must have [`PILOT_MARGIN`] of its error ×
+/// time; then, with a quality level, the path tracer must reach the chosen variant's error
+/// in [`PILOT_MARGIN`] of its time, and with a time budget have that much less error ×
+/// time. Returns the choice and a sentence for the render's notes (empty: the default).
+pub fn choose(
+    many: &[(DirectMode, PilotRun)],
+    passes: u32,
+    path: &PilotRun,
+    timed: bool,
+) -> (Choice, String) {
     let passes = passes.max(1) as f64;
-    let many_time = many.pass_cost * passes;
-    let many_err = many.pass_rel_mse / passes;
+    let sane = |x: f64| x.is_finite() && x > 0.0;
+    let cost = |r: &PilotRun| (r.pass_cost * passes, r.pass_rel_mse / passes);
+    let Some(&(first, _)) = many.first() else {
+        return (
+            Choice::ManyLight {
+                direct: DirectMode::Vpl,
+            },
+            String::new(),
+        );
+    };
+    // the many-light variant: the first unless another has clearly less error × time
+    let (mut direct, mut note) = (first, String::new());
+    let (mut many_time, mut many_err) = cost(&many[0].1);
+    for (d, r) in &many[1..] {
+        let (t, e) = cost(r);
+        if sane(t)
+            && sane(e)
+            && sane(many_time * many_err)
+            && t * e < PILOT_MARGIN * many_time * many_err
+        {
+            note = format!(
+                "auto took direct light from {}: its pilot's error × time is {:.1}× below direct light from {}",
+                direct_name(*d),
+                many_time * many_err / (t * e),
+                direct_name(first)
+            );
+            (direct, many_time, many_err) = (*d, t, e);
+        }
+    }
     // the path tracer's error falls as 1/spp: its cost per unit of 1/error
     let path_per_spp = path.pass_cost / path.spp.max(1) as f64;
     let path_err_1 = path.pass_rel_mse * path.spp.max(1) as f64;
-    let sane = |x: f64| x.is_finite() && x > 0.0;
     if !(sane(many_time) && sane(many_err) && sane(path_per_spp) && sane(path_err_1)) {
-        return (Choice::ManyLight, String::new());
+        return (Choice::ManyLight { direct }, note);
     }
     if timed {
         let (m, p) = (many_err * many_time, path_err_1 * path_per_spp);
@@ -162,7 +213,7 @@ pub fn choose(many: &PilotRun, passes: u32, path: &PilotRun, timed: bool) -> (Ch
             );
             return (Choice::Path { spp: PATH_PASS_SPP }, note);
         }
-        return (Choice::ManyLight, String::new());
+        return (Choice::ManyLight { direct }, note);
     }
     let spp = (path_err_1 / many_err)
         .ceil()
@@ -175,7 +226,14 @@ pub fn choose(many: &PilotRun, passes: u32, path: &PilotRun, timed: bool) -> (Ch
         );
         return (Choice::Path { spp }, note);
     }
-    (Choice::ManyLight, String::new())
+    (Choice::ManyLight { direct }, note)
+}
+
+fn direct_name(d: DirectMode) -> &'static str {
+    match d {
+        DirectMode::Vpl => "virtual lights",
+        DirectMode::Emitters => "the emitters",
+    }
 }
 
 #[cfg(test)]
@@ -190,36 +248,100 @@ mod tests {
         }
     }
 
+    const VPL: Choice = Choice::ManyLight {
+        direct: DirectMode::Vpl,
+    };
+
+    #[test]
+    fn direct_light_from_the_emitters_is_taken_only_when_clearly_better() {
+        let vpl = run(5.0, 1e-3, 16);
+        let path = run(1.0, 1e-1, 8); // never worth it here
+                                      // 6 s at 4e-4 (2.4e-3 per pass × s against 5e-3): taken, with a note
+        let (c, note) = choose(
+            &[
+                (DirectMode::Vpl, vpl),
+                (DirectMode::Emitters, run(6.0, 4e-4, 16)),
+            ],
+            2,
+            &path,
+            false,
+        );
+        assert_eq!(
+            c,
+            Choice::ManyLight {
+                direct: DirectMode::Emitters
+            }
+        );
+        assert!(
+            note.contains("from the emitters") && note.contains("2.1×"),
+            "{note}"
+        );
+        // 4 s at 1e-3 (4e-3 against 5e-3): not by the margin
+        let (c, note) = choose(
+            &[
+                (DirectMode::Vpl, vpl),
+                (DirectMode::Emitters, run(4.0, 1e-3, 16)),
+            ],
+            2,
+            &path,
+            true,
+        );
+        assert_eq!(c, VPL);
+        assert!(note.is_empty());
+        // the path tracer is weighed against the variant chosen
+        let (c, _) = choose(
+            &[
+                (DirectMode::Vpl, vpl),
+                (DirectMode::Emitters, run(1.0, 1e-3, 16)),
+            ],
+            2,
+            &run(0.1, 1e-2, 8),
+            false,
+        );
+        assert_eq!(
+            c,
+            Choice::ManyLight {
+                direct: DirectMode::Emitters
+            }
+        );
+    }
+
     #[test]
     fn the_path_tracer_is_chosen_only_when_clearly_cheaper() {
         // many-light: 2 passes of 5 s at relMSE 1e-3 each → 10 s for 5e-4
         let many = run(5.0, 1e-3, 16);
         // path: 8 spp in 0.1 s at relMSE 1e-2 → 1 spp: 0.0125 s, 8e-2; 160 spp for 5e-4 in 2 s
-        let (c, note) = choose(&many, 2, &run(0.1, 1e-2, 8), false);
+        let (c, note) = choose(&[(DirectMode::Vpl, many)], 2, &run(0.1, 1e-2, 8), false);
         assert_eq!(c, Choice::Path { spp: 160 });
         assert!(note.contains("160 spp"), "{note}");
         // path 5× costlier per sample: 10 s against 10 s is not enough
         assert_eq!(
-            choose(&many, 2, &run(0.5, 1e-2, 8), false).0,
-            Choice::ManyLight
+            choose(&[(DirectMode::Vpl, many)], 2, &run(0.5, 1e-2, 8), false).0,
+            VPL
         );
         // under a time budget: error × time 5e-3 against 1e-3 → path; against 6e-3 → many
         assert!(matches!(
-            choose(&many, 2, &run(0.1, 1e-2, 8), true).0,
+            choose(&[(DirectMode::Vpl, many)], 2, &run(0.1, 1e-2, 8), true).0,
             Choice::Path { .. }
         ));
         assert_eq!(
-            choose(&many, 2, &run(0.6, 1e-2, 8), true).0,
-            Choice::ManyLight
+            choose(&[(DirectMode::Vpl, many)], 2, &run(0.6, 1e-2, 8), true).0,
+            VPL
         );
         // a pilot that measured nothing (black, or no time) keeps the many-light pipeline
         assert_eq!(
-            choose(&many, 2, &run(0.1, 0.0, 8), false).0,
-            Choice::ManyLight
+            choose(&[(DirectMode::Vpl, many)], 2, &run(0.1, 0.0, 8), false).0,
+            VPL
         );
         assert_eq!(
-            choose(&run(5.0, f64::NAN, 16), 2, &run(0.1, 1e-2, 8), false).0,
-            Choice::ManyLight
+            choose(
+                &[(DirectMode::Vpl, run(5.0, f64::NAN, 16))],
+                2,
+                &run(0.1, 1e-2, 8),
+                false
+            )
+            .0,
+            VPL
         );
     }
 }

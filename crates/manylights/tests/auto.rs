@@ -168,3 +168,44 @@ fn a_budget_too_short_for_a_many_light_pass_is_path_traced() {
     );
     assert!(f.spp > 1);
 }
+
+/// Where hundreds of lamps light a room, the pilot measures direct light from the emitters
+/// (the light tree samples them) against virtual lights (each gather point's cut refines
+/// into the many lamps near it) and takes the emitters; on the 1024-emitter box, whose
+/// tiny ceiling lights cuts group well, it keeps virtual lights. The choice is pinned.
+#[test]
+fn a_pilot_takes_direct_light_from_many_lamps_from_the_emitters() {
+    let hall = manylights::scene::load(&lamp_room("pilot", 300, 96), &Default::default()).unwrap();
+    let cbox = load_at("scenes/cbox/cbox-manylights.xml", 96, 72);
+    for (s, want) in [
+        (&hall, manylights::vpl::generate::DirectMode::Emitters),
+        (&cbox, manylights::vpl::generate::DirectMode::Vpl),
+    ] {
+        let a = Session::prepare(s, auto(Quality::Preview)).unwrap();
+        eprintln!("{:?}: {:?}", want, a.notes());
+        let m = a.many_light().expect("the many-light pipeline");
+        assert_eq!(m.lights.direct, want, "{:?}", a.notes());
+        let pinned = a.pinned();
+        assert_eq!(pinned.direct, Some(want));
+        // pinned, the same method without a pilot
+        let b = Session::prepare(s, pinned).unwrap();
+        assert_eq!(b.many_light().unwrap().lights.direct, want);
+        assert!(b.notes().is_empty(), "{:?}", b.notes());
+    }
+    // by name: `direct` fixes auto's choice; it is not a setting of the other methods'
+    let o = Options {
+        direct: Some("emitters".into()),
+        ..Default::default()
+    };
+    let st = o.settings(&hall).unwrap();
+    assert_eq!(
+        st.direct,
+        Some(manylights::vpl::generate::DirectMode::Emitters)
+    );
+    let bad = Settings {
+        direct: st.direct,
+        ..Settings::new(Method::Path)
+    };
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(e.contains("direct"), "{e}");
+}

@@ -125,6 +125,12 @@ pub struct Settings {
     /// The path tracer's passes (independent sets of `spp` samples, averaged: `spp` ×
     /// `passes` in all; None: one). A many-light method's are in its options.
     pub passes: Option<u32>,
+    /// How direct light reaches the automatic pipeline's gather points: from virtual lights
+    /// like the rest (`Vpl`) or from the emitters, sampled through the light tree
+    /// ([`auto::DIRECT_SAMPLES`] per gather point; virtual lights then carry the indirect
+    /// light). None: its pilot decides where the scene has many emitters. A named
+    /// many-light method takes this in its own options.
+    pub direct: Option<crate::vpl::generate::DirectMode>,
 }
 
 impl Settings {
@@ -141,6 +147,7 @@ impl Settings {
             time: None,
             tile_size: 16,
             passes: None,
+            direct: None,
         }
     }
 
@@ -392,16 +399,29 @@ impl<'s> Session<'s> {
             Method::Auto(q) => {
                 let p = q.preset();
                 let mut many = emits.then(|| p.options());
+                if let (Some(m), Some(d)) = (&mut many, settings.direct) {
+                    auto::set_direct(m, d);
+                }
                 let mut spp = settings.spp.unwrap_or(if emits { p.gather } else { 1 });
-                // where much of the image is glossy, a pilot may choose the path tracer
-                // (not when the samples per pixel were given: then the method was chosen)
+                // where much of the image is glossy or many emitters light it, a pilot
+                // chooses the path tracer or where direct light comes from (not when the
+                // samples per pixel or the direct light were given: then they were chosen)
                 if emits && settings.spp.is_none() {
-                    if let Some((Choice::Path { spp: n }, note)) =
-                        pilot::run(scene, &settings, &camera, *q)
-                    {
-                        many = None;
-                        spp = n;
-                        notes.push(note);
+                    match pilot::run(scene, &settings, &camera, *q) {
+                        Some((Choice::Path { spp: n }, note)) => {
+                            many = None;
+                            spp = n;
+                            notes.push(note);
+                        }
+                        Some((Choice::ManyLight { direct }, note)) => {
+                            if let Some(m) = &mut many {
+                                auto::set_direct(m, direct);
+                            }
+                            if !note.is_empty() {
+                                notes.push(note);
+                            }
+                        }
+                        None => {}
                     }
                     // a budget must hold its first pass (a quarter of the level's gather
                     // points and lights, as `Schedule::first`): where it would not, the
@@ -465,6 +485,11 @@ impl<'s> Session<'s> {
         &self.settings
     }
 
+    /// What the automatic pipeline decided, as sentences (the film carries them too).
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
+
     /// Settings that render this session's image again without deciding anything: the
     /// automatic pipeline's choice made explicit (the path tracer at its samples, or the
     /// many-light pipeline at its gather points, either way without a pilot). Where a render
@@ -478,8 +503,9 @@ impl<'s> Session<'s> {
                 max_depth: Some(self.max_depth),
                 ..self.settings.clone()
             },
-            (Method::Auto(_), Some(_)) => Settings {
+            (Method::Auto(_), Some(m)) => Settings {
                 spp: Some(self.spp),
+                direct: Some(m.lights.direct),
                 ..self.settings.clone()
             },
             _ => self.settings.clone(),

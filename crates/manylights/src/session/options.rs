@@ -213,6 +213,10 @@ impl Options {
         let passes = matches!(method, Method::Path | Method::Direct)
             .then_some(self.passes)
             .flatten();
+        let direct = match method {
+            Method::Auto(_) => self.direct_mode()?,
+            _ => None,
+        };
         let settings = Settings {
             method,
             passes,
@@ -223,10 +227,21 @@ impl Options {
             max_depth: self.max_depth,
             sampler,
             time: self.time,
+            direct,
             ..Settings::new(Method::Path)
         };
         settings.validate()?;
         Ok(settings)
+    }
+
+    /// `direct`, parsed.
+    fn direct_mode(&self) -> Result<Option<DirectMode>, SettingsError> {
+        match self.direct.as_deref() {
+            None => Ok(None),
+            Some("vpl") => Ok(Some(DirectMode::Vpl)),
+            Some("emitters") => Ok(Some(DirectMode::Emitters)),
+            Some(d) => Err(invalid("direct", d, "expected vpl or emitters")),
+        }
     }
 
     /// The method `name` with these options, each checked to apply to it.
@@ -260,7 +275,12 @@ impl Options {
             ("compensate", self.compensate, many, MANY),
             ("vsl", self.vsl, many, MANY),
             ("vpl-rejection", self.vpl_rejection, many, MANY),
-            ("direct", self.direct.is_some(), many, MANY),
+            (
+                "direct",
+                self.direct.is_some(),
+                many || name == "auto",
+                "auto and the many-light methods",
+            ),
             ("error", self.error.is_some(), cuts, CUTS),
             ("max-cut", self.max_cut.is_some(), cuts, CUTS),
             (
@@ -311,11 +331,7 @@ impl Options {
                 ClampSetting::Value(b)
             }
         };
-        let direct = match self.direct.as_deref() {
-            None | Some("vpl") => DirectMode::Vpl,
-            Some("emitters") => DirectMode::Emitters,
-            Some(d) => return Err(invalid("direct", d, "expected vpl or emitters")),
-        };
+        let direct = self.direct_mode()?.unwrap_or(DirectMode::Vpl);
         let lights = LightOptions {
             vpls: self.vpls.unwrap_or(defaults.vpls),
             passes: self.passes.unwrap_or(defaults.passes),
@@ -420,6 +436,13 @@ pub(super) fn validate(s: &Settings) -> Result<(), SettingsError> {
         if p == 0 || p > super::MAX_TIMED_PASSES {
             return Err(invalid("passes", p, "must be between 1 and 65536"));
         }
+    }
+    if s.direct.is_some() && !matches!(s.method, Method::Auto(_)) {
+        return Err(SettingsError::NotFor {
+            option: "direct",
+            integrator: s.method.name().to_string(),
+            applies_to: "auto (a named many-light method takes it in its options)",
+        });
     }
     let Method::ManyLight(m) = &s.method else {
         return Ok(());

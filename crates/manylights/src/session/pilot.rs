@@ -1,8 +1,11 @@
 //! The automatic pipeline's pilot: before it renders, `auto` looks at where the camera's
-//! rays land, and where many of them land on glossy surfaces (which virtual lights sum
-//! badly: a glossy light's bound is its lobe's peak, so cuts refine far down the tree),
-//! measures both the many-light pass of its quality and the path tracer on a small image,
-//! and renders with the one that reaches the quality's error sooner ([`crate::auto::choose`]).
+//! rays land and at the emitters. Where many rays land on glossy surfaces (which virtual
+//! lights sum badly: a glossy light's bound is its lobe's peak, so cuts refine far down
+//! the tree), or many emitters light the scene (hundreds of fixtures of like power, into
+//! each of which a light cut refines), it measures the many-light pass of its quality —
+//! with direct light from virtual lights and, for many emitters, from the emitters
+//! themselves — and the path tracer on a small image, and renders with the one that
+//! reaches the quality's error sooner ([`crate::auto::choose`]).
 //!
 //! The small image has about 1/64 of the pixels (at least 1024, at most a quarter); each
 //! method renders it twice with other seeds, and the two renders' difference gives one
@@ -21,6 +24,7 @@ use crate::gather::GatherSet;
 use crate::image::Image;
 use crate::sampling::SamplerKind;
 use crate::scene::Scene;
+use crate::vpl::generate::DirectMode;
 use crate::vpl::is_diffuse;
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
@@ -99,7 +103,8 @@ fn pass_rel_mse(pair: &[Image; 2], reference: &[glam::DVec3]) -> f64 {
 }
 
 /// The pilot of `auto` at quality `q` for `settings` on `camera`'s image: None where it
-/// does not run (a diffuse scene) or measured nothing; else the choice and its note.
+/// does not run (a diffuse scene with few emitters) or measured nothing; else the choice
+/// and its note.
 pub(super) fn run(
     scene: &Scene,
     settings: &Settings,
@@ -108,7 +113,21 @@ pub(super) fn run(
 ) -> Option<(Choice, String)> {
     let (w, h) = (camera.width, camera.height);
     let (pw, ph) = pilot_size(w, h);
-    if glossy_share(scene, &camera.with_resolution(pw, ph)) < auto::PILOT_GLOSSY_SHARE {
+    // the variants of direct light: the one given, or virtual lights and, where many
+    // emitters light the scene, the emitters themselves
+    let emitters = scene
+        .lights
+        .lights
+        .iter()
+        .filter(|l| !l.is_infinite())
+        .count();
+    let mut directs = vec![settings.direct.unwrap_or(DirectMode::Vpl)];
+    if settings.direct.is_none() && emitters >= auto::PILOT_MANY_EMITTERS {
+        directs.push(DirectMode::Emitters);
+    }
+    if directs.len() == 1
+        && glossy_share(scene, &camera.with_resolution(pw, ph)) < auto::PILOT_GLOSSY_SHARE
+    {
         return None;
     }
     // a time budget pays for its pilot: that pilots the cheapest level (the choice is by
@@ -116,8 +135,6 @@ pub(super) fn run(
     // error it must predict
     let timed = settings.time.is_some();
     let preset = if timed { Quality::Preview } else { q }.preset();
-    let mut one_pass = preset.options();
-    one_pass.lights.passes = 1;
     let base = Settings {
         resolution: Some((pw, ph)),
         sampler: Some(SamplerKind::Sobol),
@@ -125,40 +142,54 @@ pub(super) fn run(
         passes: None,
         ..settings.clone()
     };
-    let many = Settings {
-        method: Method::ManyLight(one_pass),
-        spp: Some(preset.gather),
-        ..base.clone()
-    };
+    let mut renders = Vec::new();
+    for &d in &directs {
+        let mut one_pass = preset.options();
+        one_pass.lights.passes = 1;
+        auto::set_direct(&mut one_pass, d);
+        let many = Settings {
+            method: Method::ManyLight(one_pass),
+            spp: Some(preset.gather),
+            ..base.clone()
+        };
+        renders.push(twice(scene, &many)?);
+    }
     let path = Settings {
         method: Method::Path,
         spp: Some(PILOT_PATH_SPP),
         ..base
     };
-    let (many_img, many_s, many_fixed) = twice(scene, &many)?;
     let (path_img, path_s, _) = twice(scene, &path)?;
+    let all: Vec<&[Image; 2]> = renders.iter().map(|r| &r.0).chain([&path_img]).collect();
     let reference: Vec<glam::DVec3> = (0..pw * ph)
         .map(|i| {
-            (many_img[0].pixels[i].as_dvec3()
-                + many_img[1].pixels[i].as_dvec3()
-                + path_img[0].pixels[i].as_dvec3()
-                + path_img[1].pixels[i].as_dvec3())
-                / 4.0
+            all.iter()
+                .map(|p| p[0].pixels[i].as_dvec3() + p[1].pixels[i].as_dvec3())
+                .sum::<glam::DVec3>()
+                / (2 * all.len()) as f64
         })
         .collect();
     let scale = (w * h) as f64 / (pw * ph) as f64;
-    let many_run = PilotRun {
-        pass_cost: many_fixed + (many_s - many_fixed).max(0.0) * scale,
-        pass_rel_mse: pass_rel_mse(&many_img, &reference),
-        spp: preset.gather,
-    };
+    let many_runs: Vec<(DirectMode, PilotRun)> = directs
+        .iter()
+        .zip(&renders)
+        .map(|(&d, (img, s, fixed))| {
+            (
+                d,
+                PilotRun {
+                    pass_cost: fixed + (s - fixed).max(0.0) * scale,
+                    pass_rel_mse: pass_rel_mse(img, &reference),
+                    spp: preset.gather,
+                },
+            )
+        })
+        .collect();
     let path_run = PilotRun {
         pass_cost: path_s * scale,
         pass_rel_mse: pass_rel_mse(&path_img, &reference),
         spp: PILOT_PATH_SPP,
     };
-    let (choice, note) = auto::choose(&many_run, preset.passes, &path_run, timed);
-    Some((choice, note))
+    Some(auto::choose(&many_runs, preset.passes, &path_run, timed))
 }
 
 /// Seconds the first pass of a time budget (`spp` gather points per pixel, `lights`

@@ -100,11 +100,6 @@ pub fn room(tag: &str, res: usize, spp: u32, lights: &str) -> PathBuf {
     std::fs::write(dir.join("down.ies"), downlight()).unwrap();
     std::fs::write(dir.join("washer.ies"), washer()).unwrap();
     std::fs::write(dir.join("asym.ies"), asym()).unwrap();
-    let wall = |t: &str| {
-        format!(
-            r#"<shape type="rectangle"><transform name="to_world">{t}</transform><ref id="grey"/></shape>"#
-        )
-    };
     let text = format!(
         r#"<scene version="3.0.0">
 <sensor type="perspective"><float name="fov" value="70"/>
@@ -116,11 +111,11 @@ pub fn room(tag: &str, res: usize, spp: u32, lights: &str) -> PathBuf {
 {floor}{ceiling}{back}{left}{right}
 {lights}
 </scene>"#,
-        floor = wall(r#"<rotate x="1" angle="-90"/>"#),
-        ceiling = wall(r#"<rotate x="1" angle="90"/><translate y="2"/>"#),
-        back = wall(r#"<translate y="1" z="-1"/>"#),
-        left = wall(r#"<rotate y="1" angle="90"/><translate x="-1" y="1"/>"#),
-        right = wall(r#"<rotate y="1" angle="-90"/><translate x="1" y="1"/>"#),
+        floor = super::grey_wall(r#"<rotate x="1" angle="-90"/>"#),
+        ceiling = super::grey_wall(r#"<rotate x="1" angle="90"/><translate y="2"/>"#),
+        back = super::grey_wall(r#"<translate y="1" z="-1"/>"#),
+        left = super::grey_wall(r#"<rotate y="1" angle="90"/><translate x="-1" y="1"/>"#),
+        right = super::grey_wall(r#"<rotate y="1" angle="-90"/><translate x="1" y="1"/>"#),
     );
     let p = dir.join("room.xml");
     std::fs::write(&p, text).unwrap();

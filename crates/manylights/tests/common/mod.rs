@@ -193,3 +193,56 @@ pub fn ir_matches_path_tracer(s: &Scene) {
     }
     assert_eq!(img.rgb.count_non_finite(), 0);
 }
+
+/// A 12 × 4 × 24 m grey room lit by `n` small spherical lamps in rows under its ceiling
+/// (Mitsuba 3; the same total power whatever `n`), seen from one end at `res` × ¾`res`.
+pub fn lamp_room(tag: &str, n: usize, res: usize) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ml-lamps-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut lamps = String::new();
+    let cols = ((n as f64 / 2.0).sqrt().ceil() as usize).max(1);
+    let radius = 0.05f32;
+    let radiance = 400.0 / (n as f32 * 4.0 * std::f32::consts::PI.powi(2) * radius * radius);
+    for i in 0..n {
+        let (r, c) = (i / cols, i % cols);
+        let x = -6.0 + (c as f32 + 0.5) * 12.0 / cols as f32;
+        let z = -12.0 + (r as f32 + 0.5) * 24.0 / n.div_ceil(cols) as f32;
+        lamps += &format!(
+            r#"<shape type="sphere"><point name="center" x="{x}" y="3.6" z="{z}"/><float name="radius" value="{radius}"/><emitter type="area"><rgb name="radiance" value="{radiance}"/></emitter></shape>
+"#
+        );
+    }
+    let text = format!(
+        r#"<scene version="3.0.0">
+<sensor type="perspective"><float name="fov" value="65"/>
+  <transform name="to_world"><lookat origin="0, 1.6, -11.5" target="0, 1.8, 0" up="0, 1, 0"/></transform>
+  <film type="hdrfilm"><integer name="width" value="{res}"/><integer name="height" value="{h}"/></film>
+</sensor>
+<bsdf type="diffuse" id="grey"><rgb name="reflectance" value="0.55"/></bsdf>
+{floor}{ceiling}{a}{b}{c}{d}
+{lamps}</scene>"#,
+        h = res * 3 / 4,
+        floor = grey_wall(r#"<scale x="6" y="12"/><rotate x="1" angle="-90"/>"#),
+        ceiling = grey_wall(r#"<scale x="6" y="12"/><rotate x="1" angle="90"/><translate y="4"/>"#),
+        a = grey_wall(
+            r#"<scale x="12" y="2"/><rotate y="1" angle="90"/><translate x="-6" y="2"/>"#
+        ),
+        b = grey_wall(
+            r#"<scale x="12" y="2"/><rotate y="1" angle="-90"/><translate x="6" y="2"/>"#
+        ),
+        c = grey_wall(r#"<scale x="6" y="2"/><translate y="2" z="-12"/><rotate y="1" angle="0"/>"#),
+        d = grey_wall(
+            r#"<scale x="6" y="2"/><rotate y="1" angle="180"/><translate y="2" z="12"/>"#
+        ),
+    );
+    let p = dir.join("lamps.xml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// A Mitsuba `rectangle` placed by `transform` (its elements) with the BSDF `grey`.
+pub fn grey_wall(transform: &str) -> String {
+    format!(
+        r#"<shape type="rectangle"><transform name="to_world">{transform}</transform><ref id="grey"/></shape>"#
+    )
+}
