@@ -300,7 +300,9 @@ def render(
           ``independent``;
       passes: independent sets of virtual lights (or of ``spp`` samples, path and
           direct) averaged;
-      vpls, clamp, compensate, vsl, vpl_rejection, direct: instant radiosity;
+      vpls, clamp, compensate, vsl, vpl_rejection, direct: instant radiosity
+          (``direct``, ``vpl`` or ``emitters``, also fixes the choice of ``auto``,
+          whose pilot otherwise makes it where many emitters light the scene);
       error, max_cut, reconstruct: lightcuts, slc, mdlc;
       rows, columns, budget: the matrix methods.
     An option that does not apply to the integrator raises SettingsError naming it.

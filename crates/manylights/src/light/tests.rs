@@ -19,13 +19,24 @@ fn profile_image(w: usize, h: usize) -> crate::image::Image {
     img
 }
 
-fn ies_spot() -> Profile {
-    let text = "IESNA:LM-63-2002\nTILT=NONE\n1 -1 1 5 3 1 2 0 0 0\n1 1 10\n\
-                0 10 20 30 180\n0 90 180\n\
-                30 30 30 0 0  10 10 10 0 0  20 25 20 0 0\n";
-    crate::scene::ies::Ies::parse(text, std::path::Path::new("spot.ies"), &mut Vec::new())
-        .unwrap()
-        .profile()
+/// A spot-shaped equal-area profile (as an IES file becomes): lit within 25° of +z,
+/// brighter towards +x, so that its bounding cone is narrow.
+fn spot_profile() -> Profile {
+    let n = 64;
+    let mut img = crate::image::Image::new(n, n);
+    for y in 0..n {
+        for x in 0..n {
+            let st = glam::Vec2::new((x as f32 + 0.5) / n as f32, (y as f32 + 0.5) / n as f32);
+            let d = profile::equal_area_square_to_sphere(st);
+            let v = if d.z > 25f32.to_radians().cos() {
+                30.0 * (1.0 + 0.5 * d.x)
+            } else {
+                0.0
+            };
+            img.set(x, y, Vec3::splat(v));
+        }
+    }
+    Profile::equal_area(Arc::new(img), "ies")
 }
 
 fn test_lights() -> Lights {
@@ -116,12 +127,12 @@ fn test_lights() -> Lights {
             scale: Vec3::splat(4.0),
             profile: Arc::new(Profile::projection(Arc::new(profile_image(24, 12)), 50.0)),
         },
-        // an IES spot: full to 20°, out by 30°, brighter towards 0° than 90° horizontally
+        // a spot-shaped equal-area profile, as IES files become
         Light::Profiled {
             p: Vec3::new(0.8, 2.0, 0.2),
             frame: crate::math::Frame::from_normal(Vec3::new(-0.3, -1.0, 0.2).normalize()),
             scale: Vec3::new(1.0, 0.9, 0.8),
-            profile: Arc::new(ies_spot()),
+            profile: Arc::new(spot_profile()),
         },
         // a sun of 20° aperture (the real one's quarter degree gives chi-square no bins)
         Light::Sun {
