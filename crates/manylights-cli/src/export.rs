@@ -147,7 +147,7 @@ pub fn export(desc: &SceneDesc, dir: &Path) -> Result<ExportSummary> {
         }
     };
     for s in &desc.shapes {
-        let mut mesh = s.mesh.clone();
+        let mut mesh = s.tessellated().into_owned();
         mesh.material = s.material;
         add(mesh, &s.to_world, &s.emission);
     }
@@ -157,7 +157,7 @@ pub fn export(desc: &SceneDesc, dir: &Path) -> Result<ExportSummary> {
         };
         // as scene::build does: a group's shapes are in its object space
         for s in &g.shapes {
-            let mut mesh = s.mesh.clone();
+            let mut mesh = s.tessellated().into_owned();
             mesh.material = s.material;
             add(mesh, &inst.to_world, &s.emission);
         }

@@ -133,3 +133,42 @@ fn sphere_lamps_render_as_their_triangles_do() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A sphere lamp of the world keeps no triangles in the description (the build makes one
+/// mesh for all lamps of a material); any other sphere — plain, flipped, textured, in a
+/// shape group — is tessellated by the loader as before, and `tessellated()` gives a
+/// lamp's triangles to whoever needs them (export, the default camera).
+#[test]
+fn the_loader_leaves_sphere_lamps_to_the_build() {
+    let dir = std::env::temp_dir().join(format!("ml-lamp-desc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let lamp = r#"<emitter type="area"><rgb name="radiance" value="5"/></emitter>"#;
+    let text = format!(
+        r#"<scene version="3.0.0">
+<shape type="sphere"><point name="center" x="0" y="1" z="0"/><float name="radius" value="0.2"/>{lamp}</shape>
+<shape type="sphere"><float name="radius" value="0.5"/></shape>
+<shape type="sphere"><boolean name="flip_normals" value="true"/>{lamp}</shape>
+<shape type="sphere"><emitter type="area"><texture type="checkerboard" name="radiance"/></emitter></shape>
+<shape type="shapegroup" id="g"><shape type="sphere">{lamp}</shape></shape>
+<shape type="instance"><ref id="g"/></shape>
+</scene>"#
+    );
+    let p = dir.join("s.xml");
+    std::fs::write(&p, text).unwrap();
+    let d = manylights::scene::load_desc(&p, &Default::default()).unwrap();
+    let tris: Vec<usize> = d.shapes.iter().map(|s| s.mesh.indices.len()).collect();
+    let full = manylights::geometry::shapes::sphere(glam::Vec3::ZERO, 1.0, 48)
+        .indices
+        .len();
+    assert_eq!(tris, vec![0, full, full, full], "{tris:?}");
+    assert_eq!(d.groups[0].shapes[0].mesh.indices.len(), full);
+    assert_eq!(d.shapes[0].tessellated().indices.len(), full);
+    let b = d.shapes[0].tessellated().bounds();
+    assert!((b.max.y - 1.2).abs() < 1e-4 && (b.min.y - 0.8).abs() < 1e-4);
+    let s = manylights::scene::build::build(d).unwrap();
+    let spheres = (0..s.lights.len())
+        .filter(|&i| matches!(s.lights.lights[i], manylights::light::Light::Sphere { .. }))
+        .count();
+    // the world lamp and the instanced one are one light each
+    assert_eq!(spheres, 2);
+}

@@ -21,11 +21,11 @@ struct Prepared {
 /// Rings of the tessellation rays find a sphere lamp by (its silhouette's solid angle
 /// within 0.1% of the sphere's, so that sampling the sphere and hitting the tessellation
 /// agree); one mesh shared by every lamp of a material.
-const LAMP_RINGS: u32 = 48;
+const LAMP_RINGS: u32 = super::desc::SPHERE_RINGS;
 
 /// The analytic shape (placed) of an emitter that is one light: uniform radiance,
 /// one-sided, a sphere or disk under a similarity.
-fn lamp(
+pub(crate) fn lamp(
     emission: &Option<AreaEmission>,
     analytic: Option<Analytic>,
     to_world: &Transform,
@@ -51,6 +51,11 @@ fn lamp(
 /// Mesh, emission and sanitising report for one shape. An emitting analytic sphere with
 /// uniform radiance under a similarity transform is one light ([`Light::Sphere`]).
 fn prepare(shape: ShapeDesc, warnings: &mut Vec<Warning>) -> Prepared {
+    // a sphere whose loader left its triangles to the build (a lamp, or so it seemed)
+    let shape = match shape.tessellated() {
+        std::borrow::Cow::Owned(mesh) => ShapeDesc { mesh, ..shape },
+        std::borrow::Cow::Borrowed(_) => shape,
+    };
     let ShapeDesc {
         mut mesh,
         to_world,

@@ -69,6 +69,32 @@ pub struct ShapeDesc {
     pub loc: Option<Location>,
 }
 
+/// Rings of a loader's tessellation of an analytic sphere.
+pub const SPHERE_RINGS: u32 = 48;
+
+impl ShapeDesc {
+    /// The shape's triangles in its own space: its mesh, or, where a loader left that out
+    /// for a sphere lamp (one light, whose triangles the build shares among all lamps of a
+    /// material: see [`ShapeDesc::is_world_lamp`]), the sphere tessellated now.
+    pub fn tessellated(&self) -> std::borrow::Cow<'_, Mesh> {
+        match self.analytic {
+            Some(Analytic::Sphere { center, radius }) if self.mesh.indices.is_empty() => {
+                let mut m = crate::geometry::shapes::sphere(center, radius, SPHERE_RINGS);
+                m.name = self.mesh.name.clone();
+                m.material = self.mesh.material;
+                std::borrow::Cow::Owned(m)
+            }
+            _ => std::borrow::Cow::Borrowed(&self.mesh),
+        }
+    }
+
+    /// Whether this shape, placed in the world (not in a group), becomes one light whose
+    /// triangles the build makes itself: a loader need not tessellate it.
+    pub fn is_world_lamp(&self) -> bool {
+        super::build::lamp(&self.emission, self.analytic, &self.to_world).is_some()
+    }
+}
+
 /// An analytic shape, in the space of its mesh (before the shape's `to_world`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Analytic {
@@ -207,7 +233,7 @@ pub fn frame_scene(desc: &mut SceneDesc) {
 pub fn default_camera(desc: &mut SceneDesc) {
     let mut b = crate::math::Bounds3::EMPTY;
     let mut add = |s: &ShapeDesc, outer: &Transform| {
-        for p in &s.mesh.positions {
+        for p in &s.tessellated().positions {
             let q = outer.point(s.to_world.point(*p));
             if q.is_finite() {
                 b.extend(q);

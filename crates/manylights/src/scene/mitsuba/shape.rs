@@ -64,6 +64,8 @@ impl<'a> Loader<'a> {
         let to_world = p.transform("to_world")?.unwrap_or_default();
         let mut analytic = true;
         let mut shape_kind = None; // the analytic shape, for an emitter that is one light
+        let mut sphere = None; // a sphere's centre and radius, its tessellation deferred
+        let mut flipped = false;
         let mut mesh = match ty.as_str() {
             "rectangle" => shapes::rectangle(),
             "cube" => shapes::cube(),
@@ -88,7 +90,9 @@ impl<'a> Loader<'a> {
                     center: c,
                     radius: r,
                 });
-                shapes::sphere(c, r, 48)
+                // tessellated below unless it is a lamp, whose triangles the build shares
+                sphere = Some((c, r));
+                Mesh::default()
             }
             "cylinder" => {
                 let p0 = p.point("p0")?.unwrap_or(Vec3::ZERO);
@@ -171,9 +175,11 @@ impl<'a> Loader<'a> {
         if analytic && to_world.swaps_handedness() {
             // analytic shapes keep their normal through mirroring transforms (Mitsuba)
             mesh.flip();
+            flipped = !flipped;
         }
         if p.bool("flip_normals", false)? {
             mesh.flip();
+            flipped = !flipped;
             shape_kind = None; // (emitting inwards: its triangles stay the lights)
         }
         if mesh.name.is_empty() || analytic {
@@ -223,7 +229,7 @@ impl<'a> Loader<'a> {
             self.finish(ep);
         }
         self.finish(p);
-        let shape = ShapeDesc {
+        let mut shape = ShapeDesc {
             mesh,
             to_world,
             material,
@@ -231,6 +237,18 @@ impl<'a> Loader<'a> {
             analytic: shape_kind,
             loc: Some(el.loc.clone()),
         };
+        // a sphere lamp of the world keeps no triangles of its own: ten thousand lamps
+        // would be 90 M triangles tessellated and dropped by the build
+        if let Some((c, r)) = sphere {
+            if group.is_some() || !shape.is_world_lamp() {
+                let name = std::mem::take(&mut shape.mesh.name);
+                shape.mesh = shapes::sphere(c, r, crate::scene::desc::SPHERE_RINGS);
+                shape.mesh.name = name;
+                if flipped {
+                    shape.mesh.flip();
+                }
+            }
+        }
         match group {
             Some(g) => self.desc.groups[g].shapes.push(shape),
             None => self.desc.shapes.push(shape),
