@@ -526,12 +526,7 @@ fn pinned_options<'py>(
     if auto {
         out.set_item("spp", pinned.spp)?;
         if let Some(d) = pinned.direct {
-            use manylights::vpl::generate::DirectMode;
-            let name = match d {
-                DirectMode::Vpl => "vpl",
-                DirectMode::Emitters => "emitters",
-            };
-            out.set_item("direct", name)?;
+            out.set_item("direct", d.name())?;
         }
         if pinned.method == Method::Path {
             out.set_item("integrator", "path")?;

@@ -255,8 +255,9 @@ mod tests {
     #[test]
     fn direct_light_from_the_emitters_is_taken_only_when_clearly_better() {
         let vpl = run(5.0, 1e-3, 16);
-        let path = run(1.0, 1e-1, 8); // never worth it here
-                                      // 6 s at 4e-4 (2.4e-3 per pass × s against 5e-3): taken, with a note
+        // the path tracer is never worth it here
+        let path = run(1.0, 1e-1, 8);
+        // 6 s at 4e-4 (2.4e-3 per pass × s against 5e-3): taken, with a note
         let (c, note) = choose(
             &[
                 (DirectMode::Vpl, vpl),

@@ -238,9 +238,9 @@ impl Options {
     fn direct_mode(&self) -> Result<Option<DirectMode>, SettingsError> {
         match self.direct.as_deref() {
             None => Ok(None),
-            Some("vpl") => Ok(Some(DirectMode::Vpl)),
-            Some("emitters") => Ok(Some(DirectMode::Emitters)),
-            Some(d) => Err(invalid("direct", d, "expected vpl or emitters")),
+            Some(d) => DirectMode::parse(d)
+                .map(Some)
+                .ok_or_else(|| invalid("direct", d, "expected vpl or emitters")),
         }
     }
 

@@ -39,6 +39,23 @@ pub enum DirectMode {
     Emitters,
 }
 
+impl DirectMode {
+    pub const ALL: [DirectMode; 2] = [DirectMode::Vpl, DirectMode::Emitters];
+
+    /// The option's value naming it (`vpl`, `emitters`).
+    pub fn name(self) -> &'static str {
+        match self {
+            DirectMode::Vpl => "vpl",
+            DirectMode::Emitters => "emitters",
+        }
+    }
+
+    /// The mode named `name` (see [`DirectMode::name`]).
+    pub fn parse(name: &str) -> Option<DirectMode> {
+        DirectMode::ALL.into_iter().find(|d| d.name() == name)
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct GenerateSettings {
     /// Stop starting new particle paths once this many virtual lights exist.
