@@ -7,6 +7,8 @@
     <default name="spp" value="16"/>
     <default name="res" value="320"/>
     <default name="max_depth" value="8"/>
+    <!-- the ceiling lamp's radiance (-D lamp=0,0,0: daylight alone) -->
+    <default name="lamp" value="40, 36, 30"/>
     <integrator type="path">
         <integer name="max_depth" value="$max_depth"/>
     </integrator>
@@ -73,7 +75,7 @@
     <shape type="rectangle">
         <transform name="to_world"><scale x="0.2" y="0.2"/><rotate x="1" angle="90"/><translate x="-2.5" y="2.98" z="-1.8"/></transform>
         <ref id="ceiling"/>
-        <emitter type="area"><rgb name="radiance" value="40, 36, 30"/></emitter>
+        <emitter type="area"><rgb name="radiance" value="$lamp"/></emitter>
     </shape>
     <emitter type="directional">
         <vector name="direction" x="-0.75" y="-0.45" z="-0.3"/>

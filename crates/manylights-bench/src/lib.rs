@@ -7,6 +7,7 @@
 
 mod bvh;
 pub mod common;
+mod daylight;
 mod fixtures;
 mod many;
 mod matrix;
@@ -60,6 +61,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "equal-time" => equal_time(&mut report)?,
         "matrix" => matrix::bench_matrix(&root, args.quick, &mut report)?,
         "fixtures" => fixtures::bench_fixtures(&args, &args.out, &mut report)?,
+        "daylight" => daylight::bench_daylight(&root, &args, &mut report)?,
         "serve" => serve::bench_serve(&args, &root, &mut report)?,
         "suite-scenes" => {
             // the generated scenes of the report's suite (too large to keep in the repo)
@@ -75,9 +77,10 @@ pub fn run(args: BenchArgs) -> Result<()> {
             many::bench_ir(&root, &args.out, args.quick, &mut report)?;
             matrix::bench_matrix(&root, args.quick, &mut report)?;
             fixtures::bench_fixtures(&args, &args.out, &mut report)?;
+            daylight::bench_daylight(&root, &args, &mut report)?;
         }
         other => {
-            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, fixtures, serve, suite-scenes, all)")
+            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, fixtures, daylight, serve, suite-scenes, all)")
         }
     }
     let path = args.out.join(format!("bench-{}.md", args.which));

@@ -53,6 +53,21 @@ fn sun_and_sky_match_mitsuba() {
         }
         assert!(e.rel_mse < 1e-3, "{name}: relMSE {:.3e}", e.rel_mse);
     }
+    // both at once: next-event estimation samples the sun and the sky together
+    let film = path_trace(&courtyard(1, 1), 256, 1);
+    let r = sum(
+        &reference("scenes/daylight/ref/courtyard-sun.exr"),
+        &reference("scenes/daylight/ref/courtyard-sky.exr"),
+    );
+    let e = compare(&film.rgb, &r).unwrap();
+    for c in 0..3 {
+        assert!(
+            (e.mean_ratio[c] - 1.0).abs() < 0.02,
+            "sun + sky: mean ratio {:?}",
+            e.mean_ratio
+        );
+    }
+    assert!(e.rel_mse < 1e-3, "sun + sky: relMSE {:.3e}", e.rel_mse);
 }
 
 /// The automatic pipeline (the sun one directional virtual light, the sky's lights from its
@@ -270,4 +285,53 @@ fn daylight_lights_any_scene() {
     assert!(daylight(None, Some(11.0), Up::Y)
         .unwrap_err()
         .contains("--sky"));
+}
+
+/// The interior lit by the sky alone through its window (the ceiling lamp off), its
+/// direct light path traced: sampling the sky through the openings the guide finds is
+/// unbiased (means equal the whole-sky sampling's within noise) and at least twice less
+/// noisy at equal samples (the benchmark measures 4× at 64 × 48: `bench daylight`).
+#[test]
+fn the_sky_through_the_openings_is_unbiased_and_less_noisy() {
+    use manylights::light::sunsky::{daylight, Up};
+    let load = |guided: bool| {
+        let opts = LoadOptions {
+            daylight: Some(daylight(Some("off"), Some(3.0), Up::Y).unwrap()),
+            params: vec![("lamp".into(), "0, 0, 0".into())],
+            ..Default::default()
+        };
+        let mut d = scene::load_desc(&repo().join("scenes/interior/interior.xml"), &opts).unwrap();
+        d.film.width = 64;
+        d.film.height = 48;
+        let mut s = scene::build::build(d).unwrap();
+        s.integrator.max_depth = 2;
+        s.integrator.hide_emitters = true;
+        if !guided {
+            s.lights.guide.set(None).unwrap();
+        }
+        s
+    };
+    let (guided, plain) = (load(true), load(false));
+    let g = scene::openings::sky_guides(&guided).expect("the window is found");
+    let (regions, lit) = g.regions();
+    assert!(lit > 0 && lit < regions, "{regions} regions, {lit} guided");
+    assert!(scene::openings::sky_guides(&plain).is_none());
+    let reference = path_trace(&plain, 1024, 7);
+    let (mut eg, mut ep) = (0.0, 0.0);
+    for seed in 0..2 {
+        let fg = path_trace(&guided, 16, seed);
+        let fp = path_trace(&plain, 16, seed);
+        eg += compare(&fg.rgb, &reference.rgb).unwrap().rel_mse;
+        ep += compare(&fp.rgb, &reference.rgb).unwrap().rel_mse;
+    }
+    assert!(eg * 2.0 < ep, "guided relMSE {eg:.2e}, whole sky {ep:.2e}");
+    let long = path_trace(&guided, 512, 3);
+    let e = compare(&long.rgb, &reference.rgb).unwrap();
+    for c in 0..3 {
+        assert!(
+            (e.mean_ratio[c] - 1.0).abs() < 0.01,
+            "guided mean ratio {:?}",
+            e.mean_ratio
+        );
+    }
 }

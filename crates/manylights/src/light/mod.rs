@@ -18,6 +18,7 @@
 
 pub mod disk;
 pub mod envmap;
+pub mod guide;
 pub mod profile;
 pub mod sampler;
 pub mod sphere;
@@ -164,6 +165,9 @@ pub struct Lights {
     /// Scene bounding sphere, for directional emission and infinite-light powers.
     pub scene_center: Vec3,
     pub scene_radius: f32,
+    /// Where the sky comes in through openings: guides for sampling it (see [`guide`]),
+    /// built once per scene by `crate::scene::openings`; unset or None: not guided.
+    pub guide: std::sync::OnceLock<Option<std::sync::Arc<guide::SkyGuides>>>,
 }
 
 impl Light {
@@ -387,6 +391,37 @@ impl Lights {
         }
     }
 
+    /// Probability that next-event estimation samples light `id` at `ctx`: the light
+    /// sampler's choice, except that where it chooses one of two or more lights at
+    /// infinity all of them are sampled, each with its own shadow ray (choosing between
+    /// the sun and the sky costs as much noise as the sun is bright where it shines).
+    #[inline]
+    pub fn next_event_pmf(&self, ctx: &LightCtx, id: LightId) -> f32 {
+        if self.infinite.len() > 1 && self.get(id).is_infinite() {
+            self.infinite
+                .iter()
+                .map(|&l| self.sampler.pmf(ctx, l))
+                .sum()
+        } else {
+            self.sampler.pmf(ctx, id)
+        }
+    }
+
+    /// The sky guides, where they were built and found openings.
+    #[inline]
+    pub fn guided(&self) -> Option<&guide::SkyGuides> {
+        self.guide.get().and_then(|g| g.as_deref())
+    }
+
+    /// Density of infinite light `id` towards `wi` from `ctx`, given its own (`own`):
+    /// the guide's mixture where `ctx` is guided.
+    #[inline]
+    fn guided_pdf(&self, id: LightId, ctx: &LightCtx, wi: Vec3, own: f32) -> f32 {
+        self.guided()
+            .and_then(|g| g.pdf(id, ctx, wi, own))
+            .unwrap_or(own)
+    }
+
     /// The connection from `ctx` to a light at infinity in direction `wi` (its point beyond
     /// the scene's bounding sphere).
     #[inline]
@@ -518,6 +553,12 @@ impl Lights {
                 })
             }
             Light::Envmap(e) => {
+                if let Some(s) = self.guided().and_then(|g| {
+                    g.sample(id, ctx, u, |u| e.sample(u).map(|s| s.0), |wi| e.pdf(wi))
+                }) {
+                    let (wi, pdf) = s?;
+                    return Some(self.distant_sample(ctx, wi, e.eval(wi), pdf));
+                }
                 let (wi, pdf, li) = e.sample(u)?;
                 Some(self.distant_sample(ctx, wi, li, pdf))
             }
@@ -531,12 +572,26 @@ impl Lights {
                 *radiance,
                 1.0 / sun_solid_angle(*one_minus_cos),
             )),
-            Light::Constant { radiance } => Some(self.distant_sample(
-                ctx,
-                warp::square_to_uniform_sphere(u),
-                *radiance,
-                warp::uniform_sphere_pdf(),
-            )),
+            Light::Constant { radiance } => {
+                let (wi, pdf) = self
+                    .guided()
+                    .and_then(|g| {
+                        g.sample(
+                            id,
+                            ctx,
+                            u,
+                            |u| Some(warp::square_to_uniform_sphere(u)),
+                            |_| warp::uniform_sphere_pdf(),
+                        )
+                    })
+                    .unwrap_or_else(|| {
+                        Some((
+                            warp::square_to_uniform_sphere(u),
+                            warp::uniform_sphere_pdf(),
+                        ))
+                    })?;
+                Some(self.distant_sample(ctx, wi, *radiance, pdf))
+            }
             l @ Light::Profiled { p, .. } => point_sample(*p, ctx, |w| {
                 let i = l.profiled_intensity(w);
                 (i != Vec3::ZERO).then_some(i)
@@ -575,11 +630,11 @@ impl Lights {
                     (p_light - ctx.p).length_squared() / (cos_l * disk::area(*a, *b))
                 }
             }
-            Light::Envmap(e) => e.pdf(wi),
+            Light::Envmap(e) => self.guided_pdf(id, ctx, wi, e.pdf(wi)),
             Light::Sun {
                 dir, one_minus_cos, ..
             } if sun_contains(*dir, *one_minus_cos, wi) => 1.0 / sun_solid_angle(*one_minus_cos),
-            Light::Constant { .. } => warp::uniform_sphere_pdf(),
+            Light::Constant { .. } => self.guided_pdf(id, ctx, wi, warp::uniform_sphere_pdf()),
             _ => 0.0,
         }
     }

@@ -157,6 +157,7 @@ fn test_lights() -> Lights {
         sampler: LightSampler::default(),
         scene_center: Vec3::ZERO,
         scene_radius: 3.0,
+        guide: Default::default(),
     };
     l.rebuild_sampler(LightSamplerKind::Bvh);
     l
@@ -512,6 +513,7 @@ fn large_light_tree_matches_its_pmf() {
             two_sided: false,
         }],
         scene_radius: 3.0,
+        guide: Default::default(),
         ..Default::default()
     };
     for _ in 0..n {
@@ -568,4 +570,99 @@ fn large_light_tree_matches_its_pmf() {
             );
         }
     }
+}
+
+/// A guide learnt behind a "window" (directions with x > 0.5 escape, the rest meet a
+/// wall): the guided environment map and constant sky sample what `pdf_li` says, inside a
+/// guided region, and send most of their samples out through the window.
+#[test]
+fn guided_sky_sampling_matches_its_pdf() {
+    use guide::{GuidePoint, SkyGuides};
+    let lights = test_lights();
+    let plain = test_lights();
+    let points: Vec<GuidePoint> = (0..400)
+        .map(|i| GuidePoint {
+            p: Vec3::new(
+                0.1 + (i % 20) as f32 * 0.01,
+                0.2,
+                0.3 + (i / 20) as f32 * 0.01,
+            ),
+            n: if i % 2 == 0 { Vec3::Y } else { Vec3::ZERO },
+        })
+        .collect();
+    let window = |d: Vec3| d.x > 0.5;
+    let g = SkyGuides::build(&points, &lights, |_, d| window(d)).expect("a guide");
+    let (regions, guided) = g.regions();
+    assert!(
+        guided > 0 && guided <= regions,
+        "{regions} regions, {guided} guided"
+    );
+    lights.guide.set(Some(Arc::new(g))).unwrap();
+    for q in [points[0], points[1]] {
+        let ctx = LightCtx { p: q.p, n: q.n };
+        for &id in &lights.infinite {
+            let l = lights.get(id);
+            if !matches!(l, Light::Envmap(_) | Light::Constant { .. }) {
+                continue;
+            }
+            let mut rng = Pcg32::new(11, id.0 as u64);
+            let (mut out, mut n) = (0usize, 0usize);
+            let r = chi2_sphere(
+                16,
+                300_000,
+                |_| {
+                    let s = lights.sample_li(id, &ctx, Vec2::new(rng.next_f32(), rng.next_f32()));
+                    if let Some(s) = &s {
+                        n += 1;
+                        out += window(s.wi) as usize;
+                    }
+                    s.map(|s| s.wi)
+                },
+                |wi| lights.pdf_li(id, &ctx, wi, ctx.p + wi * 100.0) as f64,
+            );
+            assert!(r.p_value > 1e-4, "{} at {q:?}: {r:?}", l.type_name());
+            // the window is a quarter of the sphere; the guide sends more samples there
+            // than the light alone does (twice as many, or most of them)
+            let share = out as f64 / n as f64;
+            let alone = {
+                let mut rng = Pcg32::new(12, id.0 as u64);
+                let (mut out, mut n) = (0usize, 0usize);
+                for _ in 0..100_000 {
+                    if let Some(s) =
+                        plain.sample_li(id, &ctx, Vec2::new(rng.next_f32(), rng.next_f32()))
+                    {
+                        n += 1;
+                        out += window(s.wi) as usize;
+                    }
+                }
+                out as f64 / n as f64
+            };
+            assert!(
+                share > 0.7 || share > 2.0 * alone,
+                "{}: {share:.2} through the window, {alone:.2} unguided",
+                l.type_name()
+            );
+            // the densities are the same through the mixture's both parts
+            let wi = Vec3::new(0.8, 0.5, 0.33).normalize();
+            let own = match l {
+                Light::Envmap(e) => e.pdf(wi),
+                _ => warp::uniform_sphere_pdf(),
+            };
+            assert!(lights.pdf_li(id, &ctx, wi, wi * 100.0) > 2.0 * own);
+        }
+    }
+    // outside every region the lights sample as they would alone
+    let far = LightCtx {
+        p: Vec3::new(5.0, 5.0, 5.0),
+        n: Vec3::Y,
+    };
+    let wi = Vec3::new(-0.8, 0.5, 0.33).normalize();
+    let constant = (0..lights.len())
+        .map(|i| LightId(i as u32))
+        .find(|&id| matches!(lights.get(id), Light::Constant { .. }))
+        .unwrap();
+    assert_eq!(
+        lights.pdf_li(constant, &far, wi, wi * 100.0),
+        warp::uniform_sphere_pdf()
+    );
 }

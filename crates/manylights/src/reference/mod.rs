@@ -40,6 +40,52 @@ pub fn bounce_dim(depth: u32) -> u32 {
     4 + 8 * depth
 }
 
+/// `u` moved by `j` steps of the R2 sequence's offsets (modulo 1): the sample of the
+/// `j`-th light at infinity, uniform as `u` is.
+#[inline]
+fn rotated(u: Vec2, j: usize) -> Vec2 {
+    if j == 0 {
+        return u;
+    }
+    let v = u + Vec2::new(0.754_877_7, 0.569_840_3) * j as f32;
+    (v - v.floor()).min(Vec2::splat(1.0 - f32::EPSILON))
+}
+
+/// Next-event estimation from `si` towards light `id`, chosen with probability `pmf`: the
+/// light's sample from `u`, its shadow ray, weighed against BSDF sampling (power
+/// heuristic) unless the light is a delta.
+#[inline]
+#[allow(clippy::too_many_arguments)] // the shading state, each used
+fn connect(
+    scene: &Scene,
+    si: &crate::geometry::SurfaceInteraction,
+    bsdf: &crate::material::SurfaceBsdf,
+    ctx: &LightCtx,
+    id: crate::geometry::LightId,
+    pmf: f32,
+    u: Vec2,
+    stats: &mut RayStats,
+) -> Rgb {
+    let Some(ls) = scene.lights.sample_li(id, ctx, u) else {
+        return Rgb::ZERO;
+    };
+    let (f, bsdf_pdf) = bsdf.eval_pdf(si.wo, ls.wi, TransportMode::Radiance);
+    if f == Rgb::ZERO || ls.li == Rgb::ZERO {
+        return Rgb::ZERO;
+    }
+    stats.shadow_rays += 1;
+    if scene.occluded(&si.spawn_ray_to(ls.p)) {
+        return Rgb::ZERO;
+    }
+    let lp = pmf * ls.pdf;
+    let w = if ls.delta {
+        1.0
+    } else {
+        mis_power(lp, bsdf_pdf)
+    };
+    f * ls.li * (w / lp)
+}
+
 impl Integrator for PathTracer {
     fn name(&self) -> String {
         if self.max_depth == 2 {
@@ -76,7 +122,7 @@ impl Integrator for PathTracer {
                         }
                         let w = match prev {
                             Some((ctx, pdf, false)) => {
-                                let lp = lights.sampler.pmf(&ctx, id)
+                                let lp = lights.next_event_pmf(&ctx, id)
                                     * lights.pdf_li(id, &ctx, ray.d, ray.o);
                                 mis_power(pdf, lp)
                             }
@@ -93,7 +139,7 @@ impl Integrator for PathTracer {
                     if le != Rgb::ZERO {
                         let w = match prev {
                             Some((ctx, pdf, false)) => {
-                                let lp = lights.sampler.pmf(&ctx, id)
+                                let lp = lights.next_event_pmf(&ctx, id)
                                     * lights.pdf_li(id, &ctx, ray.d, si.p);
                                 mis_power(pdf, lp)
                             }
@@ -122,20 +168,16 @@ impl Integrator for PathTracer {
                 let ul = Vec2::new(u[0], u[1]);
                 let usel = u[2];
                 if let Some((id, pmf)) = lights.sampler.sample(&ctx, usel) {
-                    if let Some(ls) = lights.sample_li(id, &ctx, ul) {
-                        let (f, bsdf_pdf) = bsdf.eval_pdf(si.wo, ls.wi, TransportMode::Radiance);
-                        if f != Rgb::ZERO && ls.li != Rgb::ZERO {
-                            stats.shadow_rays += 1;
-                            if !scene.occluded(&si.spawn_ray_to(ls.p)) {
-                                let lp = pmf * ls.pdf;
-                                let w = if ls.delta {
-                                    1.0
-                                } else {
-                                    mis_power(lp, bsdf_pdf)
-                                };
-                                l += beta * f * ls.li * (w / lp);
-                            }
+                    if lights.infinite.len() > 1 && lights.get(id).is_infinite() {
+                        // the lights at infinity together, each with its own shadow ray
+                        // (see `Lights::next_event_pmf`), their samples rotations of one
+                        let pg = lights.next_event_pmf(&ctx, id);
+                        for (j, &li) in lights.infinite.iter().enumerate() {
+                            let uj = rotated(ul, j);
+                            l += beta * connect(scene, &si, &bsdf, &ctx, li, pg, uj, stats);
                         }
+                    } else {
+                        l += beta * connect(scene, &si, &bsdf, &ctx, id, pmf, ul, stats);
                     }
                 }
             }

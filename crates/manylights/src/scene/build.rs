@@ -447,6 +447,7 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
         sampler: Default::default(),
         scene_center: center,
         scene_radius: radius,
+        guide: Default::default(),
     };
     light_set.rebuild_sampler(LightSamplerKind::Bvh);
 

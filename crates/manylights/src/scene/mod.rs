@@ -15,6 +15,7 @@ pub mod gltf;
 pub mod ies;
 pub mod mitsuba;
 pub mod obj;
+pub mod openings;
 pub mod pbrt;
 pub mod ply;
 

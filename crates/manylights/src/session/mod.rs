@@ -378,6 +378,8 @@ impl<'s> Session<'s> {
             return Err(SessionError::Geometry(format!("{:?} – {:?}", b.min, b.max)));
         }
         let emits = scene.lights.emit();
+        // where the sky comes in through openings, it is sampled through them
+        crate::scene::openings::sky_guides(scene);
         if let (Method::ManyLight(m), false) = (&settings.method, emits) {
             return Err(SessionError::NoLights {
                 method: m.solver.name(),

@@ -174,6 +174,7 @@ fn the_sun_disk_is_sampled_within_itself() {
             radiance: sky.sun_radiance(),
         }],
         scene_radius: 1.0,
+        guide: Default::default(),
         ..Default::default()
     };
     lights.rebuild_sampler(crate::light::sampler::LightSamplerKind::Bvh);
