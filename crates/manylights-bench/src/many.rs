@@ -317,6 +317,8 @@ pub fn bench_lightcuts(root: &Path, args: &BenchArgs, report: &mut String) -> Re
     let mut recon_rows = String::new();
     for (rel, w, h) in scenes {
         let sc = load_at(root, rel, w, h)?;
+        // as a session does: the sky's lights leave from where the camera sees it
+        manylights::scene::openings::sky_guides(&sc);
         let gps = gather_points(&sc);
         let npx = w * h;
         for &n in &counts {

@@ -155,24 +155,38 @@ pub fn direct_light(
     let lights = &scene.lights;
     let lc =
         crate::light::LightCtx::at_surface(gp.p, gp.shading_normal(), gp.bsdf.bsdf.transmits());
-    let mut acc = Rgb::ZERO;
-    for _ in 0..n {
-        let Some((id, pmf)) = lights.sampler.sample(&lc, rng.next_f32()) else {
-            continue;
-        };
+    // one light's sample and shadow ray, the light chosen with probability `pmf`
+    let one = |id, pmf: f32, rng: &mut Pcg32, stats: &mut RayStats| -> Rgb {
         let Some(ls) = lights.sample_li(id, &lc, Vec2::new(rng.next_f32(), rng.next_f32())) else {
-            continue;
+            return Rgb::ZERO;
         };
         let f = gp.bsdf.eval(gp.wo, ls.wi, TransportMode::Radiance);
         if f == Rgb::ZERO {
-            continue;
+            return Rgb::ZERO;
         }
         let o = gp.spawn_origin(ls.wi);
         let v = ls.p - o;
         let d = v.length();
         stats.shadow_rays += 1;
-        if !scene.occluded(&Ray::new(o, v / d, d * (1.0 - 1e-4))) {
-            acc += f * ls.li / (pmf * ls.pdf);
+        if scene.occluded(&Ray::new(o, v / d, d * (1.0 - 1e-4))) {
+            Rgb::ZERO
+        } else {
+            f * ls.li / (pmf * ls.pdf)
+        }
+    };
+    let mut acc = Rgb::ZERO;
+    for _ in 0..n {
+        let Some((id, pmf)) = lights.sampler.sample(&lc, rng.next_f32()) else {
+            continue;
+        };
+        if lights.infinite.len() > 1 && lights.get(id).is_infinite() {
+            // the lights at infinity together (see `Lights::next_event_pmf`)
+            let pg = lights.next_event_pmf(&lc, id);
+            for &l in &lights.infinite {
+                acc += one(l, pg, rng, stats);
+            }
+        } else {
+            acc += one(id, pmf, rng, stats);
         }
     }
     acc / n.max(1) as f32

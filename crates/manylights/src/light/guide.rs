@@ -57,6 +57,11 @@ struct LightGuide {
     sub_cdf: Vec<[f32; SUBS]>,
     /// Per region: `BINS` cumulative probabilities (the last is 1), or empty.
     cdf: Vec<Vec<f32>>,
+    /// The whole scene's: the guided regions' distributions weighted by their points
+    /// (empty where no region is guided), and the share of the light's own sampling
+    /// (the defensive share, and the unguided regions' points).
+    scene_cdf: Vec<f32>,
+    scene_own: f32,
 }
 
 /// Guides for the scene's environment maps and constant skies (see the module notes).
@@ -295,7 +300,7 @@ impl SkyGuides {
                         c
                     })
                     .collect();
-                let cdf = stats
+                let cdf: Vec<Vec<f32>> = stats
                     .iter()
                     .map(|(seen, faced)| {
                         let seen = dilate(seen);
@@ -317,7 +322,45 @@ impl SkyGuides {
                         c
                     })
                     .collect();
-                LightGuide { id, sub_cdf, cdf }
+                // the scene's: each region by its points
+                let (mut guided_pts, mut all_pts) = (0.0f64, 0.0f64);
+                let mut agg = vec![0.0f64; BINS];
+                for (c, m) in cdf.iter().zip(&members) {
+                    let k = m.len() as f64;
+                    all_pts += k;
+                    if c.is_empty() {
+                        continue;
+                    }
+                    guided_pts += k;
+                    let mut prev = 0.0;
+                    for (a, &v) in agg.iter_mut().zip(c.iter()) {
+                        *a += k * (v - prev) as f64;
+                        prev = v;
+                    }
+                }
+                let scene_cdf = if guided_pts > 0.0 {
+                    let mut acc = 0.0;
+                    let mut c: Vec<f32> = agg
+                        .iter()
+                        .map(|v| {
+                            acc += v / guided_pts;
+                            acc as f32
+                        })
+                        .collect();
+                    c[BINS - 1] = 1.0;
+                    c
+                } else {
+                    Vec::new()
+                };
+                let unguided = 1.0 - (guided_pts / all_pts.max(1.0)) as f32;
+                let scene_own = DEFENSIVE + (1.0 - DEFENSIVE) * unguided;
+                LightGuide {
+                    id,
+                    sub_cdf,
+                    cdf,
+                    scene_cdf,
+                    scene_own,
+                }
             })
             .collect();
         let open_share = match sky.first() {
@@ -373,16 +416,6 @@ impl SkyGuides {
         (!c.is_empty()).then_some((g, c.as_slice()))
     }
 
-    /// Guided density of a direction (the guide's part alone).
-    #[inline]
-    fn density(g: &LightGuide, cdf: &[f32], d: Vec3) -> f32 {
-        let (b, s) = bin_of(d);
-        let pb = cdf[b] - if b > 0 { cdf[b - 1] } else { 0.0 };
-        let sc = &g.sub_cdf[b];
-        let ps = sc[s] - if s > 0 { sc[s - 1] } else { 0.0 };
-        pb * ps / SUB_SOLID_ANGLE
-    }
-
     /// Samples light `id` at `ctx` with the guide, where it has one there: the direction
     /// and the mixture's density, given the light's own sampling (`own`: direction from
     /// `u`) and density (`own_pdf`). None: not guided at `ctx` (sample the light alone).
@@ -396,23 +429,7 @@ impl SkyGuides {
         own_pdf: impl Fn(Vec3) -> f32,
     ) -> Option<Option<(Vec3, f32)>> {
         let (g, cdf) = self.at(id, ctx)?;
-        let wi = if u.x < DEFENSIVE {
-            own(Vec2::new(u.x / DEFENSIVE, u.y))
-        } else {
-            let v = ((u.x - DEFENSIVE) / (1.0 - DEFENSIVE)).min(1.0 - f32::EPSILON);
-            let b = find(cdf, v);
-            let c0 = if b > 0 { cdf[b - 1] } else { 0.0 };
-            let v = ((v - c0) / (cdf[b] - c0)).clamp(0.0, 1.0 - f32::EPSILON);
-            let sc = &g.sub_cdf[b];
-            let s = find(sc, v);
-            let s0 = if s > 0 { sc[s - 1] } else { 0.0 };
-            let v = ((v - s0) / (sc[s] - s0)).clamp(0.0, 1.0 - f32::EPSILON);
-            Some(direction_in(b, s, Vec2::new(v, u.y)))
-        };
-        Some(wi.map(|wi| {
-            let pdf = DEFENSIVE * own_pdf(wi) + (1.0 - DEFENSIVE) * Self::density(g, cdf, wi);
-            (wi, pdf)
-        }))
+        Some(mixture_sample(g, cdf, DEFENSIVE, u, own, own_pdf))
     }
 
     /// The mixture's density for light `id` at `ctx` towards `wi`, given the light's own
@@ -420,8 +437,73 @@ impl SkyGuides {
     #[inline]
     pub fn pdf(&self, id: LightId, ctx: &LightCtx, wi: Vec3, own_pdf: f32) -> Option<f32> {
         let (g, cdf) = self.at(id, ctx)?;
-        Some(DEFENSIVE * own_pdf + (1.0 - DEFENSIVE) * Self::density(g, cdf, wi))
+        Some(DEFENSIVE * own_pdf + (1.0 - DEFENSIVE) * density(g, cdf, wi))
     }
+
+    /// Samples the direction light `id` sends its particles and virtual lights from, for
+    /// the whole scene: where its guided regions see it, in proportion to their points,
+    /// mixed with its own sampling for the unguided ones' share and the defensive fifth.
+    /// The direction towards the light and its density; None: not guided.
+    #[inline]
+    pub fn sample_scene(
+        &self,
+        id: LightId,
+        u: Vec2,
+        own: impl FnOnce(Vec2) -> Option<Vec3>,
+        own_pdf: impl Fn(Vec3) -> f32,
+    ) -> Option<Option<(Vec3, f32)>> {
+        let g = self.lights.iter().find(|g| g.id == id)?;
+        if g.scene_cdf.is_empty() {
+            return None;
+        }
+        Some(mixture_sample(
+            g,
+            &g.scene_cdf,
+            g.scene_own,
+            u,
+            own,
+            own_pdf,
+        ))
+    }
+}
+
+/// Guided density of a direction (the guide's part alone) under the bins' cumulative
+/// distribution `cdf`.
+#[inline]
+fn density(g: &LightGuide, cdf: &[f32], d: Vec3) -> f32 {
+    let (b, s) = bin_of(d);
+    let pb = cdf[b] - if b > 0 { cdf[b - 1] } else { 0.0 };
+    let sc = &g.sub_cdf[b];
+    let ps = sc[s] - if s > 0 { sc[s - 1] } else { 0.0 };
+    pb * ps / SUB_SOLID_ANGLE
+}
+
+/// One sample of the mixture of the light's own sampling (share `own_share`) and the
+/// bins' distribution `cdf`, with the mixture's density.
+#[inline]
+fn mixture_sample(
+    g: &LightGuide,
+    cdf: &[f32],
+    own_share: f32,
+    u: Vec2,
+    own: impl FnOnce(Vec2) -> Option<Vec3>,
+    own_pdf: impl Fn(Vec3) -> f32,
+) -> Option<(Vec3, f32)> {
+    let wi = if u.x < own_share {
+        own(Vec2::new(u.x / own_share, u.y))
+    } else {
+        let v = ((u.x - own_share) / (1.0 - own_share)).min(1.0 - f32::EPSILON);
+        let b = find(cdf, v);
+        let c0 = if b > 0 { cdf[b - 1] } else { 0.0 };
+        let v = ((v - c0) / (cdf[b] - c0)).clamp(0.0, 1.0 - f32::EPSILON);
+        let sc = &g.sub_cdf[b];
+        let s = find(sc, v);
+        let s0 = if s > 0 { sc[s - 1] } else { 0.0 };
+        let v = ((v - s0) / (sc[s] - s0)).clamp(0.0, 1.0 - f32::EPSILON);
+        Some(direction_in(b, s, Vec2::new(v, u.y)))
+    }?;
+    let pdf = own_share * own_pdf(wi) + (1.0 - own_share) * density(g, cdf, wi);
+    Some((wi, pdf))
 }
 
 #[cfg(test)]

@@ -875,8 +875,23 @@ impl Lights {
             }
             Light::Envmap(_) | Light::Sun { .. } | Light::Constant { .. } => {
                 let r = self.scene_radius.max(1e-3);
+                // (the sky's particles and lights leave from where the scene sees it,
+                // where a guide knows that)
+                let scene_guided =
+                    |own: &dyn Fn(Vec2) -> Option<Vec3>, own_pdf: &dyn Fn(Vec3) -> f32| {
+                        self.guided()
+                            .and_then(|g| g.sample_scene(id, u_dir, own, own_pdf))
+                    };
                 let (wi, pdf_dir, li) = match self.get(id) {
-                    Light::Envmap(e) => e.sample(u_dir)?,
+                    Light::Envmap(e) => {
+                        match scene_guided(&|u| e.sample(u).map(|s| s.0), &|w| e.pdf(w)) {
+                            Some(s) => {
+                                let (wi, pdf) = s?;
+                                (wi, pdf, e.eval(wi))
+                            }
+                            None => e.sample(u_dir)?,
+                        }
+                    }
                     Light::Sun {
                         dir,
                         one_minus_cos,
@@ -886,11 +901,19 @@ impl Lights {
                         1.0 / sun_solid_angle(*one_minus_cos),
                         *radiance,
                     ),
-                    Light::Constant { radiance } => (
-                        warp::square_to_uniform_sphere(u_dir),
-                        warp::uniform_sphere_pdf(),
-                        *radiance,
-                    ),
+                    Light::Constant { radiance } => {
+                        let (wi, pdf) =
+                            scene_guided(&|u| Some(warp::square_to_uniform_sphere(u)), &|_| {
+                                warp::uniform_sphere_pdf()
+                            })
+                            .unwrap_or_else(|| {
+                                Some((
+                                    warp::square_to_uniform_sphere(u_dir),
+                                    warp::uniform_sphere_pdf(),
+                                ))
+                            })?;
+                        (wi, pdf, *radiance)
+                    }
                     _ => unreachable!(),
                 };
                 // particles travel along -wi, from a disk tangent to the bounding sphere

@@ -651,6 +651,40 @@ fn guided_sky_sampling_matches_its_pdf() {
             assert!(lights.pdf_li(id, &ctx, wi, wi * 100.0) > 2.0 * own);
         }
     }
+    // the scene-wide sampling of their particles: unbiased (the weights average to the
+    // light's power) and through the window more often than alone
+    for &id in &lights.infinite {
+        let l = lights.get(id);
+        if !matches!(l, Light::Envmap(_) | Light::Constant { .. }) {
+            continue;
+        }
+        let share = |ls: &Lights| {
+            let mut rng = Pcg32::new(13, id.0 as u64);
+            let (mut out, mut sum, n) = (0usize, glam::DVec3::ZERO, 200_000);
+            for _ in 0..n {
+                let u = Vec2::new(rng.next_f32(), rng.next_f32());
+                let v = Vec2::new(rng.next_f32(), rng.next_f32());
+                if let Some(e) = ls.sample_le(id, u, v) {
+                    out += window(-e.dir) as usize;
+                    sum += e.weight.as_dvec3();
+                }
+            }
+            (out as f64 / n as f64, sum / n as f64)
+        };
+        let ((guided, mean), (alone, _)) = (share(&lights), share(&plain));
+        let power = lights.power(id).as_dvec3();
+        let rel = ((mean - power) / power).abs().max_element();
+        assert!(
+            rel < 0.02,
+            "{}: mean weight {mean} vs power {power}",
+            l.type_name()
+        );
+        assert!(
+            guided > 1.5 * alone,
+            "{}: {guided:.2} of the particles through the window, {alone:.2} unguided",
+            l.type_name()
+        );
+    }
     // outside every region the lights sample as they would alone
     let far = LightCtx {
         p: Vec3::new(5.0, 5.0, 5.0),
