@@ -22,7 +22,11 @@ fn scene(path: &str, w: usize, h: usize) -> Scene {
         manylights::scene::load_desc(&repo().join(path), &Default::default()).unwrap();
     d.film.width = w;
     d.film.height = h;
-    manylights::scene::build::build(d).unwrap()
+    let s = manylights::scene::build::build(d).unwrap();
+    // as a session does: where the sky comes in through openings, its lights and
+    // lightcuts' directional clusters know them
+    manylights::scene::openings::sky_guides(&s);
+    s
 }
 
 /// Gather points of one camera sample per pixel.
@@ -138,7 +142,8 @@ fn lightcuts_matches_brute_force_on_the_glossy_box() {
 #[test]
 fn lightcuts_matches_brute_force_on_the_interior_with_sun_and_sky() {
     let (culled, plain) = check_against_brute("scenes/interior/interior.xml", 8000, false);
-    // the sun and sky behind the walls, and the lights they leave outside, are culled
+    // the sun and sky behind the walls or outside the openings, and the lights they leave
+    // outside, are culled
     assert!(
         culled < 0.8 * plain,
         "culling blocked clusters cut the mean cut from {plain:.1} to only {culled:.1}"

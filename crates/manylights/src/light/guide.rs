@@ -75,6 +75,19 @@ pub struct SkyGuides {
     /// Per region: the share of the sky it faces that its openings let in (luminance of
     /// the first guided light), for reports.
     open_share: Vec<f32>,
+    /// Per region: the bins through which it may see the sky, one bit each — those where
+    /// a ray escaped, those beside them, and those no ray measured (the sky is black
+    /// there); the others are taken as closed (see [`SkyGuides::open_bins`]).
+    open: Vec<BinSet>,
+}
+
+/// A set of direction bins, one bit each.
+pub type BinSet = [u64; BINS / 64];
+
+/// The bin of a unit direction towards the sky (see [`BinSet`]).
+#[inline]
+pub fn bin_index(d: Vec3) -> usize {
+    bin_of(d).0
 }
 
 /// Sub-bin coordinates of a unit direction: (along cos θ, along φ), within
@@ -382,12 +395,26 @@ impl SkyGuides {
                 })
                 .collect(),
         };
+        let open = stats
+            .iter()
+            .map(|(seen, _)| {
+                let d = dilate(seen);
+                let mut set: BinSet = [0; BINS / 64];
+                for b in 0..BINS {
+                    if d[b] > 0.0 || !lit_bin[b] {
+                        set[b / 64] |= 1 << (b % 64);
+                    }
+                }
+                set
+            })
+            .collect();
         Some(SkyGuides {
             origin,
             inv_cell,
             keys,
             lights: lights_out,
             open_share,
+            open,
         })
     }
 
@@ -403,6 +430,16 @@ impl SkyGuides {
     /// Per region, the share of the sky it faces that its openings let in.
     pub fn open_shares(&self) -> &[f32] {
         &self.open_share
+    }
+
+    /// The bins through which the region of `ctx` may see the sky, where it lies in a
+    /// region: a directional light whose bin is not among them is taken as blocked there
+    /// (an estimate from the region's rays, not a bound).
+    #[inline]
+    pub fn open_bins(&self, ctx: &LightCtx) -> Option<&BinSet> {
+        let k = key(self.origin, self.inv_cell, ctx.p, ctx.n)?;
+        let r = self.keys.binary_search(&k).ok()?;
+        Some(&self.open[r])
     }
 
     /// The guide of light `id` at `ctx`: its cumulative distribution over bins, where

@@ -12,7 +12,10 @@
 //!
 //! A cluster whose lights all lie behind the wall its representative's shadow ray hit (a
 //! planar patch of the scene, [`crate::geometry::patches`]) is resolved as dark instead of
-//! refined. The stochastic variant is [`super::slc`].
+//! refined. A directional cluster (sun and sky) whose lights all come from directions
+//! outside the openings through which the gather point's region sees the sky (the scene's
+//! sky guide, [`crate::light::guide`]) keeps its representative's estimate unrefined. The
+//! stochastic variant is [`super::slc`].
 //!
 //! Parameters: `error` (relative threshold, default 0.02), `max_cut` (default 1000).
 
@@ -21,6 +24,8 @@ use super::lighttree::{cluster_bound, LightTrees, LtNode, TreeKind};
 use super::{PointSolver, Shade, Subset};
 use crate::gather::GatherPoint;
 use crate::geometry::patches::{PatchKey, PyramidCache};
+use crate::light::guide::BinSet;
+use crate::light::LightCtx;
 use crate::math::{luminance, prefetch, Rgb};
 use crate::sampling::Pcg32;
 use crate::stats::RayStats;
@@ -28,13 +33,23 @@ use crate::vpl::Columns;
 use glam::Vec3;
 use std::collections::BinaryHeap;
 
+/// Whether node `i` of a directional tree (whose per-node bins are `bins`) has no light in
+/// the `open` bins (false for the other trees, which keep no bins).
+#[inline]
+fn outside(bins: &[BinSet], i: usize, open: &BinSet) -> bool {
+    bins.get(i)
+        .is_some_and(|b| b.iter().zip(open).all(|(x, y)| x & y == 0))
+}
+
 #[derive(Clone)]
 pub struct Lightcuts {
     pub trees: LightTrees,
     pub error: f32,
     pub max_cut: usize,
-    /// Resolve directional clusters blocked by one wall without refining them (see
-    /// [`Occluder`]); off only to measure what it saves.
+    /// Resolve directional clusters blocked by one wall (see [`Occluder`]), or lying
+    /// wholly outside the openings through which the gather point's region sees the sky
+    /// (the scene's sky guide, `crate::light::guide`), without refining them; off only
+    /// to measure what it saves.
     pub cull_blocked: bool,
 }
 
@@ -197,6 +212,18 @@ impl Lightcuts {
         let mut exact = 0u32; // clusters resolved to single lights, or blocked
         let mut occluders: Vec<Occluder> = Vec::new();
         let mut cache = PyramidCache::default();
+        // the bins through which this point's region sees the sky, where a guide knows
+        let open = self
+            .cull_blocked
+            .then(|| cols.scene.lights.guided())
+            .flatten()
+            .and_then(|g| {
+                g.open_bins(&LightCtx::at_surface(
+                    gp.p,
+                    gp.shading_normal(),
+                    gp.bsdf.bsdf.transmits(),
+                ))
+            });
         for &(ti, ni) in start {
             let t = &self.trees.trees[ti as usize];
             let root = &t.nodes[ni as usize];
@@ -255,7 +282,11 @@ impl Lightcuts {
                         self.blocked(cols, gp, t.kind, c, &occluders[occ as usize], &mut cache)
                     })
                     .flatten();
-                if !c.is_leaf() && by.is_none() {
+                // (a directional cluster outside the region's openings is taken as dark
+                // there: its representative's estimate stands, unrefined)
+                let closed =
+                    by.is_none() && !c.is_leaf() && open.is_some_and(|o| outside(&t.bins, ci, o));
+                if !c.is_leaf() && by.is_none() && !closed {
                     let bound = cluster_bound(gp, t.kind, c, cols.clamp.bound());
                     push_cluster(&mut heap, &mut slots, bound, e.tree, ci as u32, v, occ);
                     // (its children are read if it is refined: start loading them now)

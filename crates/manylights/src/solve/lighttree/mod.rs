@@ -15,6 +15,7 @@ mod eval;
 
 pub use eval::cluster_bound;
 
+use crate::light::guide::{bin_index, BinSet, BINS};
 use crate::math::{decode_octahedral, encode_octahedral, luminance, Bounds3, Rgb};
 use crate::sampling::rng::hash3;
 use crate::vpl::{LightCache, VirtualLights, VlKind};
@@ -104,6 +105,9 @@ pub struct LightTree {
     pub nodes: Vec<LtNode>,
     /// Per node, its other representatives (see `alt_reps`): for a leaf, its light.
     pub alt: Vec<[u32; ALT_REPS]>,
+    /// Directional trees, per node: the sky guide's direction bins its lights come from
+    /// (`light::guide::BinSet`; empty for the other trees).
+    pub bins: Vec<BinSet>,
 }
 
 impl LightTree {
@@ -606,6 +610,26 @@ const PLACEHOLDER: LtNode = LtNode {
     radii: 0,
 };
 
+/// Per node of a directional tree, the bins (of the sky guide's grid) of the directions
+/// towards its lights: a leaf's own, a parent's its children's (which follow it in the
+/// depth-first order).
+fn direction_bins(nodes: &[LtNode], vls: &VirtualLights) -> Vec<BinSet> {
+    let mut bins: Vec<BinSet> = vec![[0; BINS / 64]; nodes.len()];
+    for i in (0..nodes.len()).rev() {
+        let n = &nodes[i];
+        if n.is_leaf() {
+            let b = bin_index(-vls.lights[n.rep as usize].position().normalize_or_zero());
+            bins[i][b / 64] |= 1 << (b % 64);
+        } else {
+            let (a, c) = (bins[i + 1], bins[n.right as usize]);
+            for (w, (x, y)) in bins[i].iter_mut().zip(a.iter().zip(&c)) {
+                *w = x | y;
+            }
+        }
+    }
+    bins
+}
+
 /// Builds the trees over a set of virtual lights. `scene_diag` sets Walter's c.
 pub fn build_trees(
     vls: &VirtualLights,
@@ -660,7 +684,17 @@ pub fn build_trees(
         let mut nodes = vec![PLACEHOLDER; 2 * items.len() - 1];
         build(items, &mut nodes, 0, kind, c, seed ^ k as u64, 0);
         let alt = alt_reps(&nodes, seed ^ k as u64);
-        trees.push(LightTree { kind, nodes, alt });
+        let bins = if kind == TreeKind::Directional {
+            direction_bins(&nodes, vls)
+        } else {
+            Vec::new()
+        };
+        trees.push(LightTree {
+            kind,
+            nodes,
+            alt,
+            bins,
+        });
     }
     let response_scale = (0..vls.len())
         .map(|j| {
