@@ -225,6 +225,11 @@ impl LightTrees {
     }
     pub fn bytes(&self) -> usize {
         self.node_count() * (std::mem::size_of::<LtNode>() + std::mem::size_of::<[u32; ALT_REPS]>())
+            + self
+                .trees
+                .iter()
+                .map(|t| t.bins.len() * std::mem::size_of::<BinSet>())
+                .sum::<usize>()
     }
 }
 
