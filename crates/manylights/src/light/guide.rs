@@ -432,14 +432,19 @@ impl SkyGuides {
         &self.open_share
     }
 
+    /// The region `ctx` lies in, if any.
+    #[inline]
+    fn region(&self, ctx: &LightCtx) -> Option<usize> {
+        let k = key(self.origin, self.inv_cell, ctx.p, ctx.n)?;
+        self.keys.binary_search(&k).ok()
+    }
+
     /// The bins through which the region of `ctx` may see the sky, where it lies in a
     /// region: a directional light whose bin is not among them is taken as blocked there
     /// (an estimate from the region's rays, not a bound).
     #[inline]
     pub fn open_bins(&self, ctx: &LightCtx) -> Option<&BinSet> {
-        let k = key(self.origin, self.inv_cell, ctx.p, ctx.n)?;
-        let r = self.keys.binary_search(&k).ok()?;
-        Some(&self.open[r])
+        Some(&self.open[self.region(ctx)?])
     }
 
     /// The guide of light `id` at `ctx`: its cumulative distribution over bins, where
@@ -447,9 +452,7 @@ impl SkyGuides {
     #[inline]
     fn at(&self, id: LightId, ctx: &LightCtx) -> Option<(&LightGuide, &[f32])> {
         let g = self.lights.iter().find(|g| g.id == id)?;
-        let k = key(self.origin, self.inv_cell, ctx.p, ctx.n)?;
-        let r = self.keys.binary_search(&k).ok()?;
-        let c = &g.cdf[r];
+        let c = &g.cdf[self.region(ctx)?];
         (!c.is_empty()).then_some((g, c.as_slice()))
     }
 
