@@ -1,7 +1,9 @@
-//! Spherical and disk emitters are one light each (issue 34): a room lit by sphere lamps
-//! and a disk downlight renders the same as with each lamp given as its triangles (the path tracer's means, a glossy floor
-//! included, so that light sampling and hitting the lamps agree under MIS), the automatic
-//! pipeline agrees with the path tracer there, and lamps of one material share one mesh.
+//! Spherical, disk and cylinder emitters are one light each (issue 34): a room lit by
+//! sphere lamps and a disk downlight, or by a mirrored tube lamp, renders the same as with
+//! each lamp given as its triangles (the path tracer's means, a glossy floor included, so
+//! that light sampling and hitting the lamps agree under MIS), the automatic pipeline
+//! agrees with the path tracer there, lamps of one material share one mesh, and pbrt-v4's
+//! quadrics are lamps as Mitsuba's are.
 
 mod common;
 use common::luminance_over_seeds;
@@ -27,15 +29,8 @@ fn room(dir: &Path, as_triangles: bool, spheres: bool) -> std::path::PathBuf {
         );
         if as_triangles {
             let m = manylights::geometry::shapes::sphere(glam::Vec3::from(*c), *r, 48);
-            let mut obj = String::new();
-            for p in &m.positions {
-                obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
-            }
-            for t in &m.indices {
-                obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
-            }
             let name = format!("lamp{k}.obj");
-            std::fs::write(dir.join(&name), obj).unwrap();
+            std::fs::write(dir.join(&name), obj_text(&m)).unwrap();
             shapes += &format!(
                 "<shape type=\"obj\"><string name=\"filename\" value=\"{name}\"/><ref id=\"white\"/>{emitter}</shape>\n"
             );
@@ -57,14 +52,7 @@ fn room(dir: &Path, as_triangles: bool, spheres: bool) -> std::path::PathBuf {
     if as_triangles {
         let mut m = manylights::geometry::shapes::disk(64);
         m.transform(&disk_xf);
-        let mut obj = String::new();
-        for p in &m.positions {
-            obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
-        }
-        for t in &m.indices {
-            obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
-        }
-        std::fs::write(dir.join("disk.obj"), obj).unwrap();
+        std::fs::write(dir.join("disk.obj"), obj_text(&m)).unwrap();
         shapes += &format!(
             "<shape type=\"obj\"><string name=\"filename\" value=\"disk.obj\"/><ref id=\"white\"/>{disk_emitter}</shape>\n"
         );
@@ -73,7 +61,18 @@ fn room(dir: &Path, as_triangles: bool, spheres: bool) -> std::path::PathBuf {
             "<shape type=\"disk\"><transform name=\"to_world\"><scale value=\"0.3\"/><rotate x=\"1\" angle=\"90\"/><translate x=\"0.2\" y=\"0.97\" z=\"-0.2\"/></transform><ref id=\"white\"/>{disk_emitter}</shape>\n"
         );
     }
-    let xml = format!(
+    let path = dir.join(if as_triangles {
+        "triangles.xml"
+    } else {
+        "spheres.xml"
+    });
+    std::fs::write(&path, room_xml(&shapes)).unwrap();
+    path
+}
+
+/// The box room with a rough metal floor around `shapes`.
+fn room_xml(shapes: &str) -> String {
+    format!(
         r#"<scene version="3.0.0">
   <sensor type="perspective"><float name="fov" value="50"/>
     <transform name="to_world"><lookat origin="0, 0, 3.4" target="0, 0, 0" up="0, 1, 0"/></transform>
@@ -86,14 +85,19 @@ fn room(dir: &Path, as_triangles: bool, spheres: bool) -> std::path::PathBuf {
   <shape type="rectangle"><transform name="to_world"><rotate y="1" angle="90"/><translate x="-1"/></transform><ref id="white"/></shape>
   <shape type="rectangle"><transform name="to_world"><rotate y="1" angle="-90"/><translate x="1"/></transform><ref id="white"/></shape>
 {shapes}</scene>"#
-    );
-    let path = dir.join(if as_triangles {
-        "triangles.xml"
-    } else {
-        "spheres.xml"
-    });
-    std::fs::write(&path, xml).unwrap();
-    path
+    )
+}
+
+/// An OBJ file of a mesh's triangles.
+fn obj_text(m: &manylights::geometry::Mesh) -> String {
+    let mut obj = String::new();
+    for p in &m.positions {
+        obj += &format!("v {} {} {}\n", p.x, p.y, p.z);
+    }
+    for t in &m.indices {
+        obj += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    obj
 }
 
 fn mean_over_seeds(scene: &manylights::scene::Scene, method: &Method, spp: u32) -> (f64, f64) {
@@ -171,4 +175,137 @@ fn the_loader_leaves_sphere_lamps_to_the_build() {
         .count();
     // the world lamp and the instanced one are one light each
     assert_eq!(spheres, 2);
+}
+
+/// A tube lamp (a Mitsuba `cylinder`, mirrored by its `to_world`) renders as its
+/// triangles do, by the path tracer and by the automatic pipeline's virtual lights.
+#[test]
+fn a_tube_lamp_renders_as_its_triangles_do() {
+    let dir = std::env::temp_dir().join(format!("ml-tube-lamp-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let emitter = r#"<emitter type="area"><rgb name="radiance" value="12, 10, 7"/></emitter>"#;
+    let tube = format!(
+        r#"<shape type="cylinder"><point name="p0" x="-0.6" y="-0.9" z="-0.3"/><point name="p1" x="-0.3" y="0.5" z="-0.5"/><float name="radius" value="0.06"/>
+  <transform name="to_world"><scale x="-1"/><translate x="0.1"/></transform><ref id="white"/>{emitter}</shape>"#
+    );
+    let analytic = dir.join("tube.xml");
+    std::fs::write(&analytic, room_xml(&tube)).unwrap();
+    // the same tessellation as the loader's, each triangle a light
+    let desc = manylights::scene::load_desc(&analytic, &Default::default()).unwrap();
+    let shape = desc.shapes.last().unwrap();
+    assert!(matches!(
+        shape.analytic,
+        Some(manylights::scene::desc::Analytic::Cylinder(_))
+    ));
+    let mut m = shape.mesh.clone();
+    m.transform(&shape.to_world);
+    std::fs::write(dir.join("tube.obj"), obj_text(&m)).unwrap();
+    let triangles = dir.join("tube-triangles.xml");
+    let obj = format!(
+        r#"<shape type="obj"><string name="filename" value="tube.obj"/><ref id="white"/>{emitter}</shape>"#
+    );
+    std::fs::write(&triangles, room_xml(&obj)).unwrap();
+    let load = |p: &Path| manylights::scene::load(p, &Default::default()).unwrap();
+    let (one, tris) = (load(&analytic), load(&triangles));
+    assert_eq!(one.lights.len(), 1);
+    assert!(matches!(
+        one.lights.lights[0],
+        manylights::light::Light::Cylinder { .. }
+    ));
+    assert_eq!(tris.lights.len(), 128);
+    let (a, ea) = mean_over_seeds(&one, &Method::Path, 256);
+    let (b, eb) = mean_over_seeds(&tris, &Method::Path, 256);
+    let tol = 3.0 * (ea * ea + eb * eb).sqrt() + 0.002 * b;
+    assert!(
+        (a - b).abs() < tol,
+        "tube {a} vs its triangles {b} (±{tol})"
+    );
+    let (c, ec) = mean_over_seeds(&one, &Method::Auto(Quality::Preview), 4);
+    let tol = 3.0 * (ea * ea + ec * ec).sqrt() + 0.01 * a;
+    assert!((c - a).abs() < tol, "auto {c} vs path {a} (±{tol})");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// pbrt-v4's sphere, disk and cylinder area lights are one light each where their normals
+/// face outwards; reversed, they stay their triangles. A world sphere lamp keeps no
+/// triangles in the description.
+#[test]
+fn pbrt_quadric_lamps_are_one_light_each() {
+    let dir = std::env::temp_dir().join(format!("ml-pbrt-lamps-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = r#"LookAt 0 0 5  0 0 0  0 1 0
+Camera "perspective" "float fov" 40
+Film "rgb" "integer xresolution" 8 "integer yresolution" 8
+WorldBegin
+AttributeBegin
+  AreaLightSource "diffuse" "rgb L" [4 4 4]
+  Translate -1 0 0
+  Shape "sphere" "float radius" 0.3
+AttributeEnd
+AttributeBegin
+  AreaLightSource "diffuse" "rgb L" [4 4 4]
+  Translate 0 1 0
+  Rotate 90 1 0 0
+  Shape "disk" "float radius" 0.4 "float height" 0.1
+AttributeEnd
+AttributeBegin
+  AreaLightSource "diffuse" "rgb L" [4 4 4]
+  Translate 1 0 0
+  Shape "cylinder" "float radius" 0.1 "float zmin" -0.5 "float zmax" 0.5
+AttributeEnd
+AttributeBegin
+  AreaLightSource "diffuse" "rgb L" [4 4 4]
+  ReverseOrientation
+  Translate 0 -1 0
+  Shape "cylinder" "float radius" 0.1
+AttributeEnd
+Shape "trianglemesh" "point3 P" [-3 -2 -3 3 -2 -3 3 -2 3] "integer indices" [0 1 2]
+"#;
+    let p = dir.join("lamps.pbrt");
+    std::fs::write(&p, text).unwrap();
+    let d = manylights::scene::load_desc(&p, &Default::default()).unwrap();
+    assert_eq!(
+        d.shapes[0].mesh.indices.len(),
+        0,
+        "the sphere lamp's triangles are the build's"
+    );
+    let s = manylights::scene::build::build(d).unwrap();
+    let names: Vec<&str> = s
+        .lights
+        .lights
+        .iter()
+        .map(|l| match l {
+            manylights::light::Light::Sphere { .. } => "sphere",
+            manylights::light::Light::Disk { .. } => "disk",
+            manylights::light::Light::Cylinder { .. } => "cylinder",
+            manylights::light::Light::Triangle { .. } => "triangle",
+            _ => "other",
+        })
+        .collect();
+    let count = |n: &str| names.iter().filter(|&&x| x == n).count();
+    assert_eq!(
+        [
+            count("sphere"),
+            count("disk"),
+            count("cylinder"),
+            count("triangle")
+        ],
+        [1, 1, 1, 128],
+        "the reversed cylinder stays its 128 triangles: {names:?}"
+    );
+    // the disk sits at its height along its +z (here -y after the rotation), facing +z
+    let Some(manylights::light::Light::Disk { center, a, b, .. }) = s
+        .lights
+        .lights
+        .iter()
+        .find(|l| matches!(l, manylights::light::Light::Disk { .. }))
+    else {
+        unreachable!()
+    };
+    assert!(
+        (*center - glam::Vec3::new(0.0, 0.9, 0.0)).length() < 1e-5,
+        "{center}"
+    );
+    assert!(a.cross(*b).normalize().dot(glam::Vec3::NEG_Y) > 0.999);
+    std::fs::remove_dir_all(&dir).ok();
 }

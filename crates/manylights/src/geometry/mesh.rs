@@ -93,11 +93,17 @@ impl Mesh {
         }
     }
 
-    /// Reverses the winding of every triangle (flips geometric normals) and negates shading normals.
-    pub fn flip(&mut self) {
+    /// Reverses the winding of every triangle (flips geometric normals), shading normals
+    /// kept.
+    pub fn reverse_winding(&mut self) {
         for t in &mut self.indices {
             t.swap(1, 2);
         }
+    }
+
+    /// Reverses the winding of every triangle (flips geometric normals) and negates shading normals.
+    pub fn flip(&mut self) {
+        self.reverse_winding();
         for n in &mut self.normals {
             *n = -*n;
         }

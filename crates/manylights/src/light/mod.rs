@@ -8,6 +8,7 @@
 //! | `Triangle` | `area` on any shape | radiance (W m⁻² sr⁻¹, texture); one triangle per light |
 //! | `Sphere` | `area` on a `sphere` | uniform radiance; the whole sphere one light, sampled by the cone it subtends |
 //! | `Disk` | `area` on a `disk` | uniform radiance; the whole disk one light, sampled by area |
+//! | `Cylinder` | `area` on a `cylinder` | uniform radiance; the whole cylinder one light, its sides facing the point sampled by area |
 //! | `Point` | `point` | intensity (W sr⁻¹), position |
 //! | `Spot` | `spot` | intensity, cutoff_angle, beam_width (degrees), to_world |
 //! | `Directional` | `directional` | irradiance (W m⁻²), direction |
@@ -16,6 +17,7 @@
 //! | `Constant` | `constant` | radiance |
 //! | `Profiled` | (pbrt-v4 `goniometric`, `projection`; IES files, [`crate::scene::ies`]) | scale (W/sr), an intensity image ([`Profile`]), frame |
 
+pub mod cylinder;
 pub mod disk;
 pub mod envmap;
 pub mod guide;
@@ -116,6 +118,12 @@ pub enum Light {
         b: Vec3,
         emission: u32,
     },
+    /// A cylinder emitting outwards with uniform radiance: one light, the prism of its
+    /// tessellation ([`cylinder`]) sampled by area on the sides facing the point.
+    Cylinder {
+        cyl: cylinder::Cylinder,
+        emission: u32,
+    },
     Point {
         p: Vec3,
         intensity: Rgb,
@@ -193,7 +201,10 @@ impl Light {
 
     pub fn type_name(&self) -> &'static str {
         match self {
-            Light::Triangle { .. } | Light::Sphere { .. } | Light::Disk { .. } => "area",
+            Light::Triangle { .. }
+            | Light::Sphere { .. }
+            | Light::Disk { .. }
+            | Light::Cylinder { .. } => "area",
             Light::Point { .. } => "point",
             Light::Spot { .. } => "spot",
             Light::Directional { .. } => "directional",
@@ -257,8 +268,6 @@ fn spot_falloff(cos_t: f32, cos_cutoff: f32, cutoff: f32, beam_width: f32) -> f3
     }
 }
 
-/// The connection from `ctx` to a point light at `p` whose intensity towards direction w
-/// (from the light) is `intensity(w)` (None: it sends nothing that way).
 /// Rounding-error bound of a point on a disk lamp.
 #[inline]
 fn disk_offset(center: Vec3, a: Vec3) -> f32 {
@@ -278,6 +287,8 @@ fn towards(from: Vec3, to: Vec3) -> Option<(Vec3, f32, f32)> {
     Some((d / dist, dist, d2))
 }
 
+/// The connection from `ctx` to a point light at `p` whose intensity towards direction w
+/// (from the light) is `intensity(w)` (None: it sends nothing that way).
 #[inline]
 fn point_sample(
     p: Vec3,
@@ -348,7 +359,9 @@ impl Lights {
             Light::Triangle {
                 uv, n, emission, ..
             } => self.triangle_le(*emission, *uv, si.b, *n, si.wo),
-            Light::Sphere { emission, .. } | Light::Disk { emission, .. } => {
+            Light::Sphere { emission, .. }
+            | Light::Disk { emission, .. }
+            | Light::Cylinder { emission, .. } => {
                 // (the tessellation's outward geometric normal tells the side)
                 if si.ng.dot(si.wo) <= 0.0 {
                     Vec3::ZERO
@@ -529,6 +542,22 @@ impl Lights {
                     delta: false,
                 })
             }
+            Light::Cylinder { cyl, emission } => {
+                let (p, n, pdf_area) = cyl.sample(ctx.p, u)?;
+                let (wi, dist, d2) = towards(ctx.p, p)?;
+                let cos_l = -n.dot(wi);
+                if cos_l <= 0.0 {
+                    return None;
+                }
+                Some(LightSample {
+                    wi,
+                    p: offset_point(p.into(), n.into(), cyl.offset(), ctx.p.into()).into(),
+                    dist,
+                    li: self.emissions[*emission as usize].radiance.mean(),
+                    pdf: pdf_area * d2 / cos_l,
+                    delta: false,
+                })
+            }
             Light::Point { p, intensity } => point_sample(*p, ctx, |_| Some(*intensity)),
             Light::Spot {
                 p,
@@ -630,6 +659,14 @@ impl Lights {
                     (p_light - ctx.p).length_squared() / (cos_l * disk::area(*a, *b))
                 }
             }
+            Light::Cylinder { cyl, .. } => {
+                let cos_l = cyl.normal_at(p_light).dot(wi).abs();
+                if cos_l == 0.0 {
+                    0.0
+                } else {
+                    cyl.pdf_area(ctx.p, p_light) * (p_light - ctx.p).length_squared() / cos_l
+                }
+            }
             Light::Envmap(e) => self.guided_pdf(id, ctx, wi, e.pdf(wi)),
             Light::Sun {
                 dir, one_minus_cos, ..
@@ -652,6 +689,9 @@ impl Lights {
             } => self.emissions[*emission as usize].radiance.mean() * (sphere::area(*radius) * PI),
             Light::Disk { a, b, emission, .. } => {
                 self.emissions[*emission as usize].radiance.mean() * (disk::area(*a, *b) * PI)
+            }
+            Light::Cylinder { cyl, emission } => {
+                self.emissions[*emission as usize].radiance.mean() * (cyl.area() * PI)
             }
             Light::Point { intensity, .. } => *intensity * (4.0 * PI),
             Light::Spot {
@@ -714,6 +754,22 @@ impl Lights {
                     w: a.cross(*b).normalize(),
                     phi,
                     cos_theta_o: 1.0,
+                    cos_theta_e: 0.0,
+                    two_sided: false,
+                })
+            }
+            Light::Cylinder { cyl, .. } => {
+                let e = cyl.radial_extent();
+                let (p0, p1) = (cyl.base, cyl.base + cyl.h);
+                Some(LightBounds {
+                    bounds: Bounds3 {
+                        min: p0.min(p1) - e,
+                        max: p0.max(p1) + e,
+                    },
+                    // normals square to the axis, each emitting into its hemisphere
+                    w: cyl.h.normalize(),
+                    phi,
+                    cos_theta_o: 0.0,
                     cos_theta_e: 0.0,
                     two_sided: false,
                 })
@@ -833,6 +889,18 @@ impl Lights {
                     n,
                     weight: le * (disk::area(*a, *b) * PI),
                     offset: disk_offset(*center, *a),
+                })
+            }
+            Light::Cylinder { cyl, emission } => {
+                let (p, n) = cyl.sample_any(u_pos);
+                let dir = Frame::from_normal(n).to_world(warp::square_to_cosine_hemisphere(u_dir));
+                let le = self.emissions[*emission as usize].radiance.mean();
+                Some(EmissionSample {
+                    p,
+                    dir,
+                    n,
+                    weight: le * (cyl.area() * PI),
+                    offset: cyl.offset(),
                 })
             }
             Light::Point { p, intensity } => Some(EmissionSample {

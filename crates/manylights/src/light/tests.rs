@@ -140,6 +140,29 @@ fn test_lights() -> Lights {
             one_minus_cos: 1.0 - 10f32.to_radians().cos(),
             radiance: Vec3::new(3.0, 2.0, 1.0),
         },
+        // cylinders upright beside the tests' points and tilted above them
+        Light::Cylinder {
+            cyl: cylinder::Cylinder {
+                base: Vec3::new(-0.8, -0.5, -0.6),
+                a: Vec3::new(0.25, 0.0, 0.0),
+                b: Vec3::new(0.0, 0.0, -0.25),
+                h: Vec3::new(0.0, 1.2, 0.0),
+            },
+            emission: 0,
+        },
+        {
+            let xf = Transform::rotate(Vec3::new(1.0, 0.3, -0.5).normalize(), 40.0)
+                .then(&Transform::translate(Vec3::new(0.4, 1.1, 0.2)));
+            Light::Cylinder {
+                cyl: cylinder::Cylinder {
+                    base: xf.point(Vec3::ZERO),
+                    a: xf.vector(Vec3::new(0.15, 0.0, 0.0)),
+                    b: xf.vector(Vec3::new(0.0, 0.15, 0.0)),
+                    h: xf.vector(Vec3::new(0.0, 0.0, 0.9)),
+                },
+                emission: 1,
+            }
+        },
     ];
     let mut l = Lights {
         lights,
@@ -213,6 +236,23 @@ fn sample_li_matches_pdf_li() {
                     // distance along the sector's bisector within the edge's
                     let along = (x * mid.cos() + y * mid.sin()) / r2.sqrt();
                     (t > 0.0 && along <= r2.sqrt() * (0.5 * seg).cos()).then_some(p)
+                }
+                Light::Cylinder { cyl, .. } => {
+                    // the nearest of the prism's sides the ray meets
+                    (0..cylinder::SEGMENTS as i32)
+                        .filter_map(|k| {
+                            let (c0, c1) = (cyl.base + cyl.corner(k), cyl.base + cyl.corner(k + 1));
+                            let n = cyl.normal(k);
+                            let t = n.dot(c0 - ctx.p) / n.dot(wi);
+                            let q = ctx.p + wi * t;
+                            let e = c1 - c0;
+                            let s = (q - c0).dot(e) / e.length_squared();
+                            let z = (q - cyl.base).dot(cyl.h) / cyl.h.length_squared();
+                            (t > 0.0 && (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&z))
+                                .then_some((t, q))
+                        })
+                        .min_by(|x, y| x.0.total_cmp(&y.0))
+                        .map(|(_, q)| q)
                 }
                 Light::Sphere { center, radius, .. } => {
                     // the nearest intersection of the ray with the sphere

@@ -24,7 +24,7 @@ struct Prepared {
 const LAMP_RINGS: u32 = super::desc::SPHERE_RINGS;
 
 /// The analytic shape (placed) of an emitter that is one light: uniform radiance,
-/// one-sided, a sphere or disk under a similarity.
+/// one-sided, a sphere, disk or cylinder under a similarity.
 pub(crate) fn lamp(
     emission: &Option<AreaEmission>,
     analytic: Option<Analytic>,
@@ -38,6 +38,7 @@ pub(crate) fn lamp(
         Analytic::Disk { center, a, b } => {
             center.is_finite() && a.is_finite() && b.is_finite() && a.cross(b).length() > 0.0
         }
+        Analytic::Cylinder(c) => c.is_proper(),
     };
     match emission {
         Some(AreaEmission {
@@ -346,6 +347,7 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
                         b,
                         emission,
                     },
+                    Analytic::Cylinder(cyl) => Light::Cylinder { cyl, emission },
                 });
                 continue;
             }

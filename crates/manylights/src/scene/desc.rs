@@ -109,6 +109,9 @@ pub enum Analytic {
         a: Vec3,
         b: Vec3,
     },
+    /// The open cylinder `shapes::cylinder` tessellates with `light::cylinder::SEGMENTS`
+    /// sides, normals outwards.
+    Cylinder(crate::light::cylinder::Cylinder),
 }
 
 impl Analytic {
@@ -136,6 +139,22 @@ impl Analytic {
                     a,
                     b,
                 })
+            }
+            Analytic::Cylinder(c) => {
+                xf.uniform_scale()?;
+                // (a mirror keeps the outward normals: its loader turns the winding back)
+                let (a, b) = (xf.vector(c.a), xf.vector(c.b));
+                let (a, b) = if xf.swaps_handedness() {
+                    (b, a)
+                } else {
+                    (a, b)
+                };
+                Some(Analytic::Cylinder(crate::light::cylinder::Cylinder {
+                    base: xf.point(c.base),
+                    a,
+                    b,
+                    h: xf.vector(c.h),
+                }))
             }
         }
     }

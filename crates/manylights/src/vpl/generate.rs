@@ -300,7 +300,7 @@ fn emitter_light(
             let two = lights.emissions[*emission as usize].two_sided;
             VirtualLight::emitter(e.p, e.n, flux / if two { 2.0 * PI } else { PI }, two)
         }
-        Light::Sphere { .. } | Light::Disk { .. } => {
+        Light::Sphere { .. } | Light::Disk { .. } | Light::Cylinder { .. } => {
             VirtualLight::emitter(e.p, e.n, flux / PI, false)
         }
         // (delta emitters are not spread: see `delta_light`)

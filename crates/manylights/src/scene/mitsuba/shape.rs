@@ -65,7 +65,6 @@ impl<'a> Loader<'a> {
         let mut analytic = true;
         let mut shape_kind = None; // the analytic shape, for an emitter that is one light
         let mut sphere = None; // a sphere's centre and radius, its tessellation deferred
-        let mut flipped = false;
         let mut mesh = match ty.as_str() {
             "rectangle" => shapes::rectangle(),
             "cube" => shapes::cube(),
@@ -105,8 +104,14 @@ impl<'a> Loader<'a> {
                         "cylinder needs p0 != p1 and a positive radius",
                     ));
                 }
-                let mut m = shapes::cylinder(r, 64);
+                let mut m = shapes::cylinder(r, crate::light::cylinder::SEGMENTS);
                 let f = crate::math::Frame::from_normal(axis.normalize());
+                shape_kind = Some(Analytic::Cylinder(crate::light::cylinder::Cylinder {
+                    base: p0,
+                    a: f.s * r,
+                    b: f.t * r,
+                    h: axis,
+                }));
                 let local = Transform::new(glam::Mat4::from_cols(
                     f.s.extend(0.0),
                     f.t.extend(0.0),
@@ -172,14 +177,15 @@ impl<'a> Loader<'a> {
                 return Ok(());
             }
         };
-        if analytic && to_world.swaps_handedness() {
-            // analytic shapes keep their normal through mirroring transforms (Mitsuba)
-            mesh.flip();
-            flipped = !flipped;
+        // analytic shapes keep their normal through mirroring transforms (Mitsuba): the
+        // winding turns back, the shading normals (transformed as normals) are right
+        let mirrored = analytic && to_world.swaps_handedness();
+        if mirrored {
+            mesh.reverse_winding();
         }
-        if p.bool("flip_normals", false)? {
+        let flipped = p.bool("flip_normals", false)?;
+        if flipped {
             mesh.flip();
-            flipped = !flipped;
             shape_kind = None; // (emitting inwards: its triangles stay the lights)
         }
         if mesh.name.is_empty() || analytic {
@@ -244,6 +250,9 @@ impl<'a> Loader<'a> {
                 let name = std::mem::take(&mut shape.mesh.name);
                 shape.mesh = shapes::sphere(c, r, crate::scene::desc::SPHERE_RINGS);
                 shape.mesh.name = name;
+                if mirrored {
+                    shape.mesh.reverse_winding();
+                }
                 if flipped {
                     shape.mesh.flip();
                 }

@@ -272,7 +272,8 @@ impl Loader {
         let mut oriented_by_normals = false;
         // pbrt's Area() of a quadric (object space, analytic), for area-light `power`
         let mut quadric_area = None;
-        let mut sphere_radius = None;
+        // the analytic quadric, for an emitter that is one light
+        let mut lamp_shape = None;
         let mut mesh = match ty.as_str() {
             "trianglemesh" | "bilinearmesh" | "loopsubdiv" => {
                 let pos: Vec<Vec3> = p
@@ -400,7 +401,10 @@ impl Loader {
                     self.warn(&d.loc, "partial spheres (zmin/zmax/phimax) are not supported; using the whole sphere");
                 }
                 quadric_area = Some(4.0 * std::f32::consts::PI * r * r);
-                sphere_radius = Some(r);
+                lamp_shape = Some(Analytic::Sphere {
+                    center: Vec3::ZERO,
+                    radius: r,
+                });
                 shapes::sphere(Vec3::ZERO, r, 48)
             }
             "disk" => {
@@ -416,7 +420,12 @@ impl Loader {
                     );
                 }
                 quadric_area = Some(std::f32::consts::PI * r * r);
-                let mut m = shapes::disk(64);
+                lamp_shape = Some(Analytic::Disk {
+                    center: Vec3::new(0.0, 0.0, h),
+                    a: Vec3::X * r,
+                    b: Vec3::Y * r,
+                });
+                let mut m = shapes::disk(crate::light::disk::SEGMENTS);
                 m.transform(&Transform::new(
                     Mat4::from_translation(Vec3::new(0.0, 0.0, h))
                         * Mat4::from_scale(Vec3::new(r, r, 1.0)),
@@ -438,8 +447,14 @@ impl Loader {
                         "cylinder phimax is not supported; using the full cylinder",
                     );
                 }
-                let mut m = shapes::cylinder(r, 64);
+                let mut m = shapes::cylinder(r, crate::light::cylinder::SEGMENTS);
                 let (lo, hi) = (z0.min(z1), z0.max(z1));
+                lamp_shape = Some(Analytic::Cylinder(crate::light::cylinder::Cylinder {
+                    base: Vec3::new(0.0, 0.0, lo),
+                    a: Vec3::X * r,
+                    b: Vec3::Y * r,
+                    h: Vec3::Z * (hi - lo),
+                }));
                 quadric_area = Some(2.0 * std::f32::consts::PI * r * (hi - lo));
                 m.transform(&Transform::new(
                     Mat4::from_translation(Vec3::new(0.0, 0.0, lo))
@@ -508,13 +523,9 @@ impl Loader {
                 }
             },
         };
-        // a whole sphere with its normals outwards (not reversed, not mirrored) is one light
-        let analytic = sphere_radius
-            .filter(|_| pieces.len() == 1 && !self.gs.reverse && !to_world.swaps_handedness())
-            .map(|radius| Analytic::Sphere {
-                center: Vec3::ZERO,
-                radius,
-            });
+        // a whole quadric with its normals outwards (not reversed, not mirrored) is one light
+        let analytic = lamp_shape
+            .filter(|_| pieces.len() == 1 && !self.gs.reverse && !to_world.swaps_handedness());
         for (mut mesh, emission) in pieces {
             match &self.object {
                 Some((g, _)) => {
@@ -530,14 +541,24 @@ impl Loader {
                         loc: Some(d.loc.clone()),
                     });
                 }
-                None => self.desc.shapes.push(ShapeDesc {
-                    mesh,
-                    to_world,
-                    material,
-                    emission,
-                    analytic,
-                    loc: Some(d.loc.clone()),
-                }),
+                None => {
+                    let mut shape = ShapeDesc {
+                        mesh,
+                        to_world,
+                        material,
+                        emission,
+                        analytic,
+                        loc: Some(d.loc.clone()),
+                    };
+                    // a sphere lamp's triangles are the build's, shared by its material's
+                    if matches!(analytic, Some(Analytic::Sphere { .. })) && shape.is_world_lamp() {
+                        shape.mesh = Mesh {
+                            name: std::mem::take(&mut shape.mesh.name),
+                            ..Default::default()
+                        };
+                    }
+                    self.desc.shapes.push(shape)
+                }
             }
         }
         Ok(())
