@@ -256,7 +256,12 @@ impl LightSampler {
             groups: Vec::new(),
             trails: vec![u64::MAX; n],
             infinite,
-            alias: AliasTable::new(powers),
+            // (only power sampling draws from it)
+            alias: if kind == LightSamplerKind::Power {
+                AliasTable::new(powers)
+            } else {
+                AliasTable::default()
+            },
             n_lights: n,
         };
         if kind == LightSamplerKind::Bvh {
@@ -279,7 +284,8 @@ impl LightSampler {
         self.nodes.len()
     }
 
-    /// Bytes held: nodes, group entries, trails, the power alias table.
+    /// Bytes held: nodes, group entries, trails, the power alias table (power sampling
+    /// only).
     pub fn memory_bytes(&self) -> usize {
         self.nodes.len() * std::mem::size_of::<LightNode>()
             + self.groups.len() * std::mem::size_of::<(LightId, f32)>()

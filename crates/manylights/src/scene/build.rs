@@ -496,11 +496,15 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
     }
     stats.materials_by_type = mat_counts.into_iter().collect();
     let mut light_counts: BTreeMap<String, usize> = BTreeMap::new();
+    // (fixtures of one IES file share its profile: counted once)
+    let mut profiles = std::collections::HashSet::new();
     for l in &light_set.lights {
         *light_counts.entry(l.type_name().to_string()).or_default() += 1;
         stats.texture_bytes += match l {
             Light::Envmap(e) => e.image.pixels.len() * std::mem::size_of::<crate::math::Rgb>(),
-            Light::Profiled { profile, .. } => profile.bytes(),
+            Light::Profiled { profile, .. } if profiles.insert(std::sync::Arc::as_ptr(profile)) => {
+                profile.bytes()
+            }
             _ => 0,
         };
     }

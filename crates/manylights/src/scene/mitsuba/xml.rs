@@ -63,8 +63,24 @@ pub fn snake_case(name: &str) -> String {
     out
 }
 
-fn convert(node: roxmltree::Node, doc: &roxmltree::Document, file: &Path, dir: &Path) -> Element {
-    let line = doc.text_pos_at(node.range().start).row;
+/// Byte offsets of a text's line breaks, to find a position's line in O(log n) (roxmltree's
+/// `text_pos_at` scans from the start: per element, quadratic — a hall of 100,000 lamps
+/// took four minutes to parse).
+fn line_breaks(text: &str) -> Vec<usize> {
+    text.bytes()
+        .enumerate()
+        .filter(|&(_, b)| b == b'\n')
+        .map(|(i, _)| i)
+        .collect()
+}
+
+/// The 1-based line of byte position `pos`.
+fn line_at(breaks: &[usize], pos: usize) -> u32 {
+    (breaks.partition_point(|&b| b < pos) + 1) as u32
+}
+
+fn convert(node: roxmltree::Node, breaks: &[usize], file: &Path, dir: &Path) -> Element {
+    let line = line_at(breaks, node.range().start);
     Element {
         tag: node.tag_name().name().to_string(),
         attrs: node
@@ -74,7 +90,7 @@ fn convert(node: roxmltree::Node, doc: &roxmltree::Document, file: &Path, dir: &
         children: node
             .children()
             .filter(|c| c.is_element())
-            .map(|c| convert(c, doc, file, dir))
+            .map(|c| convert(c, breaks, file, dir))
             .collect(),
         loc: Location::new(file, line),
         dir: dir.to_path_buf(),
@@ -97,7 +113,7 @@ fn parse_file(path: &Path) -> Result<(Element, u32), SceneError> {
     })?;
     let root = doc.root_element();
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let el = convert(root, &doc, path, &dir);
+    let el = convert(root, &line_breaks(&text), path, &dir);
     if el.tag != "scene" {
         return Err(SceneError::Syntax {
             loc: el.loc.clone(),

@@ -405,7 +405,13 @@ impl Loader {
                     center: Vec3::ZERO,
                     radius: r,
                 });
-                shapes::sphere(Vec3::ZERO, r, 48)
+                // a world sphere is tessellated once it is known not to be a lamp (whose
+                // triangles are the build's, shared by its material's lamps)
+                if self.object.is_some() {
+                    shapes::sphere(Vec3::ZERO, r, crate::scene::desc::SPHERE_RINGS)
+                } else {
+                    Mesh::default()
+                }
             }
             "disk" => {
                 let r = p.float("radius", 1.0)?;
@@ -550,12 +556,17 @@ impl Loader {
                         analytic,
                         loc: Some(d.loc.clone()),
                     };
-                    // a sphere lamp's triangles are the build's, shared by its material's
-                    if matches!(analytic, Some(Analytic::Sphere { .. })) && shape.is_world_lamp() {
-                        shape.mesh = Mesh {
-                            name: std::mem::take(&mut shape.mesh.name),
-                            ..Default::default()
-                        };
+                    if let Some(Analytic::Sphere { radius, .. }) = lamp_shape {
+                        if !shape.is_world_lamp() {
+                            let mut m = shapes::sphere(
+                                Vec3::ZERO,
+                                radius,
+                                crate::scene::desc::SPHERE_RINGS,
+                            );
+                            orient(&mut m, false, self.gs.reverse, false);
+                            m.name = std::mem::take(&mut shape.mesh.name);
+                            shape.mesh = m;
+                        }
                     }
                     self.desc.shapes.push(shape)
                 }
