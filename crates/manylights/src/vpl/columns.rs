@@ -153,27 +153,40 @@ pub enum ClampSetting {
     Value(f32),
 }
 
-/// Total surface area of the scene's triangles (after instancing).
+/// Total surface area of the scene's triangles (after instancing): each object's own area
+/// once, scaled by s² for its placements under a similarity (a hall of 10,000 instanced
+/// lamps summed 90 M placed triangles for every light set), placed triangle by triangle
+/// under any other transform.
 pub fn scene_area(scene: &Scene) -> f32 {
     let g = &scene.geometry;
+    let placed_area = |object: u32, to_world: Option<&crate::math::Transform>| -> f64 {
+        g.objects[object as usize]
+            .meshes
+            .iter()
+            .map(|&m| {
+                let mesh = &g.meshes[m as usize];
+                (0..mesh.triangle_count())
+                    .map(|t| {
+                        let v = mesh.vertices(t);
+                        let v = to_world.map_or(v, |x| v.map(|p| x.point(p)));
+                        0.5 * (v[1] - v[0]).cross(v[2] - v[0]).length() as f64
+                    })
+                    .sum::<f64>()
+            })
+            .sum()
+    };
+    let mut own: Vec<Option<f64>> = vec![None; g.objects.len()];
     g.instances
         .iter()
-        .map(|inst| {
-            g.objects[inst.object as usize]
-                .meshes
-                .iter()
-                .map(|&m| {
-                    let mesh = &g.meshes[m as usize];
-                    (0..mesh.triangle_count())
-                        .map(|t| {
-                            let v = mesh.vertices(t).map(|p| inst.to_world.point(p));
-                            0.5 * (v[1] - v[0]).cross(v[2] - v[0]).length()
-                        })
-                        .sum::<f32>()
-                })
-                .sum::<f32>()
+        .map(|inst| match inst.to_world.uniform_scale() {
+            Some(s) => {
+                let a = *own[inst.object as usize]
+                    .get_or_insert_with(|| placed_area(inst.object, None));
+                a * (s as f64) * (s as f64)
+            }
+            None => placed_area(inst.object, Some(&inst.to_world)),
         })
-        .sum()
+        .sum::<f64>() as f32
 }
 
 /// The geometry-term bound for a light set: the density of virtual lights on the scene's
