@@ -16,7 +16,7 @@ pub struct BenchArgs {
     /// Which benchmark: pt (path-tracing throughput vs Mitsuba 3), bvh (build, memory,
     /// rays/s vs Embree), ir (instant radiosity table), lightcuts (scaling table, MDLC),
     /// equal-time (anchor scenes), matrix (MRCS, LightSlice, visibility clustering vs brute
-    /// force and lightcuts), fixtures (light-tree build, many-lamp halls), daylight (sky sampling
+    /// force and lightcuts), fixtures (light-tree build, many-lamp halls), flat-cost (the hall from 10 to 100,000 fixtures at equal error, with a plot), daylight (sky sampling
     /// through a room's openings vs the whole sky), serve (the render
     /// service under load: API latency while it renders), suite-scenes (write the report suite's generated scenes to
     /// --out and print their paths), all.

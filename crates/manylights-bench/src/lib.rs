@@ -9,8 +9,10 @@ mod bvh;
 pub mod common;
 mod daylight;
 mod fixtures;
+mod flat;
 mod many;
 mod matrix;
+mod plot;
 mod pt;
 pub mod scenes;
 mod serve;
@@ -61,6 +63,7 @@ pub fn run(args: BenchArgs) -> Result<()> {
         "equal-time" => equal_time(&mut report)?,
         "matrix" => matrix::bench_matrix(&root, args.quick, &mut report)?,
         "fixtures" => fixtures::bench_fixtures(&args, &args.out, &mut report)?,
+        "flat-cost" => flat::bench_flat_cost(&args, &args.out, &mut report)?,
         "daylight" => daylight::bench_daylight(&root, &args, &mut report)?,
         "serve" => serve::bench_serve(&args, &root, &mut report)?,
         "suite-scenes" => {
@@ -77,10 +80,11 @@ pub fn run(args: BenchArgs) -> Result<()> {
             many::bench_ir(&root, &args.out, args.quick, &mut report)?;
             matrix::bench_matrix(&root, args.quick, &mut report)?;
             fixtures::bench_fixtures(&args, &args.out, &mut report)?;
+            flat::bench_flat_cost(&args, &args.out, &mut report)?;
             daylight::bench_daylight(&root, &args, &mut report)?;
         }
         other => {
-            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, fixtures, daylight, serve, suite-scenes, all)")
+            bail!("unknown benchmark '{other}' (pt, bvh, ir, lightcuts, equal-time, matrix, fixtures, flat-cost, daylight, serve, suite-scenes, all)")
         }
     }
     let path = args.out.join(format!("bench-{}.md", args.which));

@@ -147,7 +147,8 @@ pub fn lamp_hall_xml(n: usize, width: usize, height: usize, kind: Fixture) -> St
             );
         }
     }
-    let radius = 0.06f32;
+    // (lamps shrink where the grid would make them touch: above about 10,000)
+    let radius = 0.06f32.min(0.3 * wide / cols as f32);
     let power = 2000.0 / n as f32;
     let l = power / (std::f32::consts::PI * 4.0 * std::f32::consts::PI * radius * radius);
     for i in 0..n {
