@@ -159,9 +159,13 @@ pub fn generate(scene: &Scene, camera: &Camera, s: &GenerateSettings) -> Virtual
         }
         per_bounce[0] = raw.len();
     }
-    // particle paths until the target is reached; their fluxes are normalised by the final
-    // path count afterwards
+    // particle paths until the target is reached, at least the budget's indirect share
+    // whatever the delta emitters took (100,000 downlights are each one light: the target
+    // would be reached before a path was traced, and the indirect light lost); their fluxes
+    // are normalised by the final path count afterwards
     let first_indirect = raw.len();
+    let indirect_share = ((1.0 - s.direct_fraction.clamp(0.0, 1.0)) * s.target as f32) as usize;
+    let target = s.target.max(first_indirect + indirect_share);
     let mut paths: u64 = 0;
     let max_paths = (s.target as u64).saturating_mul(64).max(1024);
     let estimator = s
@@ -181,13 +185,13 @@ pub fn generate(scene: &Scene, camera: &Camera, s: &GenerateSettings) -> Virtual
             let mut rng = crate::sampling::Pcg32::new(s.seed, 0x4e7);
             let mut batch = Vec::new();
             let mut ends = Vec::new();
-            'paths: while raw.len() < s.target && paths < max_paths {
+            'paths: while raw.len() < target && paths < max_paths {
                 // a batch of paths, their lights estimated in parallel, then kept or not in
                 // path order, stopping at the path that reaches the target (every counted
                 // path has all its lights decided)
                 batch.clear();
                 ends.clear();
-                let n = ((s.target - raw.len()) as u64 / 2).clamp(64, 4096);
+                let n = ((target - raw.len()) as u64 / 2).clamp(64, 4096);
                 for i in paths..(paths + n).min(max_paths) {
                     trace_path(scene, &table, &h, i, s, &mut batch, &mut scratch);
                     ends.push(batch.len());
@@ -209,13 +213,13 @@ pub fn generate(scene: &Scene, camera: &Camera, s: &GenerateSettings) -> Virtual
                     }
                     start = end;
                     paths += 1;
-                    if raw.len() >= s.target {
+                    if raw.len() >= target {
                         break 'paths;
                     }
                 }
             }
         } else {
-            while raw.len() < s.target && paths < max_paths {
+            while raw.len() < target && paths < max_paths {
                 trace_path(scene, &table, &h, paths, s, &mut raw, &mut per_bounce);
                 paths += 1;
             }
@@ -538,5 +542,62 @@ mod tests {
             .sum();
         let r2 = f2 / f1;
         assert!((r2 - Vec3::splat(0.5)).abs().max_element() < 0.02, "{r2:?}");
+    }
+
+    /// More delta emitters than the budget (a hall of 100,000 downlights) still leave the
+    /// budget's indirect share to particle paths: the first bounce in a closed box carries
+    /// the emitted power.
+    #[test]
+    fn many_delta_emitters_keep_the_indirect_share() {
+        use crate::geometry::shapes;
+        use crate::material::Material;
+        use crate::math::Transform;
+        use crate::scene::desc::{LightDesc, SceneDesc, ShapeDesc};
+        let mut d = SceneDesc {
+            spp: 1,
+            ..Default::default()
+        };
+        let m = d.add_material(Material::diffuse(Vec3::splat(0.5)));
+        let mut room = shapes::cube();
+        room.flip();
+        d.shapes.push(ShapeDesc {
+            analytic: None,
+            mesh: room,
+            to_world: Transform::IDENTITY,
+            material: m,
+            emission: None,
+            loc: None,
+        });
+        for i in 0..3000 {
+            let t = i as f32 / 3000.0;
+            d.lights.push(LightDesc::Point {
+                position: Vec3::new(
+                    0.8 * (t * 40.0).sin(),
+                    0.8 * t - 0.4,
+                    0.8 * (t * 40.0).cos(),
+                ),
+                intensity: Vec3::splat(0.01),
+            });
+        }
+        let s = crate::scene::build::build(d).unwrap();
+        let v = generate(
+            &s,
+            &s.camera,
+            &GenerateSettings {
+                target: 2_000,
+                ..Default::default()
+            },
+        );
+        assert_eq!(v.stats.per_bounce[0], 3000, "each point light is one light");
+        let indirect = v.lights.len() - 3000;
+        assert!(indirect >= 1500, "{indirect} indirect lights");
+        let f1: Rgb = v
+            .lights
+            .iter()
+            .filter(|l| l.depth == 1)
+            .map(|l| l.power())
+            .sum();
+        let ratio = f1 / v.stats.emitted_power;
+        assert!((ratio - Vec3::ONE).abs().max_element() < 0.02, "{ratio:?}");
     }
 }
