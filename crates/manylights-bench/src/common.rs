@@ -40,6 +40,7 @@ pub struct BenchArgs {
     pub spp: Option<u32>,
     /// lightcuts, equal-time: only the scenes whose path contains this (lightcuts: cbox,
     /// interior; equal-time: cbox.xml, manylights); lightcuts then skips the MDLC table.
+    /// flat-cost: one kind of fixture (spheres, ies).
     #[arg(long)]
     pub scene: Option<String>,
     /// lightcuts: only these virtual-light counts (comma-separated, e.g. 100000); skips

@@ -66,7 +66,8 @@ pub fn bench_flat_cost(args: &BenchArgs, out: &Path, report: &mut String) -> Res
          `auto` is `--quality {}` as a user gets it (its pilot included in its time and free \
          to choose); `path` the path tracer with the light tree given auto's time. relMSE \
          against two path-traced halves of {REFERENCE_HALF_SPP} spp, their own remaining \
-         error (`ref`) taken off; `to {TARGET:.0e}` is seconds × relMSE / {TARGET:.0e}, the \
+         error (`ref`) taken off (≤: at the floor of a twentieth of it, where the reference \
+         cannot tell); `to {TARGET:.0e}` is seconds × relMSE / {TARGET:.0e}, the \
          time to that relMSE where error falls as 1/time. `mean` is auto's image mean over \
          the reference's (luminance). Mitsuba 3 (`llvm_ad_rgb`, its `path` integrator on the \
          same file, where it reads it: the spherical lamps) renders {MITSUBA_SPP} spp, its \
@@ -77,7 +78,14 @@ pub fn bench_flat_cost(args: &BenchArgs, out: &Path, report: &mut String) -> Res
     std::fs::create_dir_all(&dir)?;
     std::fs::write(dir.join("downlight.ies"), downlight_ies())?;
     let mut series = Vec::new();
-    for kind in [Fixture::Sphere, Fixture::Ies] {
+    // (--scene spheres or ies: one kind only)
+    let kinds = [Fixture::Sphere, Fixture::Ies].into_iter().filter(|k| {
+        args.scene.as_deref().is_none_or(|s| match k {
+            Fixture::Sphere => "spheres".contains(s),
+            Fixture::Ies => "ies".contains(s),
+        })
+    });
+    for kind in kinds {
         let name = match kind {
             Fixture::Sphere => "spherical lamps",
             Fixture::Ies => "IES downlights",
@@ -114,8 +122,18 @@ pub fn bench_flat_cost(args: &BenchArgs, out: &Path, report: &mut String) -> Res
                     .collect(),
                 ..a
             };
+            // (below a twentieth of the reference's own error nothing can be told: the
+            // floor, marked ≤ in the table)
+            let floor = 0.05 * ref_err;
             let err = |img: &Image| -> Result<f64> {
-                Ok((compare(img, &reference)?.rel_mse - ref_err).max(0.05 * ref_err))
+                Ok((compare(img, &reference)?.rel_mse - ref_err).max(floor))
+            };
+            let shown = |e: f64| {
+                if e <= floor {
+                    format!("≤ {e:.1e}")
+                } else {
+                    format!("{e:.2e}")
+                }
             };
             let t = Instant::now();
             let session = Session::prepare(
@@ -181,11 +199,11 @@ pub fn bench_flat_cost(args: &BenchArgs, out: &Path, report: &mut String) -> Res
                 None => ("—".into(), "—".into()),
             };
             let line = format!(
-                "| {n} | {load:.2} | {ref_err:.1e} | {auto_s:.2} | {choice} | {:.2e} | {:.3} | {:.1} | {:.2e} | {:.1} | {:.1}× | {m_err} | {m_gain} |",
-                row.auto_err,
+                "| {n} | {load:.2} | {ref_err:.1e} | {auto_s:.2} | {choice} | {} | {:.3} | {:.1} | {} | {:.1} | {:.1}× | {m_err} | {m_gain} |",
+                shown(row.auto_err),
                 mean_ratio(&auto.rgb),
                 row.auto_cost(),
-                row.path_err,
+                shown(row.path_err),
                 row.path_cost(),
                 row.path_err / row.auto_err
             );
