@@ -216,3 +216,42 @@ pub fn render_ml(
     )?;
     Ok((f, r.unwrap_or_default()))
 }
+
+/// The automatic pipeline at `quality` as a user gets it (seed 1, no samples given, so its
+/// pilot runs, timed with it) and the path tracer given its time.
+pub struct AutoAndPath {
+    pub auto: Film,
+    pub auto_seconds: f64,
+    /// Where auto's direct light came from, or that it path traced.
+    pub choice: &'static str,
+    pub path: Film,
+}
+
+pub fn auto_and_path(scene: &Scene, quality: manylights::auto::Quality) -> Result<AutoAndPath> {
+    let t = std::time::Instant::now();
+    let session = Session::prepare(
+        scene,
+        Settings {
+            seed: 1,
+            ..Settings::new(Method::Auto(quality))
+        },
+    )?;
+    let choice = match session.many_light() {
+        None => "path traced",
+        Some(m) if m.lights.direct == manylights::vpl::generate::DirectMode::Emitters => "emitters",
+        Some(_) => "virtual lights",
+    };
+    let auto = session.render(&|_| {}, &AtomicBool::new(false))?;
+    let auto_seconds = t.elapsed().as_secs_f64();
+    let mut timed = Settings::new(Method::Path);
+    timed.time = Some(auto_seconds);
+    timed.seed = 1;
+    timed.sampler = Some(SamplerKind::Sobol);
+    let path = Session::prepare(scene, timed)?.render(&|_| {}, &AtomicBool::new(false))?;
+    Ok(AutoAndPath {
+        auto,
+        auto_seconds,
+        choice,
+        path,
+    })
+}

@@ -3,7 +3,7 @@
 //! every split's cost) in the same run — and a hall lit by 100 to 3,180 spherical lamps:
 //! load, path-traced and automatic renders, their cost against the number of fixtures.
 
-use crate::common::{emit, median, render_with, BenchArgs};
+use crate::common::{auto_and_path, emit, median, render_with, AutoAndPath, BenchArgs};
 use crate::scenes::{bumpy_sphere, downlight_ies, lamp_hall_xml, Fixture};
 use anyhow::Result;
 use glam::Vec3;
@@ -147,21 +147,12 @@ pub fn bench_fixtures(args: &BenchArgs, out: &Path, report: &mut String) -> Resu
         };
         let preset = Quality::Preview.preset();
         // auto as a user gets it: no samples given, so its pilot runs
-        let t = Instant::now();
-        let session = manylights::session::Session::prepare(
-            &scene,
-            Settings {
-                seed: 1,
-                ..Settings::new(Method::Auto(Quality::Preview))
-            },
-        )?;
-        let choice = match session.many_light() {
-            None => "path traced",
-            Some(m) if m.lights.direct == DirectMode::Emitters => "emitters",
-            Some(_) => "virtual lights",
-        };
-        let auto = session.render(&|_| {}, &std::sync::atomic::AtomicBool::new(false))?;
-        let auto_s = t.elapsed().as_secs_f64();
+        let AutoAndPath {
+            auto,
+            auto_seconds: auto_s,
+            choice,
+            path: pt,
+        } = auto_and_path(&scene, Quality::Preview)?;
         let t = Instant::now();
         let (vpl, rep) = render_with(
             &scene,
@@ -180,12 +171,6 @@ pub fn bench_fixtures(args: &BenchArgs, out: &Path, report: &mut String) -> Resu
             1,
         )?;
         let nee_s = t.elapsed().as_secs_f64();
-        let mut timed = Settings::new(Method::Path);
-        timed.time = Some(auto_s);
-        timed.seed = 1;
-        timed.sampler = Some(manylights::sampling::SamplerKind::Sobol);
-        let pt = manylights::session::Session::prepare(&scene, timed)?
-            .render(&|_| {}, &std::sync::atomic::AtomicBool::new(false))?;
         let line = format!(
             "| {n} {name} | {} | {load:.2} | {auto_s:.2} | {:.2e} | {choice} | {vpl_s:.2} | {:.2e} | {:.0} | {nee_s:.2} | {:.2e} | {:.2e} |",
             scene.lights.len(),

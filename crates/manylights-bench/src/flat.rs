@@ -8,17 +8,17 @@
 //! (relMSE(half, half) / 4, about what their mean carries) is taken off every measured
 //! relMSE, so that a small error is not drowned by the reference's own noise.
 
-use crate::common::{emit, mitsuba_python, mitsuba_render, render_with, repo_root, BenchArgs};
+use crate::common::{
+    auto_and_path, emit, mitsuba_python, mitsuba_render, render_path, repo_root, AutoAndPath,
+    BenchArgs,
+};
 use crate::plot::{log_log_svg, Series};
 use crate::scenes::{downlight_ies, lamp_hall_xml, Fixture};
 use anyhow::Result;
 use manylights::auto::Quality;
 use manylights::image::{compare, Image};
-use manylights::session::{Method, Session, Settings};
-use manylights::vpl::generate::DirectMode;
 use std::fmt::Write as _;
 use std::path::Path;
-use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 /// The relMSE the costs are given at.
@@ -101,16 +101,8 @@ pub fn bench_flat_cost(args: &BenchArgs, out: &Path, report: &mut String) -> Res
             let t = Instant::now();
             let scene = manylights::scene::load(&path, &Default::default())?;
             let load = t.elapsed().as_secs_f64();
-            let half = |seed| -> Result<Image> {
-                Ok(render_with(
-                    &scene,
-                    Settings::new(Method::Path),
-                    REFERENCE_HALF_SPP,
-                    seed,
-                )?
-                .0
-                .rgb)
-            };
+            let half =
+                |seed| -> Result<Image> { Ok(render_path(&scene, REFERENCE_HALF_SPP, seed)?.rgb) };
             let (a, b) = (half(7)?, half(8)?);
             let ref_err = compare(&a, &b)?.rel_mse / 4.0;
             let reference = Image {
@@ -135,26 +127,12 @@ pub fn bench_flat_cost(args: &BenchArgs, out: &Path, report: &mut String) -> Res
                     format!("{e:.2e}")
                 }
             };
-            let t = Instant::now();
-            let session = Session::prepare(
-                &scene,
-                Settings {
-                    seed: 1,
-                    ..Settings::new(Method::Auto(quality))
-                },
-            )?;
-            let choice = match session.many_light() {
-                None => "path traced",
-                Some(m) if m.lights.direct == DirectMode::Emitters => "emitters",
-                Some(_) => "virtual lights",
-            };
-            let auto = session.render(&|_| {}, &AtomicBool::new(false))?;
-            let auto_s = t.elapsed().as_secs_f64();
-            let mut timed = Settings::new(Method::Path);
-            timed.time = Some(auto_s);
-            timed.seed = 1;
-            timed.sampler = Some(manylights::sampling::SamplerKind::Sobol);
-            let pt = Session::prepare(&scene, timed)?.render(&|_| {}, &AtomicBool::new(false))?;
+            let AutoAndPath {
+                auto,
+                auto_seconds: auto_s,
+                choice,
+                path: pt,
+            } = auto_and_path(&scene, quality)?;
             let mean_ratio = |img: &Image| {
                 manylights::math::luminance(img.mean())
                     / manylights::math::luminance(reference.mean())

@@ -341,6 +341,57 @@ impl Lights {
         &self.lights[id.0 as usize]
     }
 
+    /// The connection from `ctx` to point `p` of a lamp (sphere, disk, cylinder) of
+    /// outward normal `n` and uniform radiance, its solid-angle density `pdf(d², cos)`
+    /// (None where the point faces away from `ctx`).
+    #[inline]
+    fn lamp_sample(
+        &self,
+        ctx: &LightCtx,
+        p: Vec3,
+        n: Vec3,
+        offset: f32,
+        emission: u32,
+        pdf: impl FnOnce(f32, f32) -> f32,
+    ) -> Option<LightSample> {
+        let (wi, dist, d2) = towards(ctx.p, p)?;
+        let cos_l = -n.dot(wi);
+        if cos_l <= 0.0 {
+            return None;
+        }
+        Some(LightSample {
+            wi,
+            p: offset_point(p.into(), n.into(), offset, ctx.p.into()).into(),
+            dist,
+            li: self.emissions[emission as usize].radiance.mean(),
+            pdf: pdf(d2, cos_l),
+            delta: false,
+        })
+    }
+
+    /// A particle leaving point `p` of a lamp of outward normal `n`, uniform radiance and
+    /// `area`, by cosine: weight Le cos / (pdf_A · pdf_ω) = Le · area · π.
+    #[inline]
+    fn lamp_emission(
+        &self,
+        emission: u32,
+        p: Vec3,
+        n: Vec3,
+        area: f32,
+        offset: f32,
+        u_dir: Vec2,
+    ) -> EmissionSample {
+        let dir = Frame::from_normal(n).to_world(warp::square_to_cosine_hemisphere(u_dir));
+        let le = self.emissions[emission as usize].radiance.mean();
+        EmissionSample {
+            p,
+            dir,
+            n,
+            weight: le * (area * PI),
+            offset,
+        }
+    }
+
     #[inline]
     fn triangle_le(&self, emission: u32, uv: [Vec2; 3], b: Vec2, n: Vec3, w: Vec3) -> Rgb {
         let e = &self.emissions[emission as usize];
@@ -495,67 +546,33 @@ impl Lights {
                 emission,
             } => {
                 let (n, pdf_cone) = sphere::sample(*center, *radius, ctx.p, u);
-                let p = *center + *radius * n;
-                let (wi, dist, d2) = towards(ctx.p, p)?;
-                let cos_l = -n.dot(wi);
-                if cos_l <= 0.0 {
-                    return None; // inside: the far side faces away
-                }
-                let pdf = pdf_cone.unwrap_or_else(|| d2 / (cos_l * sphere::area(*radius)));
-                let li = self.emissions[*emission as usize].radiance.mean();
-                Some(LightSample {
-                    wi,
-                    p: offset_point(
-                        p.into(),
-                        n.into(),
-                        sphere::offset(*center, *radius),
-                        ctx.p.into(),
-                    )
-                    .into(),
-                    dist,
-                    li,
-                    pdf,
-                    delta: false,
-                })
+                // (from inside the far side faces away)
+                self.lamp_sample(
+                    ctx,
+                    *center + *radius * n,
+                    n,
+                    sphere::offset(*center, *radius),
+                    *emission,
+                    |d2, cos_l| pdf_cone.unwrap_or_else(|| d2 / (cos_l * sphere::area(*radius))),
+                )
             }
             Light::Disk {
                 center,
                 a,
                 b,
                 emission,
-            } => {
-                let n = a.cross(*b).normalize();
-                let p = disk::sample(*center, *a, *b, u);
-                let (wi, dist, d2) = towards(ctx.p, p)?;
-                let cos_l = -n.dot(wi);
-                if cos_l <= 0.0 {
-                    return None; // behind it
-                }
-                let li = self.emissions[*emission as usize].radiance.mean();
-                Some(LightSample {
-                    wi,
-                    p: offset_point(p.into(), n.into(), disk_offset(*center, *a), ctx.p.into())
-                        .into(),
-                    dist,
-                    li,
-                    pdf: d2 / (cos_l * disk::area(*a, *b)),
-                    delta: false,
-                })
-            }
+            } => self.lamp_sample(
+                ctx,
+                disk::sample(*center, *a, *b, u),
+                a.cross(*b).normalize(),
+                disk_offset(*center, *a),
+                *emission,
+                |d2, cos_l| d2 / (cos_l * disk::area(*a, *b)),
+            ),
             Light::Cylinder { cyl, emission } => {
                 let (p, n, pdf_area) = cyl.sample(ctx.p, u)?;
-                let (wi, dist, d2) = towards(ctx.p, p)?;
-                let cos_l = -n.dot(wi);
-                if cos_l <= 0.0 {
-                    return None;
-                }
-                Some(LightSample {
-                    wi,
-                    p: offset_point(p.into(), n.into(), cyl.offset(), ctx.p.into()).into(),
-                    dist,
-                    li: self.emissions[*emission as usize].radiance.mean(),
-                    pdf: pdf_area * d2 / cos_l,
-                    delta: false,
+                self.lamp_sample(ctx, p, n, cyl.offset(), *emission, |d2, cos_l| {
+                    pdf_area * d2 / cos_l
                 })
             }
             Light::Point { p, intensity } => point_sample(*p, ctx, |_| Some(*intensity)),
@@ -863,45 +880,31 @@ impl Lights {
                 emission,
             } => {
                 let n = warp::square_to_uniform_sphere(u_pos);
-                let dir = Frame::from_normal(n).to_world(warp::square_to_cosine_hemisphere(u_dir));
-                let le = self.emissions[*emission as usize].radiance.mean();
-                Some(EmissionSample {
-                    p: *center + *radius * n,
-                    dir,
+                Some(self.lamp_emission(
+                    *emission,
+                    *center + *radius * n,
                     n,
-                    // Le cos / (pdf_A · pdf_ω) = Le · area · π
-                    weight: le * (sphere::area(*radius) * PI),
-                    offset: sphere::offset(*center, *radius),
-                })
+                    sphere::area(*radius),
+                    sphere::offset(*center, *radius),
+                    u_dir,
+                ))
             }
             Light::Disk {
                 center,
                 a,
                 b,
                 emission,
-            } => {
-                let n = a.cross(*b).normalize();
-                let dir = Frame::from_normal(n).to_world(warp::square_to_cosine_hemisphere(u_dir));
-                let le = self.emissions[*emission as usize].radiance.mean();
-                Some(EmissionSample {
-                    p: disk::sample(*center, *a, *b, u_pos),
-                    dir,
-                    n,
-                    weight: le * (disk::area(*a, *b) * PI),
-                    offset: disk_offset(*center, *a),
-                })
-            }
+            } => Some(self.lamp_emission(
+                *emission,
+                disk::sample(*center, *a, *b, u_pos),
+                a.cross(*b).normalize(),
+                disk::area(*a, *b),
+                disk_offset(*center, *a),
+                u_dir,
+            )),
             Light::Cylinder { cyl, emission } => {
                 let (p, n) = cyl.sample_any(u_pos);
-                let dir = Frame::from_normal(n).to_world(warp::square_to_cosine_hemisphere(u_dir));
-                let le = self.emissions[*emission as usize].radiance.mean();
-                Some(EmissionSample {
-                    p,
-                    dir,
-                    n,
-                    weight: le * (cyl.area() * PI),
-                    offset: cyl.offset(),
-                })
+                Some(self.lamp_emission(*emission, p, n, cyl.area(), cyl.offset(), u_dir))
             }
             Light::Point { p, intensity } => Some(EmissionSample {
                 p: *p,

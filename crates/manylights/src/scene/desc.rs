@@ -126,14 +126,7 @@ impl Analytic {
                 })
             }
             Analytic::Disk { center, a, b } => {
-                xf.uniform_scale()?;
-                // (a mirror keeps the disk's normal: its loader turns the winding back)
-                let (a, b) = (xf.vector(a), xf.vector(b));
-                let (a, b) = if xf.swaps_handedness() {
-                    (b, a)
-                } else {
-                    (a, b)
-                };
+                let (a, b) = radii(xf, a, b)?;
                 Some(Analytic::Disk {
                     center: xf.point(center),
                     a,
@@ -141,14 +134,7 @@ impl Analytic {
                 })
             }
             Analytic::Cylinder(c) => {
-                xf.uniform_scale()?;
-                // (a mirror keeps the outward normals: its loader turns the winding back)
-                let (a, b) = (xf.vector(c.a), xf.vector(c.b));
-                let (a, b) = if xf.swaps_handedness() {
-                    (b, a)
-                } else {
-                    (a, b)
-                };
+                let (a, b) = radii(xf, c.a, c.b)?;
                 Some(Analytic::Cylinder(crate::light::cylinder::Cylinder {
                     base: xf.point(c.base),
                     a,
@@ -158,6 +144,20 @@ impl Analytic {
             }
         }
     }
+}
+
+/// The radius vectors `a`, `b` of a disk's or cylinder's circle (its normal or axis
+/// along a × b) after similarity `xf`, None for any other transform. A mirror swaps them,
+/// so that a × b stays on the side its loader turned the winding back to; the swapped pair
+/// has the same polygon corners (their count is a multiple of four).
+fn radii(xf: &Transform, a: Vec3, b: Vec3) -> Option<(Vec3, Vec3)> {
+    xf.uniform_scale()?;
+    let (a, b) = (xf.vector(a), xf.vector(b));
+    Some(if xf.swaps_handedness() {
+        (b, a)
+    } else {
+        (a, b)
+    })
 }
 
 /// A set of shapes placed several times (Mitsuba `shapegroup`, pbrt object).

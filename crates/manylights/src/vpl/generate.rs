@@ -476,30 +476,46 @@ mod tests {
         assert!(((a - b) / b).abs().max_element() < 1e-2, "{a:?} vs {b:?}");
     }
 
+    /// A closed box (a cube seen from inside) of a grey diffuse material, and the
+    /// material.
+    fn closed_box() -> (crate::scene::desc::SceneDesc, crate::geometry::MaterialId) {
+        let mut d = crate::scene::desc::SceneDesc {
+            spp: 1,
+            ..Default::default()
+        };
+        let m = d.add_material(crate::material::Material::diffuse(Vec3::splat(0.5)));
+        let mut room = crate::geometry::shapes::cube();
+        room.flip();
+        d.shapes.push(crate::scene::desc::ShapeDesc {
+            analytic: None,
+            mesh: room,
+            to_world: crate::math::Transform::IDENTITY,
+            material: m,
+            emission: None,
+            loc: None,
+        });
+        (d, m)
+    }
+
+    /// The flux of the virtual lights of bounce `depth`.
+    fn bounce_flux(v: &VirtualLights, depth: u8) -> Rgb {
+        v.lights
+            .iter()
+            .filter(|l| l.depth == depth)
+            .map(|l| l.power())
+            .sum()
+    }
+
     /// First-bounce lights carry the power the emitters deliver to surfaces: in a closed box
     /// every particle lands, so their flux equals the emitted power.
     #[test]
     fn first_bounce_flux_equals_power_in_a_closed_box() {
         use crate::geometry::shapes;
         use crate::light::AreaEmission;
-        use crate::material::{Material, Texture};
+        use crate::material::Texture;
         use crate::math::Transform;
-        use crate::scene::desc::{SceneDesc, ShapeDesc};
-        let mut d = SceneDesc {
-            spp: 1,
-            ..Default::default()
-        };
-        let m = d.add_material(Material::diffuse(Vec3::splat(0.5)));
-        let mut room = shapes::cube();
-        room.flip();
-        d.shapes.push(ShapeDesc {
-            analytic: None,
-            mesh: room,
-            to_world: Transform::IDENTITY,
-            material: m,
-            emission: None,
-            loc: None,
-        });
+        use crate::scene::desc::ShapeDesc;
+        let (mut d, m) = closed_box();
         let xf = Transform::scale(Vec3::splat(0.3))
             .then(&Transform::rotate(Vec3::X, 90.0))
             .then(&Transform::translate(Vec3::new(0.1, 0.9, 0.0)));
@@ -524,23 +540,12 @@ mod tests {
                 ..Default::default()
             },
         );
-        let f1: Rgb = v
-            .lights
-            .iter()
-            .filter(|l| l.depth == 1)
-            .map(|l| l.power())
-            .sum();
+        let f1 = bounce_flux(&v, 1);
         let ratio = f1 / v.stats.emitted_power;
         assert!((ratio - Vec3::ONE).abs().max_element() < 1e-3, "{ratio:?}");
         assert_eq!(v.stats.per_bounce[0], 0);
         // the second bounce carries albedo × the first (0.5 here)
-        let f2: Rgb = v
-            .lights
-            .iter()
-            .filter(|l| l.depth == 2)
-            .map(|l| l.power())
-            .sum();
-        let r2 = f2 / f1;
+        let r2 = bounce_flux(&v, 2) / f1;
         assert!((r2 - Vec3::splat(0.5)).abs().max_element() < 0.02, "{r2:?}");
     }
 
@@ -549,25 +554,8 @@ mod tests {
     /// the emitted power.
     #[test]
     fn many_delta_emitters_keep_the_indirect_share() {
-        use crate::geometry::shapes;
-        use crate::material::Material;
-        use crate::math::Transform;
-        use crate::scene::desc::{LightDesc, SceneDesc, ShapeDesc};
-        let mut d = SceneDesc {
-            spp: 1,
-            ..Default::default()
-        };
-        let m = d.add_material(Material::diffuse(Vec3::splat(0.5)));
-        let mut room = shapes::cube();
-        room.flip();
-        d.shapes.push(ShapeDesc {
-            analytic: None,
-            mesh: room,
-            to_world: Transform::IDENTITY,
-            material: m,
-            emission: None,
-            loc: None,
-        });
+        use crate::scene::desc::LightDesc;
+        let (mut d, _) = closed_box();
         for i in 0..3000 {
             let t = i as f32 / 3000.0;
             d.lights.push(LightDesc::Point {
@@ -591,13 +579,7 @@ mod tests {
         assert_eq!(v.stats.per_bounce[0], 3000, "each point light is one light");
         let indirect = v.lights.len() - 3000;
         assert!(indirect >= 1500, "{indirect} indirect lights");
-        let f1: Rgb = v
-            .lights
-            .iter()
-            .filter(|l| l.depth == 1)
-            .map(|l| l.power())
-            .sum();
-        let ratio = f1 / v.stats.emitted_power;
+        let ratio = bounce_flux(&v, 1) / v.stats.emitted_power;
         assert!((ratio - Vec3::ONE).abs().max_element() < 0.02, "{ratio:?}");
     }
 }
