@@ -277,6 +277,13 @@ def bsdf_node(N, m, images):
         b.inputs["Roughness"].default_value = 0.0  # Lambertian
         N.set_input(b.inputs["Color"], m["reflectance"], images)
         return b.outputs[0]
+    if ty == "roughdiffuse":
+        # Cycles' Oren-Nayar takes σ; Mitsuba's α is σ·√2 (its own conversion)
+        note("roughdiffuse as Cycles' Oren-Nayar diffuse (a different variant of the model)")
+        b = N.new("ShaderNodeBsdfDiffuse")
+        b.inputs["Roughness"].default_value = scalar(m["alpha"], "alpha") / math.sqrt(2.0)
+        N.set_input(b.inputs["Color"], m["reflectance"], images)
+        return b.outputs[0]
     if ty in ("conductor", "roughconductor"):
         b = N.new("ShaderNodeBsdfMetallic", fresnel_type="PHYSICAL_CONDUCTOR")
         if ty == "roughconductor":

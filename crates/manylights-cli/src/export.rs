@@ -334,6 +334,16 @@ fn material_json(mat: &manylights::material::Material, tex: &mut Textures) -> Re
             "type": "diffuse",
             "reflectance": tex.json(reflectance)?,
         }),
+        MaterialKind::RoughDiffuse {
+            reflectance,
+            alpha,
+            fast,
+        } => json!({
+            "type": "roughdiffuse",
+            "reflectance": tex.json(reflectance)?,
+            "alpha": tex.json(alpha)?,
+            "use_fast_approx": fast,
+        }),
         MaterialKind::Conductor { eta, k, specular } => json!({
             "type": "conductor",
             "eta": v3(*eta), "k": v3(*k),

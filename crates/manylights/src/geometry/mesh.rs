@@ -202,6 +202,36 @@ impl Mesh {
         self.normals = normals;
     }
 
+    /// Computes smooth vertex normals weighting each face's normal by its angle at the
+    /// vertex (Thürmer & Wüthrich 1998), as Mitsuba does for a PLY or OBJ mesh without
+    /// normals unless `face_normals` is set.
+    pub fn compute_angle_weighted_normals(&mut self) {
+        let nv = self.positions.len();
+        let mut normals = vec![Vec3::ZERO; nv];
+        for t in &self.indices {
+            if t.iter().any(|&i| i as usize >= nv) {
+                continue;
+            }
+            let p = t.map(|i| self.positions[i as usize]);
+            let n = (p[1] - p[0]).cross(p[2] - p[0]).normalize_or_zero();
+            if n == Vec3::ZERO || !n.is_finite() {
+                continue;
+            }
+            for k in 0..3 {
+                let d0 = (p[(k + 1) % 3] - p[k]).normalize_or_zero();
+                let d1 = (p[(k + 2) % 3] - p[k]).normalize_or_zero();
+                let angle = d0.dot(d1).clamp(-1.0, 1.0).acos();
+                if angle.is_finite() {
+                    normals[t[k] as usize] += n * angle;
+                }
+            }
+        }
+        for n in &mut normals {
+            *n = n.normalize_or_zero();
+        }
+        self.normals = normals;
+    }
+
     /// Per-vertex tangents from the texture coordinates, for a normal map when the file
     /// gives none: each triangle's ∂p/∂u and ∂p/∂v summed at its vertices, ∂p/∂u made
     /// orthogonal to the vertex normal (Gram–Schmidt), and the handedness chosen so that

@@ -15,7 +15,7 @@ mod tri8;
 pub use bvh::{Hit, Ray};
 pub use mesh::{MaterialId, Mesh, MeshId, SanitizeReport};
 
-use crate::material::{AlphaCutout, NormalMap};
+use crate::material::{AlphaCutout, NormalMap, NormalMapKind};
 use crate::math::{Bounds3, Frame, Transform};
 use glam::{UVec2, Vec2, Vec3, Vec3A};
 
@@ -269,7 +269,14 @@ impl Geometry {
     pub fn apply_normal_map(&self, si: &mut SurfaceInteraction, nm: &NormalMap) {
         let m = &self.meshes[si.mesh as usize];
         let n = si.sh.n;
-        let (t, w) = if m.tangents.is_empty() {
+        if nm.kind == NormalMapKind::Bump {
+            let (dpdu, dpdv) = self.dp_duv(si);
+            let grad = nm.texture.luminance_grad(si.uv) * nm.scale;
+            let p = crate::material::bump_normal(n, si.ng, dpdu, dpdv, grad);
+            si.sh = Frame::from_normal_tangent(p, dpdu);
+            return;
+        }
+        let (t, w) = if m.tangents.is_empty() || nm.kind == NormalMapKind::DpDu {
             (si.sh.s, 1.0)
         } else {
             let idx = m.indices[si.tri as usize];
@@ -291,6 +298,27 @@ impl Geometry {
         let w = if w < 0.0 { -1.0 } else { 1.0 };
         let p = nm.perturb(si.uv, n, t, w);
         si.sh = Frame::from_normal_tangent(p, t);
+    }
+
+    /// ∂p/∂u and ∂p/∂v of the hit's triangle in world space, from its texture coordinates
+    /// (the edges themselves where it has none or they are degenerate).
+    pub fn dp_duv(&self, si: &SurfaceInteraction) -> (Vec3, Vec3) {
+        let m = &self.meshes[si.mesh as usize];
+        let idx = m.indices[si.tri as usize];
+        let p = idx.map(|i| m.positions[i as usize]);
+        let xf = &self.instances[si.instance as usize].to_world;
+        let (e1, e2) = (xf.vector(p[1] - p[0]), xf.vector(p[2] - p[0]));
+        if m.uvs.is_empty() {
+            return (e1, e2);
+        }
+        let t = idx.map(|i| m.uvs[i as usize]);
+        let (d1, d2) = (t[1] - t[0], t[2] - t[0]);
+        let det = d1.x * d2.y - d1.y * d2.x;
+        if !(det.abs() > 1e-12) {
+            return (e1, e2);
+        }
+        let r = 1.0 / det;
+        ((e1 * d2.y - e2 * d1.y) * r, (e2 * d1.x - e1 * d2.x) * r)
     }
 
     /// The area light of triangle `tri` of mesh `mesh` in `instance`, if it emits.
@@ -583,6 +611,7 @@ mod tests {
         let map = |n: Vec3| NormalMap {
             texture: Texture::Constant((n + Vec3::ONE) * 0.5),
             scale: 1.0,
+            kind: crate::material::NormalMapKind::Tangent,
         };
         let mirror = Transform::scale(Vec3::new(-1.0, 1.0, 1.0));
         let down = Ray::new(Vec3::new(0.3, 0.2, 5.0), Vec3::NEG_Z, f32::INFINITY);

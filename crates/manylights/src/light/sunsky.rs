@@ -224,7 +224,8 @@ impl SunSky {
         model.eval(local) * self.sky_scale
     }
 
-    /// The sky rasterised as a lat-long environment map (pixel centres), with the frame
+    /// The sky rasterised as a lat-long environment map (pixel centres across, rows from
+    /// the zenith to the nadir as [`crate::light::Envmap`] reads them), with the frame
     /// that places it: `Envmap::new(image, to_world, 1)` is this sky.
     pub fn bake_sky(&self, width: usize, height: usize) -> (Image, Transform) {
         let model = self.sky_model();
@@ -234,7 +235,7 @@ impl SunSky {
             for x in 0..width {
                 let uv = glam::Vec2::new(
                     (x as f32 + 0.5) / width as f32,
-                    (y as f32 + 0.5) / height as f32,
+                    y as f32 / (height.max(2) - 1) as f32,
                 );
                 let local = to_model.vector(latlong_to_dir(uv));
                 image.pixels[y * width + x] = model.eval(local) * self.sky_scale;

@@ -121,6 +121,11 @@ impl Bsdf<'_> {
         };
         match *self {
             Bsdf::Diffuse { reflectance } => reflectance * (FRAC_1_PI * c),
+            Bsdf::RoughDiffuse {
+                reflectance,
+                sigma2,
+                ..
+            } => super::bsdf::oren_nayar_bound(reflectance, sigma2, wo.z, c),
             Bsdf::RoughConductor { mf, specular, .. } => specular * spec(&mf),
             Bsdf::RoughPlastic {
                 mf,
@@ -275,6 +280,16 @@ mod tests {
         let mats = vec![
             MaterialKind::Diffuse {
                 reflectance: Texture::Constant(Vec3::new(0.8, 0.4, 0.2)),
+            },
+            MaterialKind::RoughDiffuse {
+                reflectance: Texture::Constant(Vec3::new(0.9, 0.4, 0.2)),
+                alpha: Texture::constant(0.7),
+                fast: false,
+            },
+            MaterialKind::RoughDiffuse {
+                reflectance: Texture::Constant(Vec3::new(0.9, 0.4, 0.2)),
+                alpha: Texture::constant(1.5),
+                fast: true,
             },
             MaterialKind::RoughConductor {
                 distribution: MicrofacetType::Ggx,

@@ -168,6 +168,13 @@ pub enum Bsdf<'a> {
     Diffuse {
         reflectance: Rgb,
     },
+    /// Oren–Nayar rough diffuse, as Mitsuba 0.6's `roughdiffuse` evaluates it
+    /// ([`oren_nayar`]); `sigma2` is the slope variance, (α/√2)².
+    RoughDiffuse {
+        reflectance: Rgb,
+        sigma2: f32,
+        fast: bool,
+    },
     /// Smooth conductor (mirror with complex Fresnel).
     Conductor {
         eta: Rgb,
@@ -302,7 +309,7 @@ impl Bsdf<'_> {
     /// Approximate albedo colour (for AOVs, VPL heuristics).
     pub fn albedo(&self) -> Rgb {
         match *self {
-            Bsdf::Diffuse { reflectance } => reflectance,
+            Bsdf::Diffuse { reflectance } | Bsdf::RoughDiffuse { reflectance, .. } => reflectance,
             Bsdf::Conductor { specular, .. } | Bsdf::RoughConductor { specular, .. } => specular,
             Bsdf::Plastic { diffuse, .. } | Bsdf::RoughPlastic { diffuse, .. } => diffuse,
             Bsdf::MetallicRoughness { base, .. } => base,
@@ -323,6 +330,16 @@ impl Bsdf<'_> {
                 } else {
                     Vec3::ZERO
                 }
+            }
+            Bsdf::RoughDiffuse {
+                reflectance,
+                sigma2,
+                fast,
+            } => {
+                if ci <= 0.0 || co <= 0.0 {
+                    return Vec3::ZERO;
+                }
+                oren_nayar(reflectance, sigma2, fast, wo, wi)
             }
             Bsdf::RoughConductor {
                 mf,
@@ -419,7 +436,7 @@ impl Bsdf<'_> {
     pub fn pdf(&self, wo: Vec3, wi: Vec3) -> f32 {
         let (ci, co) = (wi.z, wo.z);
         match *self {
-            Bsdf::Diffuse { .. } => {
+            Bsdf::Diffuse { .. } | Bsdf::RoughDiffuse { .. } => {
                 if co > 0.0 {
                     warp::cosine_hemisphere_pdf(wi)
                 } else {
@@ -493,6 +510,12 @@ impl Bsdf<'_> {
         };
         match *self {
             Bsdf::Diffuse { reflectance } => sample_diffuse(reflectance, co, u),
+            Bsdf::RoughDiffuse { .. } => {
+                if co <= 0.0 {
+                    return None;
+                }
+                from_eval(warp::square_to_cosine_hemisphere(u), self)
+            }
             Bsdf::Conductor { eta, k, specular } => {
                 if co <= 0.0 {
                     return None;
@@ -661,6 +684,69 @@ impl Bsdf<'_> {
             }),
         }
     }
+}
+
+/// Oren–Nayar's f·cos θi, as Mitsuba 0.6's `roughdiffuse` writes it: the full model with
+/// its inter-reflection term (Oren & Nayar 1994, eq. 30 with the ρ² term), or with `fast`
+/// the "qualitative" A + B·max(0, cos Δφ)·sin α·tan β. Both directions above the surface.
+pub(crate) fn oren_nayar(rho: Rgb, sigma2: f32, fast: bool, wo: Vec3, wi: Vec3) -> Rgb {
+    let (co, ci) = (wo.z.min(1.0), wi.z.min(1.0));
+    let (so, si) = (
+        (1.0 - co * co).max(0.0).sqrt(),
+        (1.0 - ci * ci).max(0.0).sqrt(),
+    );
+    // cos(φo − φi), 0 where either direction is the normal
+    let cos_dphi = if so > 1e-4 && si > 1e-4 {
+        ((wo.x * wi.x + wo.y * wi.y) / (so * si)).clamp(-1.0, 1.0)
+    } else {
+        0.0
+    };
+    // α = max(θo, θi), β = min: sin α from the more grazing one, tan β from the other
+    let (sin_a, sin_b, tan_b) = if ci > co {
+        (so, si, si / ci)
+    } else {
+        (si, so, so / co)
+    };
+    if fast {
+        let a = 1.0 - 0.5 * sigma2 / (sigma2 + 0.33);
+        let b = 0.45 * sigma2 / (sigma2 + 0.09);
+        return rho * (FRAC_1_PI * ci * (a + b * cos_dphi.max(0.0) * sin_a * tan_b));
+    }
+    let (alpha, beta) = (co.acos().max(ci.acos()), co.acos().min(ci.acos()));
+    let t = sigma2 / (sigma2 + 0.09);
+    let t2 = 4.0 * FRAC_1_PI * FRAC_1_PI * alpha * beta;
+    let t3 = 2.0 * beta * FRAC_1_PI;
+    let c1 = 1.0 - 0.5 * sigma2 / (sigma2 + 0.33);
+    let c2 = 0.45
+        * t
+        * if cos_dphi > 0.0 {
+            sin_a
+        } else {
+            sin_a - t3 * t3 * t3
+        };
+    let c3 = 0.125 * t * t2 * t2;
+    let c4 = 0.17 * sigma2 / (sigma2 + 0.13);
+    // tan((α + β)/2) by the half-angle formula
+    let cos_a = (1.0 - sin_a * sin_a).max(0.0).sqrt();
+    let cos_b = (1.0 - sin_b * sin_b).max(0.0).sqrt();
+    let tan_half = (sin_a + sin_b) / (cos_a + cos_b).max(1e-7);
+    let single = c1 + cos_dphi * c2 * tan_b + (1.0 - cos_dphi.abs()) * c3 * tan_half;
+    let double = c4 * (1.0 - cos_dphi * t3 * t3);
+    (rho * single + rho * rho * double) * (FRAC_1_PI * ci)
+}
+
+/// An upper bound of [`oren_nayar`]'s f·cos θi over every θi with cos θi ≤ `c`, for a
+/// fixed `wo` (the lightcuts material bound): each term of the full model bounded apart
+/// (the fast model's terms are the first two of them).
+pub(crate) fn oren_nayar_bound(rho: Rgb, sigma2: f32, co: f32, c: f32) -> Rgb {
+    let co = co.clamp(1e-4, 1.0);
+    let so = (1.0 - co * co).max(0.0).sqrt();
+    let t = sigma2 / (sigma2 + 0.09);
+    let c1 = 1.0 - 0.5 * sigma2 / (sigma2 + 0.33);
+    // sin α tan β cos θi ≤ max(1, tan θo)·c; tan((α+β)/2) cos θi ≤ (1 + sin θo)/cos θo · c
+    let single = c1 + 0.45 * t * (so / co).max(1.0) + 0.125 * t * (1.0 + so) / co;
+    let double = 2.0 * 0.17 * sigma2 / (sigma2 + 0.13);
+    (rho * single + rho * rho * double) * (FRAC_1_PI * c.max(0.0))
 }
 
 #[inline]

@@ -5,6 +5,7 @@
 //! | material | Mitsuba plugin | parameters |
 //! |---|---|---|
 //! | `Diffuse` | `diffuse` | reflectance (texture) |
+//! | `RoughDiffuse` | `roughdiffuse` (0.6) | reflectance, alpha (textures), useFastApprox |
 //! | `Conductor` | `conductor` | eta, k (complex IOR per channel), specular_reflectance |
 //! | `RoughConductor` | `roughconductor` | distribution, alpha_u/alpha_v (textures), eta, k |
 //! | `Plastic` | `plastic` | int_ior/ext_ior, diffuse_reflectance, nonlinear |
@@ -34,6 +35,13 @@ use std::sync::Arc;
 pub enum MaterialKind {
     Diffuse {
         reflectance: Texture,
+    },
+    /// Oren–Nayar ([`Bsdf::RoughDiffuse`]); `alpha` is Mitsuba's Beckmann-style RMS slope,
+    /// the model's σ = α/√2 (Mitsuba 0.6's conversion).
+    RoughDiffuse {
+        reflectance: Texture,
+        alpha: Texture,
+        fast: bool,
     },
     Conductor {
         eta: Rgb,
@@ -117,6 +125,38 @@ pub struct Material {
 pub struct NormalMap {
     pub texture: Texture,
     pub scale: f32,
+    pub kind: NormalMapKind,
+}
+
+/// Which frame a [`NormalMap`] is read in, or whether it is a height field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NormalMapKind {
+    /// The mesh's tangents (from the file, else generated from the uvs) and their
+    /// handedness (glTF `normalTexture`).
+    Tangent,
+    /// Mitsuba's `normalmap`: the shading frame's ∂p/∂u as x and n × x as y, no scale.
+    DpDu,
+    /// Mitsuba's `bumpmap`: the texture is a height field (its luminance times `scale`),
+    /// displacing ∂p/∂u and ∂p/∂v along the shading normal ([`bump_normal`]).
+    Bump,
+}
+
+/// The shading normal of a bump map: the surface's ∂p/∂u and ∂p/∂v made tangent to the
+/// shading normal `n` and displaced along it by the height's gradient `grad` (in uv),
+/// their cross product turned to the side of the geometric normal `ng` — Mitsuba 3's
+/// `bumpmap`. Returns `n` where the result is degenerate.
+pub fn bump_normal(n: Vec3, ng: Vec3, dpdu: Vec3, dpdv: Vec3, grad: Vec2) -> Vec3 {
+    let du = dpdu - n * n.dot(dpdu) + n * grad.x;
+    let dv = dpdv - n * n.dot(dpdv) + n * grad.y;
+    let b = du.cross(dv).normalize_or_zero();
+    if b == Vec3::ZERO || !b.is_finite() {
+        return n;
+    }
+    if b.dot(ng) < 0.0 {
+        -b
+    } else {
+        b
+    }
 }
 
 impl NormalMap {
@@ -285,6 +325,7 @@ impl Material {
     pub fn type_name(&self) -> &'static str {
         match self.kind {
             MaterialKind::Diffuse { .. } => "diffuse",
+            MaterialKind::RoughDiffuse { .. } => "roughdiffuse",
             MaterialKind::Conductor { .. } => "conductor",
             MaterialKind::RoughConductor { .. } => "roughconductor",
             MaterialKind::Plastic { .. } => "plastic",
@@ -305,6 +346,19 @@ impl Material {
             MaterialKind::Diffuse { reflectance } => Bsdf::Diffuse {
                 reflectance: reflectance.eval_unit(uv),
             },
+            MaterialKind::RoughDiffuse {
+                reflectance,
+                alpha,
+                fast,
+            } => {
+                let sigma =
+                    crate::math::mean(alpha.eval(uv)).max(0.0) * std::f32::consts::FRAC_1_SQRT_2;
+                Bsdf::RoughDiffuse {
+                    reflectance: reflectance.eval_unit(uv),
+                    sigma2: sigma * sigma,
+                    fast: *fast,
+                }
+            }
             MaterialKind::Conductor { eta, k, specular } => Bsdf::Conductor {
                 eta: *eta,
                 k: *k,
@@ -418,6 +472,9 @@ impl Material {
     pub fn texture_memory(&self) -> usize {
         let ts: Vec<&Texture> = match &self.kind {
             MaterialKind::Diffuse { reflectance } => vec![reflectance],
+            MaterialKind::RoughDiffuse {
+                reflectance, alpha, ..
+            } => vec![reflectance, alpha],
             MaterialKind::Conductor { specular, .. } => vec![specular],
             MaterialKind::RoughConductor {
                 alpha_u,

@@ -29,6 +29,22 @@ fn all_materials() -> Vec<(&'static str, Material)> {
             },
         ),
         mk(
+            "roughdiffuse",
+            MaterialKind::RoughDiffuse {
+                reflectance: Texture::Constant(Vec3::new(0.8, 0.5, 0.2)),
+                alpha: c(0.5),
+                fast: false,
+            },
+        ),
+        mk(
+            "roughdiffuse-fast",
+            MaterialKind::RoughDiffuse {
+                reflectance: Texture::Constant(Vec3::new(0.8, 0.5, 0.2)),
+                alpha: c(0.9),
+                fast: true,
+            },
+        ),
+        mk(
             "roughconductor-ggx",
             MaterialKind::RoughConductor {
                 distribution: MicrofacetType::Ggx,
@@ -510,5 +526,42 @@ fn models_match_mitsuba() {
         mv::ROUGHDIELECTRIC_GGX_03,
         true,
         1e-3,
+    );
+}
+
+/// Oren–Nayar's values (full model, ρ = 0.6, Mitsuba's α = 0.5, so σ = α/√2) written out
+/// from the paper's equations with explicit angles (θ, φ, atan), independently of the
+/// half-angle formulae in [`bsdf::oren_nayar`]; and the model is Lambert's as α → 0.
+#[test]
+fn rough_diffuse_is_oren_nayar() {
+    let mat = |alpha: f32| Bsdf::RoughDiffuse {
+        reflectance: Vec3::splat(0.6),
+        sigma2: (alpha * std::f32::consts::FRAC_1_SQRT_2).powi(2),
+        fast: false,
+    };
+    let rows = [
+        ((0.0, 0.0), (0.0, 0.0), 1.7430090e-01),
+        ((60.0, 0.0), (30.0, 0.0), 1.7166658e-01),
+        ((30.0, 0.0), (70.0, 180.0), 5.1070987e-02),
+        ((75.0, 10.0), (40.0, 100.0), 1.3581164e-01),
+        ((20.0, 0.0), (85.0, 300.0), 1.5995013e-02),
+    ];
+    for ((to, po), (ti, pi), v) in rows {
+        let (wo, wi) = (dir_deg(to, po), dir_deg(ti, pi));
+        let ours = mat(0.5).eval(wo, wi, TransportMode::Radiance).x;
+        assert!(
+            (ours - v).abs() < 2e-4 * v,
+            "({to},{po})->({ti},{pi}): {ours} vs {v}"
+        );
+        let lambert = 0.6 * wi.z / std::f32::consts::PI;
+        let smooth = mat(1e-3).eval(wo, wi, TransportMode::Radiance).x;
+        assert!((smooth - lambert).abs() < 1e-4, "{smooth} vs {lambert}");
+    }
+    // rougher is flatter: back-scattering brighter than forward at grazing view
+    let (wo, back, fwd) = (dir_deg(70.0, 0.0), dir_deg(60.0, 0.0), dir_deg(60.0, 180.0));
+    let b = mat(0.8);
+    assert!(
+        b.eval(wo, back, TransportMode::Radiance).x
+            > 1.5 * b.eval(wo, fwd, TransportMode::Radiance).x
     );
 }

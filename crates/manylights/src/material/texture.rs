@@ -158,6 +158,41 @@ impl Texture {
         self.eval(uv).x
     }
 
+    /// Gradient in uv of the value's luminance (Rec. 709 weights, as Mitsuba's `eval_1`
+    /// of a colour texture): the bilinear interpolant's exact derivative, through the uv
+    /// transform. Zero for constants, checkerboards and nearest filtering.
+    pub fn luminance_grad(&self, uv: Vec2) -> Vec2 {
+        let Texture::Bitmap {
+            image,
+            to_uv,
+            wrap,
+            filter: Filter::Bilinear,
+            scale,
+            ..
+        } = self
+        else {
+            return Vec2::ZERO;
+        };
+        let lum = |c: Rgb| crate::math::luminance(c * *scale);
+        let st = to_uv.transform_point2(uv);
+        let (w, h) = (image.width, image.height);
+        let (fx, fy) = (st.x * w as f32 - 0.5, st.y * h as f32 - 0.5);
+        if !fx.is_finite() || !fy.is_finite() {
+            return Vec2::ZERO;
+        }
+        let (x0, y0) = (fx.floor(), fy.floor());
+        let (tx, ty) = (fx - x0, fy - y0);
+        let (x0, y0) = (x0 as i64, y0 as i64);
+        let (xa, xb) = (wrap_coord(x0, w, *wrap), wrap_coord(x0 + 1, w, *wrap));
+        let (ya, yb) = (wrap_coord(y0, h, *wrap), wrap_coord(y0 + 1, h, *wrap));
+        let (c00, c10) = (lum(image.get(xa, ya)), lum(image.get(xb, ya)));
+        let (c01, c11) = (lum(image.get(xa, yb)), lum(image.get(xb, yb)));
+        let ds = ((c10 - c00) * (1.0 - ty) + (c11 - c01) * ty) * w as f32;
+        let dt = ((c01 * (1.0 - tx) + c11 * tx) - (c00 * (1.0 - tx) + c10 * tx)) * h as f32;
+        // chain rule through st = M uv + b: ∇uv = Mᵀ ∇st
+        to_uv.matrix2.transpose() * Vec2::new(ds, dt)
+    }
+
     /// Mean value over the texture domain.
     pub fn mean(&self) -> Rgb {
         match self {

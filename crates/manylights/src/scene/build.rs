@@ -297,9 +297,11 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
     // tangents only where a normal map needs them (from the file, else from the uvs)
     let mut normal_mapped = 0usize;
     for m in &mut meshes {
-        let nm = materials
-            .get(m.material.0 as usize)
-            .is_some_and(|mat| mat.normal_map.is_some());
+        let nm = materials.get(m.material.0 as usize).is_some_and(|mat| {
+            mat.normal_map
+                .as_ref()
+                .is_some_and(|n| n.kind == crate::material::NormalMapKind::Tangent)
+        });
         if !nm {
             m.tangents = Vec::new();
             continue;

@@ -7,7 +7,7 @@ use crate::geometry::MaterialId;
 use crate::image::Image;
 use crate::light::AreaEmission;
 use crate::material::texture::{Filter, Wrap};
-use crate::material::{AlphaCutout, AlphaMode, Material, NormalMap, Texture};
+use crate::material::{AlphaCutout, AlphaMode, Material, NormalMap, NormalMapKind, Texture};
 use crate::scene::SceneError;
 use glam::{Affine2, Mat2, Vec2, Vec3};
 use std::path::PathBuf;
@@ -207,6 +207,7 @@ impl Loader<'_> {
                 Some(NormalMap {
                     texture: self.texture(&r, ImageKind::Raw, &name)?,
                     scale,
+                    kind: NormalMapKind::Tangent,
                 })
             }
             None => None,

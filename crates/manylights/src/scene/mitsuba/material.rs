@@ -7,7 +7,10 @@ use super::xml::Element;
 use super::Loader;
 use crate::geometry::MaterialId;
 use crate::image::Image;
-use crate::material::{ior, Material, MaterialKind, MicrofacetType, Texture};
+use crate::material::{
+    ior, AlphaCutout, AlphaMode, Material, MaterialKind, MicrofacetType, NormalMap, NormalMapKind,
+    Texture,
+};
 use crate::math::Rgb;
 use crate::scene::{Location, SceneError};
 use glam::{Affine2, Mat2, Vec2, Vec3};
@@ -310,7 +313,9 @@ impl<'a> Loader<'a> {
     }
 
     pub(super) fn nested_bsdf(&mut self, p: &Props<'a>) -> Result<Option<Material>, SceneError> {
-        let kids: Vec<&Element> = p.children("bsdf").into_iter().chain(p.refs()).collect();
+        let refs = p.refs().into_iter();
+        let refs = refs.filter(|r| self.resolve(r).is_ok_and(|e| e.tag == "bsdf"));
+        let kids: Vec<&Element> = p.children("bsdf").into_iter().chain(refs).collect();
         match kids.first() {
             None => Ok(None),
             Some(k) => {
@@ -335,6 +340,16 @@ impl<'a> Loader<'a> {
         let kind = match ty.as_str() {
             "diffuse" => MaterialKind::Diffuse {
                 reflectance: self.tex_param(&p, "reflectance", c(0.5))?,
+            },
+            "roughdiffuse" => MaterialKind::RoughDiffuse {
+                // 0.6 takes `diffuseReflectance` as well
+                reflectance: if p.has("diffuse_reflectance") {
+                    self.tex_param(&p, "diffuse_reflectance", c(0.5))?
+                } else {
+                    self.tex_param(&p, "reflectance", c(0.5))?
+                },
+                alpha: self.float_tex(&p, "alpha", 0.2)?.unwrap_or(c(0.2)),
+                fast: p.bool("use_fast_approx", false)?,
             },
             "conductor" => {
                 let (eta, k) = self.conductor_ior(&p)?;
@@ -419,8 +434,56 @@ impl<'a> Loader<'a> {
                 self.finish(p);
                 return Ok(m);
             }
-            "bumpmap" | "normalmap" | "mask" | "blendbsdf" => {
-                p.ignore(&["map", "normalmap", "scale", "opacity", "weight"]);
+            "mask" => {
+                // Mitsuba's mask: the surface is there with probability `opacity` (the
+                // luminance of a colour texture); stochastic cut-outs do that in every ray
+                let opacity = self
+                    .float_tex(&p, "opacity", 0.5)?
+                    .unwrap_or(c(0.5))
+                    .mapped(|v| Vec3::splat(crate::math::luminance(v).clamp(0.0, 1.0)));
+                let mut m = self.nested_bsdf(&p)?.unwrap_or_default();
+                m.alpha = Some(AlphaCutout {
+                    alpha: opacity,
+                    mode: AlphaMode::Stochastic,
+                });
+                self.finish(p);
+                return Ok(m);
+            }
+            "normalmap" | "bumpmap" => {
+                let (texture, scale, kind) = if ty == "normalmap" {
+                    let Some(t) = p.plugin("normalmap") else {
+                        return Err(SceneError::invalid(
+                            &el.loc,
+                            "normalmap needs a texture named 'normalmap'",
+                        ));
+                    };
+                    (self.texture_of(t)?, 1.0, NormalMapKind::DpDu)
+                } else {
+                    let t = p.first_child("texture").or_else(|| {
+                        p.refs()
+                            .into_iter()
+                            .find(|r| self.resolve(r).is_ok_and(|e| e.tag == "texture"))
+                    });
+                    let Some(t) = t else {
+                        return Err(SceneError::invalid(
+                            &el.loc,
+                            "bumpmap needs a nested height texture",
+                        ));
+                    };
+                    let tex = self.texture_of(t)?;
+                    (tex, p.float("scale", 1.0)?, NormalMapKind::Bump)
+                };
+                let mut m = self.nested_bsdf(&p)?.unwrap_or_default();
+                m.normal_map = Some(NormalMap {
+                    texture,
+                    scale,
+                    kind,
+                });
+                self.finish(p);
+                return Ok(m);
+            }
+            "blendbsdf" => {
+                p.ignore(&["weight"]);
                 p.children("texture");
                 let loc = el.loc.clone();
                 self.warn(
@@ -449,6 +512,18 @@ impl<'a> Loader<'a> {
             normal_map: None,
             alpha: None,
         })
+    }
+
+    /// Black diffuse, for emitting shapes without a bsdf (as Mitsuba).
+    pub(super) fn black_material(&mut self) -> MaterialId {
+        if let Some(m) = self.black_material {
+            return m;
+        }
+        let mut mat = Material::diffuse(Vec3::ZERO);
+        mat.name = "emitter (black)".into();
+        let m = self.desc.add_material(mat);
+        self.black_material = Some(m);
+        m
     }
 
     pub(super) fn default_material(&mut self) -> MaterialId {

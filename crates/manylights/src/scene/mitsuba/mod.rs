@@ -42,6 +42,7 @@ struct Loader<'a> {
     ies: HashMap<PathBuf, Arc<crate::light::Profile>>,
     groups: HashMap<String, usize>,
     default_material: Option<MaterialId>,
+    black_material: Option<MaterialId>,
     /// A Mitsuba 3 file (not 0.x): frames of version-dependent plugins differ.
     v3: bool,
 }
@@ -85,6 +86,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         ies: HashMap::new(),
         groups: HashMap::new(),
         default_material: None,
+        black_material: None,
         v3: parsed.version_major >= 2,
     };
     let mut have_sensor = false;

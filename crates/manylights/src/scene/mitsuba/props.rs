@@ -353,6 +353,14 @@ impl<'a> Props<'a> {
         out
     }
 
+    /// The first nested plugin of the given tag, named or not, marked used (Mitsuba's
+    /// `bumpmap` takes its height texture under any name).
+    pub fn first_child(&self, tag: &str) -> Option<&'a Element> {
+        let i = self.el.children.iter().position(|c| c.tag == tag)?;
+        self.used.borrow_mut()[i] = true;
+        Some(&self.el.children[i])
+    }
+
     /// Unnamed `<ref id=…/>` children, marked used.
     pub fn refs(&self) -> Vec<&'a Element> {
         self.children("ref")

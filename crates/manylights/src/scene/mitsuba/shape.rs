@@ -48,6 +48,9 @@ impl<'a> Loader<'a> {
         mesh.name = file;
         if p.bool("face_normals", false)? {
             mesh.normals.clear();
+        } else if mesh.normals.is_empty() {
+            // Mitsuba smooths a mesh that comes without normals
+            mesh.compute_angle_weighted_normals();
         }
         p.ignore(&["max_smooth_angle", "collapse"]);
         Ok(mesh)
@@ -211,8 +214,15 @@ impl<'a> Loader<'a> {
             }
             material = Some(self.material_of(b)?);
         }
+        // Mitsuba (3 and 0.6) gives a shape without a bsdf diffuse 0.5, and an emitting one
+        // a black diffuse: a lamp does not reflect
+        let emits = p
+            .children("emitter")
+            .iter()
+            .any(|e| e.attr("type") == Some("area"));
         let material = match material {
             Some(m) => m,
+            None if emits => self.black_material(),
             None => self.default_material(),
         };
         let mut emission = None;

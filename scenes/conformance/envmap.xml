@@ -1,0 +1,49 @@
+<scene version="3.0.0">
+    <!-- conformance suite: envmap (lat-long environment map); written by tools/conformance/make_scenes.py -->
+    <integrator type="path">
+        <integer name="max_depth" value="6"/>
+    </integrator>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world">
+            <lookat origin="0, 1.3, 4" target="0, 0.45, 0" up="0, 1, 0"/>
+        </transform>
+        <sampler type="independent">
+            <integer name="sample_count" value="64"/>
+        </sampler>
+        <film type="hdrfilm">
+            <integer name="width" value="80"/>
+            <integer name="height" value="60"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+    <bsdf type="diffuse" id="grey">
+        <rgb name="reflectance" value="0.55, 0.55, 0.55"/>
+    </bsdf>
+    <bsdf type="diffuse" id="warm">
+        <rgb name="reflectance" value="0.7, 0.45, 0.3"/>
+    </bsdf>
+    <shape type="rectangle">
+        <transform name="to_world">
+            <scale value="4"/>
+            <rotate x="1" angle="-90"/>
+        </transform>
+        <ref id="grey"/>
+    </shape>
+    <shape type="rectangle">
+        <transform name="to_world">
+            <scale value="4"/>
+            <translate z="-1.5"/>
+        </transform>
+        <ref id="warm"/>
+    </shape>
+    <emitter type="envmap">
+        <string name="filename" value="tex/sky.hdr"/>
+        <transform name="to_world"><rotate y="1" angle="40"/></transform>
+    </emitter>
+    <shape type="sphere">
+        <point name="center" value="0, 0.5, 0"/>
+        <float name="radius" value="0.5"/>
+        <ref id="grey"/>
+    </shape>
+</scene>
