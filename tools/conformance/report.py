@@ -53,6 +53,37 @@ def diff_colour(ours, ref):
     return np.where(t > 0, white * (1 - t) + red * t, white * (1 + t) - blue * t)
 
 
+NOTES = """
+## What the suite found, and what it does not cover yet
+
+Found and fixed when the suite was first run (each had been inside the 1-2% the Cornell-box
+anchors allow):
+- **An emitting Mitsuba shape without a `bsdf` reflected light** (diffuse 0.5); Mitsuba
+  makes it black. Every area-lit scene was 0.7% too bright, its 4th bounce 26%.
+- **A PLY or OBJ mesh without normals was flat-shaded**; Mitsuba smooths it with
+  angle-weighted vertex normals (the bunny's silhouette and shading differed).
+- **Environment maps**: Mitsuba puts the first row at the zenith and the last at the nadir
+  (v·(h − 1)), not at texel centres; and a sample that rounded onto a pole had a density
+  its direction did not, which made one NaN sample in 2.5 million.
+- `mask`, `normalmap`, `bumpmap` (Mitsuba 3's frame: ∂p/∂u and ∂p/∂v displaced along the
+  shading normal by the height's exact bilinear gradient) and 0.6's `roughdiffuse` had
+  fallen back to their nested BSDF with a warning.
+
+Known differences:
+- `normalmap` is 0.5-0.6% brighter: Mitsuba drops light directions below the unperturbed
+  shading normal (a light-leak guard); we evaluate in the perturbed frame only, as pbrt-v4
+  and Cycles do.
+- Mitsuba 3.9.1's `checkerboard` read as a float (an opacity, a roughness) swaps its two
+  colours (its `eval_1` against its `eval`, checked directly); the mask scene uses a bitmap.
+
+Not covered yet (issue 31): `roughdiffuse` is not in Mitsuba 3, so it is checked against
+Oren-Nayar's equations instead (`material::tests`); `blendbsdf` and `principled` still fall
+back; the pbrt-v4 scenes of the issue (Veach's MIS plates, `coateddiffuse`, a glass egg) and
+glTF assets against Blender Cycles are not in the suite; the larger public scenes
+(Bitterli's interiors) are not fetched.
+"""
+
+
 def main():
     args = sys.argv[1:]
     spp = int(args[args.index("--spp") + 1]) if "--spp" in args else 1024
@@ -103,6 +134,7 @@ def main():
         f.write("\n![ours | Mitsuba 3 | difference](conformance.png)\n\n"
                 "Each strip: ours, Mitsuba 3's, and the relative difference of their means "
                 "(white equal, red ours brighter, blue darker, full colour at 20%).\n")
+        f.write(NOTES)
 
 
 if __name__ == "__main__":

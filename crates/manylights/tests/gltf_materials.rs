@@ -387,3 +387,48 @@ fn virtual_lights_carry_the_mapped_normal() {
         assert!(close(l.normal(), tilt_x, 0.02), "{:?}", l.normal());
     }
 }
+
+/// An emissive texture black over one of the quad's two triangles: that triangle has no
+/// power (it is never sampled), the other has the texture's mean over its own half; and an
+/// asset without punctual lights keeps the default sky, its emission adding to it (as glTF
+/// viewers show it; the sky had been switched off by any emissive surface).
+#[test]
+fn emissive_texture_lights_only_where_it_is_lit() {
+    // white where u + v ≥ 1 in texels: the triangle (−1,−1), (1,−1), (1,1) (y < x)
+    let n = 16;
+    let q = Quad {
+        material: r#"{"emissiveFactor":[1,1,1],"emissiveTexture":{"index":0}}"#.into(),
+        images: vec![png_rgb(n, n, |x, y| {
+            if x + y >= n {
+                [255, 255, 255]
+            } else {
+                [0, 0, 0]
+            }
+        })],
+        uv1: false,
+        tangent: None,
+    };
+    let s = load("emissive-half.gltf", &q);
+    assert!(
+        s.stats
+            .lights_by_type
+            .contains(&("constant".to_string(), 1)),
+        "{:?}",
+        s.stats.lights_by_type
+    );
+    assert!(s
+        .warnings
+        .iter()
+        .any(|w| w.message.contains("emissive surfaces add")));
+    let tri = |x: f32, y: f32| s.intersect(&down(x, y)).expect("hit").light.expect("emits");
+    let (lit, dark) = (tri(0.5, -0.5), tri(-0.5, 0.5));
+    assert_ne!(lit, dark);
+    assert_eq!(s.lights.power(dark), Vec3::ZERO);
+    // the lit triangle: radiance 1 over its area 2, one-sided: π·2 W per channel, less
+    // the black texels its diagonal cuts (half of 16 of its 128 texels: 6%)
+    let p = s.lights.power(lit) / (2.0 * std::f32::consts::PI);
+    assert!(p.x > 0.9 && p.x < 1.0, "{p:?}");
+    // the sampler never picks the dark one
+    let b = s.lights.bounds(dark);
+    assert!(b.is_none_or(|b| b.phi == 0.0), "{b:?}");
+}

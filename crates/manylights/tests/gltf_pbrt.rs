@@ -62,9 +62,32 @@ fn water_bottle_counts() {
         s.stats.materials_by_type.iter().map(|x| x.1).sum::<usize>(),
         1
     );
-    // emissive texture: every triangle of the bottle is an area light, no sky
+    // emissive texture: every triangle of the bottle is an area light, but only those
+    // its texture lights have power; and no punctual lights: the default sky as well
     assert_eq!(count(&s.stats.lights_by_type, "area"), 4510);
-    assert_eq!(count(&s.stats.lights_by_type, "constant"), 0);
+    assert_eq!(count(&s.stats.lights_by_type, "constant"), 1);
+    let lit = (0..s.lights.len())
+        .filter(|&i| {
+            let id = manylights::geometry::LightId(i as u32);
+            matches!(s.lights.get(id), manylights::light::Light::Triangle { .. })
+                && s.lights.power(id).max_element() > 0.0
+        })
+        .count();
+    eprintln!("water bottle: {lit} of 4510 emitting triangles have power");
+    // their power is the texture's over the surface they cover: the sum against the
+    // whole texture's mean over the whole surface (which the texture's uv layout need not
+    // cover evenly, so only a bound)
+    let (mut per_tri, mut whole) = (0.0f64, 0.0f64);
+    for i in 0..s.lights.len() {
+        let id = manylights::geometry::LightId(i as u32);
+        if let manylights::light::Light::Triangle { area, emission, .. } = s.lights.get(id) {
+            per_tri += s.lights.power(id).x as f64;
+            whole += (s.lights.emissions[*emission as usize].radiance.mean().x * area) as f64
+                * std::f64::consts::PI;
+        }
+    }
+    eprintln!("water bottle: emitted power {per_tri:.3e} per triangle, {whole:.3e} by the mean");
+    assert!(lit > 0 && lit < 4510, "{lit}");
     // the normal map (downsampled to 512², see PROVENANCE.md) in the file's TANGENT frame
     assert_eq!(s.stats.normal_mapped_meshes, 1);
     assert_eq!(

@@ -167,6 +167,11 @@ pub enum Light {
 pub struct Lights {
     pub lights: Vec<Light>,
     pub emissions: Vec<AreaEmission>,
+    /// Each triangle light's mean radiance over its own part of a textured emission (its uv
+    /// footprint, [`triangle_mean`]), by light id: a triangle that is black in an emissive
+    /// texture has no power, so that it is never sampled. Empty when no emission is
+    /// textured (a triangle's power is then its emission's).
+    pub triangle_means: Vec<Rgb>,
     /// Lights at infinity (environment, sky, sun), which rays that escape see.
     pub infinite: Vec<LightId>,
     pub sampler: LightSampler,
@@ -176,6 +181,25 @@ pub struct Lights {
     /// Where the sky comes in through openings: guides for sampling it (see [`guide`]),
     /// built once per scene by `crate::scene::openings`; unset or None: not guided.
     pub guide: std::sync::OnceLock<Option<std::sync::Arc<guide::SkyGuides>>>,
+}
+
+/// The mean of `radiance` over the triangle with texture coordinates `uv`: 64 points,
+/// stratified over its area (a texture feature smaller than an eighth of the triangle may
+/// be missed; the triangle then has less power than it emits, which costs noise only, as
+/// its emission is still found by the paths that hit it).
+pub fn triangle_mean(radiance: &crate::material::Texture, uv: [glam::Vec2; 3]) -> Rgb {
+    const N: usize = 8;
+    let mut sum = Vec3::ZERO;
+    for i in 0..N {
+        for j in 0..N {
+            let (a, b) = ((i as f32 + 0.5) / N as f32, (j as f32 + 0.5) / N as f32);
+            let r = a.sqrt();
+            let (b1, b2) = (r * (1.0 - b), r * b);
+            let p = uv[0] * (1.0 - b1 - b2) + uv[1] * b1 + uv[2] * b2;
+            sum += radiance.eval(p).max(Vec3::ZERO);
+        }
+    }
+    sum / (N * N) as f32
 }
 
 impl Light {
@@ -699,7 +723,11 @@ impl Lights {
         match self.get(id) {
             Light::Triangle { area, emission, .. } => {
                 let e = &self.emissions[*emission as usize];
-                e.radiance.mean() * (*area * PI * if e.two_sided { 2.0 } else { 1.0 })
+                let mean = match self.triangle_means.get(id.0 as usize) {
+                    Some(m) if !e.radiance.is_constant() => *m,
+                    _ => e.radiance.mean(),
+                };
+                mean * (*area * PI * if e.two_sided { 2.0 } else { 1.0 })
             }
             Light::Sphere {
                 radius, emission, ..

@@ -176,6 +176,7 @@ fn test_lights() -> Lights {
                 two_sided: true,
             },
         ],
+        triangle_means: Vec::new(),
         infinite: vec![LightId(7), LightId(8), LightId(9)],
         sampler: LightSampler::default(),
         scene_center: Vec3::ZERO,

@@ -444,9 +444,29 @@ pub fn build(desc: SceneDesc) -> Result<Scene, SceneError> {
         });
     }
     let (center, radius) = geometry.bounds.bounding_sphere();
+    let triangle_means = if area_emissions.iter().any(|e| !e.radiance.is_constant()) {
+        use rayon::prelude::*;
+        lights
+            .par_iter()
+            .map(|l| match l {
+                Light::Triangle { uv, emission, .. } => {
+                    let r = &area_emissions[*emission as usize].radiance;
+                    if r.is_constant() {
+                        glam::Vec3::ZERO
+                    } else {
+                        crate::light::triangle_mean(r, *uv)
+                    }
+                }
+                _ => glam::Vec3::ZERO,
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     let mut light_set = Lights {
         lights,
         emissions: area_emissions,
+        triangle_means,
         infinite: Vec::new(),
         sampler: Default::default(),
         scene_center: center,

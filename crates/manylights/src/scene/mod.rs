@@ -254,8 +254,9 @@ pub fn set_daylight(desc: &mut SceneDesc, sky: crate::light::sunsky::SunSky) {
     let mut removed = before - desc.lights.len();
     // the white sky a loader added for want of emitters is no light of the scene's
     let n = desc.warnings.len();
-    desc.warnings
-        .retain(|w| w.message != desc::DEFAULT_SKY_WARNING);
+    desc.warnings.retain(|w| {
+        w.message != desc::DEFAULT_SKY_WARNING && w.message != gltf::GLTF_SKY_WITH_EMISSION
+    });
     removed = removed.saturating_sub(n - desc.warnings.len());
     if removed > 0 {
         desc.warn(

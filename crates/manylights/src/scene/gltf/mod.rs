@@ -33,8 +33,10 @@
 //! rendered), orthographic cameras, point/line primitives, light `range`. Not read, without
 //! a warning: occlusion maps (a path tracer computes occlusion itself). A normal texture's
 //! KHR_texture_transform is read from its raw JSON (the `gltf` crate does not expose it).
-//! A file without a camera gets [`super::desc::default_camera`]; without emitters,
-//! [`super::desc::default_sky`] unless [`LoadOptions::no_default_sky`].
+//! A file without a camera gets [`super::desc::default_camera`]; without punctual lights,
+//! a uniform white sky (radiance 1, as [`super::desc::default_sky`]) unless
+//! [`LoadOptions::no_default_sky`] — also when it has emissive materials, which add to it,
+//! as glTF viewers show such an asset.
 
 mod ies;
 mod material;
@@ -197,11 +199,28 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
         }
         None => super::desc::default_camera(&mut desc),
     }
-    if !opts.no_default_sky {
-        super::desc::default_sky(&mut desc);
+    // glTF viewers (the Khronos sample viewer, Blender) light an asset by their
+    // environment unless it brings punctual lights; its emissive surfaces add to that
+    if !opts.no_default_sky && desc.lights.is_empty() {
+        let emissive = super::desc::has_emitters(&desc);
+        desc.lights.push(super::desc::LightDesc::Constant {
+            radiance: Vec3::ONE,
+        });
+        desc.warn(
+            None,
+            if emissive {
+                GLTF_SKY_WITH_EMISSION
+            } else {
+                super::desc::DEFAULT_SKY_WARNING
+            },
+        );
     }
     Ok(desc)
 }
+
+/// What the sky added to a glTF asset with emissive surfaces but no punctual lights says.
+pub const GLTF_SKY_WITH_EMISSION: &str = "the asset has no punctual lights: lighting it with a \
+     uniform white sky (radiance 1), as glTF viewers do; its emissive surfaces add to it";
 
 struct Loader<'a> {
     path: &'a Path,
