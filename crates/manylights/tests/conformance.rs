@@ -57,8 +57,8 @@ fn check(xml: &Path) -> Row {
 
 /// Our path tracer on `s` against Mitsuba's reference `reference`.exr.
 fn compare_with(name: &str, s: &manylights::scene::Scene, reference: &str) -> Row {
-    let a = path_trace(&s, SPP / 2, 1);
-    let b = path_trace(&s, SPP / 2, 2);
+    let a = path_trace(s, SPP / 2, 1);
+    let b = path_trace(s, SPP / 2, 2);
     let mut ours = Image::new(a.rgb.width, a.rgb.height);
     for (o, (x, y)) in ours
         .pixels
