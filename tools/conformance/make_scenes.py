@@ -289,6 +289,60 @@ def torus_obj(path, R=1.0, r=0.35, nu=48, nv=24):
         f.write("\n".join(lines) + "\n")
 
 
+# A Veach-style multiple-importance test written twice, in pbrt-v4 and in Mitsuba 3 (our
+# own layout after Veach's thesis, fig. 9.2): four copper-like plates of GGX roughness
+# 0.01-0.25 (pbrt's "remaproughness" false: the roughness is alpha), three spherical lights
+# from large and dim to small and bright, pbrt's maxdepth 3 (Mitsuba's max_depth 4).
+PLATES = [(0.3, 4.1, -50, 0.01), (3.0, 2.7, -22, 0.05), (7.1, 1.8, -11, 0.1), (10.7, 1.2, -7, 0.25)]
+MIS_LIGHTS = [(1.0, -2.8, 7.6), (0.5, 0.0, 30.4), (0.15, 2.7, 338.0)]
+ETA, K = "0.200438 0.924033 1.102212", "3.912949 2.452848 2.142188"
+CUBE_P = " ".join("%d %d %d" % (x, y, z) for z in (-1, 1) for y in (-1, 1) for x in (-1, 1))
+CUBE_I = "0 2 1 1 2 3 4 5 6 5 7 6 0 1 4 1 5 4 2 6 3 3 6 7 0 4 2 2 4 6 1 3 5 3 7 5"
+
+
+def veach_mis():
+    w, h = 96, 54
+    pbrt = [f"# conformance suite: a Veach-style MIS test, pbrt-v4 twin of veach_mis.xml",
+            'Integrator "path" "integer maxdepth" [ 3 ]',
+            'Sampler "independent" "integer pixelsamples" [ 64 ]',
+            'PixelFilter "box"',
+            f'Film "rgb" "string filename" [ "veach_mis.exr" ] "integer xresolution" [ {w} ] "integer yresolution" [ {h} ]',
+            "Scale -1 1 1", "LookAt 28.3 3.5 0  0 3.5 0  0 1 0",
+            'Camera "perspective" "float fov" [ 20 ]', "WorldBegin",
+            'Material "diffuse" "rgb reflectance" [ 0.5 0.5 0.5 ]',
+            'Shape "bilinearmesh" "point3 P" [ -5 0 24  15 0 24  -5 0 -24  15 0 -24 ]',
+            'Shape "bilinearmesh" "point3 P" [ -5 20 -24  -5 20 24  -5 0 -24  -5 0 24 ]']
+    xml = ['<scene version="3.0.0">',
+           "    <!-- conformance suite: a Veach-style MIS test, Mitsuba 3 twin of pbrt/veach_mis.pbrt -->",
+           '    <integrator type="path"><integer name="max_depth" value="4"/></integrator>',
+           '    <sensor type="perspective"><float name="fov" value="20"/><string name="fov_axis" value="smaller"/>',
+           '        <transform name="to_world"><lookat origin="28.3, 3.5, 0" target="0, 3.5, 0" up="0, 1, 0"/></transform>',
+           f'        <film type="hdrfilm"><integer name="width" value="{w}"/><integer name="height" value="{h}"/><rfilter type="box"/></film>',
+           "    </sensor>",
+           '    <bsdf type="diffuse" id="grey"><rgb name="reflectance" value="0.5"/></bsdf>',
+           '    <shape type="rectangle"><transform name="to_world"><scale x="10" y="24"/><rotate x="1" angle="-90"/><translate x="5"/></transform><ref id="grey"/></shape>',
+           '    <shape type="rectangle"><transform name="to_world"><scale x="24" y="10"/><rotate y="1" angle="90"/><translate x="-5" y="10"/></transform><ref id="grey"/></shape>']
+    for cx, cy, tilt, r in PLATES:
+        pbrt += ["AttributeBegin", f"Translate {cx} {cy} 0", f"Rotate {tilt} 0 0 1", "Scale 1.05 0.15 4",
+                 f'Material "conductor" "float roughness" [ {r} ] "bool remaproughness" false "rgb eta" [ {ETA} ] "rgb k" [ {K} ]',
+                 f'Shape "trianglemesh" "point3 P" [ {CUBE_P} ] "integer indices" [ {CUBE_I} ]', "AttributeEnd"]
+        xml += [f'    <shape type="cube"><transform name="to_world"><scale x="1.05" y="0.15" z="4"/><rotate z="1" angle="{tilt}"/><translate x="{cx}" y="{cy}"/></transform>',
+                f'        <bsdf type="twosided"><bsdf type="roughconductor"><string name="distribution" value="ggx"/><float name="alpha" value="{r}"/>'
+                f'<rgb name="eta" value="{ETA.replace(" ", ", ")}"/><rgb name="k" value="{K.replace(" ", ", ")}"/></bsdf></bsdf></shape>']
+    for rad, z, L in MIS_LIGHTS:
+        pbrt += ["AttributeBegin", f'AreaLightSource "diffuse" "rgb L" [ {L} {L} {L} ]',
+                 'Material "diffuse" "rgb reflectance" [ 0 0 0 ]', f"Translate 0 6.5 {z}",
+                 f'Shape "sphere" "float radius" [ {rad} ]', "AttributeEnd"]
+        xml.append(f'    <shape type="sphere"><point name="center" value="0, 6.5, {z}"/><float name="radius" value="{rad}"/>'
+                   f'<emitter type="area"><rgb name="radiance" value="{L}"/></emitter></shape>')
+    xml.append("</scene>")
+    os.makedirs(os.path.join(OUT, "pbrt"), exist_ok=True)
+    with open(os.path.join(OUT, "pbrt", "veach_mis.pbrt"), "w") as f:
+        f.write("\n".join(pbrt) + "\n")
+    with open(os.path.join(OUT, "veach_mis.xml"), "w") as f:
+        f.write("\n".join(xml) + "\n")
+
+
 def main():
     os.makedirs(OUT, exist_ok=True)
     textures()
@@ -296,7 +350,13 @@ def main():
     bunny = os.path.join(ROOT, "scenes", "conformance", "bunny.ply")
     if not os.path.exists(bunny):
         raise SystemExit("scenes/conformance/bunny.ply (the Stanford bunny, res4) is missing")
-    entries = []
+    veach_mis()
+    entries = [{"name": "veach_mis", "scene": "scenes/conformance/veach_mis.xml",
+                "what": "Veach-style MIS plates (GGX alpha 0.01-0.25) and sphere lights, Mitsuba 3 twin",
+                "format": "mitsuba3", "reference": "scenes/conformance/ref/veach_mis.exr"},
+               {"name": "veach_mis_pbrt", "scene": "scenes/conformance/pbrt/veach_mis.pbrt",
+                "what": "the same in pbrt-v4 (conductor, remaproughness false, maxdepth 3)",
+                "format": "pbrt-v4", "reference": "scenes/conformance/ref/veach_mis.exr"}]
     for name, (what, (light, obj)) in scenes().items():
         depth = 12 if "dielectric" in name else 6
         xml = STAGE.format(name=name, what=what, depth=depth, w=W, h=H, light=light,

@@ -76,11 +76,19 @@ Known differences:
 - Mitsuba 3.9.1's `checkerboard` read as a float (an opacity, a roughness) swaps its two
   colours (its `eval_1` against its `eval`, checked directly); the mask scene uses a bitmap.
 
+pbrt-v4: the Veach-style MIS scene (conductor plates of GGX alpha 0.01-0.25 with
+`remaproughness` false, three spherical lights, `maxdepth` 3) is written twice, in pbrt-v4
+and in Mitsuba 3; our pbrt-v4 render is within 0.3% of Mitsuba's render of the twin. The
+public pbrt-v4 version of Veach's scene (Bitterli's, not in the repository) was checked the
+same way once by hand: means within 0.4%, the plates sharp and dark as in the reference, so
+the issue's "40-60% too bright" is not reproduced any more.
+
 Not covered yet (issue 31): `roughdiffuse` is not in Mitsuba 3, so it is checked against
 Oren-Nayar's equations instead (`material::tests`); `blendbsdf` and `principled` still fall
-back; the pbrt-v4 scenes of the issue (Veach's MIS plates, `coateddiffuse`, a glass egg) and
-glTF assets against Blender Cycles are not in the suite; the larger public scenes
-(Bitterli's interiors) are not fetched.
+back; pbrt-v4's `coateddiffuse` and `coatedconductor` (pbrt's stochastic layered BSDF, which
+Mitsuba has no twin of) and a smooth glass object in pbrt-v4 are not in the suite, nor glTF
+assets against Blender Cycles; the larger public scenes (Bitterli's interiors) are not
+fetched.
 """
 
 

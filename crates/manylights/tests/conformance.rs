@@ -105,11 +105,20 @@ fn feature_scenes_match_mitsuba() {
             "scenes/bitterli-cornell/scene-v4.pbrt",
         ),
     ];
-    let rows = scenes.iter().map(|xml| check(xml)).chain(
-        public
-            .iter()
-            .map(|(name, rel)| compare_with(name, &load_at(rel, 64, 64), "bitterli_cornell")),
-    );
+    let rows = scenes
+        .iter()
+        .map(|xml| check(xml))
+        .chain(
+            public
+                .iter()
+                .map(|(name, rel)| compare_with(name, &load_at(rel, 64, 64), "bitterli_cornell")),
+        )
+        // the Veach-style MIS plates in pbrt-v4 against Mitsuba's render of their twin
+        .chain(std::iter::once(compare_with(
+            "veach_mis_pbrt",
+            &load("scenes/conformance/pbrt/veach_mis.pbrt"),
+            "veach_mis",
+        )));
     for row in rows {
         let dev = row
             .mean_ratio
