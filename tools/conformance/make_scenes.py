@@ -214,6 +214,16 @@ def scenes():
         '<float name="scale" value="0.004"/>'
         '<bsdf type="roughplastic"><float name="alpha" value="0.2"/>'
         '<rgb name="diffuse_reflectance" value="0.6, 0.6, 0.6"/></bsdf></bsdf>')))
+    c["blendbsdf"] = ("blendbsdf: diffuse and rough copper, weighted by a bitmap", mat(
+        '<bsdf type="blendbsdf"><texture name="weight" type="bitmap"><boolean name="raw" value="true"/>'
+        '<string name="filename" value="tex/holes.png"/></texture>'
+        '<bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.4, 0.8"/></bsdf>'
+        '<bsdf type="roughconductor"><string name="material" value="Cu"/><float name="alpha" value="0.15"/></bsdf>'
+        '</bsdf>'))
+    c["blendbsdf_glass"] = ("blendbsdf of smooth glass and diffuse (a delta part), weight 0.3", mat(
+        '<bsdf type="blendbsdf"><float name="weight" value="0.3"/>'
+        '<bsdf type="dielectric"/><bsdf type="diffuse"><rgb name="reflectance" value="0.8, 0.5, 0.2"/></bsdf>'
+        '</bsdf>'))
     # emitters
     c["point"] = ("point light", ("""    <emitter type="point">
         <point name="position" value="0.8, 2.2, 1.2"/>

@@ -66,8 +66,8 @@ anchors allow):
   (v·(h − 1)), not at texel centres; and a sample that rounded onto a pole had a density
   its direction did not, which made one NaN sample in 2.5 million.
 - `mask`, `normalmap`, `bumpmap` (Mitsuba 3's frame: ∂p/∂u and ∂p/∂v displaced along the
-  shading normal by the height's exact bilinear gradient) and 0.6's `roughdiffuse` had
-  fallen back to their nested BSDF with a warning.
+  shading normal by the height's exact bilinear gradient), `blendbsdf` and 0.6's
+  `roughdiffuse` had fallen back to their nested BSDF with a warning.
 
 Known differences:
 - `normalmap` is 0.5-0.6% brighter: Mitsuba drops light directions below the unperturbed
@@ -84,8 +84,7 @@ same way once by hand: means within 0.4%, the plates sharp and dark as in the re
 the issue's "40-60% too bright" is not reproduced any more.
 
 Not covered yet (issue 31): `roughdiffuse` is not in Mitsuba 3, so it is checked against
-Oren-Nayar's equations instead (`material::tests`); `blendbsdf` and `principled` still fall
-back; pbrt-v4's `coateddiffuse` and `coatedconductor` (pbrt's stochastic layered BSDF, which
+Oren-Nayar's equations instead (`material::tests`); `principled` still falls back; pbrt-v4's `coateddiffuse` and `coatedconductor` (pbrt's stochastic layered BSDF, which
 Mitsuba has no twin of) and a smooth glass object in pbrt-v4 are not in the suite, nor glTF
 assets against Blender Cycles; the larger public scenes (Bitterli's interiors) are not
 fetched.

@@ -277,6 +277,15 @@ def bsdf_node(N, m, images):
         b.inputs["Roughness"].default_value = 0.0  # Lambertian
         N.set_input(b.inputs["Color"], m["reflectance"], images)
         return b.outputs[0]
+    if ty == "blendbsdf":
+        mix = N.new("ShaderNodeMixShader")
+        if "rgb" in m["weight"]:
+            mix.inputs["Fac"].default_value = scalar(m["weight"], "weight")
+        else:
+            N.set_input(mix.inputs["Fac"], m["weight"], images)
+        N.link(bsdf_node(N, m["first"], images), mix.inputs[1])
+        N.link(bsdf_node(N, m["second"], images), mix.inputs[2])
+        return mix.outputs[0]
     if ty == "roughdiffuse":
         # Cycles' Oren-Nayar takes σ; Mitsuba's α is σ·√2 (its own conversion)
         note("roughdiffuse as Cycles' Oren-Nayar diffuse (a different variant of the model)")

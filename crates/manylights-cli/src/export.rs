@@ -334,6 +334,16 @@ fn material_json(mat: &manylights::material::Material, tex: &mut Textures) -> Re
             "type": "diffuse",
             "reflectance": tex.json(reflectance)?,
         }),
+        MaterialKind::Blend {
+            first,
+            second,
+            weight,
+        } => json!({
+            "type": "blendbsdf",
+            "weight": tex.json(weight)?,
+            "first": material_json(first, tex)?,
+            "second": material_json(second, tex)?,
+        }),
         MaterialKind::RoughDiffuse {
             reflectance,
             alpha,

@@ -157,7 +157,7 @@ impl Bsdf<'_> {
                 };
                 base * (FRAC_1_PI / (eta * eta) * c)
             }
-            Bsdf::MetallicRoughness { .. } => match self.mix_parts() {
+            Bsdf::MetallicRoughness { .. } | Bsdf::Blend { .. } => match self.mix_parts() {
                 Some((metal, plastic, m)) => {
                     metal.bound_over_cone_cos(wo, a, cos_half, cos_max) * m
                         + plastic.bound_over_cone_cos(wo, a, cos_half, cos_max) * (1.0 - m)
@@ -277,7 +277,7 @@ mod tests {
     /// The bound is never below the true value, over random cones and directions inside them.
     #[test]
     fn bounds_are_conservative() {
-        let mats = vec![
+        let mut mats = vec![
             MaterialKind::Diffuse {
                 reflectance: Texture::Constant(Vec3::new(0.8, 0.4, 0.2)),
             },
@@ -337,6 +337,18 @@ mod tests {
             ),
         ];
         let mut rng = Pcg32::new(4, 2);
+        // diffuse blended with the first rough conductor above
+        let mut second = Material::diffuse(Vec3::ONE);
+        second.kind = mats
+            .iter()
+            .find(|m| matches!(m, MaterialKind::RoughConductor { .. }))
+            .cloned()
+            .expect("a rough conductor");
+        mats.push(MaterialKind::Blend {
+            first: Box::new(Material::diffuse(Vec3::new(0.3, 0.6, 0.9))),
+            second: Box::new(second),
+            weight: Texture::constant(0.4),
+        });
         for kind in mats {
             let m = Material {
                 name: "m".into(),

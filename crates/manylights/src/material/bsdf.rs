@@ -237,16 +237,31 @@ pub enum Bsdf<'a> {
         tables: &'a RoughPlasticTables,
         specular_weight: f32,
     },
+    /// Mitsuba's `blendbsdf`: (1 − `weight`) × `first` + `weight` × `second`, each
+    /// resolved at `uv` when used ([`Bsdf::mix_parts`]); sampled as the metal/plastic
+    /// blend is, a part picked with probability equal to its weight.
+    Blend {
+        first: &'a super::Material,
+        second: &'a super::Material,
+        uv: Vec2,
+        weight: f32,
+    },
     /// Lets light pass unchanged (Mitsuba `null`).
     Null,
 }
 
 impl<'a> Bsdf<'a> {
-    /// The two lobes of [`Bsdf::MetallicRoughness`] and the metal's weight; `None` for
-    /// every other BSDF.
+    /// The two parts of a mixture and the first one's weight: [`Bsdf::MetallicRoughness`]'s
+    /// metal and plastic, [`Bsdf::Blend`]'s second and first BSDF; `None` for every other.
     #[inline]
     pub fn mix_parts(&self) -> Option<(Bsdf<'a>, Bsdf<'a>, f32)> {
         match *self {
+            Bsdf::Blend {
+                first,
+                second,
+                uv,
+                weight,
+            } => Some((second.bsdf_at(uv), first.bsdf_at(uv), weight)),
             Bsdf::MetallicRoughness {
                 metal_mf,
                 plastic_mf,
@@ -281,6 +296,9 @@ impl<'a> Bsdf<'a> {
 impl Bsdf<'_> {
     /// All lobes are delta (no point in sampling lights from here).
     pub fn is_delta(&self) -> bool {
+        if let Some((a, b, _)) = self.blend_parts() {
+            return a.is_delta() && b.is_delta();
+        }
         matches!(
             self,
             Bsdf::Conductor { .. }
@@ -292,11 +310,26 @@ impl Bsdf<'_> {
 
     /// Has a delta lobe (a path through it cannot be found by light sampling).
     pub fn has_delta(&self) -> bool {
+        if let Some((a, b, _)) = self.blend_parts() {
+            return a.has_delta() || b.has_delta();
+        }
         self.is_delta() || matches!(self, Bsdf::Plastic { .. })
+    }
+
+    /// [`Self::mix_parts`] of a [`Bsdf::Blend`] only.
+    #[inline]
+    fn blend_parts(&self) -> Option<(Bsdf<'_>, Bsdf<'_>, f32)> {
+        match self {
+            Bsdf::Blend { .. } => self.mix_parts(),
+            _ => None,
+        }
     }
 
     /// Whether the BSDF transmits (both hemispheres matter).
     pub fn transmits(&self) -> bool {
+        if let Some((a, b, _)) = self.blend_parts() {
+            return a.transmits() || b.transmits();
+        }
         matches!(
             self,
             Bsdf::Dielectric { .. }
@@ -313,6 +346,10 @@ impl Bsdf<'_> {
             Bsdf::Conductor { specular, .. } | Bsdf::RoughConductor { specular, .. } => specular,
             Bsdf::Plastic { diffuse, .. } | Bsdf::RoughPlastic { diffuse, .. } => diffuse,
             Bsdf::MetallicRoughness { base, .. } => base,
+            Bsdf::Blend { .. } => match self.mix_parts() {
+                Some((a, b, w)) => a.albedo() * w + b.albedo() * (1.0 - w),
+                None => Vec3::ZERO,
+            },
             Bsdf::Dielectric { transmit, .. }
             | Bsdf::ThinDielectric { transmit, .. }
             | Bsdf::RoughDielectric { transmit, .. } => transmit,
@@ -401,7 +438,7 @@ impl Bsdf<'_> {
                 reflect: kr,
                 transmit: kt,
             } => rough_dielectric_eval(&mf, eta, kr, kt, wo, wi, mode),
-            Bsdf::MetallicRoughness { .. } => {
+            Bsdf::MetallicRoughness { .. } | Bsdf::Blend { .. } => {
                 let Some((metal, plastic, m)) = self.mix_parts() else {
                     return Vec3::ZERO;
                 };
@@ -478,7 +515,7 @@ impl Bsdf<'_> {
                 ps * spec + (1.0 - ps) * warp::cosine_hemisphere_pdf(wi)
             }
             Bsdf::RoughDielectric { mf, eta, .. } => rough_dielectric_pdf(&mf, eta, wo, wi),
-            Bsdf::MetallicRoughness { .. } => {
+            Bsdf::MetallicRoughness { .. } | Bsdf::Blend { .. } => {
                 let Some((metal, plastic, m)) = self.mix_parts() else {
                     return 0.0;
                 };
@@ -665,14 +702,22 @@ impl Bsdf<'_> {
                 }
                 Some(s)
             }
-            Bsdf::MetallicRoughness { .. } => {
+            Bsdf::MetallicRoughness { .. } | Bsdf::Blend { .. } => {
                 let (metal, plastic, m) = self.mix_parts()?;
                 // pick a lobe by uc, reuse what is left of uc inside the lobe
-                let s = if uc < m {
-                    metal.sample(wo, uc / m, u, mode)?
+                let (s, chosen) = if uc < m {
+                    (metal.sample(wo, uc / m, u, mode)?, m)
                 } else {
-                    plastic.sample(wo, ((uc - m) / (1.0 - m)).min(1.0 - f32::EPSILON), u, mode)?
+                    let uc = ((uc - m) / (1.0 - m)).min(1.0 - f32::EPSILON);
+                    (plastic.sample(wo, uc, u, mode)?, 1.0 - m)
                 };
+                if s.delta {
+                    // a blend's delta part: f = chosen × its f, picked with that probability
+                    return Some(BsdfSample {
+                        pdf: s.pdf * chosen,
+                        ..s
+                    });
+                }
                 from_eval(s.wi, self)
             }
             Bsdf::Null => Some(BsdfSample {

@@ -14,6 +14,7 @@
 //! | `ThinDielectric` | `thindielectric` | int_ior/ext_ior |
 //! | `RoughDielectric` | `roughdielectric` | distribution, alpha_u/alpha_v, int_ior/ext_ior |
 //! | `MetallicRoughness` | — (glTF) | base colour, metallic weight (texture), metal α (texture), coat α, IOR 1.5 |
+//! | `Blend` | `blendbsdf` | weight (texture), two nested bsdfs |
 
 pub mod bound;
 pub mod bsdf;
@@ -100,6 +101,14 @@ pub enum MaterialKind {
         plastic_alpha: f32,
         eta: f32,
         tables: Arc<RoughPlasticTables>,
+    },
+    /// Mitsuba's `blendbsdf`: (1 − weight) × `first` + weight × `second` ([`Bsdf::Blend`]);
+    /// the weight's luminance, clamped to [0, 1]. The parts' own normal maps and cut-outs
+    /// are not applied (the blend's are).
+    Blend {
+        first: Box<Material>,
+        second: Box<Material>,
+        weight: Texture,
     },
     Null,
 }
@@ -334,6 +343,7 @@ impl Material {
             MaterialKind::ThinDielectric { .. } => "thindielectric",
             MaterialKind::RoughDielectric { .. } => "roughdielectric",
             MaterialKind::MetallicRoughness { .. } => "metallicroughness",
+            MaterialKind::Blend { .. } => "blendbsdf",
             MaterialKind::Null => "null",
         }
     }
@@ -465,6 +475,16 @@ impl Material {
                     specular_weight: specular_weight(base, &Texture::constant(1.0)),
                 }
             }
+            MaterialKind::Blend {
+                first,
+                second,
+                weight,
+            } => Bsdf::Blend {
+                first,
+                second,
+                uv,
+                weight: crate::math::luminance(weight.eval(uv)).clamp(0.0, 1.0),
+            },
             MaterialKind::Null => Bsdf::Null,
         }
     }
@@ -507,14 +527,21 @@ impl Material {
                 alpha,
                 ..
             } => vec![base, metallic, alpha],
+            MaterialKind::Blend { weight, .. } => vec![weight],
             MaterialKind::Null => vec![],
+        };
+        let nested = match &self.kind {
+            MaterialKind::Blend { first, second, .. } => {
+                first.texture_memory() + second.texture_memory()
+            }
+            _ => 0,
         };
         let ts: Vec<&Texture> = ts
             .into_iter()
             .chain(self.normal_map.as_ref().map(|n| &n.texture))
             .chain(self.alpha.as_ref().map(|a| &a.alpha))
             .collect();
-        ts.iter().map(|t| t.memory_bytes()).sum()
+        ts.iter().map(|t| t.memory_bytes()).sum::<usize>() + nested
     }
 }
 

@@ -45,6 +45,45 @@ fn all_materials() -> Vec<(&'static str, Material)> {
             },
         ),
         mk(
+            "blend",
+            MaterialKind::Blend {
+                first: Box::new(Material::diffuse(Vec3::new(0.2, 0.4, 0.8))),
+                second: Box::new(Material {
+                    name: "cu".into(),
+                    kind: MaterialKind::RoughConductor {
+                        distribution: MicrofacetType::Ggx,
+                        alpha_u: c(0.15),
+                        alpha_v: c(0.15),
+                        eta: al_eta,
+                        k: al_k,
+                        specular: c(1.0),
+                    },
+                    two_sided: false,
+                    normal_map: None,
+                    alpha: None,
+                }),
+                weight: c(0.3),
+            },
+        ),
+        mk(
+            "blend-glass",
+            MaterialKind::Blend {
+                first: Box::new(Material {
+                    name: "glass".into(),
+                    kind: MaterialKind::Dielectric {
+                        eta: 1.5,
+                        reflect: c(1.0),
+                        transmit: c(1.0),
+                    },
+                    two_sided: false,
+                    normal_map: None,
+                    alpha: None,
+                }),
+                second: Box::new(Material::diffuse(Vec3::new(0.8, 0.5, 0.2))),
+                weight: c(0.3),
+            },
+        ),
+        mk(
             "roughconductor-ggx",
             MaterialKind::RoughConductor {
                 distribution: MicrofacetType::Ggx,
@@ -300,6 +339,14 @@ fn white_furnace_energy_conservation() {
                 assert!(
                     albedo.min_element() > 0.85,
                     "{name} wo={wo:?}: albedo {albedo:?}"
+                );
+            }
+            if name == "blend-glass" && wo.z > 0.0 {
+                // 0.7 × the glass (R + T = 1 in importance transport) + 0.3 × the diffuse
+                let want = (Vec3::splat(0.7) + Vec3::new(0.8, 0.5, 0.2) * 0.3).as_dvec3();
+                assert!(
+                    (albedo - want).abs().max_element() < 0.01,
+                    "{name} wo={wo:?}: {albedo:?}"
                 );
             }
             if name == "diffuse" {

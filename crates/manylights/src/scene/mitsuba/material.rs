@@ -483,16 +483,47 @@ impl<'a> Loader<'a> {
                 return Ok(m);
             }
             "blendbsdf" => {
-                p.ignore(&["weight"]);
-                p.children("texture");
-                let loc = el.loc.clone();
-                self.warn(
-                    &loc,
-                    format!("bsdf '{ty}' is not supported; using its nested bsdf without it"),
-                );
-                let m = self.nested_bsdf(&p)?.unwrap_or_default();
+                // (1 − weight) × the first nested bsdf + weight × the second
+                let weight = self.float_tex(&p, "weight", 0.5)?.unwrap_or(c(0.5));
+                let refs = p.refs().into_iter();
+                let refs = refs.filter(|r| self.resolve(r).is_ok_and(|e| e.tag == "bsdf"));
+                let kids: Vec<&Element> = p.children("bsdf").into_iter().chain(refs).collect();
+                if kids.len() != 2 {
+                    return Err(SceneError::invalid(
+                        &el.loc,
+                        format!("blendbsdf needs two nested bsdfs, has {}", kids.len()),
+                    ));
+                }
+                let mut parts = Vec::new();
+                for k in kids {
+                    let k = if k.tag == "ref" { self.resolve(k)? } else { k };
+                    parts.push(self.bsdf(k)?);
+                }
+                let second = parts.pop().expect("two");
+                let first = parts.pop().expect("two");
+                if [&first, &second]
+                    .iter()
+                    .any(|m| m.normal_map.is_some() || m.alpha.is_some())
+                {
+                    let loc = el.loc.clone();
+                    self.warn(
+                        &loc,
+                        "blendbsdf: the normal maps and masks of its parts are not applied",
+                    );
+                }
+                let two_sided = first.two_sided || second.two_sided;
                 self.finish(p);
-                return Ok(m);
+                return Ok(Material {
+                    name,
+                    kind: MaterialKind::Blend {
+                        first: Box::new(first),
+                        second: Box::new(second),
+                        weight,
+                    },
+                    two_sided,
+                    normal_map: None,
+                    alpha: None,
+                });
             }
             other => {
                 let other = other.to_string();

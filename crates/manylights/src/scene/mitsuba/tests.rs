@@ -34,3 +34,66 @@ fn sampler_types_map_to_ours() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The wrapper BSDFs without what they need are errors naming the file and line; with it
+/// they load without warnings, onto the right kinds.
+#[test]
+fn wrapper_bsdfs_load_or_say_what_is_missing() {
+    let dir = std::env::temp_dir().join(format!("ml-mts-wrappers-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = |name: &str, bsdf: &str| {
+        let p = dir.join(format!("{name}.xml"));
+        std::fs::write(
+            &p,
+            format!(
+                "<scene version=\"3.0.0\">\n<shape type=\"sphere\">\n{bsdf}\n</shape>\n</scene>\n"
+            ),
+        )
+        .unwrap();
+        load(&p, &LoadOptions::default())
+    };
+    let diffuse = "<bsdf type=\"diffuse\"/>";
+    for (name, bsdf, err) in [
+        (
+            "blend1",
+            format!("<bsdf type=\"blendbsdf\">{diffuse}</bsdf>"),
+            "two nested",
+        ),
+        (
+            "bump0",
+            format!("<bsdf type=\"bumpmap\">{diffuse}</bsdf>"),
+            "height texture",
+        ),
+        (
+            "normal0",
+            format!("<bsdf type=\"normalmap\">{diffuse}</bsdf>"),
+            "'normalmap'",
+        ),
+    ] {
+        let e = scene(name, &bsdf).expect_err(name).to_string();
+        assert!(
+            e.contains(&format!("{name}.xml:3")) && e.contains(err),
+            "{e}"
+        );
+    }
+    for (name, bsdf, kind) in [
+        (
+            "blend2",
+            format!("<bsdf type=\"blendbsdf\"><float name=\"weight\" value=\"0.2\"/>{diffuse}<bsdf type=\"conductor\"/></bsdf>"),
+            "blendbsdf",
+        ),
+        ("rough", "<bsdf type=\"roughdiffuse\"><float name=\"alpha\" value=\"0.3\"/></bsdf>".to_string(), "roughdiffuse"),
+        ("mask", format!("<bsdf type=\"mask\"><float name=\"opacity\" value=\"0.3\"/>{diffuse}</bsdf>"), "diffuse"),
+    ] {
+        let d = scene(name, &bsdf).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            d.warnings.iter().all(|w| !w.message.contains("bsdf")),
+            "{name}: {:?}",
+            d.warnings
+        );
+        let m = d.materials.last().expect("a material");
+        assert_eq!(m.type_name(), kind, "{name}");
+        assert_eq!(m.alpha.is_some(), name == "mask", "{name}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
