@@ -183,22 +183,18 @@ def scenes():
         '<transform name="to_uv"><scale x="6" y="3"/></transform></texture></bsdf>'))
     # (a bitmap, not a checkerboard: Mitsuba 3.9.1's checkerboard swaps its two colours
     # when read as a float, as an opacity is)
-    c["mask"] = ("mask: bitmap opacity cut-out card", (AREA, """    <shape type="rectangle">
+    mask_card = """    <shape type="rectangle">
         <transform name="to_world"><scale x="0.7" y="0.5"/><rotate y="1" angle="20"/><translate y="0.5" z="0.2"/></transform>
         <bsdf type="mask">
-            <texture name="opacity" type="bitmap">
+{opacity}
+            <bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.7, 0.3"/></bsdf></bsdf>
+        </bsdf>
+    </shape>"""
+    c["mask"] = ("mask: bitmap opacity cut-out card", (AREA, mask_card.format(opacity="""            <texture name="opacity" type="bitmap">
                 <boolean name="raw" value="true"/><string name="filename" value="tex/holes.png"/>
-            </texture>
-            <bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.7, 0.3"/></bsdf></bsdf>
-        </bsdf>
-    </shape>"""))
-    c["mask_half"] = ("mask: constant opacity 0.4", (AREA, """    <shape type="rectangle">
-        <transform name="to_world"><scale x="0.7" y="0.5"/><rotate y="1" angle="20"/><translate y="0.5" z="0.2"/></transform>
-        <bsdf type="mask">
-            <float name="opacity" value="0.4"/>
-            <bsdf type="twosided"><bsdf type="diffuse"><rgb name="reflectance" value="0.2, 0.7, 0.3"/></bsdf></bsdf>
-        </bsdf>
-    </shape>"""))
+            </texture>""")))
+    c["mask_half"] = ("mask: constant opacity 0.4", (AREA, mask_card.format(
+        opacity='            <float name="opacity" value="0.4"/>')))
     bump_card = """    <shape type="rectangle">
         <transform name="to_world"><scale x="0.9" y="0.6"/><rotate x="1" angle="-35"/><translate y="0.5"/></transform>
         {bsdf}

@@ -59,6 +59,24 @@ fn wrap_coord(i: i64, n: usize, wrap: Wrap) -> usize {
     }
 }
 
+/// The four texels a bilinear lookup at `st` (after the uv transform) blends — columns
+/// xa, xb and rows ya, yb, wrapped — and its weights (tx, ty) towards xb and yb. None where
+/// `st` is not finite.
+#[inline(always)]
+fn bilinear_taps(image: &Image, st: Vec2, wrap: Wrap) -> Option<([usize; 4], f32, f32)> {
+    let (w, h) = (image.width, image.height);
+    let (fx, fy) = (st.x * w as f32 - 0.5, st.y * h as f32 - 0.5);
+    if !fx.is_finite() || !fy.is_finite() {
+        return None;
+    }
+    let (x0, y0) = (fx.floor(), fy.floor());
+    let (tx, ty) = (fx - x0, fy - y0);
+    let (x0, y0) = (x0 as i64, y0 as i64);
+    let (xa, xb) = (wrap_coord(x0, w, wrap), wrap_coord(x0 + 1, w, wrap));
+    let (ya, yb) = (wrap_coord(y0, h, wrap), wrap_coord(y0 + 1, h, wrap));
+    Some(([xa, xb, ya, yb], tx, ty))
+}
+
 impl Texture {
     pub fn constant(v: f32) -> Texture {
         Texture::Constant(Vec3::splat(v))
@@ -123,16 +141,10 @@ impl Texture {
                         image.get(x, y)
                     }
                     Filter::Bilinear => {
-                        let fx = uv.x * w as f32 - 0.5;
-                        let fy = uv.y * h as f32 - 0.5;
-                        if !fx.is_finite() || !fy.is_finite() {
+                        let Some(([xa, xb, ya, yb], tx, ty)) = bilinear_taps(image, uv, *wrap)
+                        else {
                             return Vec3::ZERO;
-                        }
-                        let (x0, y0) = (fx.floor(), fy.floor());
-                        let (tx, ty) = (fx - x0, fy - y0);
-                        let (x0, y0) = (x0 as i64, y0 as i64);
-                        let (xa, xb) = (wrap_coord(x0, w, *wrap), wrap_coord(x0 + 1, w, *wrap));
-                        let (ya, yb) = (wrap_coord(y0, h, *wrap), wrap_coord(y0 + 1, h, *wrap));
+                        };
                         let top = image.get(xa, ya) * (1.0 - tx) + image.get(xb, ya) * tx;
                         let bot = image.get(xa, yb) * (1.0 - tx) + image.get(xb, yb) * tx;
                         top * (1.0 - ty) + bot * ty
@@ -174,17 +186,11 @@ impl Texture {
             return Vec2::ZERO;
         };
         let lum = |c: Rgb| crate::math::luminance(c * *scale);
-        let st = to_uv.transform_point2(uv);
         let (w, h) = (image.width, image.height);
-        let (fx, fy) = (st.x * w as f32 - 0.5, st.y * h as f32 - 0.5);
-        if !fx.is_finite() || !fy.is_finite() {
+        let st = to_uv.transform_point2(uv);
+        let Some(([xa, xb, ya, yb], tx, ty)) = bilinear_taps(image, st, *wrap) else {
             return Vec2::ZERO;
-        }
-        let (x0, y0) = (fx.floor(), fy.floor());
-        let (tx, ty) = (fx - x0, fy - y0);
-        let (x0, y0) = (x0 as i64, y0 as i64);
-        let (xa, xb) = (wrap_coord(x0, w, *wrap), wrap_coord(x0 + 1, w, *wrap));
-        let (ya, yb) = (wrap_coord(y0, h, *wrap), wrap_coord(y0 + 1, h, *wrap));
+        };
         let (c00, c10) = (lum(image.get(xa, ya)), lum(image.get(xb, ya)));
         let (c01, c11) = (lum(image.get(xa, yb)), lum(image.get(xb, yb)));
         let ds = ((c10 - c00) * (1.0 - ty) + (c11 - c01) * ty) * w as f32;

@@ -312,11 +312,16 @@ pub fn default_sky(desc: &mut SceneDesc) -> bool {
     if has_emitters(desc) {
         return false;
     }
+    add_white_sky(desc, DEFAULT_SKY_WARNING);
+    true
+}
+
+/// Adds the uniform white sky (radiance 1) a loader lights a scene with, saying `why`.
+pub fn add_white_sky(desc: &mut SceneDesc, why: &str) {
     desc.lights.push(LightDesc::Constant {
         radiance: Vec3::ONE,
     });
-    desc.warn(None, DEFAULT_SKY_WARNING);
-    true
+    desc.warn(None, why);
 }
 
 /// What [`default_sky`] tells the user (daylight from the command line takes it back).

@@ -202,18 +202,12 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<SceneDesc, SceneError> {
     // glTF viewers (the Khronos sample viewer, Blender) light an asset by their
     // environment unless it brings punctual lights; its emissive surfaces add to that
     if !opts.no_default_sky && desc.lights.is_empty() {
-        let emissive = super::desc::has_emitters(&desc);
-        desc.lights.push(super::desc::LightDesc::Constant {
-            radiance: Vec3::ONE,
-        });
-        desc.warn(
-            None,
-            if emissive {
-                GLTF_SKY_WITH_EMISSION
-            } else {
-                super::desc::DEFAULT_SKY_WARNING
-            },
-        );
+        let why = if super::desc::has_emitters(&desc) {
+            GLTF_SKY_WITH_EMISSION
+        } else {
+            super::desc::DEFAULT_SKY_WARNING
+        };
+        super::desc::add_white_sky(&mut desc, why);
     }
     Ok(desc)
 }

@@ -312,10 +312,15 @@ impl<'a> Loader<'a> {
         Ok(mid)
     }
 
-    pub(super) fn nested_bsdf(&mut self, p: &Props<'a>) -> Result<Option<Material>, SceneError> {
+    /// The nested bsdfs of a wrapper: its inline ones, then its references to bsdfs.
+    fn bsdf_children(&self, p: &Props<'a>) -> Vec<&'a Element> {
         let refs = p.refs().into_iter();
         let refs = refs.filter(|r| self.resolve(r).is_ok_and(|e| e.tag == "bsdf"));
-        let kids: Vec<&Element> = p.children("bsdf").into_iter().chain(refs).collect();
+        p.children("bsdf").into_iter().chain(refs).collect()
+    }
+
+    pub(super) fn nested_bsdf(&mut self, p: &Props<'a>) -> Result<Option<Material>, SceneError> {
+        let kids = self.bsdf_children(p);
         match kids.first() {
             None => Ok(None),
             Some(k) => {
@@ -485,9 +490,7 @@ impl<'a> Loader<'a> {
             "blendbsdf" => {
                 // (1 − weight) × the first nested bsdf + weight × the second
                 let weight = self.float_tex(&p, "weight", 0.5)?.unwrap_or(c(0.5));
-                let refs = p.refs().into_iter();
-                let refs = refs.filter(|r| self.resolve(r).is_ok_and(|e| e.tag == "bsdf"));
-                let kids: Vec<&Element> = p.children("bsdf").into_iter().chain(refs).collect();
+                let kids = self.bsdf_children(&p);
                 if kids.len() != 2 {
                     return Err(SceneError::invalid(
                         &el.loc,

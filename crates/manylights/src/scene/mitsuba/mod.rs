@@ -4,8 +4,8 @@
 //! `film` hdrfilm/ldrfilm, `rfilter` box/tent/gaussian and `sampler` sample_count; shapes
 //! obj, ply, rectangle, cube, sphere, disk, cylinder, shapegroup/instance; bsdfs diffuse,
 //! conductor, roughconductor, plastic, roughplastic, dielectric, thindielectric,
-//! roughdielectric, twosided, null (bumpmap, normalmap and mask are ignored with a warning,
-//! keeping their nested BSDF); emitters area, point, spot (either with an IES file as
+//! roughdielectric, twosided, null, mask, normalmap, bumpmap, blendbsdf and 0.6's
+//! roughdiffuse; emitters area, point, spot (either with an IES file as
 //! `filename`: [`crate::scene::ies`]), directional, envmap, constant;
 //! textures bitmap, checkerboard; `<default>`/`$param`, `<ref>`, `<include>` and transforms.
 //! Anything else — an unknown plugin, an unused parameter — is a warning with file:line.
